@@ -1,0 +1,118 @@
+//! Diagnostics: what a stage found wrong, with spans, and one renderer for all of them.
+
+use crate::span::{LineIndex, Span};
+use codespan_reporting::diagnostic as cs;
+use codespan_reporting::files::SimpleFile;
+use codespan_reporting::term;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Severity {
+    Error,
+    Warning,
+}
+
+impl Severity {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        }
+    }
+}
+
+/// One finding, located by byte spans in one source text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    /// A stable code (`CAL000` for syntax errors; lint rules have their own).
+    pub code: &'static str,
+    pub message: String,
+    /// Where the problem is.
+    pub span: Span,
+    /// Secondary places, each with a note.
+    pub labels: Vec<(Span, String)>,
+    pub notes: Vec<String>,
+}
+
+/// The code of every syntax error.
+pub const SYNTAX: &str = "CAL000";
+
+impl Diagnostic {
+    pub fn error(code: &'static str, message: impl Into<String>, span: Span) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Error,
+            code,
+            message: message.into(),
+            span,
+            labels: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+
+    pub fn warning(code: &'static str, message: impl Into<String>, span: Span) -> Diagnostic {
+        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, message, span) }
+    }
+
+    pub fn with_label(mut self, span: Span, text: impl Into<String>) -> Diagnostic {
+        self.labels.push((span, text.into()));
+        self
+    }
+
+    pub fn with_note(mut self, note: impl Into<String>) -> Diagnostic {
+        self.notes.push(note.into());
+        self
+    }
+
+    /// Renders the diagnostic as a code frame (caret and span) over `source`, named `name`.
+    pub fn render(&self, name: &str, source: &str) -> String {
+        let file = SimpleFile::new(name, source);
+        let clip = |s: Span| {
+            let r = if s.is_defined() { s.range() } else { source.len()..source.len() };
+            r.start.min(source.len())..r.end.min(source.len())
+        };
+        let mut labels = vec![cs::Label::primary((), clip(self.span))];
+        labels.extend(self.labels.iter().map(|(s, t)| cs::Label::secondary((), clip(*s)).with_message(t)));
+        let d = match self.severity {
+            Severity::Error => cs::Diagnostic::error(),
+            Severity::Warning => cs::Diagnostic::warning(),
+        }
+        .with_code(self.code)
+        .with_message(&self.message)
+        .with_labels(labels)
+        .with_notes(self.notes.clone());
+        let config = term::Config::default();
+        term::emit_into_string(&config, &file, &d).unwrap_or_else(|_| format!("{name}: {}\n", self.message))
+    }
+
+    /// 1-based line and column of the start and of the end of the span.
+    pub fn position(&self, index: &LineIndex) -> ((usize, usize), (usize, usize)) {
+        if !self.span.is_defined() {
+            return ((1, 1), (1, 1));
+        }
+        (index.line_col(self.span.start as usize), index.line_col(self.span.end as usize))
+    }
+}
+
+/// Radiance's own rendering of a syntax error (calexpr.c `esyntax`): an optional
+/// `file, line N:` line, the source line, a caret under the offending character, the message.
+pub fn radiance_syntax(name: Option<&str>, source: &str, offset: usize, message: &str) -> String {
+    let index = LineIndex::new(source);
+    let (line, col) = index.line_col(offset.min(source.len()));
+    let text = &source[index.line_range(source, line)];
+    let text = text.strip_suffix('\r').unwrap_or(text);
+    let mut out = String::new();
+    match name {
+        Some(n) => out.push_str(&format!("{n}, line {line}:\n")),
+        None if source.contains('\n') => out.push_str(&format!("line {line}:\n")),
+        None => {}
+    }
+    out.push_str(text);
+    out.push('\n');
+    for c in text.bytes().take(col - 1) {
+        out.push(if c == b'\t' { '\t' } else { ' ' });
+    }
+    out.push_str("^ ");
+    out.push_str(message);
+    out.push('\n');
+    out
+}
