@@ -224,3 +224,44 @@ impl fmt::Display for Program {
 pub fn bin(op: BinOp, lhs: Expr, rhs: Expr, l: usize, r: usize) -> Expr {
     Expr { kind: ExprKind::Binary { op, lhs: Box::new(lhs), rhs: Box::new(rhs) }, span: Span::new(l, r) }
 }
+
+impl Program {
+    /// The same tree with every span set to `Span::default()`, to compare trees by shape.
+    pub fn without_spans(&self) -> Program {
+        let mut p = self.clone();
+        for s in &mut p.stmts {
+            match s {
+                Stmt::Def(d) => {
+                    d.span = Span::default();
+                    d.name.span = Span::default();
+                    d.params.iter_mut().flatten().for_each(|p| p.span = Span::default());
+                    d.body.clear_spans();
+                }
+                Stmt::Chan(c) => {
+                    c.span = Span::default();
+                    c.chan_span = Span::default();
+                    c.body.clear_spans();
+                }
+            }
+        }
+        p
+    }
+}
+
+impl Expr {
+    fn clear_spans(&mut self) {
+        self.span = Span::default();
+        match &mut self.kind {
+            ExprKind::Num(_) | ExprKind::Chan(_) | ExprKind::Name(_) => {}
+            ExprKind::Call { func, args } => {
+                func.span = Span::default();
+                args.iter_mut().for_each(Expr::clear_spans);
+            }
+            ExprKind::Neg(e) => e.clear_spans(),
+            ExprKind::Binary { lhs, rhs, .. } => {
+                lhs.clear_spans();
+                rhs.clear_spans();
+            }
+        }
+    }
+}
