@@ -97,14 +97,14 @@ impl Diagnostic {
 /// `file, line N:` line, the source line, a caret under the offending character, the message.
 pub fn radiance_syntax(name: Option<&str>, source: &str, offset: usize, message: &str) -> String {
     let index = LineIndex::new(source);
-    let (line, col) = index.line_col(offset.min(source.len()));
+    // At the end of the text Radiance's scanner stays on the last character read.
+    let offset = if offset >= source.len() { source.len().saturating_sub(1) } else { offset };
+    let (line, col) = index.line_col(offset);
     let text = &source[index.line_range(source, line)];
     let text = text.strip_suffix('\r').unwrap_or(text);
     let mut out = String::new();
-    match name {
-        Some(n) => out.push_str(&format!("{n}, line {line}:\n")),
-        None if source.contains('\n') => out.push_str(&format!("line {line}:\n")),
-        None => {}
+    if let Some(n) = name {
+        out.push_str(&format!("{n}, line {line}:\n"));
     }
     out.push_str(text);
     out.push('\n');

@@ -1,6 +1,18 @@
 //! radcal: Radiance's `.cal` language, interpreted and compiled, for fitting measured BTDFs.
 pub mod ast;
+pub mod calc;
+pub mod cli;
+pub mod cfmt;
 pub mod diag;
+pub mod env;
+mod eval;
+pub mod ir;
 pub mod lexer;
+pub mod library;
+mod optimize;
 pub mod parser;
+pub mod rcalc;
+mod resolve;
 pub mod span;
+
+pub use calc::{Calc, ErrorMode, Fatal, Host};

@@ -1,1 +1,4 @@
-fn main() {}
+//! The `radcal` command.
+fn main() -> std::process::ExitCode {
+    radcal::cli::run()
+}

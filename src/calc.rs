@@ -1,0 +1,455 @@
+//! The calculator: a resolved module plus the evaluation state calcomp keeps in globals
+//! (the tick, the error flag, the activation records), and the host profile.
+//!
+//! Statements are loaded one at a time, as Radiance loads them, because the parse-time
+//! rewrites depend on what is defined when a statement is read.
+
+use crate::ast::{DefKind, Stmt};
+use crate::env::Env;
+use crate::ir::{DefId, Lhs, Module, NodeId, Origin, Source, VarId};
+use crate::library::{self, LibFn};
+use crate::parser;
+use crate::span::Span;
+
+/// Which parts of the language a host supports (calcomp.h `esupport`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Features {
+    pub variables: bool,
+    pub functions: bool,
+    /// `$N` in expressions.
+    pub inchan: bool,
+    /// `$N = e` statements.
+    pub outchan: bool,
+    /// Parse-time rewrites (constant folding and the rest of cal-language.md §3.3).
+    pub rconst: bool,
+    /// `NAME: redefined` warnings.
+    pub redefw: bool,
+}
+
+/// The hosts of cal-language.md §0, with their feature sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Host {
+    Rcalc,
+    Icalc,
+    Ev,
+    Rtrace,
+    Pcomb,
+}
+
+impl Host {
+    pub fn features(self) -> Features {
+        let all = Features { variables: true, functions: true, inchan: true, outchan: false, rconst: true, redefw: false };
+        match self {
+            Host::Rcalc => Features { outchan: true, ..all },
+            Host::Icalc => Features { rconst: false, ..all },
+            Host::Ev => Features { variables: false, inchan: false, rconst: false, ..all },
+            Host::Rtrace => Features { redefw: true, ..all },
+            Host::Pcomb => Features { inchan: false, ..all },
+        }
+    }
+}
+
+/// What happens on a domain or range error (cal-language.md §0, §3.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ErrorMode {
+    /// Radiance's source: NaN or Inf from a library call or `^` warns and gives 0.
+    #[default]
+    Source,
+    /// The wheel's `-ffast-math` binaries: NaN and Inf pass through (and their other quirks).
+    Ieee,
+}
+
+/// calcomp's error flag (`cal_errno`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Errno {
+    #[default]
+    None,
+    Domain,
+    Range,
+}
+
+/// An error that ends evaluation (Radiance exits with status 1).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Fatal {
+    /// Radiance's message, without the final newline.
+    pub message: String,
+    /// For syntax errors: the source and the byte offset of the caret.
+    pub at: Option<(Option<u32>, usize)>,
+}
+
+impl Fatal {
+    pub fn runtime(message: impl Into<String>) -> Fatal {
+        Fatal { message: message.into(), at: None }
+    }
+
+    pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
+        Fatal { message: message.into(), at: Some((source, offset)) }
+    }
+}
+
+impl std::fmt::Display for Fatal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Fatal {}
+
+/// The per-definition cache of a `=` variable (and the freeze of a `:` one).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Memo {
+    pub tick: u64,
+    pub value: f64,
+}
+
+/// Tick value that marks a constant as evaluated for good (caldefn.c `MAXCLOCK`).
+pub(crate) const FROZEN: u64 = u64::MAX;
+
+/// Arguments kept per call (calfunc.c `ALISTSIZ`).
+pub(crate) const ALIST: usize = 10;
+
+/// Deepest call nesting before evaluation stops with an error (Radiance itself crashes near
+/// 10^5).
+pub const MAX_DEPTH: u64 = 200_000;
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum ActName {
+    Slot(VarId),
+    Lib(usize),
+}
+
+/// An activation record (calfunc.c `ACTIVATION`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Act {
+    pub name: ActName,
+    pub prev: Option<u32>,
+    pub vals: [f64; ALIST],
+    /// Which arguments are computed (bit k: argument k+1).
+    pub an: u64,
+    /// The call node, or `None` for a call from the host with values.
+    pub fun: Option<NodeId>,
+}
+
+type Sink = Box<dyn FnMut(&str) + Send>;
+
+/// The calculator.
+pub struct Calc {
+    pub module: Module,
+    pub library: Vec<LibFn>,
+    pub features: Features,
+    pub mode: ErrorMode,
+    /// Current context path (empty, or starting with the context mark).
+    pub context: String,
+    /// Whether new statements are optimised as they come (after [`Calc::optimize`]).
+    pub optimized: bool,
+    /// Evaluation tick (caldefn.c `eclock`).
+    pub tick: u64,
+    pub errno: Errno,
+    pub(crate) memo: Vec<Memo>,
+    pub(crate) acts: Vec<Act>,
+    pub(crate) cur: Option<u32>,
+    pub(crate) depth: u64,
+    pub(crate) next_dreport: u64,
+    /// Suppress warnings (rcalc `-w`).
+    pub nowarn: bool,
+    /// Bytes of stack one evaluation may use before it stops with a "recursion too deep" error.
+    pub stack_budget: usize,
+    pub(crate) stack_base: usize,
+    sink: Sink,
+}
+
+impl std::fmt::Debug for Calc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Calc").field("features", &self.features).field("context", &self.context).finish_non_exhaustive()
+    }
+}
+
+impl Calc {
+    /// A calculator for `host`, with the core library; warnings go nowhere until
+    /// [`Calc::on_warning`] sets where.
+    pub fn new(host: Host) -> Calc {
+        Calc {
+            module: Module::default(),
+            library: library::core(),
+            features: host.features(),
+            mode: ErrorMode::Source,
+            context: String::new(),
+            optimized: false,
+            tick: 0,
+            errno: Errno::None,
+            memo: Vec::new(),
+            acts: Vec::new(),
+            cur: None,
+            depth: 0,
+            next_dreport: 100,
+            nowarn: false,
+            stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
+            stack_base: 0,
+            sink: Box::new(|_| {}),
+        }
+    }
+
+    /// Where warnings go (each one a line without its newline, in Radiance's words).
+    pub fn on_warning(&mut self, sink: impl FnMut(&str) + Send + 'static) {
+        self.sink = Box::new(sink);
+    }
+
+    pub(crate) fn warn(&mut self, msg: &str) {
+        if !self.nowarn {
+            (self.sink)(msg);
+        }
+    }
+
+    /// Adds or replaces a library function (calfunc.c `funset`).
+    pub fn set_library(&mut self, f: LibFn) {
+        match self.library.binary_search_by(|l| l.name.as_str().cmp(&f.name)) {
+            Ok(i) => self.library[i] = f,
+            Err(i) => self.library.insert(i, f),
+        }
+        self.relink_library();
+    }
+
+    fn relink_library(&mut self) {
+        for i in 0..self.module.slots.len() {
+            let lib = self.lib_lookup(&self.module.slots[i].name.clone());
+            if self.module.slots[i].lib.is_some() || lib.is_some() {
+                self.module.slots[i].lib = lib;
+            }
+        }
+    }
+
+    pub fn lib_lookup(&self, name: &str) -> Option<usize> {
+        self.library.binary_search_by(|l| l.name.as_str().cmp(name)).ok()
+    }
+
+    /// Loads a whole text (a file, or one `-e` string), statement by statement. Stops at the
+    /// first syntax error, after loading what came before it, as Radiance does.
+    pub fn load(&mut self, name: Option<&str>, text: &str, env: &mut dyn Env) -> Result<(), Fatal> {
+        let parsed = parser::parse(text);
+        let source = u32::try_from(self.module.sources.len()).expect("fewer than 2^32 sources");
+        self.module.sources.push(Source { name: name.unwrap_or("").to_owned(), text: text.to_owned() });
+        let stop = parsed.first_error().unwrap_or(usize::MAX);
+        for stmt in &parsed.program.stmts {
+            if stmt.span().end as usize > stop {
+                break;
+            }
+            self.statement(stmt, Some(source), env)?;
+        }
+        match parsed.errors.first() {
+            Some(d) => Err(Fatal::syntax(d.message.clone(), Some(source), d.span.start as usize)),
+            None => Ok(()),
+        }
+    }
+
+    /// Processes one statement (caldefn.c `egetstatement`).
+    pub fn statement(&mut self, stmt: &Stmt, source: Option<u32>, env: &mut dyn Env) -> Result<(), Fatal> {
+        match stmt {
+            Stmt::Chan(c) => {
+                if !self.features.outchan {
+                    return Err(Fatal::syntax("illegal variable name", source, c.span.start as usize));
+                }
+                let body = self.lower_expr(&c.body, None, source, env)?;
+                let origin = Origin { source, span: c.span };
+                if self.optimized {
+                    self.optimize_node(body);
+                }
+                self.add_output(c.chan, body, origin);
+                Ok(())
+            }
+            Stmt::Def(d) => {
+                let def = self.lower_def(d, source, env)?;
+                self.push_definition(def);
+                Ok(())
+            }
+        }
+    }
+
+    fn add_output(&mut self, chan: i32, body: NodeId, origin: Origin) {
+        let outs = &mut self.module.outputs;
+        match outs.iter().position(|o| o.chan >= chan) {
+            Some(i) if outs[i].chan == chan => {
+                let old = outs[i].body;
+                outs[i] = crate::ir::Output { chan, body, origin };
+                self.release(old);
+            }
+            Some(i) => outs.insert(i, crate::ir::Output { chan, body, origin }),
+            None => outs.push(crate::ir::Output { chan, body, origin }),
+        }
+    }
+
+    /// Stores a lowered definition, with calcomp's warnings and stacking rules.
+    fn push_definition(&mut self, def: crate::ir::Def) {
+        let qname = def.name.clone();
+        if self.features.redefw || self.features.rconst {
+            if let Some(v) = self.module.lookup_exact(&qname) {
+                match self.module.top(v) {
+                    Some(top) if !self.same_definition(&def, top) => {
+                        if self.module.def(top).kind == DefKind::Const {
+                            self.warn(&format!("{qname}: constant redefined"));
+                        } else if self.features.redefw {
+                            self.warn(&format!("{qname}: redefined"));
+                        }
+                    }
+                    _ => {
+                        if def.is_func() && self.module.slot(v).lib.is_some() {
+                            self.warn(&format!("{qname}: definition hides library function"));
+                        }
+                    }
+                }
+            }
+        }
+        if def.kind == DefKind::Const {
+            self.remove_definitions(&qname, false);
+        } else {
+            self.remove_definitions(&qname, true);
+        }
+        self.push_def(&qname, def);
+    }
+
+    /// calexpr.c `epcmp` on two definitions: same kind and equivalent expressions.
+    fn same_definition(&self, new: &crate::ir::Def, top: DefId) -> bool {
+        let old = self.module.def(top);
+        new.kind == old.kind && self.same_tree(new.body, old.body)
+    }
+
+    fn same_tree(&self, a: NodeId, b: NodeId) -> bool {
+        use crate::ir::{Callee, Node};
+        let m = &self.module;
+        let lists = |x: crate::ir::List, y: crate::ir::List| {
+            x.len == y.len && m.items(x).iter().zip(m.items(y)).all(|(&p, &q)| self.same_tree(p, q))
+        };
+        match (m.node(a), m.node(b)) {
+            (Node::Num(x), Node::Num(y)) => {
+                if y == 0.0 {
+                    return x == 0.0;
+                }
+                let d = x / y;
+                !(d > 1.000_000_000_001 || d < 0.999_999_999_999)
+            }
+            (Node::Var(x), Node::Var(y)) => x == y,
+            (Node::Chan(x), Node::Chan(y)) => x == y,
+            (Node::Arg(x), Node::Arg(y)) => x == y,
+            (Node::Call { func: f, args: x }, Node::Call { func: g, args: y }) => {
+                let same_callee = match (f, g) {
+                    (Callee::Var(p), Callee::Var(q)) => p == q,
+                    (Callee::Arg(p), Callee::Arg(q)) => p == q,
+                    _ => false,
+                };
+                same_callee && lists(x, y)
+            }
+            (Node::Neg(x), Node::Neg(y)) => self.same_tree(x, y),
+            (Node::Sum(x), Node::Sum(y)) | (Node::Prod(x), Node::Prod(y)) => lists(x, y),
+            (Node::Sub(p, q), Node::Sub(r, s)) | (Node::Div(p, q), Node::Div(r, s)) | (Node::Pow(p, q), Node::Pow(r, s)) => {
+                self.same_tree(p, r) && self.same_tree(q, s)
+            }
+            _ => false,
+        }
+    }
+
+    /// Pushes a definition onto a name's stack (caldefn.c `dpush`).
+    pub(crate) fn push_def(&mut self, qname: &str, def: crate::ir::Def) -> DefId {
+        let v = self.insert_exact(qname);
+        let id = DefId(u32::try_from(self.module.defs.len()).expect("fewer than 2^32 definitions"));
+        self.module.defs.push(def);
+        self.memo.push(Memo::default());
+        self.module.slots[v.0 as usize].defs.push(id);
+        id
+    }
+
+    /// Pops `=` definitions (`only_vars`, caldefn.c `dclear`) or all of them (`dremove`).
+    pub(crate) fn remove_definitions(&mut self, qname: &str, only_vars: bool) {
+        let Some(v) = self.module.lookup_exact(qname) else { return };
+        while let Some(top) = self.module.top(v) {
+            if only_vars && self.module.def(top).kind != DefKind::Var {
+                break;
+            }
+            self.module.slots[v.0 as usize].defs.pop();
+            let body = self.module.def(top).body;
+            self.release(body);
+            self.unlink(v);
+            if self.module.slot(v).links == 0 {
+                break;
+            }
+        }
+    }
+
+    /// Deletes every definition of `name` (caldefn.c `dremove`).
+    pub fn dremove(&mut self, name: &str) {
+        while let Some(v) = self.lookup(name) {
+            let Some(top) = self.module.top(v) else { break };
+            self.module.slots[v.0 as usize].defs.pop();
+            let body = self.module.def(top).body;
+            self.release(body);
+            self.unlink(v);
+        }
+    }
+
+    /// Sets a variable to a number (caldefn.c `varset`), as hosts do for `recno` and `PI`.
+    pub fn varset(&mut self, name: &str, kind: DefKind, value: f64) {
+        let qname = self.qualname(name, 0).unwrap_or_else(|| name.to_owned());
+        if let Some(v) = self.module.lookup_exact(&qname) {
+            if let Some(top) = self.module.top(v) {
+                let d = self.module.def(top);
+                let body = d.body;
+                if d.kind == DefKind::Var && !d.is_func() {
+                    if let crate::ir::Node::Num(_) = self.module.node(body) {
+                        self.module.nodes[body.0 as usize] = crate::ir::Node::Num(value);
+                        self.module.defs[top.0 as usize].kind = kind;
+                        return;
+                    }
+                }
+                let was_const = d.kind == DefKind::Const;
+                if self.features.redefw || (was_const && self.features.rconst) {
+                    let what = if was_const { "reset constant" } else { "reset expression" };
+                    self.warn(&format!("{qname}: {what}"));
+                }
+            }
+        }
+        let body = self.module.add(crate::ir::Node::Num(value), Span::UNDEFINED);
+        let def = crate::ir::Def { name: qname.clone(), kind, lhs: Lhs::Var, body, origin: Origin::default() };
+        self.remove_definitions(&qname, kind == DefKind::Var);
+        self.push_def(&qname, def);
+    }
+
+    /// `=` or `:` if `name` is defined as a variable (caldefn.c `vardefined`).
+    pub fn vardefined(&self, name: &str) -> Option<DefKind> {
+        let v = self.lookup(name)?;
+        let d = self.module.def(self.module.top(v)?);
+        (!d.is_func()).then_some(d.kind)
+    }
+
+    /// Whether a name resolves to any live slot (caldefn.c `varlookup(name) != NULL`).
+    pub fn referenced(&self, name: &str) -> bool {
+        self.lookup(name).is_some()
+    }
+
+    /// Advances the evaluation tick, so `=` variables are computed afresh.
+    pub fn advance(&mut self) {
+        self.tick += 1;
+    }
+
+    /// Parses one expression (an rcalc `-o` field) in the current state, rewrites included.
+    pub fn compile_expr(&mut self, text: &str, env: &mut dyn Env) -> Result<NodeId, Fatal> {
+        let e = parser::parse_expr(text).map_err(|d| Fatal::syntax(d.message, None, d.span.start as usize))?;
+        self.lower_expr(&e, None, None, env)
+    }
+
+    /// Evaluates the output channels in increasing order, handing each `(N, value)` to `out`.
+    pub fn chanout(&mut self, env: &mut dyn Env, out: &mut dyn FnMut(i32, f64)) -> Result<(), Fatal> {
+        for i in 0..self.module.outputs.len() {
+            let o = self.module.outputs[i];
+            let v = self.eval_top(o.body, env)?;
+            out(o.chan, v);
+        }
+        Ok(())
+    }
+
+    /// Text of the source a syntax error points into, and its name.
+    pub fn source(&self, id: Option<u32>) -> Option<&Source> {
+        id.and_then(|i| self.module.sources.get(i as usize))
+    }
+
+    pub(crate) fn set_domain_error(&mut self) {
+        self.errno = Errno::Domain;
+    }
+}

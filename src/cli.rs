@@ -1,0 +1,115 @@
+//! The command line: the only place that prints to the terminal or decides the exit status.
+
+use crate::diag::Severity;
+use crate::parser;
+use crate::rcalc;
+use clap::{Parser, Subcommand};
+use std::io::Write;
+use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
+
+/// Stack for the thread that parses and evaluates (deep recursion in a `.cal` program ends in
+/// a clear error well before this is used up).
+const STACK: usize = 1 << 30;
+
+#[derive(Parser, Debug)]
+#[command(name = "radcal", version, about = "Radiance's .cal language: rcalc, lint, and BTDF model fitting")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// A drop-in rcalc: `radcal rcalc [--ieee] [rcalc options] [file ...]`.
+    ///
+    /// Takes rcalc's own options (-e -f -n -w -u -l -b -tS -s -i -o -id -if -iD -iF -od -of -oD
+    /// -oF -in -on -p -P). `--ieee` lets NaN and Inf through, as the -ffast-math builds of
+    /// Radiance do; the default follows Radiance's source (domain and range errors warn and
+    /// give 0). `-f` files are searched through RAYPATH.
+    #[command(disable_help_flag = true)]
+    Rcalc {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Check .cal files and report every problem with its place.
+    Lint {
+        /// Report syntax errors only.
+        #[arg(long)]
+        syntax_only: bool,
+        /// The .cal files.
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+    },
+}
+
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let work = move || match cli.command {
+        Command::Rcalc { args } => rcalc_main(args),
+        Command::Lint { syntax_only, files } => lint_main(syntax_only, &files),
+    };
+    match std::thread::Builder::new().stack_size(STACK).spawn(work) {
+        Ok(h) => h.join().unwrap_or(ExitCode::FAILURE),
+        Err(e) => {
+            eprintln!("radcal: cannot start: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn rcalc_main(mut args: Vec<String>) -> ExitCode {
+    let mut settings = rcalc::Settings {
+        argv0: "rcalc".into(),
+        raypath: std::env::var("RAYPATH").ok(),
+        stack_budget: STACK - (8 << 20),
+        ..rcalc::Settings::default()
+    };
+    let files_start = args.iter().position(|a| !a.starts_with('-')).unwrap_or(args.len());
+    let before = args.len();
+    let mut k = 0;
+    args.retain(|a| {
+        k += 1;
+        let ours = k <= files_start && a == "--ieee";
+        if ours {
+            settings.mode = crate::calc::ErrorMode::Ieee;
+        }
+        !ours
+    });
+    let _ = before;
+    let stdin = std::io::stdin();
+    let mut input = stdin.lock();
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+    let stderr: rcalc::Stderr = Arc::new(Mutex::new(std::io::stderr()));
+    let status = rcalc::run(&args, &settings, &mut input, &mut out, &stderr);
+    let _ = out.flush();
+    ExitCode::from(u8::try_from(status).unwrap_or(1))
+}
+
+fn lint_main(syntax_only: bool, files: &[std::path::PathBuf]) -> ExitCode {
+    if !syntax_only {
+        eprintln!("radcal lint: only --syntax-only is available so far (the semantic rules are in progress)");
+        return ExitCode::from(2);
+    }
+    let mut status = 0u8;
+    let mut out = std::io::stdout().lock();
+    for f in files {
+        let text = match std::fs::read(f) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => {
+                eprintln!("{}: cannot read: {e}", f.display());
+                status = 2;
+                continue;
+            }
+        };
+        let parsed = parser::parse(&text);
+        for d in &parsed.errors {
+            let _ = write!(out, "{}", d.render(&f.display().to_string(), &text));
+            if d.severity == Severity::Error && status == 0 {
+                status = 1;
+            }
+        }
+    }
+    ExitCode::from(status)
+}

@@ -1,0 +1,356 @@
+//! The interpreter: evaluates resolved IR with calcomp's exact semantics (caldefn.c `dvalue`,
+//! calexpr.c `e*`, calfunc.c `efunc`/`argument`/`eargf`/`libfunc`).
+//!
+//! Variables are computed on first use in a tick and cached (the cache slot is marked before
+//! the body runs, so a cycle reads the stale value); arguments are lazy and kept once computed
+//! (the first ten); library calls and `^` clear the error flag first and check it after.
+
+use crate::ast::DefKind;
+use crate::calc::{ALIST, Act, ActName, Calc, ErrorMode, Errno, FROZEN, Fatal, MAX_DEPTH};
+use crate::env::Env;
+use crate::ir::{Callee, DefId, Node, NodeId, VarId};
+use crate::library::{self, Imp, libm};
+
+/// Stack a single evaluation may use before it stops with an error, unless
+/// [`Calc::stack_budget`] says otherwise.
+pub const DEFAULT_STACK_BUDGET: usize = 1 << 20;
+
+fn stack_pointer() -> usize {
+    let marker = 0u8;
+    std::hint::black_box(&raw const marker) as usize
+}
+
+impl Calc {
+    /// Evaluates `id` from outside any call. After a fatal error the evaluation state is reset,
+    /// so the calculator can be used again.
+    pub fn eval_top(&mut self, id: NodeId, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let outermost = self.acts.is_empty() && self.stack_base == 0;
+        if outermost {
+            self.stack_base = stack_pointer();
+        }
+        let r = self.eval(id, env);
+        if outermost {
+            self.stack_base = 0;
+        }
+        if r.is_err() {
+            self.reset_activations();
+        }
+        r
+    }
+
+    fn reset_activations(&mut self) {
+        self.acts.clear();
+        self.cur = None;
+        self.depth = 0;
+        self.stack_base = 0;
+    }
+
+    /// The value of the variable `name` (caldefn.c `varvalue`).
+    pub fn var_value(&mut self, name: &str, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let def = self.lookup(name).and_then(|v| self.module.top(v));
+        match def {
+            Some(d) if !self.module.def(d).is_func() => {
+                let outermost = self.stack_base == 0;
+                if outermost {
+                    self.stack_base = stack_pointer();
+                }
+                let r = self.def_value(d, env);
+                if outermost {
+                    self.stack_base = 0;
+                }
+                if r.is_err() {
+                    self.reset_activations();
+                }
+                r
+            }
+            _ => Err(Fatal::runtime(format!("{name}: undefined variable"))),
+        }
+    }
+
+    /// Calls the function `fname` with values (calfunc.c `funvalue`), as a host does.
+    pub fn funvalue(&mut self, fname: &str, args: &[f64], env: &mut dyn Env) -> Result<f64, Fatal> {
+        if args.len() > ALIST {
+            return Err(Fatal::runtime(format!("{fname}(): more than {ALIST} arguments from the host")));
+        }
+        let slot = self.lookup(fname);
+        let lib = slot.map_or_else(|| self.lib_lookup(fname), |v| self.module.slot(v).lib);
+        let name = match (slot, lib) {
+            (Some(v), _) => ActName::Slot(v),
+            (None, Some(l)) => ActName::Lib(l),
+            (None, None) => return Err(Fatal::runtime(format!("{fname}(): undefined function"))),
+        };
+        let mut vals = [0.0; ALIST];
+        vals[..args.len()].copy_from_slice(args);
+        let outermost = self.stack_base == 0;
+        if outermost {
+            self.stack_base = stack_pointer();
+        }
+        let an = (1u64 << args.len()) - 1;
+        let r = self.push_act(Act { name, prev: self.cur, vals, an, fun: None }).and_then(|()| {
+            let body = slot.and_then(|v| self.func_def(v)).map(|d| self.module.def(d).body);
+            let r = match body {
+                Some(b) => self.eval(b, env),
+                None => self.libfunc(name, lib, env),
+            };
+            self.pop_act();
+            r
+        });
+        if outermost {
+            self.stack_base = 0;
+        }
+        if r.is_err() {
+            self.reset_activations();
+        }
+        r
+    }
+
+    pub(crate) fn eval(&mut self, id: NodeId, env: &mut dyn Env) -> Result<f64, Fatal> {
+        match self.module.node(id) {
+            Node::Num(x) => Ok(x),
+            Node::Chan(n) => env.channel(n),
+            Node::Var(v) => self.slot_value(v, env),
+            Node::Arg(k) => self.argument(i64::from(k), env),
+            Node::Call { func, .. } => self.call(id, func, env),
+            Node::Neg(a) => Ok(-self.eval(a, env)?),
+            Node::Sum(l) => {
+                let mut s = 0.0;
+                for i in l.start..l.start + l.len {
+                    s += self.eval(self.module.lists[i as usize], env)?;
+                }
+                Ok(s)
+            }
+            Node::Prod(l) => {
+                let mut p = 1.0;
+                for i in l.start..l.start + l.len {
+                    p *= self.eval(self.module.lists[i as usize], env)?;
+                }
+                Ok(p)
+            }
+            Node::Sub(a, b) => {
+                let x = self.eval(a, env)?;
+                Ok(x - self.eval(b, env)?)
+            }
+            Node::Div(a, b) => {
+                let den = self.eval(b, env)?;
+                if den == 0.0 {
+                    self.warn("Division by zero");
+                    self.errno = Errno::Range;
+                    return Ok(0.0);
+                }
+                Ok(self.eval(a, env)? / den)
+            }
+            Node::Pow(a, b) => self.pow(a, b, env),
+        }
+    }
+
+    fn pow(&mut self, a: NodeId, b: NodeId, env: &mut dyn Env) -> Result<f64, Fatal> {
+        self.errno = Errno::None;
+        // gcc evaluates pow()'s arguments right to left: the exponent first (verified).
+        let y = self.eval(b, env)?;
+        let x = self.eval(a, env)?;
+        let d = libm::pow(x, y);
+        self.check_result(d);
+        if self.errno != Errno::None {
+            self.warn("Illegal power");
+            return Ok(0.0);
+        }
+        Ok(d)
+    }
+
+    /// Source semantics: a NaN result is a domain error, an infinite one a range error.
+    fn check_result(&mut self, d: f64) {
+        if self.mode == ErrorMode::Source && self.errno == Errno::None {
+            if d.is_nan() {
+                self.errno = Errno::Domain;
+            } else if d.is_infinite() {
+                self.errno = Errno::Range;
+            }
+        }
+    }
+
+    fn check_stack(&self, name: impl FnOnce() -> String) -> Result<(), Fatal> {
+        let used = self.stack_base.saturating_sub(stack_pointer());
+        if self.depth > MAX_DEPTH || (self.stack_base != 0 && used > self.stack_budget) {
+            return Err(Fatal::runtime(format!(
+                "{}: recursion too deep ({} levels of calls)",
+                name(),
+                self.depth
+            )));
+        }
+        Ok(())
+    }
+
+    fn slot_value(&mut self, v: VarId, env: &mut dyn Env) -> Result<f64, Fatal> {
+        match self.module.top(v) {
+            Some(d) if !self.module.def(d).is_func() => self.def_value(d, env),
+            _ => Err(Fatal::runtime(format!("{}: undefined variable", self.module.slot(v).name))),
+        }
+    }
+
+    /// The value of a variable definition (caldefn.c `dvalue`).
+    fn def_value(&mut self, d: DefId, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let def = &self.module.defs[d.0 as usize];
+        let (body, kind) = (def.body, def.kind);
+        if let Node::Num(x) = self.module.node(body) {
+            return Ok(x);
+        }
+        if self.features.rconst && kind == DefKind::Const {
+            let msg = format!("{}: assigned non-constant value", self.module.defs[d.0 as usize].name);
+            self.warn(&msg);
+        }
+        let m = self.memo[d.0 as usize];
+        if m.tick < FROZEN && (m.tick == 0 || m.tick != self.tick) {
+            self.check_stack(|| self.module.defs[d.0 as usize].name.clone())?;
+            self.memo[d.0 as usize].tick = if kind == DefKind::Const { FROZEN } else { self.tick };
+            let v = self.eval(body, env)?;
+            self.memo[d.0 as usize].value = v;
+            Ok(v)
+        } else {
+            Ok(m.value)
+        }
+    }
+
+    /// The function definition in force for a slot, if it is a function.
+    fn func_def(&self, v: VarId) -> Option<DefId> {
+        self.module.top(v).filter(|&d| self.module.def(d).is_func())
+    }
+
+    fn push_act(&mut self, act: Act) -> Result<(), Fatal> {
+        self.acts.push(act);
+        self.cur = Some(u32::try_from(self.acts.len() - 1).expect("fewer than 2^32 calls"));
+        self.depth += 1;
+        if self.depth >= self.next_dreport {
+            let msg = format!("{}(): depth level at {}", self.act_name(act.name), self.depth);
+            self.warn(&msg);
+            self.next_dreport *= 10;
+        }
+        self.check_stack(|| format!("{}()", self.act_name(act.name)))
+    }
+
+    fn pop_act(&mut self) {
+        if let Some(a) = self.acts.pop() {
+            self.cur = a.prev;
+            self.depth -= 1;
+        }
+    }
+
+    pub(crate) fn act_name(&self, n: ActName) -> &str {
+        match n {
+            ActName::Slot(v) => &self.module.slot(v).name,
+            ActName::Lib(l) => &self.library[l].name,
+        }
+    }
+
+    /// A call node (calfunc.c `efunc`).
+    fn call(&mut self, node: NodeId, func: Callee, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let v = match func {
+            Callee::Var(v) => v,
+            Callee::Arg(k) => self.eargf(k)?,
+        };
+        let act = Act { name: ActName::Slot(v), prev: self.cur, vals: [0.0; ALIST], an: 0, fun: Some(node) };
+        self.push_act(act)?;
+        let r = match self.func_def(v) {
+            Some(d) => self.eval(self.module.def(d).body, env),
+            None => self.libfunc(ActName::Slot(v), self.module.slot(v).lib, env),
+        };
+        self.pop_act();
+        r
+    }
+
+    fn libfunc(&mut self, name: ActName, lib: Option<usize>, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let Some(l) = lib else {
+            return Err(Fatal::runtime(format!("{}(): undefined function", self.act_name(name))));
+        };
+        self.errno = Errno::None;
+        let d = match self.library[l].imp {
+            Imp::Core(c) => library::call_core(c, self, env)?,
+            Imp::Host(f) => f(self, env)?,
+        };
+        self.check_result(d);
+        let what = match self.errno {
+            Errno::None => return Ok(d),
+            Errno::Domain => "domain error",
+            Errno::Range => "range error",
+        };
+        let msg = format!("{}(): {what}", self.act_name(name));
+        self.warn(&msg);
+        Ok(0.0)
+    }
+
+    /// Number of arguments of the active call (calfunc.c `nargum`).
+    pub fn nargum(&self) -> i64 {
+        let Some(ci) = self.cur else { return 0 };
+        let a = &self.acts[ci as usize];
+        match a.fun {
+            None => i64::from(a.an.trailing_ones()),
+            Some(f) => match self.module.node(f) {
+                Node::Call { args, .. } => i64::from(args.len),
+                _ => 0,
+            },
+        }
+    }
+
+    /// Argument `n` (1-based) of the active call, computed in the caller's context at first use
+    /// (calfunc.c `argument`).
+    pub fn argument(&mut self, n: i64, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let Some(ci) = self.cur.map(|c| c as usize) else {
+            return Err(Fatal::runtime("Bad call to argument!"));
+        };
+        if n < 1 {
+            return Err(Fatal::runtime("Bad call to argument!"));
+        }
+        let k = usize::try_from(n - 1).unwrap_or(usize::MAX);
+        let a = &self.acts[ci];
+        if k < 64 && (a.an >> k) & 1 == 1 {
+            return Ok(a.vals[k]);
+        }
+        let (prev, fun, name) = (a.prev, a.fun, a.name);
+        let ep = fun.and_then(|f| match self.module.node(f) {
+            Node::Call { args, .. } => self.module.item(args, k),
+            _ => None,
+        });
+        let Some(ep) = ep else {
+            return Err(Fatal::runtime(format!("{}(): too few arguments", self.act_name(name))));
+        };
+        self.cur = prev;
+        self.depth -= 1;
+        let r = self.eval(ep, env);
+        self.cur = Some(u32::try_from(ci).expect("call index fits"));
+        self.depth += 1;
+        let v = r?;
+        if k < ALIST {
+            self.acts[ci].vals[k] = v;
+            self.acts[ci].an |= 1 << k;
+        }
+        Ok(v)
+    }
+
+    /// The function passed as parameter `n` of the active call, following parameters passed
+    /// on from enclosing calls (calfunc.c `eargf`).
+    fn eargf(&self, n: u32) -> Result<VarId, Fatal> {
+        let mut act = self.cur;
+        let mut n = n as usize;
+        while let Some(ai) = act {
+            if n == 0 {
+                break;
+            }
+            let a = &self.acts[ai as usize];
+            let bad = || Fatal::runtime(format!("{}(): argument not a function", self.act_name(a.name)));
+            let Some(fun) = a.fun else { return Err(bad()) };
+            let ep = match self.module.node(fun) {
+                Node::Call { args, .. } => self.module.item(args, n - 1),
+                _ => None,
+            };
+            let Some(ep) = ep else {
+                return Err(Fatal::runtime(format!("{}(): too few arguments", self.act_name(a.name))));
+            };
+            match self.module.node(ep) {
+                Node::Var(v) => return Ok(v),
+                Node::Arg(k) => n = k as usize,
+                _ => return Err(bad()),
+            }
+            act = a.prev;
+        }
+        Err(Fatal::runtime("Bad call to eargf!"))
+    }
+}

@@ -1,0 +1,244 @@
+//! rcalc's input: records from text or binary streams, and their columns (rcalc.c
+//! `getinputrec`, `chanvalue`, `l_in`).
+
+use super::{INBSIZ, Stop};
+use crate::calc::Fatal;
+use crate::cfmt;
+use crate::env::Env;
+use std::io::BufRead;
+
+/// Columns remembered per record (rcalc.c `MAXCOL`).
+const MAXCOL: usize = 32;
+
+/// C `isspace` in the C locale.
+pub fn isspace(c: u8) -> bool {
+    matches!(c, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
+}
+
+/// A byte stream with C's `fgets`, `fread` and `getc`.
+pub struct Input<'a> {
+    r: &'a mut dyn BufRead,
+}
+
+impl<'a> Input<'a> {
+    pub fn new(r: &'a mut dyn BufRead) -> Input<'a> {
+        Input { r }
+    }
+
+    /// `fgets(buf, INBSIZ, fp)`: up to `INBSIZ - 1` bytes, through the first newline.
+    pub fn fgets(&mut self, buf: &mut Vec<u8>) -> std::io::Result<bool> {
+        buf.clear();
+        loop {
+            let avail = match self.r.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if avail.is_empty() {
+                return Ok(!buf.is_empty());
+            }
+            let room = INBSIZ - 1 - buf.len();
+            let take = avail.iter().take(room).position(|&b| b == b'\n').map_or(avail.len().min(room), |i| i + 1);
+            let done = buf.len() + take == INBSIZ - 1 || avail[take - 1] == b'\n';
+            buf.extend_from_slice(&avail[..take]);
+            self.r.consume(take);
+            if done {
+                return Ok(true);
+            }
+        }
+    }
+
+    /// Reads exactly `buf.len()` bytes; `false` at the end of the stream (a partial record is
+    /// dropped, as `fread` of whole items drops it).
+    pub fn read_full(&mut self, buf: &mut [u8]) -> std::io::Result<bool> {
+        let mut got = 0;
+        while got < buf.len() {
+            match self.r.read(&mut buf[got..]) {
+                Ok(0) => return Ok(false),
+                Ok(n) => got += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(true)
+    }
+
+    /// `getc`: the next byte, or -1 at the end.
+    pub fn getc(&mut self) -> std::io::Result<i32> {
+        loop {
+            match self.r.fill_buf() {
+                Ok([]) => return Ok(-1),
+                Ok(b) => {
+                    let c = i32::from(b[0]);
+                    self.r.consume(1);
+                    return Ok(c);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+/// The current record and how to read its columns: rcalc's `Env`.
+#[derive(Debug)]
+pub struct RecordEnv {
+    pub noinput: bool,
+    /// An `-i` format is in use (then `$N` is an error).
+    pub has_inpfmt: bool,
+    /// `a`, `d`, `D`, `f` or `F`.
+    pub itype: u8,
+    pub nbicols: usize,
+    pub sepchar: u8,
+    pub blnkeq: bool,
+    buf: Vec<u8>,
+    colval: [f64; MAXCOL],
+    colflg: u64,
+}
+
+impl Default for RecordEnv {
+    fn default() -> RecordEnv {
+        RecordEnv {
+            noinput: false,
+            has_inpfmt: false,
+            itype: b'a',
+            nbicols: 0,
+            sepchar: b'\t',
+            blnkeq: true,
+            buf: Vec::new(),
+            colval: [0.0; MAXCOL],
+            colflg: 0,
+        }
+    }
+}
+
+impl RecordEnv {
+    /// Reads the next record; `false` at the end (rcalc.c `getinputrec`).
+    pub fn read_record(&mut self, inp: &mut Input<'_>) -> Result<bool, Stop> {
+        match self.itype {
+            b'd' | b'D' | b'f' | b'F' => {
+                let size = if matches!(self.itype, b'd' | b'D') { 8 } else { 4 };
+                self.buf.resize(size * self.nbicols, 0);
+                if !inp.read_full(&mut self.buf)? {
+                    return Ok(false);
+                }
+                if matches!(self.itype, b'D' | b'F') {
+                    self.buf.chunks_mut(size).for_each(<[u8]>::reverse);
+                }
+                Ok(true)
+            }
+            _ => {
+                let got = inp.fgets(&mut self.buf)?;
+                self.buf.push(0);
+                Ok(got)
+            }
+        }
+    }
+
+    /// A new record: forget the columns read so far.
+    pub fn new_record(&mut self) {
+        self.colflg = 0;
+    }
+
+    fn split_blanks(&self) -> bool {
+        self.blnkeq && isspace(self.sepchar)
+    }
+
+    /// `in(0)`: the number of fields of the record.
+    pub fn field_count(&self) -> f64 {
+        if self.noinput || self.has_inpfmt {
+            return 0.0;
+        }
+        if self.nbicols > 0 {
+            #[allow(clippy::cast_precision_loss)]
+            return self.nbicols as f64;
+        }
+        let b = &self.buf;
+        let (mut cp, mut n) = (0usize, 0u32);
+        while cp < b.len() && b[cp] != 0 {
+            if self.split_blanks() {
+                while cp < b.len() && isspace(b[cp]) {
+                    cp += 1;
+                }
+                n += u32::from(cp < b.len() && b[cp] != 0);
+                while cp < b.len() && b[cp] != 0 && !isspace(b[cp]) {
+                    cp += 1;
+                }
+            } else {
+                n += u32::from(b[cp] != b'\n');
+                while cp < b.len() && b[cp] != 0 {
+                    cp += 1;
+                    if b[cp - 1] == self.sepchar {
+                        break;
+                    }
+                }
+            }
+        }
+        f64::from(n)
+    }
+
+    /// The value of column `n` (rcalc.c `chanvalue`).
+    fn column(&mut self, n: i32) -> Result<f64, Fatal> {
+        if self.noinput || self.has_inpfmt {
+            return Err(Fatal::runtime("no column input"));
+        }
+        let Some(idx) = usize::try_from(n).ok().filter(|&k| k >= 1).map(|k| k - 1) else {
+            return Err(Fatal::runtime("illegal channel number"));
+        };
+        if self.nbicols > 0 {
+            if idx >= self.nbicols {
+                return Ok(0.0);
+            }
+            return Ok(if matches!(self.itype, b'd' | b'D') {
+                let b: [u8; 8] = self.buf[idx * 8..idx * 8 + 8].try_into().unwrap_or([0; 8]);
+                f64::from_ne_bytes(b)
+            } else {
+                let b: [u8; 4] = self.buf[idx * 4..idx * 4 + 4].try_into().unwrap_or([0; 4]);
+                f64::from(f32::from_ne_bytes(b))
+            });
+        }
+        if idx < MAXCOL && self.colflg & (1 << idx) != 0 {
+            return Ok(self.colval[idx]);
+        }
+        let whole = &self.buf;
+        let end = whole.iter().position(|&c| c == 0).unwrap_or(whole.len());
+        let b = &whole[..end];
+        let mut cp = 0usize;
+        for _ in 0..idx {
+            if self.split_blanks() {
+                while cp < b.len() && isspace(b[cp]) {
+                    cp += 1;
+                }
+                while cp < b.len() && !isspace(b[cp]) {
+                    cp += 1;
+                }
+            } else {
+                while cp < b.len() {
+                    cp += 1;
+                    if b[cp - 1] == self.sepchar {
+                        break;
+                    }
+                }
+            }
+        }
+        while cp < b.len() && isspace(b[cp]) {
+            cp += 1;
+        }
+        let v = cfmt::atof_terminated(&whole[cp..]);
+        if idx < MAXCOL {
+            self.colflg |= 1 << idx;
+            self.colval[idx] = v;
+        }
+        Ok(v)
+    }
+}
+
+impl Env for RecordEnv {
+    fn channel(&mut self, n: i32) -> Result<f64, Fatal> {
+        self.column(n)
+    }
+
+    fn as_any(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}

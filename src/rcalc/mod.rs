@@ -1,0 +1,432 @@
+//! `radcal rcalc`: Radiance's record calculator (src/cal/rcalc.c), option for option.
+//!
+//! Options are processed left to right, as rcalc does: each `-e`/`-f` is compiled when it is
+//! met, with the folding state of that moment (`-n` turns folding off from there on).
+
+mod format;
+mod input;
+
+use crate::ast::DefKind;
+use crate::calc::{Calc, ErrorMode, Fatal, Host};
+use crate::cfmt;
+use crate::diag;
+use crate::env::Env;
+use crate::library::{Imp, LibFn, c_int};
+use format::{InField, Lookahead, OutField, StrVars};
+use input::{Input, RecordEnv};
+use std::io::{BufRead, Write};
+use std::sync::{Arc, Mutex};
+
+/// Longest text record (rcalc.c `INBSIZ`).
+pub const INBSIZ: usize = 16384;
+
+const USAGE: &str = " [-b][-l][-n][-p|-P][-w][-u][-tS][-s svar=sval][-e expr][-f source][-i infmt][-o outfmt] [file]";
+
+/// Where diagnostics go: shared by the calculator's warnings and the tool's own messages.
+pub type Stderr = Arc<Mutex<dyn Write + Send>>;
+
+/// How the records are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Engine {
+    /// The interpreter (the reference).
+    #[default]
+    Interp,
+}
+
+/// Settings that are not rcalc options.
+#[derive(Debug, Clone, Default)]
+pub struct Settings {
+    pub mode: ErrorMode,
+    pub engine: Engine,
+    /// `RAYPATH`, for `-f` (colon-separated; `None` means rcalc's default).
+    pub raypath: Option<String>,
+    /// Program name used in messages (`rcalc`).
+    pub argv0: String,
+    /// Stack an evaluation may use (0: the library default); the CLI runs rcalc on a thread
+    /// with a large stack and sets this to match.
+    pub stack_budget: usize,
+}
+
+/// What the tool ran into.
+#[derive(Debug)]
+pub(crate) enum Stop {
+    /// A message already in Radiance's words; exit status 1.
+    Fatal(String),
+    Io(std::io::Error),
+}
+
+impl From<std::io::Error> for Stop {
+    fn from(e: std::io::Error) -> Stop {
+        Stop::Io(e)
+    }
+}
+
+/// The state of one rcalc run (the globals of rcalc.c).
+pub(crate) struct Rcalc {
+    pub calc: Calc,
+    pub env: RecordEnv,
+    pub igneol: bool,
+    /// 0: off, 1: `-p`, -1: `-P`.
+    pub passive: i32,
+    pub otype: u8,
+    pub incnt: i64,
+    pub outcnt: i64,
+    pub unbuff: bool,
+    pub inpfmt: Option<Vec<InField>>,
+    pub outfmt: Option<Vec<OutField>>,
+    pub svars: StrVars,
+    pub ipb: Lookahead,
+}
+
+/// Runs rcalc with `args` (without the program name); returns the exit status.
+pub fn run(
+    args: &[String],
+    settings: &Settings,
+    stdin: &mut dyn BufRead,
+    stdout: &mut dyn Write,
+    stderr: &Stderr,
+) -> i32 {
+    let mut r = Rcalc::new(settings, stderr);
+    let result = r.main(args, settings, stdin, stdout);
+    let _ = stdout.flush();
+    match result {
+        Ok(()) => 0,
+        Err(Stop::Fatal(msg)) => {
+            let mut e = stderr.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let _ = e.write_all(msg.as_bytes());
+            if !msg.ends_with('\n') {
+                let _ = e.write_all(b"\n");
+            }
+            1
+        }
+        Err(Stop::Io(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
+        Err(Stop::Io(e)) => {
+            let mut w = stderr.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let _ = writeln!(w, "{}: {e}", settings.argv0);
+            1
+        }
+    }
+}
+
+fn l_in(calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
+    let n = c_int(calc.argument(1, env)? + 0.5);
+    if n != 0 {
+        return env.channel(n);
+    }
+    let Some(rec) = env.as_any().downcast_mut::<RecordEnv>() else { return Ok(0.0) };
+    Ok(rec.field_count())
+}
+
+impl Rcalc {
+    fn new(settings: &Settings, stderr: &Stderr) -> Rcalc {
+        let mut calc = Calc::new(Host::Rcalc);
+        calc.mode = settings.mode;
+        if settings.stack_budget > 0 {
+            calc.stack_budget = settings.stack_budget;
+        }
+        let sink = Arc::clone(stderr);
+        calc.on_warning(move |m| {
+            let mut e = sink.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let _ = writeln!(e, "{m}");
+        });
+        calc.varset("PI", DefKind::Const, std::f64::consts::PI);
+        calc.set_library(LibFn { name: "in".into(), nargs: 1, constant: false, imp: Imp::Host(l_in) });
+        Rcalc {
+            calc,
+            env: RecordEnv::default(),
+            igneol: false,
+            passive: 0,
+            otype: b'a',
+            incnt: 0,
+            outcnt: 0,
+            unbuff: false,
+            inpfmt: None,
+            outfmt: None,
+            svars: StrVars::default(),
+            ipb: Lookahead::default(),
+        }
+    }
+
+    fn usage(argv0: &str) -> Stop {
+        Stop::Fatal(format!("Usage: {argv0}{USAGE}"))
+    }
+
+    /// rcalc.c `main`.
+    fn main(&mut self, args: &[String], s: &Settings, stdin: &mut dyn BufRead, out: &mut dyn Write) -> Result<(), Stop> {
+        let argv0 = s.argv0.as_str();
+        let mut i = 0;
+        let next = |i: &mut usize| -> Result<String, Stop> {
+            *i += 1;
+            args.get(*i).cloned().ok_or_else(|| Stop::Fatal(format!("{argv0}: option {} needs an argument", args[*i - 1])))
+        };
+        while i < args.len() && args[i].starts_with('-') {
+            let a = args[i].as_bytes();
+            match a.get(1).copied().unwrap_or(0) {
+                b'b' => self.env.blnkeq = !self.env.blnkeq,
+                b'l' => self.igneol = !self.igneol,
+                b'p' => self.passive = 1,
+                b'P' => self.passive = -1,
+                b't' => self.env.sepchar = a.get(2).copied().unwrap_or(0),
+                b's' => self.svars.preset(&next(&mut i)?),
+                b'f' => {
+                    let name = next(&mut i)?;
+                    let Some(path) = find_file(&name, s.raypath.as_deref()) else {
+                        return Err(Stop::Fatal(format!("{argv0}: cannot find file '{name}'")));
+                    };
+                    let text = std::fs::read(&path)
+                        .map_err(|_| Stop::Fatal(format!("{}: cannot open", path.display())))?;
+                    let text = String::from_utf8_lossy(&text).into_owned();
+                    let shown = path.display().to_string();
+                    self.compile(Some(&shown), &text)?;
+                }
+                b'e' => {
+                    let text = next(&mut i)?;
+                    self.compile(None, &text)?;
+                }
+                b'n' => {
+                    self.env.noinput = true;
+                    self.calc.features.rconst = false;
+                }
+                b'i' => match a.get(2).copied().unwrap_or(0) {
+                    0 => {
+                        self.env.itype = b'a';
+                        self.env.nbicols = 0;
+                        let spec = next(&mut i)?;
+                        self.read_format(&spec, false)?;
+                    }
+                    b'n' => self.incnt = atol(&next(&mut i)?),
+                    b'a' => {
+                        self.env.itype = b'a';
+                        self.env.nbicols = 0;
+                    }
+                    t @ (b'd' | b'D' | b'f' | b'F') => {
+                        self.env.itype = t;
+                        self.env.nbicols = if a.get(3).is_some_and(u8::is_ascii_digit) {
+                            usize::try_from(atol(&args[i][3..])).unwrap_or(0)
+                        } else {
+                            1
+                        };
+                        let size = if matches!(t, b'd' | b'D') { 8 } else { 4 };
+                        if self.env.nbicols.saturating_mul(size) > INBSIZ {
+                            return Err(Stop::Fatal(format!("{argv0}: too many input columns")));
+                        }
+                    }
+                    _ => return Err(Self::usage(argv0)),
+                },
+                b'o' => match a.get(2).copied().unwrap_or(0) {
+                    0 => {
+                        self.otype = b'a';
+                        let spec = next(&mut i)?;
+                        self.read_format(&spec, true)?;
+                    }
+                    b'n' => self.outcnt = atol(&next(&mut i)?),
+                    b'a' => self.otype = b'a',
+                    t @ (b'd' | b'D' | b'f' | b'F') => self.otype = t,
+                    _ => return Err(Self::usage(argv0)),
+                },
+                b'w' => self.calc.nowarn = !self.calc.nowarn,
+                b'u' => self.unbuff = !self.unbuff,
+                _ => return Err(Self::usage(argv0)),
+            }
+            i += 1;
+        }
+        if self.env.noinput {
+            if i < args.len() {
+                return Err(Stop::Fatal(format!("{argv0}: file argument(s) incompatible with -n")));
+            }
+            self.calc.advance();
+            return self.putout(out);
+        }
+        if self.passive != 0 && (self.inpfmt.is_none() || self.outfmt.is_none()) {
+            return Err(Stop::Fatal(format!("{argv0}: options -p and -P require -i and -o formats")));
+        }
+        if self.env.blnkeq {
+            self.nbsynch();
+        }
+        self.calc.optimize();
+        if i == args.len() {
+            self.execute(Input::new(stdin), out)?;
+        } else {
+            for name in &args[i..] {
+                let f = std::fs::File::open(name).map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
+                let mut r = std::io::BufReader::with_capacity(1 << 16, f);
+                self.execute(Input::new(&mut r), out)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Compiles one `-e` string or `-f` file.
+    fn compile(&mut self, name: Option<&str>, text: &str) -> Result<(), Stop> {
+        let r = self.calc.load(name, text, &mut self.env);
+        r.map_err(|f| self.fatal(f))
+    }
+
+    /// A fatal error in Radiance's words (syntax errors with their line and caret).
+    pub(crate) fn fatal(&self, f: Fatal) -> Stop {
+        match f.at {
+            Some((src, offset)) => match self.calc.source(src) {
+                Some(s) => {
+                    let name = (!s.name.is_empty()).then_some(s.name.as_str());
+                    Stop::Fatal(diag::radiance_syntax(name, &s.text, offset, &f.message))
+                }
+                None => Stop::Fatal(f.message),
+            },
+            None => Stop::Fatal(f.message),
+        }
+    }
+
+    /// rcalc.c `execute`: processes one input.
+    fn execute(&mut self, mut inp: Input<'_>, out: &mut dyn Write) -> Result<(), Stop> {
+        let conditional = self.calc.vardefined("cond");
+        let set_recno = self.calc.referenced("recno");
+        let set_outno = self.calc.referenced("outno");
+        if conditional == Some(DefKind::Const) {
+            return Err(Stop::Fatal("cond: defined as constant".into()));
+        }
+        if self.inpfmt.is_some() {
+            self.init_input(&mut inp);
+        }
+        let (mut nrecs, mut nout) = (0i64, 0i64);
+        loop {
+            let got = if self.inpfmt.is_some() { self.getrec(&mut inp, out)? } else { self.env.read_record(&mut inp)? };
+            if !got {
+                break;
+            }
+            nrecs += 1;
+            #[allow(clippy::cast_precision_loss)]
+            {
+                if set_recno {
+                    self.calc.varset("recno", DefKind::Var, nrecs as f64);
+                }
+                if set_outno {
+                    self.calc.varset("outno", DefKind::Var, (nout + 1) as f64);
+                }
+            }
+            self.env.new_record();
+            self.calc.advance();
+            let take = match conditional {
+                None => true,
+                Some(_) => {
+                    let v = self.calc.var_value("cond", &mut self.env);
+                    v.map_err(|f| self.fatal(f))? > 0.0
+                }
+            };
+            if take {
+                if self.inpfmt.is_some() {
+                    self.advinp(false, out)?;
+                }
+                self.putout(out)?;
+                nout += 1;
+            } else if self.inpfmt.is_some() {
+                self.advinp(true, out)?;
+            }
+            if (self.incnt != 0 && nrecs >= self.incnt) || (self.outcnt != 0 && nout >= self.outcnt) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// rcalc.c `putout`: one output record.
+    fn putout(&mut self, out: &mut dyn Write) -> Result<(), Stop> {
+        let mut colpos = 0i32;
+        if self.outfmt.is_some() {
+            self.putrec(out)?;
+        } else {
+            let sep = self.env.sepchar;
+            let otype = self.otype;
+            let mut err: Option<std::io::Error> = None;
+            let r = self.calc.chanout(&mut self.env, &mut |n, v| {
+                if err.is_some() {
+                    return;
+                }
+                let res = if otype == b'a' { put_text(out, &mut colpos, sep, n, v) } else { put_binary(out, &mut colpos, otype, n, v) };
+                if let Err(e) = res {
+                    err = Some(e);
+                }
+            });
+            if let Some(e) = err {
+                return Err(Stop::Io(e));
+            }
+            r.map_err(|f| self.fatal(f))?;
+        }
+        if colpos != 0 && self.otype == b'a' {
+            out.write_all(b"\n")?;
+        }
+        if self.unbuff {
+            out.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// rcalc.c `chanset`.
+fn put_text(out: &mut dyn Write, colpos: &mut i32, sep: u8, n: i32, v: f64) -> std::io::Result<()> {
+    if *colpos == 0 {
+        *colpos = 1;
+    }
+    while *colpos < n {
+        out.write_all(&[sep])?;
+        *colpos += 1;
+    }
+    out.write_all(cfmt::g9(v).as_bytes())
+}
+
+/// rcalc.c `bchanset`.
+fn put_binary(out: &mut dyn Write, colpos: &mut i32, otype: u8, n: i32, v: f64) -> std::io::Result<()> {
+    let wide = matches!(otype, b'd' | b'D');
+    loop {
+        *colpos += 1;
+        if *colpos >= n {
+            break;
+        }
+        out.write_all(if wide { &[0u8; 8][..] } else { &[0u8; 4][..] })?;
+    }
+    #[allow(clippy::cast_possible_truncation)]
+    let f = v as f32;
+    match otype {
+        b'd' => out.write_all(&v.to_ne_bytes()),
+        b'D' => out.write_all(&v.to_bits().swap_bytes().to_ne_bytes()),
+        b'f' => out.write_all(&f.to_ne_bytes()),
+        _ => out.write_all(&f.to_bits().swap_bytes().to_ne_bytes()),
+    }
+}
+
+/// C `atol`: optional blanks and sign, then digits.
+fn atol(s: &str) -> i64 {
+    let t = s.trim_start();
+    let (neg, t) = match t.as_bytes().first() {
+        Some(b'-') => (true, &t[1..]),
+        Some(b'+') => (false, &t[1..]),
+        _ => (false, t),
+    };
+    let mut n: i64 = 0;
+    for d in t.bytes().take_while(u8::is_ascii_digit) {
+        n = n.wrapping_mul(10).wrapping_add(i64::from(d - b'0'));
+    }
+    if neg { -n } else { n }
+}
+
+/// Radiance's `getpath` for `-f`: absolute names, and names starting with `.` or `~`, are used
+/// as they are; others are tried in each `RAYPATH` directory in turn (empty = current).
+pub fn find_file(name: &str, raypath: Option<&str>) -> Option<std::path::PathBuf> {
+    use std::path::{Path, PathBuf};
+    if let Some(rest) = name.strip_prefix('~') {
+        let home = std::env::var_os("HOME")?;
+        let p = PathBuf::from(home).join(rest.trim_start_matches('/'));
+        return p.is_file().then_some(p);
+    }
+    if name.starts_with('/') || name.starts_with('.') {
+        let p = PathBuf::from(name);
+        return p.is_file().then_some(p);
+    }
+    let path = raypath.unwrap_or(":/usr/local/lib/ray");
+    for dir in path.split(':') {
+        let p = if dir.is_empty() { Path::new(name).to_path_buf() } else { Path::new(dir).join(name) };
+        if p.is_file() {
+            return Some(p);
+        }
+    }
+    None
+}
