@@ -103,10 +103,17 @@ pub enum ExprKind {
     /// A name used as a value.
     Name(String),
     /// `f(a, ...)`: at least one argument.
-    Call { func: Ident, args: Vec<Expr> },
+    Call {
+        func: Ident,
+        args: Vec<Expr>,
+    },
     /// Unary minus (applies to a primary only: `-x^2` is `(-x)^2`).
     Neg(Box<Expr>),
-    Binary { op: BinOp, lhs: Box<Expr>, rhs: Box<Expr> },
+    Binary {
+        op: BinOp,
+        lhs: Box<Expr>,
+        rhs: Box<Expr>,
+    },
 }
 
 impl Expr {
@@ -127,8 +134,14 @@ impl Expr {
     /// Binding level for printing: 1 sums, 2 products, 3 powers, 4 unary, 5 primaries.
     fn level(&self) -> u8 {
         match &self.kind {
-            ExprKind::Binary { op: BinOp::Add | BinOp::Sub, .. } => 1,
-            ExprKind::Binary { op: BinOp::Mul | BinOp::Div, .. } => 2,
+            ExprKind::Binary {
+                op: BinOp::Add | BinOp::Sub,
+                ..
+            } => 1,
+            ExprKind::Binary {
+                op: BinOp::Mul | BinOp::Div,
+                ..
+            } => 2,
             ExprKind::Binary { op: BinOp::Pow, .. } => 3,
             ExprKind::Neg(_) => 4,
             _ => 5,
@@ -150,7 +163,11 @@ pub fn fmt_number(x: f64, f: &mut fmt::Formatter<'_>) -> fmt::Result {
 }
 
 fn paren(f: &mut fmt::Formatter<'_>, e: &Expr, wrap: bool) -> fmt::Result {
-    if wrap { write!(f, "({e})") } else { write!(f, "{e}") }
+    if wrap {
+        write!(f, "({e})")
+    } else {
+        write!(f, "{e}")
+    }
 }
 
 impl fmt::Display for Expr {
@@ -222,7 +239,14 @@ impl fmt::Display for Program {
 
 /// A binary node spanning `l..r` (used by the grammar).
 pub fn bin(op: BinOp, lhs: Expr, rhs: Expr, l: usize, r: usize) -> Expr {
-    Expr { kind: ExprKind::Binary { op, lhs: Box::new(lhs), rhs: Box::new(rhs) }, span: Span::new(l, r) }
+    Expr {
+        kind: ExprKind::Binary {
+            op,
+            lhs: Box::new(lhs),
+            rhs: Box::new(rhs),
+        },
+        span: Span::new(l, r),
+    }
 }
 
 impl Program {
@@ -234,7 +258,10 @@ impl Program {
                 Stmt::Def(d) => {
                     d.span = Span::default();
                     d.name.span = Span::default();
-                    d.params.iter_mut().flatten().for_each(|p| p.span = Span::default());
+                    d.params
+                        .iter_mut()
+                        .flatten()
+                        .for_each(|p| p.span = Span::default());
                     d.body.clear_spans();
                 }
                 Stmt::Chan(c) => {

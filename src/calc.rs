@@ -38,13 +38,37 @@ pub enum Host {
 
 impl Host {
     pub fn features(self) -> Features {
-        let all = Features { variables: true, functions: true, inchan: true, outchan: false, rconst: true, redefw: false };
+        let all = Features {
+            variables: true,
+            functions: true,
+            inchan: true,
+            outchan: false,
+            rconst: true,
+            redefw: false,
+        };
         match self {
-            Host::Rcalc => Features { outchan: true, ..all },
-            Host::Icalc => Features { rconst: false, ..all },
-            Host::Ev => Features { variables: false, inchan: false, rconst: false, ..all },
-            Host::Rtrace => Features { redefw: true, ..all },
-            Host::Pcomb => Features { inchan: false, ..all },
+            Host::Rcalc => Features {
+                outchan: true,
+                ..all
+            },
+            Host::Icalc => Features {
+                rconst: false,
+                ..all
+            },
+            Host::Ev => Features {
+                variables: false,
+                inchan: false,
+                rconst: false,
+                ..all
+            },
+            Host::Rtrace => Features {
+                redefw: true,
+                ..all
+            },
+            Host::Pcomb => Features {
+                inchan: false,
+                ..all
+            },
         }
     }
 }
@@ -79,11 +103,17 @@ pub struct Fatal {
 
 impl Fatal {
     pub fn runtime(message: impl Into<String>) -> Fatal {
-        Fatal { message: message.into(), at: None }
+        Fatal {
+            message: message.into(),
+            at: None,
+        }
     }
 
     pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
-        Fatal { message: message.into(), at: Some((source, offset)) }
+        Fatal {
+            message: message.into(),
+            at: Some((source, offset)),
+        }
     }
 }
 
@@ -160,7 +190,10 @@ pub struct Calc {
 
 impl std::fmt::Debug for Calc {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Calc").field("features", &self.features).field("context", &self.context).finish_non_exhaustive()
+        f.debug_struct("Calc")
+            .field("features", &self.features)
+            .field("context", &self.context)
+            .finish_non_exhaustive()
     }
 }
 
@@ -202,7 +235,10 @@ impl Calc {
 
     /// Adds or replaces a library function (calfunc.c `funset`).
     pub fn set_library(&mut self, f: LibFn) {
-        match self.library.binary_search_by(|l| l.name.as_str().cmp(&f.name)) {
+        match self
+            .library
+            .binary_search_by(|l| l.name.as_str().cmp(&f.name))
+        {
             Ok(i) => self.library[i] = f,
             Err(i) => self.library.insert(i, f),
         }
@@ -219,7 +255,9 @@ impl Calc {
     }
 
     pub fn lib_lookup(&self, name: &str) -> Option<usize> {
-        self.library.binary_search_by(|l| l.name.as_str().cmp(name)).ok()
+        self.library
+            .binary_search_by(|l| l.name.as_str().cmp(name))
+            .ok()
     }
 
     /// Loads a whole text (a file, or one `-e` string), statement by statement. Stops at the
@@ -227,7 +265,10 @@ impl Calc {
     pub fn load(&mut self, name: Option<&str>, text: &str, env: &mut dyn Env) -> Result<(), Fatal> {
         let parsed = parser::parse(text);
         let source = u32::try_from(self.module.sources.len()).expect("fewer than 2^32 sources");
-        self.module.sources.push(Source { name: name.unwrap_or("").to_owned(), text: text.to_owned() });
+        self.module.sources.push(Source {
+            name: name.unwrap_or("").to_owned(),
+            text: text.to_owned(),
+        });
         let stop = parsed.first_error().unwrap_or(usize::MAX);
         for stmt in &parsed.program.stmts {
             if stmt.span().end as usize > stop {
@@ -236,20 +277,36 @@ impl Calc {
             self.statement(stmt, Some(source), env)?;
         }
         match parsed.errors.first() {
-            Some(d) => Err(Fatal::syntax(d.message.clone(), Some(source), d.span.start as usize)),
+            Some(d) => Err(Fatal::syntax(
+                d.message.clone(),
+                Some(source),
+                d.span.start as usize,
+            )),
             None => Ok(()),
         }
     }
 
     /// Processes one statement (caldefn.c `egetstatement`).
-    pub fn statement(&mut self, stmt: &Stmt, source: Option<u32>, env: &mut dyn Env) -> Result<(), Fatal> {
+    pub fn statement(
+        &mut self,
+        stmt: &Stmt,
+        source: Option<u32>,
+        env: &mut dyn Env,
+    ) -> Result<(), Fatal> {
         match stmt {
             Stmt::Chan(c) => {
                 if !self.features.outchan {
-                    return Err(Fatal::syntax("illegal variable name", source, c.span.start as usize));
+                    return Err(Fatal::syntax(
+                        "illegal variable name",
+                        source,
+                        c.span.start as usize,
+                    ));
                 }
                 let body = self.lower_expr(&c.body, None, source, env)?;
-                let origin = Origin { source, span: c.span };
+                let origin = Origin {
+                    source,
+                    span: c.span,
+                };
                 if self.optimized {
                     self.optimize_node(body);
                 }
@@ -280,20 +337,20 @@ impl Calc {
     /// Stores a lowered definition, with calcomp's warnings and stacking rules.
     fn push_definition(&mut self, def: crate::ir::Def) {
         let qname = def.name.clone();
-        if self.features.redefw || self.features.rconst {
-            if let Some(v) = self.module.lookup_exact(&qname) {
-                match self.module.top(v) {
-                    Some(top) if !self.same_definition(&def, top) => {
-                        if self.module.def(top).kind == DefKind::Const {
-                            self.warn(&format!("{qname}: constant redefined"));
-                        } else if self.features.redefw {
-                            self.warn(&format!("{qname}: redefined"));
-                        }
+        if (self.features.redefw || self.features.rconst)
+            && let Some(v) = self.module.lookup_exact(&qname)
+        {
+            match self.module.top(v) {
+                Some(top) if !self.same_definition(&def, top) => {
+                    if self.module.def(top).kind == DefKind::Const {
+                        self.warn(&format!("{qname}: constant redefined"));
+                    } else if self.features.redefw {
+                        self.warn(&format!("{qname}: redefined"));
                     }
-                    _ => {
-                        if def.is_func() && self.module.slot(v).lib.is_some() {
-                            self.warn(&format!("{qname}: definition hides library function"));
-                        }
+                }
+                _ => {
+                    if def.is_func() && self.module.slot(v).lib.is_some() {
+                        self.warn(&format!("{qname}: definition hides library function"));
                     }
                 }
             }
@@ -316,7 +373,11 @@ impl Calc {
         use crate::ir::{Callee, Node};
         let m = &self.module;
         let lists = |x: crate::ir::List, y: crate::ir::List| {
-            x.len == y.len && m.items(x).iter().zip(m.items(y)).all(|(&p, &q)| self.same_tree(p, q))
+            x.len == y.len
+                && m.items(x)
+                    .iter()
+                    .zip(m.items(y))
+                    .all(|(&p, &q)| self.same_tree(p, q))
         };
         match (m.node(a), m.node(b)) {
             (Node::Num(x), Node::Num(y)) => {
@@ -324,7 +385,7 @@ impl Calc {
                     return x == 0.0;
                 }
                 let d = x / y;
-                !(d > 1.000_000_000_001 || d < 0.999_999_999_999)
+                (0.999_999_999_999..=1.000_000_000_001).contains(&d) || d.is_nan()
             }
             (Node::Var(x), Node::Var(y)) => x == y,
             (Node::Chan(x), Node::Chan(y)) => x == y,
@@ -339,9 +400,9 @@ impl Calc {
             }
             (Node::Neg(x), Node::Neg(y)) => self.same_tree(x, y),
             (Node::Sum(x), Node::Sum(y)) | (Node::Prod(x), Node::Prod(y)) => lists(x, y),
-            (Node::Sub(p, q), Node::Sub(r, s)) | (Node::Div(p, q), Node::Div(r, s)) | (Node::Pow(p, q), Node::Pow(r, s)) => {
-                self.same_tree(p, r) && self.same_tree(q, s)
-            }
+            (Node::Sub(p, q), Node::Sub(r, s))
+            | (Node::Div(p, q), Node::Div(r, s))
+            | (Node::Pow(p, q), Node::Pow(r, s)) => self.same_tree(p, r) && self.same_tree(q, s),
             _ => false,
         }
     }
@@ -358,7 +419,9 @@ impl Calc {
 
     /// Pops `=` definitions (`only_vars`, caldefn.c `dclear`) or all of them (`dremove`).
     pub(crate) fn remove_definitions(&mut self, qname: &str, only_vars: bool) {
-        let Some(v) = self.module.lookup_exact(qname) else { return };
+        let Some(v) = self.module.lookup_exact(qname) else {
+            return;
+        };
         while let Some(top) = self.module.top(v) {
             if only_vars && self.module.def(top).kind != DefKind::Var {
                 break;
@@ -387,26 +450,39 @@ impl Calc {
     /// Sets a variable to a number (caldefn.c `varset`), as hosts do for `recno` and `PI`.
     pub fn varset(&mut self, name: &str, kind: DefKind, value: f64) {
         let qname = self.qualname(name, 0).unwrap_or_else(|| name.to_owned());
-        if let Some(v) = self.module.lookup_exact(&qname) {
-            if let Some(top) = self.module.top(v) {
-                let d = self.module.def(top);
-                let body = d.body;
-                if d.kind == DefKind::Var && !d.is_func() {
-                    if let crate::ir::Node::Num(_) = self.module.node(body) {
-                        self.module.nodes[body.0 as usize] = crate::ir::Node::Num(value);
-                        self.module.defs[top.0 as usize].kind = kind;
-                        return;
-                    }
-                }
-                let was_const = d.kind == DefKind::Const;
-                if self.features.redefw || (was_const && self.features.rconst) {
-                    let what = if was_const { "reset constant" } else { "reset expression" };
-                    self.warn(&format!("{qname}: {what}"));
-                }
+        if let Some(v) = self.module.lookup_exact(&qname)
+            && let Some(top) = self.module.top(v)
+        {
+            let d = self.module.def(top);
+            let body = d.body;
+            if d.kind == DefKind::Var
+                && !d.is_func()
+                && matches!(self.module.node(body), crate::ir::Node::Num(_))
+            {
+                self.module.nodes[body.0 as usize] = crate::ir::Node::Num(value);
+                self.module.defs[top.0 as usize].kind = kind;
+                return;
+            }
+            let was_const = d.kind == DefKind::Const;
+            if self.features.redefw || (was_const && self.features.rconst) {
+                let what = if was_const {
+                    "reset constant"
+                } else {
+                    "reset expression"
+                };
+                self.warn(&format!("{qname}: {what}"));
             }
         }
-        let body = self.module.add(crate::ir::Node::Num(value), Span::UNDEFINED);
-        let def = crate::ir::Def { name: qname.clone(), kind, lhs: Lhs::Var, body, origin: Origin::default() };
+        let body = self
+            .module
+            .add(crate::ir::Node::Num(value), Span::UNDEFINED);
+        let def = crate::ir::Def {
+            name: qname.clone(),
+            kind,
+            lhs: Lhs::Var,
+            body,
+            origin: Origin::default(),
+        };
         self.remove_definitions(&qname, kind == DefKind::Var);
         self.push_def(&qname, def);
     }
@@ -430,12 +506,17 @@ impl Calc {
 
     /// Parses one expression (an rcalc `-o` field) in the current state, rewrites included.
     pub fn compile_expr(&mut self, text: &str, env: &mut dyn Env) -> Result<NodeId, Fatal> {
-        let e = parser::parse_expr(text).map_err(|d| Fatal::syntax(d.message, None, d.span.start as usize))?;
+        let e = parser::parse_expr(text)
+            .map_err(|d| Fatal::syntax(d.message, None, d.span.start as usize))?;
         self.lower_expr(&e, None, None, env)
     }
 
     /// Evaluates the output channels in increasing order, handing each `(N, value)` to `out`.
-    pub fn chanout(&mut self, env: &mut dyn Env, out: &mut dyn FnMut(i32, f64)) -> Result<(), Fatal> {
+    pub fn chanout(
+        &mut self,
+        env: &mut dyn Env,
+        out: &mut dyn FnMut(i32, f64),
+    ) -> Result<(), Fatal> {
         for i in 0..self.module.outputs.len() {
             let o = self.module.outputs[i];
             let v = self.eval_top(o.body, env)?;

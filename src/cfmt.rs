@@ -16,7 +16,9 @@ pub fn format(fmt: &CStr, v: f64) -> String {
         // SAFETY: `buf` is writable for `buf.len()` bytes and `fmt` is a NUL-terminated format
         // with one double conversion, which is what we pass.
         let n = unsafe { snprintf(buf.as_mut_ptr().cast(), buf.len(), fmt.as_ptr(), v) };
-        let Ok(n) = usize::try_from(n) else { return String::new() };
+        let Ok(n) = usize::try_from(n) else {
+            return String::new();
+        };
         if n < buf.len() {
             buf.truncate(n);
             return String::from_utf8_lossy(&buf).into_owned();
@@ -43,7 +45,9 @@ pub fn format_str(fmt: &str, v: f64) -> String {
 pub fn atof(bytes: &[u8]) -> f64 {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     let take = bytes[..end].iter().take(512).copied().collect::<Vec<u8>>();
-    let Ok(c) = CString::new(take) else { return 0.0 };
+    let Ok(c) = CString::new(take) else {
+        return 0.0;
+    };
     // SAFETY: `c` is NUL-terminated; a null end pointer is allowed.
     unsafe { strtod(c.as_ptr(), std::ptr::null_mut()) }
 }

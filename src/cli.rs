@@ -13,7 +13,11 @@ use std::sync::{Arc, Mutex};
 const STACK: usize = 1 << 30;
 
 #[derive(Parser, Debug)]
-#[command(name = "radcal", version, about = "Radiance's .cal language: rcalc, lint, and BTDF model fitting")]
+#[command(
+    name = "radcal",
+    version,
+    about = "Radiance's .cal language: rcalc, lint, and BTDF model fitting"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -65,7 +69,10 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
         stack_budget: STACK - (8 << 20),
         ..rcalc::Settings::default()
     };
-    let files_start = args.iter().position(|a| !a.starts_with('-')).unwrap_or(args.len());
+    let files_start = args
+        .iter()
+        .position(|a| !a.starts_with('-'))
+        .unwrap_or(args.len());
     let before = args.len();
     let mut k = 0;
     args.retain(|a| {
@@ -89,7 +96,9 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
 
 fn lint_main(syntax_only: bool, files: &[std::path::PathBuf]) -> ExitCode {
     if !syntax_only {
-        eprintln!("radcal lint: only --syntax-only is available so far (the semantic rules are in progress)");
+        eprintln!(
+            "radcal lint: only --syntax-only is available so far (the semantic rules are in progress)"
+        );
         return ExitCode::from(2);
     }
     let mut status = 0u8;

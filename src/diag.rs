@@ -50,7 +50,10 @@ impl Diagnostic {
     }
 
     pub fn warning(code: &'static str, message: impl Into<String>, span: Span) -> Diagnostic {
-        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, message, span) }
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, message, span)
+        }
     }
 
     pub fn with_label(mut self, span: Span, text: impl Into<String>) -> Diagnostic {
@@ -67,11 +70,19 @@ impl Diagnostic {
     pub fn render(&self, name: &str, source: &str) -> String {
         let file = SimpleFile::new(name, source);
         let clip = |s: Span| {
-            let r = if s.is_defined() { s.range() } else { source.len()..source.len() };
+            let r = if s.is_defined() {
+                s.range()
+            } else {
+                source.len()..source.len()
+            };
             r.start.min(source.len())..r.end.min(source.len())
         };
         let mut labels = vec![cs::Label::primary((), clip(self.span))];
-        labels.extend(self.labels.iter().map(|(s, t)| cs::Label::secondary((), clip(*s)).with_message(t)));
+        labels.extend(
+            self.labels
+                .iter()
+                .map(|(s, t)| cs::Label::secondary((), clip(*s)).with_message(t)),
+        );
         let d = match self.severity {
             Severity::Error => cs::Diagnostic::error(),
             Severity::Warning => cs::Diagnostic::warning(),
@@ -81,7 +92,8 @@ impl Diagnostic {
         .with_labels(labels)
         .with_notes(self.notes.clone());
         let config = term::Config::default();
-        term::emit_into_string(&config, &file, &d).unwrap_or_else(|_| format!("{name}: {}\n", self.message))
+        term::emit_into_string(&config, &file, &d)
+            .unwrap_or_else(|_| format!("{name}: {}\n", self.message))
     }
 
     /// 1-based line and column of the start and of the end of the span.
@@ -89,7 +101,10 @@ impl Diagnostic {
         if !self.span.is_defined() {
             return ((1, 1), (1, 1));
         }
-        (index.line_col(self.span.start as usize), index.line_col(self.span.end as usize))
+        (
+            index.line_col(self.span.start as usize),
+            index.line_col(self.span.end as usize),
+        )
     }
 }
 
@@ -98,7 +113,11 @@ impl Diagnostic {
 pub fn radiance_syntax(name: Option<&str>, source: &str, offset: usize, message: &str) -> String {
     let index = LineIndex::new(source);
     // At the end of the text Radiance's scanner stays on the last character read.
-    let offset = if offset >= source.len() { source.len().saturating_sub(1) } else { offset };
+    let offset = if offset >= source.len() {
+        source.len().saturating_sub(1)
+    } else {
+        offset
+    };
     let (line, col) = index.line_col(offset);
     let text = &source[index.line_range(source, line)];
     let text = text.strip_suffix('\r').unwrap_or(text);

@@ -35,7 +35,11 @@ impl Env for Channels {
         if n < 1 {
             return Err(Fatal::runtime("illegal channel number"));
         }
-        Ok(usize::try_from(n - 1).ok().and_then(|i| self.0.get(i)).copied().unwrap_or(0.0))
+        Ok(usize::try_from(n - 1)
+            .ok()
+            .and_then(|i| self.0.get(i))
+            .copied()
+            .unwrap_or(0.0))
     }
 
     fn as_any(&mut self) -> &mut dyn Any {

@@ -6,7 +6,7 @@
 //! (the first ten); library calls and `^` clear the error flag first and check it after.
 
 use crate::ast::DefKind;
-use crate::calc::{ALIST, Act, ActName, Calc, ErrorMode, Errno, FROZEN, Fatal, MAX_DEPTH};
+use crate::calc::{ALIST, Act, ActName, Calc, Errno, ErrorMode, FROZEN, Fatal, MAX_DEPTH};
 use crate::env::Env;
 use crate::ir::{Callee, DefId, Node, NodeId, VarId};
 use crate::library::{self, Imp, libm};
@@ -70,7 +70,9 @@ impl Calc {
     /// Calls the function `fname` with values (calfunc.c `funvalue`), as a host does.
     pub fn funvalue(&mut self, fname: &str, args: &[f64], env: &mut dyn Env) -> Result<f64, Fatal> {
         if args.len() > ALIST {
-            return Err(Fatal::runtime(format!("{fname}(): more than {ALIST} arguments from the host")));
+            return Err(Fatal::runtime(format!(
+                "{fname}(): more than {ALIST} arguments from the host"
+            )));
         }
         let slot = self.lookup(fname);
         let lib = slot.map_or_else(|| self.lib_lookup(fname), |v| self.module.slot(v).lib);
@@ -86,15 +88,25 @@ impl Calc {
             self.stack_base = stack_pointer();
         }
         let an = (1u64 << args.len()) - 1;
-        let r = self.push_act(Act { name, prev: self.cur, vals, an, fun: None }).and_then(|()| {
-            let body = slot.and_then(|v| self.func_def(v)).map(|d| self.module.def(d).body);
-            let r = match body {
-                Some(b) => self.eval(b, env),
-                None => self.libfunc(name, lib, env),
-            };
-            self.pop_act();
-            r
-        });
+        let r = self
+            .push_act(Act {
+                name,
+                prev: self.cur,
+                vals,
+                an,
+                fun: None,
+            })
+            .and_then(|()| {
+                let body = slot
+                    .and_then(|v| self.func_def(v))
+                    .map(|d| self.module.def(d).body);
+                let r = match body {
+                    Some(b) => self.eval(b, env),
+                    None => self.libfunc(name, lib, env),
+                };
+                self.pop_act();
+                r
+            });
         if outermost {
             self.stack_base = 0;
         }
@@ -183,7 +195,10 @@ impl Calc {
     fn slot_value(&mut self, v: VarId, env: &mut dyn Env) -> Result<f64, Fatal> {
         match self.module.top(v) {
             Some(d) if !self.module.def(d).is_func() => self.def_value(d, env),
-            _ => Err(Fatal::runtime(format!("{}: undefined variable", self.module.slot(v).name))),
+            _ => Err(Fatal::runtime(format!(
+                "{}: undefined variable",
+                self.module.slot(v).name
+            ))),
         }
     }
 
@@ -195,13 +210,20 @@ impl Calc {
             return Ok(x);
         }
         if self.features.rconst && kind == DefKind::Const {
-            let msg = format!("{}: assigned non-constant value", self.module.defs[d.0 as usize].name);
+            let msg = format!(
+                "{}: assigned non-constant value",
+                self.module.defs[d.0 as usize].name
+            );
             self.warn(&msg);
         }
         let m = self.memo[d.0 as usize];
         if m.tick < FROZEN && (m.tick == 0 || m.tick != self.tick) {
             self.check_stack(|| self.module.defs[d.0 as usize].name.clone())?;
-            self.memo[d.0 as usize].tick = if kind == DefKind::Const { FROZEN } else { self.tick };
+            self.memo[d.0 as usize].tick = if kind == DefKind::Const {
+                FROZEN
+            } else {
+                self.tick
+            };
             let v = self.eval(body, env)?;
             self.memo[d.0 as usize].value = v;
             Ok(v)
@@ -220,7 +242,11 @@ impl Calc {
         self.cur = Some(u32::try_from(self.acts.len() - 1).expect("fewer than 2^32 calls"));
         self.depth += 1;
         if self.depth >= self.next_dreport {
-            let msg = format!("{}(): depth level at {}", self.act_name(act.name), self.depth);
+            let msg = format!(
+                "{}(): depth level at {}",
+                self.act_name(act.name),
+                self.depth
+            );
             self.warn(&msg);
             self.next_dreport *= 10;
         }
@@ -247,7 +273,13 @@ impl Calc {
             Callee::Var(v) => v,
             Callee::Arg(k) => self.eargf(k)?,
         };
-        let act = Act { name: ActName::Slot(v), prev: self.cur, vals: [0.0; ALIST], an: 0, fun: Some(node) };
+        let act = Act {
+            name: ActName::Slot(v),
+            prev: self.cur,
+            vals: [0.0; ALIST],
+            an: 0,
+            fun: Some(node),
+        };
         self.push_act(act)?;
         let r = match self.func_def(v) {
             Some(d) => self.eval(self.module.def(d).body, env),
@@ -257,9 +289,17 @@ impl Calc {
         r
     }
 
-    fn libfunc(&mut self, name: ActName, lib: Option<usize>, env: &mut dyn Env) -> Result<f64, Fatal> {
+    fn libfunc(
+        &mut self,
+        name: ActName,
+        lib: Option<usize>,
+        env: &mut dyn Env,
+    ) -> Result<f64, Fatal> {
         let Some(l) = lib else {
-            return Err(Fatal::runtime(format!("{}(): undefined function", self.act_name(name))));
+            return Err(Fatal::runtime(format!(
+                "{}(): undefined function",
+                self.act_name(name)
+            )));
         };
         self.errno = Errno::None;
         let d = match self.library[l].imp {
@@ -310,7 +350,10 @@ impl Calc {
             _ => None,
         });
         let Some(ep) = ep else {
-            return Err(Fatal::runtime(format!("{}(): too few arguments", self.act_name(name))));
+            return Err(Fatal::runtime(format!(
+                "{}(): too few arguments",
+                self.act_name(name)
+            )));
         };
         self.cur = prev;
         self.depth -= 1;
@@ -335,14 +378,22 @@ impl Calc {
                 break;
             }
             let a = &self.acts[ai as usize];
-            let bad = || Fatal::runtime(format!("{}(): argument not a function", self.act_name(a.name)));
+            let bad = || {
+                Fatal::runtime(format!(
+                    "{}(): argument not a function",
+                    self.act_name(a.name)
+                ))
+            };
             let Some(fun) = a.fun else { return Err(bad()) };
             let ep = match self.module.node(fun) {
                 Node::Call { args, .. } => self.module.item(args, n - 1),
                 _ => None,
             };
             let Some(ep) = ep else {
-                return Err(Fatal::runtime(format!("{}(): too few arguments", self.act_name(a.name))));
+                return Err(Fatal::runtime(format!(
+                    "{}(): too few arguments",
+                    self.act_name(a.name)
+                )));
             };
             match self.module.node(ep) {
                 Node::Var(v) => return Ok(v),

@@ -48,7 +48,10 @@ pub enum Node {
     /// Parameter `k` (1-based) of the function whose body this is.
     Arg(u32),
     /// A call; `args` are lazy and evaluated at most once each.
-    Call { func: Callee, args: List },
+    Call {
+        func: Callee,
+        args: List,
+    },
     Neg(NodeId),
     /// `s = 0; s += k1; s += k2; ...`
     Sum(List),
@@ -150,7 +153,10 @@ impl Module {
     pub fn list(&mut self, items: &[NodeId]) -> List {
         let start = u32::try_from(self.lists.len()).expect("fewer than 2^32 list items");
         self.lists.extend_from_slice(items);
-        List { start, len: u32::try_from(items.len()).expect("short list") }
+        List {
+            start,
+            len: u32::try_from(items.len()).expect("short list"),
+        }
     }
 
     pub fn items(&self, l: List) -> &[NodeId] {
@@ -187,13 +193,20 @@ impl Module {
 
     /// The slot of a live qualified name, exactly as written.
     pub fn lookup_exact(&self, qname: &str) -> Option<VarId> {
-        self.by_name.get(qname).copied().filter(|v| self.slot(*v).links > 0)
+        self.by_name
+            .get(qname)
+            .copied()
+            .filter(|v| self.slot(*v).links > 0)
     }
 
     /// Calls `f` for every slot referenced inside the tree at `id`.
     pub fn for_each_ref(&self, id: NodeId, f: &mut impl FnMut(VarId)) {
         match self.node(id) {
-            Node::Var(v) | Node::Call { func: Callee::Var(v), .. } => f(v),
+            Node::Var(v)
+            | Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => f(v),
             _ => {}
         }
         for k in self.kids(id) {
@@ -204,10 +217,16 @@ impl Module {
     /// Prints a node as `.cal` source (fully parenthesised where the tree is not n-ary).
     pub fn show(&self, id: NodeId) -> String {
         let join = |me: &Module, l: List, sep: &str| {
-            me.items(l).iter().map(|&k| me.show(k)).collect::<Vec<_>>().join(sep)
+            me.items(l)
+                .iter()
+                .map(|&k| me.show(k))
+                .collect::<Vec<_>>()
+                .join(sep)
         };
         match self.node(id) {
-            Node::Num(x) if x < 0.0 || (x == 0.0 && x.is_sign_negative()) => format!("({})", num(x)),
+            Node::Num(x) if x < 0.0 || (x == 0.0 && x.is_sign_negative()) => {
+                format!("({})", num(x))
+            }
             Node::Num(x) => num(x),
             Node::Chan(n) => format!("${n}"),
             Node::Var(v) => self.slot(v).name.clone(),

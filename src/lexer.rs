@@ -172,7 +172,10 @@ fn number(lex: &mut logos::Lexer<Tok>) -> Result<f64, LexErrorKind> {
     let rest = lex.remainder().as_bytes();
     if matches!(rest.first(), Some(b'e' | b'E')) {
         let sign = usize::from(matches!(rest.get(1), Some(b'+' | b'-')));
-        let digits = rest[1 + sign..].iter().take_while(|c| c.is_ascii_digit()).count();
+        let digits = rest[1 + sign..]
+            .iter()
+            .take_while(|c| c.is_ascii_digit())
+            .count();
         if digits == 0 {
             lex.bump(1 + sign);
             return Err(LexErrorKind::MissingExponent);
@@ -185,7 +188,11 @@ fn number(lex: &mut logos::Lexer<Tok>) -> Result<f64, LexErrorKind> {
 /// C `atof` on a string of the number grammar above (correctly rounded, like glibc's).
 pub fn atof(text: &str) -> f64 {
     let t = text.strip_suffix('.').unwrap_or(text);
-    let t = if t.starts_with('.') { format!("0{t}") } else { t.to_owned() };
+    let t = if t.starts_with('.') {
+        format!("0{t}")
+    } else {
+        t.to_owned()
+    };
     let t = t.replace(".e", ".0e").replace(".E", ".0E");
     t.parse().unwrap_or(0.0)
 }
@@ -205,7 +212,10 @@ pub fn tokens(src: &str) -> (Vec<(usize, Tok, usize)>, Vec<LexError>) {
         let tok = match res {
             Ok(t) => t,
             Err(kind) => {
-                errors.push(LexError { kind, span: Span::from(range.clone()) });
+                errors.push(LexError {
+                    kind,
+                    span: Span::from(range.clone()),
+                });
                 Tok::Bad(kind)
             }
         };
@@ -240,7 +250,10 @@ mod tests {
 
     #[test]
     fn nested_comments_and_channels() {
-        assert_eq!(toks("1{a{b}c}+ $ 12 $"), vec![Tok::Num(1.0), Tok::Plus, Tok::Chan(12), Tok::Chan(0)]);
+        assert_eq!(
+            toks("1{a{b}c}+ $ 12 $"),
+            vec![Tok::Num(1.0), Tok::Plus, Tok::Chan(12), Tok::Chan(0)]
+        );
     }
 
     #[test]

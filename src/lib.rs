@@ -1,8 +1,8 @@
 //! radcal: Radiance's `.cal` language, interpreted and compiled, for fitting measured BTDFs.
 pub mod ast;
 pub mod calc;
-pub mod cli;
 pub mod cfmt;
+pub mod cli;
 pub mod diag;
 pub mod env;
 mod eval;

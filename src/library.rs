@@ -4,6 +4,9 @@
 //! goes to the C library's own `sin`, `exp`, `pow`, ... so that results are the bits Radiance
 //! gets on the same machine.
 
+// NaN must go the way Radiance's builds send it, so negated comparisons are deliberate here.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::calc::{Calc, ErrorMode, Fatal};
 use crate::env::Env;
 
@@ -105,11 +108,17 @@ pub fn core() -> Vec<LibFn> {
     ];
     table
         .iter()
-        .map(|&(name, nargs, c)| LibFn { name: name.to_owned(), nargs, constant: true, imp: Imp::Core(c) })
+        .map(|&(name, nargs, c)| LibFn {
+            name: name.to_owned(),
+            nargs,
+            constant: true,
+            imp: Imp::Core(c),
+        })
         .collect()
 }
 
 /// calfunc.c's `l_rand`: a deterministic hash of `x` into [0, 1).
+#[allow(clippy::approx_constant)] // calfunc.c's own digits, not `E`
 pub fn rand(x: f64) -> f64 {
     let mut x = x;
     x *= 1.0 / (1.0 + x * x) + 2.71828182845904;
@@ -143,7 +152,11 @@ pub fn fast_ceil(x: f64) -> f64 {
 /// `INT_MIN`.
 #[allow(clippy::cast_possible_truncation)]
 pub fn c_int(x: f64) -> i32 {
-    if x > -2_147_483_649.0 && x < 2_147_483_648.0 { x as i32 } else { i32::MIN }
+    if x > -2_147_483_649.0 && x < 2_147_483_648.0 {
+        x as i32
+    } else {
+        i32::MIN
+    }
 }
 
 /// Runs a core function, reading its arguments lazily through the calculator.

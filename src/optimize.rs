@@ -79,6 +79,10 @@ impl Calc {
             return;
         }
         let list = self.module.list(&kids);
-        self.module.nodes[id.0 as usize] = if sum { Node::Sum(list) } else { Node::Prod(list) };
+        self.module.nodes[id.0 as usize] = if sum {
+            Node::Sum(list)
+        } else {
+            Node::Prod(list)
+        };
     }
 }

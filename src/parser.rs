@@ -31,7 +31,8 @@ impl Parsed {
 pub fn parse(src: &str) -> Parsed {
     let (toks, lex_errors) = lexer::tokens(src);
     let mut recovered = Vec::new();
-    let result = grammar::ProgramParser::new().parse(&mut recovered, toks.into_iter().map(Ok::<_, LexErrorKind>));
+    let result = grammar::ProgramParser::new()
+        .parse(&mut recovered, toks.into_iter().map(Ok::<_, LexErrorKind>));
     let mut errors: Vec<Diagnostic> = lex_errors
         .iter()
         .map(|e| Diagnostic::error(SYNTAX, e.kind.message(), e.span))
@@ -43,10 +44,17 @@ pub fn parse(src: &str) -> Parsed {
             Vec::new()
         }
     };
-    errors.extend(recovered.into_iter().filter_map(|r: ErrorRecovery<usize, Tok, LexErrorKind>| convert(src, r.error)));
+    errors.extend(
+        recovered
+            .into_iter()
+            .filter_map(|r: ErrorRecovery<usize, Tok, LexErrorKind>| convert(src, r.error)),
+    );
     errors.sort_by_key(|d| d.span.start);
     errors.dedup_by_key(|d| d.span.start);
-    Parsed { program: Program { stmts }, errors }
+    Parsed {
+        program: Program { stmts },
+        errors,
+    }
 }
 
 /// Parses one expression (an rcalc `-o` field, a scene-file argument), which must end the text.
@@ -59,19 +67,32 @@ pub fn parse_expr(src: &str) -> Result<Expr, Diagnostic> {
     grammar::ExprParser::new()
         .parse(&mut recovered, toks.into_iter().map(Ok::<_, LexErrorKind>))
         .map_err(|e| {
-            convert(src, e).unwrap_or_else(|| Diagnostic::error(SYNTAX, "unexpected character", Span::new(0, 0)))
+            convert(src, e).unwrap_or_else(|| {
+                Diagnostic::error(SYNTAX, "unexpected character", Span::new(0, 0))
+            })
         })
 }
 
 /// Turns a parser error into Radiance's message; `None` for a token the lexer already reported.
 fn convert(src: &str, e: ParseError<usize, Tok, LexErrorKind>) -> Option<Diagnostic> {
     let (span, expected) = match e {
-        ParseError::UnrecognizedToken { token: (_, Tok::Bad(_), _), .. } => return None,
-        ParseError::UnrecognizedToken { token: (l, _, r), expected } => (Span::new(l, r), expected),
-        ParseError::UnrecognizedEof { location, expected } => (Span::new(location, location), expected),
+        ParseError::UnrecognizedToken {
+            token: (_, Tok::Bad(_), _),
+            ..
+        } => return None,
+        ParseError::UnrecognizedToken {
+            token: (l, _, r),
+            expected,
+        } => (Span::new(l, r), expected),
+        ParseError::UnrecognizedEof { location, expected } => {
+            (Span::new(location, location), expected)
+        }
         ParseError::ExtraToken { token: (l, _, r) } => (Span::new(l, r), Vec::new()),
         ParseError::InvalidToken { location } => (Span::new(location, location + 1), Vec::new()),
-        ParseError::User { error } => (Span::new(src.len(), src.len()), vec![error.message().to_owned()]),
+        ParseError::User { error } => (
+            Span::new(src.len(), src.len()),
+            vec![error.message().to_owned()],
+        ),
     };
     Some(Diagnostic::error(SYNTAX, message(&expected), span))
 }
@@ -103,7 +124,10 @@ mod tests {
 
     fn first(src: &str) -> String {
         let p = parse(src);
-        p.errors.first().map(|d| format!("{}@{}", d.message, d.span.start)).unwrap_or_default()
+        p.errors
+            .first()
+            .map(|d| format!("{}@{}", d.message, d.span.start))
+            .unwrap_or_default()
     }
 
     #[test]
@@ -133,8 +157,14 @@ mod tests {
     fn precedence() {
         let p = parse("x = -y^2 + 2^3^2 - a/b/c * -d");
         assert!(p.errors.is_empty());
-        assert_eq!(p.program.stmts[0].to_string(), "x = -y ^ 2 + 2 ^ 3 ^ 2 - a / b / c * -d");
+        assert_eq!(
+            p.program.stmts[0].to_string(),
+            "x = -y ^ 2 + 2 ^ 3 ^ 2 - a / b / c * -d"
+        );
         let p = parse("x = -(y^2) + (2^3)^2 - a/(b/c)");
-        assert_eq!(p.program.stmts[0].to_string(), "x = -(y ^ 2) + (2 ^ 3) ^ 2 - a / (b / c)");
+        assert_eq!(
+            p.program.stmts[0].to_string(),
+            "x = -(y ^ 2) + (2 ^ 3) ^ 2 - a / (b / c)"
+        );
     }
 }

@@ -38,7 +38,9 @@ impl Calc {
 
     /// The most qualified live slot for `name` (caldefn.c `varlookup`).
     pub fn lookup(&self, name: &str) -> Option<VarId> {
-        (0..).map_while(|lvl| self.qualname(name, lvl)).find_map(|q| self.module.lookup_exact(&q))
+        (0..)
+            .map_while(|lvl| self.qualname(name, lvl))
+            .find_map(|q| self.module.lookup_exact(&q))
     }
 
     /// A new link to the slot `name` resolves to, creating it if need be (`varinsert`).
@@ -73,7 +75,12 @@ impl Calc {
             return v;
         }
         let v = VarId(u32::try_from(self.module.slots.len()).expect("fewer than 2^32 names"));
-        self.module.slots.push(Slot { name: qname.clone(), lib, defs: Vec::new(), links: 1 });
+        self.module.slots.push(Slot {
+            name: qname.clone(),
+            lib,
+            defs: Vec::new(),
+            links: 1,
+        });
         self.module.by_name.insert(qname, v);
         v
     }
@@ -94,15 +101,26 @@ impl Calc {
     }
 
     /// Lowers a definition (caldefn.c `egetdefn`).
-    pub(crate) fn lower_def(&mut self, d: &ast::Def, source: Option<u32>, env: &mut dyn Env) -> Result<Def, Fatal> {
+    pub(crate) fn lower_def(
+        &mut self,
+        d: &ast::Def,
+        source: Option<u32>,
+        env: &mut dyn Env,
+    ) -> Result<Def, Fatal> {
         let name = truncate(&d.name.name).to_owned();
         let params = match &d.params {
             None => None,
             Some(ps) => {
                 let mut names = Vec::with_capacity(ps.len());
                 for p in ps {
-                    if !p.name.starts_with(|c: char| c.is_ascii_alphabetic()) || p.name.contains(CNTXMARK) {
-                        return Err(Fatal::syntax("illegal parameter name", source, p.span.start as usize));
+                    if !p.name.starts_with(|c: char| c.is_ascii_alphabetic())
+                        || p.name.contains(CNTXMARK)
+                    {
+                        return Err(Fatal::syntax(
+                            "illegal parameter name",
+                            source,
+                            p.span.start as usize,
+                        ));
                     }
                     names.push(truncate(&p.name).to_owned());
                 }
@@ -118,7 +136,16 @@ impl Calc {
             None => Lhs::Var,
             Some(params) => Lhs::Func { params },
         };
-        Ok(Def { name: qname, kind: d.kind, lhs, body, origin: Origin { source, span: d.span } })
+        Ok(Def {
+            name: qname,
+            kind: d.kind,
+            lhs,
+            body,
+            origin: Origin {
+                source,
+                span: d.span,
+            },
+        })
     }
 
     /// Lowers an expression, applying the parse-time rewrites of the host.
@@ -134,7 +161,11 @@ impl Calc {
             ExprKind::Num(x) => Ok(self.module.add(Node::Num(*x), span)),
             ExprKind::Chan(n) => {
                 if !self.features.inchan {
-                    return Err(Fatal::syntax("unexpected character", source, span.start as usize));
+                    return Err(Fatal::syntax(
+                        "unexpected character",
+                        source,
+                        span.start as usize,
+                    ));
                 }
                 Ok(self.module.add(Node::Chan(*n), span))
             }
@@ -181,6 +212,8 @@ impl Calc {
     }
 
     /// Builds `a op b` and applies calexpr.c's rewrites for that operator.
+    // `x == 0.0` guards, not `0.0` patterns: `-0` must count as zero, as in C.
+    #[allow(clippy::redundant_guards)]
     fn binary(
         &mut self,
         op: BinOp,
@@ -193,7 +226,11 @@ impl Calc {
         let node = match op {
             BinOp::Add | BinOp::Mul => {
                 let l = self.module.list(&[a, b]);
-                if op == BinOp::Add { Node::Sum(l) } else { Node::Prod(l) }
+                if op == BinOp::Add {
+                    Node::Sum(l)
+                } else {
+                    Node::Prod(l)
+                }
             }
             BinOp::Sub => Node::Sub(a, b),
             BinOp::Div => Node::Div(a, b),
@@ -222,7 +259,11 @@ impl Calc {
                 (Some(_), Some(_)) => self.rconst(id, source, env),
                 (_, Some(c)) if op == BinOp::Div => {
                     if c == 0.0 {
-                        return Err(Fatal::syntax("divide by zero constant", source, self.caret_after(source, span)));
+                        return Err(Fatal::syntax(
+                            "divide by zero constant",
+                            source,
+                            self.caret_after(source, span),
+                        ));
                     }
                     let inv = self.module.add(Node::Num(1.0 / c), self.module.span(b));
                     let l = self.module.list(&[a, inv]);
@@ -256,17 +297,35 @@ impl Calc {
     }
 
     /// Folds a reference to a constant variable or a constant call with constant arguments.
-    fn fold_const_ref(&mut self, id: NodeId, source: Option<u32>, env: &mut dyn Env) -> Result<NodeId, Fatal> {
-        if self.features.rconst && self.is_const_var(id) { self.rconst(id, source, env) } else { Ok(id) }
+    fn fold_const_ref(
+        &mut self,
+        id: NodeId,
+        source: Option<u32>,
+        env: &mut dyn Env,
+    ) -> Result<NodeId, Fatal> {
+        if self.features.rconst && self.is_const_var(id) {
+            self.rconst(id, source, env)
+        } else {
+            Ok(id)
+        }
     }
 
     /// Evaluates a constant tree now and replaces it by its value (calexpr.c `rconst`).
-    fn rconst(&mut self, id: NodeId, source: Option<u32>, env: &mut dyn Env) -> Result<NodeId, Fatal> {
+    fn rconst(
+        &mut self,
+        id: NodeId,
+        source: Option<u32>,
+        env: &mut dyn Env,
+    ) -> Result<NodeId, Fatal> {
         self.errno = Errno::None;
         let v = self.eval_top(id, env)?;
         if self.errno != Errno::None {
             let span = self.module.span(id);
-            return Err(Fatal::syntax("bad constant expression", source, self.caret_after(source, span)));
+            return Err(Fatal::syntax(
+                "bad constant expression",
+                source,
+                self.caret_after(source, span),
+            ));
         }
         self.release(id);
         Ok(self.module.add(Node::Num(v), self.module.span(id)))
@@ -278,11 +337,15 @@ impl Calc {
             Node::Call { func, args } if self.features.functions => {
                 let Callee::Var(f) = func else { return false };
                 self.is_const_fun(f)
-                    && self.module.items(args).iter().all(|&a| match self.module.node(a) {
-                        Node::Num(_) => true,
-                        Node::Var(v) => self.is_const_fun(v),
-                        _ => false,
-                    })
+                    && self
+                        .module
+                        .items(args)
+                        .iter()
+                        .all(|&a| match self.module.node(a) {
+                            Node::Num(_) => true,
+                            Node::Var(v) => self.is_const_fun(v),
+                            _ => false,
+                        })
             }
             Node::Var(v) => self.module.top(v).is_some_and(|d| {
                 let d = self.module.def(d);
@@ -299,7 +362,11 @@ impl Calc {
                 let d = self.module.def(d);
                 d.is_func() && d.kind == DefKind::Const
             }
-            None => self.module.slot(v).lib.is_some_and(|l| self.library[l].constant),
+            None => self
+                .module
+                .slot(v)
+                .lib
+                .is_some_and(|l| self.library[l].constant),
         }
     }
 

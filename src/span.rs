@@ -11,10 +11,16 @@ pub struct Span {
 
 impl Span {
     /// The span of something with no place in a source (a host definition, say).
-    pub const UNDEFINED: Span = Span { start: u32::MAX, end: u32::MAX };
+    pub const UNDEFINED: Span = Span {
+        start: u32::MAX,
+        end: u32::MAX,
+    };
 
     pub fn new(start: usize, end: usize) -> Span {
-        Span { start: clamp(start), end: clamp(end) }
+        Span {
+            start: clamp(start),
+            end: clamp(end),
+        }
     }
 
     pub fn is_defined(self) -> bool {
@@ -29,7 +35,10 @@ impl Span {
         if !other.is_defined() {
             return self;
         }
-        Span { start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 
     pub fn range(self) -> std::ops::Range<usize> {
@@ -56,7 +65,12 @@ pub struct LineIndex {
 impl LineIndex {
     pub fn new(text: &str) -> LineIndex {
         let mut starts = vec![0];
-        starts.extend(text.bytes().enumerate().filter(|(_, b)| *b == b'\n').map(|(i, _)| i + 1));
+        starts.extend(
+            text.bytes()
+                .enumerate()
+                .filter(|(_, b)| *b == b'\n')
+                .map(|(i, _)| i + 1),
+        );
         LineIndex { starts }
     }
 

@@ -30,11 +30,17 @@ case!(not_a_name, "1x = 2;\n");
 case!(missing_assign, "x 2;\n");
 case!(lone_dot, "x = .;\n");
 case!(missing_exponent, "x = 1e+;\ny = 2E;\n");
-case!(unclosed_comment, "x = 1; { a comment { nested } that never ends\n");
+case!(
+    unclosed_comment,
+    "x = 1; { a comment { nested } that never ends\n"
+);
 case!(stray_characters, "x = a < b;\ny = a # b;\nz = \"s\";\n");
 case!(channel_without_assign, "$1 2;\n");
 case!(empty_call, "y = f();\n");
-case!(several_errors_recovered, "a = 1 +;\nb = (2;\nc = 3;\nd = 4 5;\ne = 6\n");
+case!(
+    several_errors_recovered,
+    "a = 1 +;\nb = (2;\nc = 3;\nd = 4 5;\ne = 6\n"
+);
 case!(eof_in_expression, "x = sin(");
 
 #[test]
@@ -42,6 +48,10 @@ fn radiance_style_caret() {
     let src = "\tb = 2 +* 3;\n";
     let p = parse(src);
     let d = &p.errors[0];
-    let text = radcal::diag::radiance_syntax(Some("./bad.cal"), src, d.span.start as usize, &d.message);
-    assert_eq!(text, "./bad.cal, line 1:\n\tb = 2 +* 3;\n\t       ^ unexpected character\n");
+    let text =
+        radcal::diag::radiance_syntax(Some("./bad.cal"), src, d.span.start as usize, &d.message);
+    assert_eq!(
+        text,
+        "./bad.cal, line 1:\n\tb = 2 +* 3;\n\t       ^ unexpected character\n"
+    );
 }

@@ -31,9 +31,9 @@ fn exercise(src: &str) {
 }
 
 const VOCAB: &[&str] = &[
-    "x", "y", "a", "f", "g", "`c", "b`", "(", ")", ",", "=", ":", ";", "+", "-", "*", "/", "^", "$1", "$2", "$0",
-    "0", "1", "2.5", ".5", "1e300", "{", "}", "if", "select", "sqrt", "max", "rand", "in", "PI", " ", "\n", "f(x)=",
-    "x=", "$1=", "1/0", "0^", "-x^2",
+    "x", "y", "a", "f", "g", "`c", "b`", "(", ")", ",", "=", ":", ";", "+", "-", "*", "/", "^",
+    "$1", "$2", "$0", "0", "1", "2.5", ".5", "1e300", "{", "}", "if", "select", "sqrt", "max",
+    "rand", "in", "PI", " ", "\n", "f(x)=", "x=", "$1=", "1/0", "0^", "-x^2",
 ];
 
 proptest! {
@@ -54,13 +54,15 @@ proptest! {
 fn deep_recursion_is_an_error_not_a_crash() {
     let mut calc = Calc::new(Host::Rcalc);
     let mut env = Channels(vec![]);
-    calc.load(None, "f(x) = if(x, f(x - 1) + 1, 0); $1 = f(1e9)", &mut env).unwrap();
+    calc.load(None, "f(x) = if(x, f(x - 1) + 1, 0); $1 = f(1e9)", &mut env)
+        .unwrap();
     calc.advance();
     let err = calc.chanout(&mut env, &mut |_, _| {}).unwrap_err();
     assert!(err.message.contains("recursion too deep"), "{err}");
     // The calculator is usable again afterwards.
     calc.load(None, "$1 = 2", &mut env).unwrap();
     let mut got = Vec::new();
-    calc.chanout(&mut env, &mut |n, v| got.push((n, v))).unwrap();
+    calc.chanout(&mut env, &mut |n, v| got.push((n, v)))
+        .unwrap();
     assert_eq!(got, vec![(1, 2.0)]);
 }

@@ -59,13 +59,19 @@ impl StrVars {
         if let Some(i) = self.vars.iter().position(|v| v.name == name) {
             return i;
         }
-        self.vars.push(StrVar { name: name.to_owned(), val: None, preset: None });
+        self.vars.push(StrVar {
+            name: name.to_owned(),
+            val: None,
+            preset: None,
+        });
         self.vars.len() - 1
     }
 
     /// `-s name=value` (ignored without `=`).
     pub fn preset(&mut self, eqn: &str) {
-        let Some((name, val)) = eqn.split_once('=') else { return };
+        let Some((name, val)) = eqn.split_once('=') else {
+            return;
+        };
         let i = self.get(name);
         self.vars[i].val = Some(val.as_bytes().to_vec());
         self.vars[i].preset = Some(val.as_bytes().to_vec());
@@ -84,7 +90,13 @@ pub struct Lookahead {
 
 impl Default for Lookahead {
     fn default() -> Lookahead {
-        Lookahead { buf: vec![0; INBSIZ], beg: Some(0), pos: INBSIZ - 1, end: 0, chr: 0 }
+        Lookahead {
+            buf: vec![0; INBSIZ],
+            beg: Some(0),
+            pos: INBSIZ - 1,
+            end: 0,
+            chr: 0,
+        }
     }
 }
 
@@ -135,7 +147,11 @@ fn read_field(src: &[u8], pos: &mut usize) -> Option<(Raw, usize, Vec<u8>)> {
                 *pos += 1;
             }
             Some(Raw::Num | Raw::Str) => {
-                let close = if matches!(kind, Some(Raw::Num)) { b'}' } else { b')' };
+                let close = if matches!(kind, Some(Raw::Num)) {
+                    b'}'
+                } else {
+                    b')'
+                };
                 *pos += 1;
                 if c == close {
                     break;
@@ -152,7 +168,11 @@ fn read_field(src: &[u8], pos: &mut usize) -> Option<(Raw, usize, Vec<u8>)> {
 impl Rcalc {
     fn isblnk(&self, c: i32) -> bool {
         let Ok(b) = u8::try_from(c) else { return false };
-        if self.igneol { isspace(b) } else { b == b' ' || b == b'\t' }
+        if self.igneol {
+            isspace(b)
+        } else {
+            b == b' ' || b == b'\t'
+        }
     }
 
     /// rcalc.c `readfmt`: an inline format (it has a `$`) or a format file.
@@ -160,7 +180,8 @@ impl Rcalc {
         let text: Vec<u8> = if spec.contains('$') {
             spec.as_bytes().to_vec()
         } else {
-            let data = std::fs::read(spec).map_err(|_| Stop::Fatal(format!("{spec}: cannot open")))?;
+            let data =
+                std::fs::read(spec).map_err(|_| Stop::Fatal(format!("{spec}: cannot open")))?;
             if data.is_empty() {
                 return Err(Stop::Fatal(format!("{spec}: empty file")));
             }
@@ -180,17 +201,40 @@ impl Rcalc {
             }
             let name = String::from_utf8_lossy(&body).into_owned();
             match (kind, output) {
-                (Raw::Lit, false) => ins.push(InField { kind: Field::Lit(body), width }),
-                (Raw::Lit, true) => outs.push(OutField { kind: OutKind::Lit(body), width }),
-                (Raw::Str, false) => ins.push(InField { kind: Field::Str(self.svars.get(&name)), width }),
-                (Raw::Str, true) => outs.push(OutField { kind: OutKind::Str(self.svars.get(&name)), width }),
-                (Raw::Num, false) => ins.push(InField { kind: Field::Num(name), width }),
+                (Raw::Lit, false) => ins.push(InField {
+                    kind: Field::Lit(body),
+                    width,
+                }),
+                (Raw::Lit, true) => outs.push(OutField {
+                    kind: OutKind::Lit(body),
+                    width,
+                }),
+                (Raw::Str, false) => ins.push(InField {
+                    kind: Field::Str(self.svars.get(&name)),
+                    width,
+                }),
+                (Raw::Str, true) => outs.push(OutField {
+                    kind: OutKind::Str(self.svars.get(&name)),
+                    width,
+                }),
+                (Raw::Num, false) => ins.push(InField {
+                    kind: Field::Num(name),
+                    width,
+                }),
                 (Raw::Num, true) => {
-                    let node = self.calc.compile_expr(&name, &mut self.env).map_err(|f| match f.at {
-                        Some((None, off)) => Stop::Fatal(diag::radiance_syntax(None, &name, off, &f.message)),
-                        _ => self.fatal(f),
-                    })?;
-                    outs.push(OutField { kind: OutKind::Num(node), width });
+                    let node =
+                        self.calc
+                            .compile_expr(&name, &mut self.env)
+                            .map_err(|f| match f.at {
+                                Some((None, off)) => {
+                                    Stop::Fatal(diag::radiance_syntax(None, &name, off, &f.message))
+                                }
+                                _ => self.fatal(f),
+                            })?;
+                    outs.push(OutField {
+                        kind: OutKind::Num(node),
+                        width,
+                    });
                 }
             }
             if !self.igneol && pos >= src.len() && pos > 0 && src[pos - 1] != b'\n' {
@@ -210,9 +254,23 @@ impl Rcalc {
     /// rcalc.c `nbsynch`: drop leading blanks of an input format's first literal.
     pub(super) fn nbsynch(&mut self) {
         let igneol = self.igneol;
-        let blank = |c: u8| if igneol { isspace(c) } else { c == b' ' || c == b'\t' };
-        let Some(fmt) = self.inpfmt.as_mut() else { return };
-        let Some(InField { kind: Field::Lit(first), .. }) = fmt.first_mut() else { return };
+        let blank = |c: u8| {
+            if igneol {
+                isspace(c)
+            } else {
+                c == b' ' || c == b'\t'
+            }
+        };
+        let Some(fmt) = self.inpfmt.as_mut() else {
+            return;
+        };
+        let Some(InField {
+            kind: Field::Lit(first),
+            ..
+        }) = fmt.first_mut()
+        else {
+            return;
+        };
         let n = first.iter().take_while(|&&c| blank(c)).count();
         first.drain(..n);
         if first.is_empty() {
@@ -293,7 +351,11 @@ impl Rcalc {
     }
 
     /// rcalc.c `getrec`: the next record that matches the input format.
-    pub(super) fn getrec(&mut self, inp: &mut Input<'_>, out: &mut dyn Write) -> Result<bool, Stop> {
+    pub(super) fn getrec(
+        &mut self,
+        inp: &mut Input<'_>,
+        out: &mut dyn Write,
+    ) -> Result<bool, Stop> {
         let fields = self.inpfmt.clone().unwrap_or_default();
         while self.ipb.chr != EOF {
             if self.env.blnkeq {
@@ -339,14 +401,23 @@ impl Rcalc {
 
     fn in_word(&self, delim: i32, len: usize, width: usize) -> bool {
         if self.env.blnkeq && delim != EOF {
-            if self.isblnk(delim) { !self.isblnk(self.ipb.chr) } else { self.ipb.chr != delim }
+            if self.isblnk(delim) {
+                !self.isblnk(self.ipb.chr)
+            } else {
+                self.ipb.chr != delim
+            }
         } else {
             len < width
         }
     }
 
     /// rcalc.c `getfield`.
-    fn getfield(&mut self, f: &InField, next: Option<&InField>, inp: &mut Input<'_>) -> Result<bool, Stop> {
+    fn getfield(
+        &mut self,
+        f: &InField,
+        next: Option<&InField>,
+        inp: &mut Input<'_>,
+    ) -> Result<bool, Stop> {
         let width = f.width;
         match &f.kind {
             Field::Lit(lit) => {
@@ -379,7 +450,9 @@ impl Rcalc {
                 let mut word = Vec::new();
                 loop {
                     let chr = self.ipb.chr;
-                    let inword = chr != EOF && chr != i32::from(b'\n') && self.in_word(delim, word.len(), width);
+                    let inword = chr != EOF
+                        && chr != i32::from(b'\n')
+                        && self.in_word(delim, word.len(), width);
                     if inword {
                         word.push(u8::try_from(chr).unwrap_or(0));
                         self.scaninp(inp)?;
@@ -401,8 +474,10 @@ impl Rcalc {
                 let mut start: Option<usize> = None;
                 loop {
                     let chr = self.ipb.chr;
-                    let numch = u8::try_from(chr).is_ok_and(|c| c.is_ascii_digit() || b"-.+eE".contains(&c));
-                    let inword = ((start.is_none() && self.isblnk(chr)) || numch) && self.in_word(delim, word.len(), width);
+                    let numch = u8::try_from(chr)
+                        .is_ok_and(|c| c.is_ascii_digit() || b"-.+eE".contains(&c));
+                    let inword = ((start.is_none() && self.isblnk(chr)) || numch)
+                        && self.in_word(delim, word.len(), width);
                     if inword {
                         if start.is_none() && !self.isblnk(chr) {
                             start = Some(word.len());
@@ -418,7 +493,10 @@ impl Rcalc {
                 if self.calc.vardefined(name).is_none() {
                     self.calc.varset(name, DefKind::Var, d);
                 } else {
-                    let have = self.calc.var_value(name, &mut self.env).map_err(|e| self.fatal(e))?;
+                    let have = self
+                        .calc
+                        .var_value(name, &mut self.env)
+                        .map_err(|e| self.fatal(e))?;
                     let rel = (have - d) / if d == 0.0 { 1.0 } else { d };
                     if !(-0.001..=0.001).contains(&rel) {
                         return Ok(false);
@@ -435,11 +513,16 @@ impl Rcalc {
         let mut adlast = false;
         for (k, f) in fields.iter().enumerate() {
             let adnext = self.env.blnkeq
-                && fields.get(k + 1).is_some_and(|n| !matches!(&n.kind, OutKind::Lit(l) if l.first() == Some(&b' ')));
+                && fields.get(k + 1).is_some_and(
+                    |n| !matches!(&n.kind, OutKind::Lit(l) if l.first() == Some(&b' ')),
+                );
             match &f.kind {
                 OutKind::Lit(l) => {
                     out.write_all(l)?;
-                    adlast = l.get(f.width.saturating_sub(1)).or(l.last()).is_some_and(|&c| c != b' ');
+                    adlast = l
+                        .get(f.width.saturating_sub(1))
+                        .or(l.last())
+                        .is_some_and(|&c| c != b' ');
                 }
                 OutKind::Str(i) => {
                     let v = &self.svars.vars[*i];
@@ -460,9 +543,16 @@ impl Rcalc {
                 }
                 OutKind::Num(node) => {
                     let n = f.width;
-                    let dv = self.calc.eval_top(*node, &mut self.env).map_err(|e| self.fatal(e))?;
+                    let dv = self
+                        .calc
+                        .eval_top(*node, &mut self.env)
+                        .map_err(|e| self.fatal(e))?;
                     let av = dv.abs();
-                    let mut typ = if n <= 9 { "g".to_owned() } else { format!(".{}e", n - 5) };
+                    let mut typ = if n <= 9 {
+                        "g".to_owned()
+                    } else {
+                        format!(".{}e", n - 5)
+                    };
                     if av < 2_147_483_648.0 {
                         let iv = f64::from(crate::library::c_int(av + 0.5));
                         if iv != 0.0 && (av - iv).abs() <= av * 1e-14 {

@@ -38,7 +38,11 @@ impl<'a> Input<'a> {
                 return Ok(!buf.is_empty());
             }
             let room = INBSIZ - 1 - buf.len();
-            let take = avail.iter().take(room).position(|&b| b == b'\n').map_or(avail.len().min(room), |i| i + 1);
+            let take = avail
+                .iter()
+                .take(room)
+                .position(|&b| b == b'\n')
+                .map_or(avail.len().min(room), |i| i + 1);
             let done = buf.len() + take == INBSIZ - 1 || avail[take - 1] == b'\n';
             buf.extend_from_slice(&avail[..take]);
             self.r.consume(take);
@@ -117,7 +121,11 @@ impl RecordEnv {
     pub fn read_record(&mut self, inp: &mut Input<'_>) -> Result<bool, Stop> {
         match self.itype {
             b'd' | b'D' | b'f' | b'F' => {
-                let size = if matches!(self.itype, b'd' | b'D') { 8 } else { 4 };
+                let size = if matches!(self.itype, b'd' | b'D') {
+                    8
+                } else {
+                    4
+                };
                 self.buf.resize(size * self.nbicols, 0);
                 if !inp.read_full(&mut self.buf)? {
                     return Ok(false);

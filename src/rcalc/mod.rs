@@ -92,7 +92,9 @@ pub fn run(
     match result {
         Ok(()) => 0,
         Err(Stop::Fatal(msg)) => {
-            let mut e = stderr.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut e = stderr
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
             let _ = e.write_all(msg.as_bytes());
             if !msg.ends_with('\n') {
                 let _ = e.write_all(b"\n");
@@ -101,7 +103,9 @@ pub fn run(
         }
         Err(Stop::Io(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
         Err(Stop::Io(e)) => {
-            let mut w = stderr.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut w = stderr
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
             let _ = writeln!(w, "{}: {e}", settings.argv0);
             1
         }
@@ -113,7 +117,9 @@ fn l_in(calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
     if n != 0 {
         return env.channel(n);
     }
-    let Some(rec) = env.as_any().downcast_mut::<RecordEnv>() else { return Ok(0.0) };
+    let Some(rec) = env.as_any().downcast_mut::<RecordEnv>() else {
+        return Ok(0.0);
+    };
     Ok(rec.field_count())
 }
 
@@ -126,11 +132,18 @@ impl Rcalc {
         }
         let sink = Arc::clone(stderr);
         calc.on_warning(move |m| {
-            let mut e = sink.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut e = sink
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
             let _ = writeln!(e, "{m}");
         });
         calc.varset("PI", DefKind::Const, std::f64::consts::PI);
-        calc.set_library(LibFn { name: "in".into(), nargs: 1, constant: false, imp: Imp::Host(l_in) });
+        calc.set_library(LibFn {
+            name: "in".into(),
+            nargs: 1,
+            constant: false,
+            imp: Imp::Host(l_in),
+        });
         Rcalc {
             calc,
             env: RecordEnv::default(),
@@ -152,12 +165,23 @@ impl Rcalc {
     }
 
     /// rcalc.c `main`.
-    fn main(&mut self, args: &[String], s: &Settings, stdin: &mut dyn BufRead, out: &mut dyn Write) -> Result<(), Stop> {
+    fn main(
+        &mut self,
+        args: &[String],
+        s: &Settings,
+        stdin: &mut dyn BufRead,
+        out: &mut dyn Write,
+    ) -> Result<(), Stop> {
         let argv0 = s.argv0.as_str();
         let mut i = 0;
         let next = |i: &mut usize| -> Result<String, Stop> {
             *i += 1;
-            args.get(*i).cloned().ok_or_else(|| Stop::Fatal(format!("{argv0}: option {} needs an argument", args[*i - 1])))
+            args.get(*i).cloned().ok_or_else(|| {
+                Stop::Fatal(format!(
+                    "{argv0}: option {} needs an argument",
+                    args[*i - 1]
+                ))
+            })
         };
         while i < args.len() && args[i].starts_with('-') {
             let a = args[i].as_bytes();
@@ -232,13 +256,17 @@ impl Rcalc {
         }
         if self.env.noinput {
             if i < args.len() {
-                return Err(Stop::Fatal(format!("{argv0}: file argument(s) incompatible with -n")));
+                return Err(Stop::Fatal(format!(
+                    "{argv0}: file argument(s) incompatible with -n"
+                )));
             }
             self.calc.advance();
             return self.putout(out);
         }
         if self.passive != 0 && (self.inpfmt.is_none() || self.outfmt.is_none()) {
-            return Err(Stop::Fatal(format!("{argv0}: options -p and -P require -i and -o formats")));
+            return Err(Stop::Fatal(format!(
+                "{argv0}: options -p and -P require -i and -o formats"
+            )));
         }
         if self.env.blnkeq {
             self.nbsynch();
@@ -248,7 +276,8 @@ impl Rcalc {
             self.execute(Input::new(stdin), out)?;
         } else {
             for name in &args[i..] {
-                let f = std::fs::File::open(name).map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
+                let f = std::fs::File::open(name)
+                    .map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
                 let mut r = std::io::BufReader::with_capacity(1 << 16, f);
                 self.execute(Input::new(&mut r), out)?;
             }
@@ -289,7 +318,11 @@ impl Rcalc {
         }
         let (mut nrecs, mut nout) = (0i64, 0i64);
         loop {
-            let got = if self.inpfmt.is_some() { self.getrec(&mut inp, out)? } else { self.env.read_record(&mut inp)? };
+            let got = if self.inpfmt.is_some() {
+                self.getrec(&mut inp, out)?
+            } else {
+                self.env.read_record(&mut inp)?
+            };
             if !got {
                 break;
             }
@@ -321,7 +354,8 @@ impl Rcalc {
             } else if self.inpfmt.is_some() {
                 self.advinp(true, out)?;
             }
-            if (self.incnt != 0 && nrecs >= self.incnt) || (self.outcnt != 0 && nout >= self.outcnt) {
+            if (self.incnt != 0 && nrecs >= self.incnt) || (self.outcnt != 0 && nout >= self.outcnt)
+            {
                 break;
             }
         }
@@ -341,7 +375,11 @@ impl Rcalc {
                 if err.is_some() {
                     return;
                 }
-                let res = if otype == b'a' { put_text(out, &mut colpos, sep, n, v) } else { put_binary(out, &mut colpos, otype, n, v) };
+                let res = if otype == b'a' {
+                    put_text(out, &mut colpos, sep, n, v)
+                } else {
+                    put_binary(out, &mut colpos, otype, n, v)
+                };
                 if let Err(e) = res {
                     err = Some(e);
                 }
@@ -374,7 +412,13 @@ fn put_text(out: &mut dyn Write, colpos: &mut i32, sep: u8, n: i32, v: f64) -> s
 }
 
 /// rcalc.c `bchanset`.
-fn put_binary(out: &mut dyn Write, colpos: &mut i32, otype: u8, n: i32, v: f64) -> std::io::Result<()> {
+fn put_binary(
+    out: &mut dyn Write,
+    colpos: &mut i32,
+    otype: u8,
+    n: i32,
+    v: f64,
+) -> std::io::Result<()> {
     let wide = matches!(otype, b'd' | b'D');
     loop {
         *colpos += 1;
@@ -423,7 +467,11 @@ pub fn find_file(name: &str, raypath: Option<&str>) -> Option<std::path::PathBuf
     }
     let path = raypath.unwrap_or(":/usr/local/lib/ray");
     for dir in path.split(':') {
-        let p = if dir.is_empty() { Path::new(name).to_path_buf() } else { Path::new(dir).join(name) };
+        let p = if dir.is_empty() {
+            Path::new(name).to_path_buf()
+        } else {
+            Path::new(dir).join(name)
+        };
         if p.is_file() {
             return Some(p);
         }
