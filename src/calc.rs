@@ -92,28 +92,35 @@ pub enum Errno {
     Range,
 }
 
-/// An error that ends evaluation (Radiance exits with status 1).
+/// An error that ends evaluation (Radiance exits with status 1). Boxed, so that results
+/// stay two words wide on the interpreter's hot path.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Fatal {
+pub struct Fatal(Box<FatalInfo>);
+
+/// What a [`Fatal`] error says and where.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FatalInfo {
     /// Radiance's message, without the final newline.
     pub message: String,
     /// For syntax errors: the source and the byte offset of the caret.
     pub at: Option<(Option<u32>, usize)>,
 }
 
+impl std::ops::Deref for Fatal {
+    type Target = FatalInfo;
+
+    fn deref(&self) -> &FatalInfo {
+        &self.0
+    }
+}
+
 impl Fatal {
     pub fn runtime(message: impl Into<String>) -> Fatal {
-        Fatal {
-            message: message.into(),
-            at: None,
-        }
+        Fatal(Box::new(FatalInfo { message: message.into(), at: None }))
     }
 
     pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
-        Fatal {
-            message: message.into(),
-            at: Some((source, offset)),
-        }
+        Fatal(Box::new(FatalInfo { message: message.into(), at: Some((source, offset)) }))
     }
 }
 

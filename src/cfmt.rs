@@ -29,7 +29,16 @@ pub fn format(fmt: &CStr, v: f64) -> String {
 
 /// `printf("%.9g", v)`: rcalc's default output.
 pub fn g9(v: f64) -> String {
-    format(c"%.9g", v)
+    let mut buf = [0u8; 32];
+    String::from_utf8_lossy(g9_bytes(v, &mut buf)).into_owned()
+}
+
+/// `printf("%.9g", v)` into a buffer on the stack, without allocating.
+pub fn g9_bytes(v: f64, buf: &mut [u8; 32]) -> &[u8] {
+    // SAFETY: `buf` is writable for its 32 bytes; "%.9g" of a double needs at most 16.
+    let n = unsafe { snprintf(buf.as_mut_ptr().cast(), buf.len(), c"%.9g".as_ptr(), v) };
+    let n = usize::try_from(n).unwrap_or(0).min(buf.len() - 1);
+    &buf[..n]
 }
 
 /// `printf` with a format built at run time (rcalc `-o` fields).

@@ -299,9 +299,9 @@ impl Rcalc {
                     let name = (!s.name.is_empty()).then_some(s.name.as_str());
                     Stop::Fatal(diag::radiance_syntax(name, &s.text, offset, &f.message))
                 }
-                None => Stop::Fatal(f.message),
+                None => Stop::Fatal(f.message.clone()),
             },
-            None => Stop::Fatal(f.message),
+            None => Stop::Fatal(f.message.clone()),
         }
     }
 
@@ -408,7 +408,8 @@ fn put_text(out: &mut dyn Write, colpos: &mut i32, sep: u8, n: i32, v: f64) -> s
         out.write_all(&[sep])?;
         *colpos += 1;
     }
-    out.write_all(cfmt::g9(v).as_bytes())
+    let mut buf = [0u8; 32];
+    out.write_all(cfmt::g9_bytes(v, &mut buf))
 }
 
 /// rcalc.c `bchanset`.
