@@ -134,6 +134,7 @@ impl std::error::Error for Fatal {}
 
 /// The per-definition cache of a `=` variable (and the freeze of a `:` one).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 pub(crate) struct Memo {
     pub tick: u64,
     pub value: f64,
@@ -189,6 +190,9 @@ pub struct Calc {
     pub(crate) next_dreport: u64,
     /// Suppress warnings (rcalc `-w`).
     pub nowarn: bool,
+    /// Changes whenever a definition, an output or the library changes, so compiled code
+    /// can tell it is stale.
+    pub(crate) generation: u64,
     /// Bytes of stack one evaluation may use before it stops with a "recursion too deep" error.
     pub stack_budget: usize,
     pub(crate) stack_base: usize,
@@ -223,6 +227,7 @@ impl Calc {
             depth: 0,
             next_dreport: 100,
             nowarn: false,
+            generation: 0,
             stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
             stack_base: 0,
             sink: Box::new(|_| {}),
@@ -249,6 +254,7 @@ impl Calc {
             Ok(i) => self.library[i] = f,
             Err(i) => self.library.insert(i, f),
         }
+        self.generation += 1;
         self.relink_library();
     }
 
@@ -329,6 +335,7 @@ impl Calc {
     }
 
     fn add_output(&mut self, chan: i32, body: NodeId, origin: Origin) {
+        self.generation += 1;
         let outs = &mut self.module.outputs;
         match outs.iter().position(|o| o.chan >= chan) {
             Some(i) if outs[i].chan == chan => {
@@ -420,6 +427,7 @@ impl Calc {
         let id = DefId(u32::try_from(self.module.defs.len()).expect("fewer than 2^32 definitions"));
         self.module.defs.push(def);
         self.memo.push(Memo::default());
+        self.generation += 1;
         self.module.slots[v.0 as usize].defs.push(id);
         id
     }
@@ -434,6 +442,7 @@ impl Calc {
                 break;
             }
             self.module.slots[v.0 as usize].defs.pop();
+            self.generation += 1;
             let body = self.module.def(top).body;
             self.release(body);
             self.unlink(v);
@@ -448,6 +457,7 @@ impl Calc {
         while let Some(v) = self.lookup(name) {
             let Some(top) = self.module.top(v) else { break };
             self.module.slots[v.0 as usize].defs.pop();
+            self.generation += 1;
             let body = self.module.def(top).body;
             self.release(body);
             self.unlink(v);
@@ -467,7 +477,10 @@ impl Calc {
                 && matches!(self.module.node(body), crate::ir::Node::Num(_))
             {
                 self.module.nodes[body.0 as usize] = crate::ir::Node::Num(value);
-                self.module.defs[top.0 as usize].kind = kind;
+                if self.module.defs[top.0 as usize].kind != kind {
+                    self.module.defs[top.0 as usize].kind = kind;
+                    self.generation += 1;
+                }
                 return;
             }
             let was_const = d.kind == DefKind::Const;

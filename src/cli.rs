@@ -25,12 +25,13 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// A drop-in rcalc: `radcal rcalc [--ieee] [rcalc options] [file ...]`.
+    /// A drop-in rcalc: `radcal rcalc [--ieee] [--interp] [rcalc options] [file ...]`.
     ///
     /// Takes rcalc's own options (-e -f -n -w -u -l -b -tS -s -i -o -id -if -iD -iF -od -of -oD
     /// -oF -in -on -p -P). `--ieee` lets NaN and Inf through, as the -ffast-math builds of
     /// Radiance do; the default follows Radiance's source (domain and range errors warn and
-    /// give 0). `-f` files are searched through RAYPATH.
+    /// give 0). `--interp` evaluates with the interpreter instead of native code. `-f` files
+    /// are searched through RAYPATH.
     #[command(disable_help_flag = true)]
     Rcalc {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -77,9 +78,12 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
     let mut k = 0;
     args.retain(|a| {
         k += 1;
-        let ours = k <= files_start && a == "--ieee";
-        if ours {
+        let ours = k <= files_start && (a == "--ieee" || a == "--interp");
+        if ours && a == "--ieee" {
             settings.mode = crate::calc::ErrorMode::Ieee;
+        }
+        if ours && a == "--interp" {
+            settings.engine = rcalc::Engine::Interp;
         }
         !ours
     });

@@ -7,6 +7,7 @@ pub mod diag;
 pub mod env;
 mod eval;
 pub mod ir;
+pub mod jit;
 pub mod lexer;
 pub mod library;
 mod optimize;

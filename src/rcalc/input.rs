@@ -197,11 +197,12 @@ impl RecordEnv {
             if idx >= self.nbicols {
                 return Ok(0.0);
             }
+            // Before the first record the buffer is empty: C's static buffer reads as zeros.
             return Ok(if matches!(self.itype, b'd' | b'D') {
-                let b: [u8; 8] = self.buf[idx * 8..idx * 8 + 8].try_into().unwrap_or([0; 8]);
+                let b = self.buf.get(idx * 8..idx * 8 + 8).and_then(|b| b.try_into().ok()).unwrap_or([0; 8]);
                 f64::from_ne_bytes(b)
             } else {
-                let b: [u8; 4] = self.buf[idx * 4..idx * 4 + 4].try_into().unwrap_or([0; 4]);
+                let b = self.buf.get(idx * 4..idx * 4 + 4).and_then(|b| b.try_into().ok()).unwrap_or([0; 4]);
                 f64::from(f32::from_ne_bytes(b))
             });
         }

@@ -28,8 +28,10 @@ pub type Stderr = Arc<Mutex<dyn Write + Send>>;
 /// How the records are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Engine {
-    /// The interpreter (the reference).
+    /// Native code from the JIT (what it cannot compile runs in the interpreter).
     #[default]
+    Jit,
+    /// The interpreter only (the reference).
     Interp,
 }
 
@@ -76,6 +78,8 @@ pub(crate) struct Rcalc {
     pub outfmt: Option<Vec<OutField>>,
     pub svars: StrVars,
     pub ipb: Lookahead,
+    /// The outputs in native code, once compiled.
+    pub compiled: Option<crate::jit::Compiled>,
 }
 
 /// Runs rcalc with `args` (without the program name); returns the exit status.
@@ -157,6 +161,7 @@ impl Rcalc {
             outfmt: None,
             svars: StrVars::default(),
             ipb: Lookahead::default(),
+            compiled: None,
         }
     }
 
@@ -272,6 +277,10 @@ impl Rcalc {
             self.nbsynch();
         }
         self.calc.optimize();
+        if s.engine == Engine::Jit && self.outfmt.is_none() {
+            // Anything the JIT cannot do still runs, in the interpreter.
+            self.compiled = crate::jit::Compiled::outputs(&self.calc).ok();
+        }
         if i == args.len() {
             self.execute(Input::new(stdin), out)?;
         } else {
@@ -371,7 +380,7 @@ impl Rcalc {
             let sep = self.env.sepchar;
             let otype = self.otype;
             let mut err: Option<std::io::Error> = None;
-            let r = self.calc.chanout(&mut self.env, &mut |n, v| {
+            let mut emit = |n: i32, v: f64| {
                 if err.is_some() {
                     return;
                 }
@@ -383,7 +392,11 @@ impl Rcalc {
                 if let Err(e) = res {
                     err = Some(e);
                 }
-            });
+            };
+            let r = match &self.compiled {
+                Some(c) => c.chanout(&mut self.calc, &mut self.env, &mut emit),
+                None => self.calc.chanout(&mut self.env, &mut emit),
+            };
             if let Some(e) = err {
                 return Err(Stop::Io(e));
             }

@@ -1,0 +1,284 @@
+//! The Cranelift JIT: native code for the resolved IR, with the interpreter's exact semantics.
+//!
+//! Every `=`/`:` variable the outputs reach becomes one native function (its per-tick memo
+//! lives in the calculator's memo table, so compiled and interpreted code share it), and every
+//! output channel another. User functions are inlined at their call sites, with lazy,
+//! cached arguments: each argument is computed at its first use, in the caller's context.
+//! Library calls clear and check the error flag as calfunc.c does; `^`, `if` and `select` are
+//! real branches. What cannot be compiled (a recursive function, a host library function
+//! inside a function body) is left to the interpreter, for that definition only: its native
+//! function is a thunk into the interpreter. See [`Compiled::fallbacks`].
+
+mod translate;
+
+use crate::calc::{Calc, Errno, Fatal, Memo};
+use crate::env::Env;
+use crate::ir::{DefId, NodeId};
+use crate::library;
+use cranelift_codegen::settings::{self, Configurable};
+use cranelift_jit::{JITBuilder, JITModule};
+use cranelift_module::default_libcall_names;
+
+/// Why code could not be generated at all.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JitError(pub String);
+
+impl std::fmt::Display for JitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "JIT: {}", self.0)
+    }
+}
+
+impl std::error::Error for JitError {}
+
+/// The state generated code reads and writes, passed as its first argument.
+#[repr(C)]
+pub(crate) struct Rt {
+    /// Offset 0: calcomp's error flag (0, 1 domain, 2 range).
+    pub errno: u64,
+    /// Offset 8: nonzero once a fatal error is pending (it is in `error`).
+    pub fatal: u64,
+    /// Offset 16: the evaluation tick.
+    pub tick: u64,
+    /// Offset 24: the calculator's memo table.
+    pub memo: *mut Memo,
+    /// Offset 32: the depth at which the next "depth level" warning is due.
+    pub next_dreport: u64,
+    calc: *mut Calc,
+    env: *mut dyn Env,
+    error: Option<Fatal>,
+}
+
+pub(crate) const RT_ERRNO: i32 = 0;
+pub(crate) const RT_FATAL: i32 = 8;
+pub(crate) const RT_TICK: i32 = 16;
+pub(crate) const RT_MEMO: i32 = 24;
+pub(crate) const RT_DREPORT: i32 = 32;
+
+fn errno_code(e: Errno) -> u64 {
+    match e {
+        Errno::None => 0,
+        Errno::Domain => 1,
+        Errno::Range => 2,
+    }
+}
+
+fn errno_from(c: u64) -> Errno {
+    match c {
+        0 => Errno::None,
+        1 => Errno::Domain,
+        _ => Errno::Range,
+    }
+}
+
+/// What a warning callback reports.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Warn {
+    DivZero = 0,
+    IllegalPower = 1,
+    /// A library call's domain (errno 1) or range (2) error; the id is the slot.
+    LibError = 2,
+    /// `NAME: assigned non-constant value`; the id is the definition.
+    NonConst = 3,
+}
+
+/// What a fatal-error callback reports.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Die {
+    UndefinedVariable = 0,
+    UndefinedFunction = 1,
+    TooFewArguments = 2,
+    NotAFunction = 3,
+    BadArgument = 4,
+}
+
+/// Runs `f` with the calculator and environment behind `rt`, keeping the error flag in step.
+///
+/// # Safety
+/// `rt` must be the pointer that [`Compiled::run_output`] passed to generated code, which is
+/// still on the stack, with its calculator and environment borrowed for the whole call.
+unsafe fn with_host(rt: *mut Rt, f: impl FnOnce(&mut Calc, &mut dyn Env) -> Result<f64, Fatal>) -> f64 {
+    // SAFETY: guaranteed by the caller (generated code only passes on the `rt` it was given).
+    let rt = unsafe { &mut *rt };
+    // SAFETY: `calc` and `env` were made from exclusive borrows held for the whole run, and
+    // nothing else uses them while generated code runs.
+    let (calc, env) = unsafe { (&mut *rt.calc, &mut *rt.env) };
+    calc.errno = errno_from(rt.errno);
+    calc.next_dreport = rt.next_dreport;
+    let r = f(calc, env);
+    rt.errno = errno_code(calc.errno);
+    rt.next_dreport = calc.next_dreport;
+    match r {
+        Ok(v) => v,
+        Err(e) => {
+            rt.fatal = 1;
+            rt.error = Some(e);
+            0.0
+        }
+    }
+}
+
+extern "C" fn cb_chan(rt: *mut Rt, n: i32) -> f64 {
+    // SAFETY: called by generated code with its own `rt`.
+    unsafe { with_host(rt, |_, env| env.channel(n)) }
+}
+
+extern "C" fn cb_var(rt: *mut Rt, def: u32, depth: i64) -> f64 {
+    // SAFETY: called by generated code with its own `rt`.
+    unsafe { with_host(rt, |calc, env| calc.jit_def_value(DefId(def), depth, env)) }
+}
+
+extern "C" fn cb_node(rt: *mut Rt, node: u32, depth: i64) -> f64 {
+    // SAFETY: called by generated code with its own `rt`.
+    unsafe { with_host(rt, |calc, env| calc.jit_eval_node(NodeId(node), depth, env)) }
+}
+
+extern "C" fn cb_warn(rt: *mut Rt, what: u32, id: u32) {
+    // SAFETY: called by generated code with its own `rt`.
+    unsafe {
+        with_host(rt, |calc, _| {
+            let errno = calc.errno;
+            calc.jit_warn(what, id, errno);
+            Ok(0.0)
+        })
+    };
+}
+
+extern "C" fn cb_die(rt: *mut Rt, what: u32, id: u32) {
+    // SAFETY: called by generated code with its own `rt`.
+    unsafe { with_host(rt, |calc, _| Err(calc.jit_fatal(what, id))) };
+}
+
+extern "C" fn jit_rand(x: f64) -> f64 {
+    library::rand(x)
+}
+
+extern "C" fn jit_fast_floor(x: f64) -> f64 {
+    library::fast_floor(x)
+}
+
+extern "C" fn jit_fast_ceil(x: f64) -> f64 {
+    library::fast_ceil(x)
+}
+
+/// The symbols generated code may call, by the names it imports them under.
+fn symbols() -> Vec<(&'static str, *const u8)> {
+    use library::libm;
+    vec![
+        ("radcal_chan", cb_chan as *const u8),
+        ("radcal_var", cb_var as *const u8),
+        ("radcal_node", cb_node as *const u8),
+        ("radcal_warn", cb_warn as *const u8),
+        ("radcal_die", cb_die as *const u8),
+        ("radcal_rand", jit_rand as *const u8),
+        ("radcal_fast_floor", jit_fast_floor as *const u8),
+        ("radcal_fast_ceil", jit_fast_ceil as *const u8),
+        ("sin", libm::sin as *const u8),
+        ("cos", libm::cos as *const u8),
+        ("tan", libm::tan as *const u8),
+        ("asin", libm::asin as *const u8),
+        ("acos", libm::acos as *const u8),
+        ("atan", libm::atan as *const u8),
+        ("atan2", libm::atan2 as *const u8),
+        ("exp", libm::exp as *const u8),
+        ("log", libm::log as *const u8),
+        ("log10", libm::log10 as *const u8),
+        ("pow", libm::pow as *const u8),
+        ("sqrt", libm::sqrt as *const u8),
+        ("floor", libm::floor as *const u8),
+        ("ceil", libm::ceil as *const u8),
+    ]
+}
+
+pub(crate) fn new_module() -> Result<JITModule, JitError> {
+    let err = |e: &dyn std::fmt::Display| JitError(e.to_string());
+    let mut flags = settings::builder();
+    flags.set("use_colocated_libcalls", "false").map_err(|e| err(&e))?;
+    flags.set("is_pic", "false").map_err(|e| err(&e))?;
+    flags.set("opt_level", "speed").map_err(|e| err(&e))?;
+    let isa = cranelift_native::builder()
+        .map_err(|e| err(&e))?
+        .finish(settings::Flags::new(flags))
+        .map_err(|e| err(&e))?;
+    let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
+    jb.symbols(symbols());
+    Ok(JITModule::new(jb))
+}
+
+/// Native code of a native output or variable: `(rt, depth) -> value`.
+pub(crate) type NativeFn = unsafe extern "C" fn(*mut Rt, i64) -> f64;
+
+/// Compiled output channels of a calculator.
+pub struct Compiled {
+    /// Keeps the code alive; never used again once finalised.
+    _module: JITModule,
+    outputs: Vec<(i32, NativeFn)>,
+    generation: u64,
+    fallbacks: Vec<String>,
+}
+
+impl std::fmt::Debug for Compiled {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Compiled").field("outputs", &self.outputs.len()).field("fallbacks", &self.fallbacks).finish()
+    }
+}
+
+impl Compiled {
+    /// Compiles the output channels of `calc` and every variable they reach.
+    pub fn outputs(calc: &Calc) -> Result<Compiled, JitError> {
+        let mut module = new_module()?;
+        let built = translate::build(&mut module, calc)?;
+        Ok(Compiled { _module: module, outputs: built.outputs, generation: calc.generation, fallbacks: built.fallbacks })
+    }
+
+    /// What is left to the interpreter, and why (one line per definition).
+    pub fn fallbacks(&self) -> &[String] {
+        &self.fallbacks
+    }
+
+    /// Whether this code still matches the calculator's definitions.
+    pub fn is_current(&self, calc: &Calc) -> bool {
+        self.generation == calc.generation
+    }
+
+    /// Evaluates the outputs in increasing channel order, as [`Calc::chanout`] does.
+    pub fn chanout(&self, calc: &mut Calc, env: &mut dyn Env, out: &mut dyn FnMut(i32, f64)) -> Result<(), Fatal> {
+        if !self.is_current(calc) || calc.tick == 0 {
+            return calc.chanout(env, out);
+        }
+        for &(chan, f) in &self.outputs {
+            let v = Self::run_output(f, calc, env)?;
+            out(chan, v);
+        }
+        Ok(())
+    }
+
+    fn run_output(f: NativeFn, calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let mut rt = Rt {
+            errno: errno_code(calc.errno),
+            fatal: 0,
+            tick: calc.tick,
+            memo: calc.memo.as_mut_ptr(),
+            next_dreport: calc.next_dreport,
+            calc: std::ptr::from_mut(calc),
+            env: std::ptr::from_mut(env),
+            error: None,
+        };
+        // SAFETY: `f` was generated for this calculator's current definitions (checked by the
+        // caller through the generation), takes the runtime pointer and a depth, and only
+        // touches `rt`, the memo table it points to, and the host through the callbacks.
+        let v = unsafe { f(&raw mut rt, 0) };
+        // SAFETY: the raw pointers in `rt` are dead now; use the borrow again.
+        calc.errno = errno_from(rt.errno);
+        calc.next_dreport = rt.next_dreport;
+        match rt.error.take() {
+            Some(e) => {
+                calc.reset_after_fatal();
+                Err(e)
+            }
+            None => Ok(v),
+        }
+    }
+}

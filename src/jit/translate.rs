@@ -1,0 +1,810 @@
+//! IR to Cranelift: one native function per variable and per output, user functions inlined.
+
+use super::{Die, JitError, NativeFn, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_TICK, Warn};
+use crate::ast::DefKind;
+use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
+use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
+use crate::library::{Core, Imp};
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Signature, Value, types};
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext, Variable};
+use cranelift_jit::JITModule;
+use cranelift_module::{FuncId, Linkage, Module};
+use std::collections::HashMap;
+
+/// What [`build`] made.
+pub(crate) struct Built {
+    pub outputs: Vec<(i32, NativeFn)>,
+    pub fallbacks: Vec<String>,
+}
+
+/// Imported functions, by name.
+struct Imports {
+    ids: HashMap<&'static str, FuncId>,
+    vars: HashMap<DefId, FuncId>,
+}
+
+/// A construct this translator leaves to the interpreter.
+struct Unsupported(String);
+
+fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signature {
+    let mut s = m.make_signature();
+    s.params.extend(params.iter().map(|&t| AbiParam::new(t)));
+    s.returns.extend(ret.map(AbiParam::new));
+    s
+}
+
+fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, JitError> {
+    let p = m.target_config().pointer_type();
+    let (i32t, i64t, f64t) = (types::I32, types::I64, types::F64);
+    let mut list: Vec<(&'static str, Signature)> = vec![
+        ("radcal_chan", sig(m, &[p, i32t], Some(f64t))),
+        ("radcal_var", sig(m, &[p, i32t, i64t], Some(f64t))),
+        ("radcal_node", sig(m, &[p, i32t, i64t], Some(f64t))),
+        ("radcal_warn", sig(m, &[p, i32t, i32t], None)),
+        ("radcal_die", sig(m, &[p, i32t, i32t], None)),
+    ];
+    for name in [
+        "radcal_rand",
+        "radcal_fast_floor",
+        "radcal_fast_ceil",
+        "sin",
+        "cos",
+        "tan",
+        "asin",
+        "acos",
+        "atan",
+        "exp",
+        "log",
+        "log10",
+        "floor",
+        "ceil",
+        "sqrt",
+    ] {
+        list.push((name, sig(m, &[f64t], Some(f64t))));
+    }
+    list.push(("atan2", sig(m, &[f64t, f64t], Some(f64t))));
+    list.push(("pow", sig(m, &[f64t, f64t], Some(f64t))));
+    let mut ids = HashMap::new();
+    for (name, s) in list {
+        let id = m.declare_function(name, Linkage::Import, &s).map_err(|e| JitError(e.to_string()))?;
+        ids.insert(name, id);
+    }
+    Ok(ids)
+}
+
+/// The variable definitions the outputs reach, through variables and function bodies.
+fn reachable_vars(calc: &Calc) -> Vec<DefId> {
+    let m = &calc.module;
+    let mut defs = Vec::new();
+    let mut seen_defs = std::collections::HashSet::new();
+    let mut seen_nodes = std::collections::HashSet::new();
+    let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
+    while let Some(n) = work.pop() {
+        if !seen_nodes.insert(n) {
+            continue;
+        }
+        let slot = match m.node(n) {
+            Node::Var(v) | Node::Call { func: Callee::Var(v), .. } => Some(v),
+            _ => None,
+        };
+        if let Some(d) = slot.and_then(|v| m.top(v)) {
+            let is_var = matches!(m.node(n), Node::Var(_));
+            if m.def(d).is_func() != is_var {
+                if is_var && seen_defs.insert(d) {
+                    defs.push(d);
+                }
+                work.push(m.def(d).body);
+            }
+        }
+        // A parameter used as a function can name any function; follow every function
+        // passed by name as an argument.
+        if let Node::Call { args, .. } = m.node(n) {
+            for &a in m.items(args) {
+                if let Node::Var(v) = m.node(a)
+                    && let Some(d) = m.top(v)
+                    && m.def(d).is_func()
+                {
+                    work.push(m.def(d).body);
+                }
+            }
+        }
+        work.extend(m.kids(n));
+    }
+    defs
+}
+
+pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitError> {
+    let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
+    let ids = declare_imports(module)?;
+    let p = module.target_config().pointer_type();
+    let native = sig(module, &[p, types::I64], Some(types::F64));
+    let defs = reachable_vars(calc);
+    let mut vars = HashMap::new();
+    for &d in &defs {
+        let id = module.declare_function(&format!("var{}", d.0), Linkage::Local, &native).map_err(|e| jerr(&e))?;
+        vars.insert(d, id);
+    }
+    let imports = Imports { ids, vars };
+    let mut outs = Vec::new();
+    for (k, o) in calc.module.outputs.iter().enumerate() {
+        let id = module.declare_function(&format!("out{k}"), Linkage::Local, &native).map_err(|e| jerr(&e))?;
+        outs.push((o.chan, o.body, id));
+    }
+    let mut ctx = module.make_context();
+    let mut fctx = FunctionBuilderContext::new();
+    let mut fallbacks = Vec::new();
+    for &d in &defs {
+        let def = calc.module.def(d);
+        let kind = Kind::Var(d);
+        ctx.func.signature = native.clone();
+        let ok = if matches!(calc.module.node(def.body), Node::Num(_)) {
+            // Hosts set such variables between records (recno, -i fields): read them live.
+            false
+        } else {
+            match define(module, &mut ctx, &mut fctx, calc, &imports, kind, def.body) {
+                Ok(()) => true,
+                Err(Unsupported(why)) => {
+                    fallbacks.push(format!("{}: {why}", def.name));
+                    false
+                }
+            }
+        };
+        if !ok {
+            module.clear_context(&mut ctx);
+            fctx = FunctionBuilderContext::new();
+            ctx.func.signature = native.clone();
+            thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
+        }
+        module.define_function(imports.vars[&d], &mut ctx).map_err(|e| jerr(&e))?;
+        module.clear_context(&mut ctx);
+    }
+    for &(chan, body, id) in &outs {
+        ctx.func.signature = native.clone();
+        let kind = Kind::Output;
+        if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, calc, &imports, kind, body) {
+            fallbacks.push(format!("${chan}: {why}"));
+            module.clear_context(&mut ctx);
+            fctx = FunctionBuilderContext::new();
+            ctx.func.signature = native.clone();
+            thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
+        }
+        module.define_function(id, &mut ctx).map_err(|e| jerr(&e))?;
+        module.clear_context(&mut ctx);
+    }
+    module.finalize_definitions().map_err(|e| jerr(&e))?;
+    let outputs = outs
+        .iter()
+        .map(|&(chan, _, id)| {
+            let ptr = module.get_finalized_function(id);
+            // SAFETY: the function was defined with the `NativeFn` signature above.
+            (chan, unsafe { std::mem::transmute::<*const u8, NativeFn>(ptr) })
+        })
+        .collect();
+    Ok(Built { outputs, fallbacks })
+}
+
+/// Whether the function in slot `v` can call itself (through calls by name, or functions
+/// passed by name as arguments).
+fn recursive(calc: &Calc, v: VarId) -> bool {
+    let m = &calc.module;
+    let body_of = |s: VarId| m.top(s).filter(|&d| m.def(d).is_func()).map(|d| m.def(d).body);
+    let mut seen = std::collections::HashSet::new();
+    let mut work: Vec<NodeId> = body_of(v).into_iter().collect();
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        if let Node::Call { func, args } = m.node(n) {
+            let named = std::iter::once(func)
+                .filter_map(|f| if let Callee::Var(s) = f { Some(s) } else { None })
+                .chain(m.items(args).iter().filter_map(|&a| if let Node::Var(s) = m.node(a) { Some(s) } else { None }));
+            for s in named.collect::<Vec<_>>() {
+                if s == v {
+                    return true;
+                }
+                work.extend(body_of(s));
+            }
+        }
+        work.extend(m.kids(n));
+    }
+    false
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Var(DefId),
+    Output,
+}
+
+/// A native function that hands the whole definition to the interpreter.
+fn thunk(
+    module: &mut JITModule,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    imports: &Imports,
+    kind: Kind,
+    body: NodeId,
+) {
+    let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    let (rt, depth) = (b.block_params(entry)[0], b.block_params(entry)[1]);
+    let (name, id) = match kind {
+        Kind::Var(d) => ("radcal_var", d.0),
+        Kind::Output => ("radcal_node", body.0),
+    };
+    let f = module.declare_func_in_func(imports.ids[name], b.func);
+    let idv = b.ins().iconst(types::I32, i64::from(id));
+    let call = b.ins().call(f, &[rt, idv, depth]);
+    let v = b.inst_results(call)[0];
+    b.ins().return_(&[v]);
+    b.seal_all_blocks();
+    b.finalize(module.target_config());
+}
+
+/// Translates a variable or output into the function in `ctx`.
+fn define(
+    module: &mut JITModule,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    calc: &Calc,
+    imports: &Imports,
+    kind: Kind,
+    body: NodeId,
+) -> Result<(), Unsupported> {
+    let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    let (rt, depth) = (b.block_params(entry)[0], b.block_params(entry)[1]);
+    let exit = b.create_block();
+    let fast = b.create_block();
+    let mut t = T {
+        b,
+        module,
+        calc,
+        imports,
+        refs: HashMap::new(),
+        rt,
+        depth,
+        exit,
+        scopes: Vec::new(),
+        cur: None,
+        offset: 0,
+        max_offset: 0,
+        inlining: Vec::new(),
+        ieee: calc.mode == ErrorMode::Ieee,
+    };
+    t.b.switch_to_block(fast);
+    let value = match kind {
+        Kind::Var(d) => t.var_body(d, body)?,
+        Kind::Output => t.expr(body)?,
+    };
+    t.b.ins().return_(&[value]);
+    // The entry checks, before anything else, whether a "depth level" warning could fall due
+    // inside; then the interpreter does it all, so the warnings come out as they should.
+    t.b.switch_to_block(entry);
+    let due = t.load(types::I64, RT_DREPORT);
+    let deepest = t.b.ins().iadd_imm_s(depth, t.max_offset);
+    let slow_needed = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
+    let slow = t.b.create_block();
+    t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
+    t.b.switch_to_block(slow);
+    let (name, id) = match kind {
+        Kind::Var(d) => ("radcal_var", d.0),
+        Kind::Output => ("radcal_node", body.0),
+    };
+    let f = t.func(name);
+    let idv = t.b.ins().iconst(types::I32, i64::from(id));
+    let call = t.b.ins().call(f, &[rt, idv, depth]);
+    let v = t.b.inst_results(call)[0];
+    t.b.ins().return_(&[v]);
+    t.b.switch_to_block(exit);
+    let zero = t.b.ins().f64const(0.0);
+    t.b.ins().return_(&[zero]);
+    t.b.seal_all_blocks();
+    let cfg = t.module.target_config();
+    t.b.finalize(cfg);
+    Ok(())
+}
+
+/// One inlined call of a user function.
+struct Scope {
+    name: VarId,
+    args: List,
+    /// The scope the arguments are computed in.
+    parent: Option<usize>,
+    /// Call depth of the caller, relative to the function's entry.
+    offset: i64,
+    /// `(computed, value)` for the first [`ALIST`] arguments.
+    slots: Vec<(Variable, Variable)>,
+}
+
+struct T<'a, 'f> {
+    b: FunctionBuilder<'f>,
+    module: &'a mut JITModule,
+    calc: &'a Calc,
+    imports: &'a Imports,
+    refs: HashMap<FuncId, FuncRef>,
+    rt: Value,
+    depth: Value,
+    exit: Block,
+    scopes: Vec<Scope>,
+    cur: Option<usize>,
+    offset: i64,
+    max_offset: i64,
+    inlining: Vec<VarId>,
+    ieee: bool,
+}
+
+impl T<'_, '_> {
+    fn func_id(&mut self, id: FuncId) -> FuncRef {
+        if let Some(&r) = self.refs.get(&id) {
+            return r;
+        }
+        let r = self.module.declare_func_in_func(id, self.b.func);
+        self.refs.insert(id, r);
+        r
+    }
+
+    fn func(&mut self, name: &str) -> FuncRef {
+        self.func_id(self.imports.ids[name])
+    }
+
+    fn load(&mut self, ty: types::Type, offset: i32) -> Value {
+        self.b.ins().load(ty, MemFlagsData::trusted(), self.rt, offset)
+    }
+
+    fn store_errno(&mut self, code: i64) {
+        let v = self.b.ins().iconst(types::I64, code);
+        self.b.ins().store(MemFlagsData::trusted(), v, self.rt, RT_ERRNO);
+    }
+
+    fn call1(&mut self, name: &str, args: &[Value]) -> Value {
+        let f = self.func(name);
+        let c = self.b.ins().call(f, args);
+        self.b.inst_results(c)[0]
+    }
+
+    /// Leaves the function if a callback reported a fatal error.
+    fn check_fatal(&mut self) {
+        let f = self.load(types::I64, RT_FATAL);
+        let cont = self.b.create_block();
+        self.b.ins().brif(f, self.exit, &[], cont, &[]);
+        self.b.switch_to_block(cont);
+    }
+
+    /// Reports a fatal error and leaves; code after it is unreachable.
+    fn die(&mut self, what: Die, id: u32) -> Value {
+        let f = self.func("radcal_die");
+        let w = self.b.ins().iconst(types::I32, what as i64);
+        let i = self.b.ins().iconst(types::I32, i64::from(id));
+        self.b.ins().call(f, &[self.rt, w, i]);
+        self.b.ins().jump(self.exit, &[]);
+        let dead = self.b.create_block();
+        self.b.switch_to_block(dead);
+        self.b.ins().f64const(0.0)
+    }
+
+    fn warn(&mut self, what: Warn, id: u32) {
+        let f = self.func("radcal_warn");
+        let w = self.b.ins().iconst(types::I32, what as i64);
+        let i = self.b.ins().iconst(types::I32, i64::from(id));
+        self.b.ins().call(f, &[self.rt, w, i]);
+    }
+
+    fn depth_here(&mut self) -> Value {
+        self.b.ins().iadd_imm_s(self.depth, self.offset)
+    }
+
+    /// `if c { then() } else { other() }` as blocks, giving the value of the branch taken.
+    fn branch(
+        &mut self,
+        c: Value,
+        then: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
+        other: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
+    ) -> Result<Value, Unsupported> {
+        let (bt, be, join) = (self.b.create_block(), self.b.create_block(), self.b.create_block());
+        let out = self.b.append_block_param(join, types::F64);
+        self.b.ins().brif(c, bt, &[], be, &[]);
+        self.b.switch_to_block(bt);
+        let v = then(self)?;
+        self.b.ins().jump(join, &[BlockArg::Value(v)]);
+        self.b.switch_to_block(be);
+        let w = other(self)?;
+        self.b.ins().jump(join, &[BlockArg::Value(w)]);
+        self.b.switch_to_block(join);
+        Ok(out)
+    }
+
+    /// Source semantics: a NaN result sets a domain error, an infinite one a range error,
+    /// unless the flag is already set.
+    fn check_result(&mut self, d: Value) {
+        if self.ieee {
+            return;
+        }
+        let e = self.load(types::I64, RT_ERRNO);
+        let nan = self.b.ins().fcmp(FloatCC::Unordered, d, d);
+        let a = self.b.ins().fabs(d);
+        let inf = self.b.ins().f64const(f64::INFINITY);
+        let isinf = self.b.ins().fcmp(FloatCC::Equal, a, inf);
+        let (one, two, zero) =
+            (self.b.ins().iconst(types::I64, 1), self.b.ins().iconst(types::I64, 2), self.b.ins().iconst(types::I64, 0));
+        let code = self.b.ins().select(isinf, two, zero);
+        let code = self.b.ins().select(nan, one, code);
+        let unset = self.b.ins().icmp_imm_s(IntCC::Equal, e, 0);
+        let new = self.b.ins().select(unset, code, e);
+        self.b.ins().store(MemFlagsData::trusted(), new, self.rt, RT_ERRNO);
+    }
+
+    /// 0 with a warning if the error flag is set, else `d` (the end of calfunc.c `libfunc`).
+    fn flag_result(&mut self, d: Value, what: Warn, id: u32) -> Result<Value, Unsupported> {
+        self.check_result(d);
+        let e = self.load(types::I64, RT_ERRNO);
+        self.branch(
+            e,
+            |t| {
+                t.warn(what, id);
+                Ok(t.b.ins().f64const(0.0))
+            },
+            |_| Ok(d),
+        )
+    }
+
+    /// The body of a variable function: calcomp's per-tick memo around the expression.
+    fn var_body(&mut self, d: DefId, body: NodeId) -> Result<Value, Unsupported> {
+        let def = self.calc.module.def(d);
+        let konst = def.kind == DefKind::Const;
+        if konst && self.calc.features.rconst {
+            self.warn(Warn::NonConst, d.0);
+        }
+        let memo = self.load(self.module.target_config().pointer_type(), RT_MEMO);
+        let m = self.b.ins().iadd_imm_s(memo, i64::from(d.0) * 16);
+        let t = self.b.ins().load(types::I64, MemFlagsData::trusted(), m, 0);
+        let tick = self.load(types::I64, RT_TICK);
+        #[allow(clippy::cast_possible_wrap)]
+        let frozen = self.b.ins().icmp_imm_s(IntCC::Equal, t, FROZEN as i64);
+        let fresh = self.b.ins().icmp(IntCC::Equal, t, tick);
+        let nonzero = self.b.ins().icmp_imm_s(IntCC::NotEqual, t, 0);
+        let cached = self.b.ins().band(fresh, nonzero);
+        let reuse = self.b.ins().bor(frozen, cached);
+        self.branch(
+            reuse,
+            |t| Ok(t.b.ins().load(types::F64, MemFlagsData::trusted(), m, 8)),
+            |t| {
+                #[allow(clippy::cast_possible_wrap)]
+                let mark = if konst { t.b.ins().iconst(types::I64, FROZEN as i64) } else { tick };
+                t.b.ins().store(MemFlagsData::trusted(), mark, m, 0);
+                let v = t.expr(body)?;
+                t.b.ins().store(MemFlagsData::trusted(), v, m, 8);
+                Ok(v)
+            },
+        )
+    }
+
+    fn expr(&mut self, id: NodeId) -> Result<Value, Unsupported> {
+        let m = &self.calc.module;
+        match m.node(id) {
+            Node::Num(x) => Ok(self.b.ins().f64const(x)),
+            Node::Chan(n) => {
+                let n = self.b.ins().iconst(types::I32, i64::from(n));
+                let v = self.call1("radcal_chan", &[self.rt, n]);
+                self.check_fatal();
+                Ok(v)
+            }
+            Node::Var(v) => self.variable(v),
+            Node::Arg(k) => self.argument(k),
+            Node::Call { func, args } => self.call(id, func, args),
+            Node::Neg(a) => {
+                let x = self.expr(a)?;
+                Ok(self.b.ins().fneg(x))
+            }
+            Node::Sum(l) | Node::Prod(l) => {
+                let sum = matches!(m.node(id), Node::Sum(_));
+                let mut acc = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
+                for &k in m.items(l) {
+                    let v = self.expr(k)?;
+                    acc = if sum { self.b.ins().fadd(acc, v) } else { self.b.ins().fmul(acc, v) };
+                }
+                Ok(acc)
+            }
+            Node::Sub(a, b) => {
+                let x = self.expr(a)?;
+                let y = self.expr(b)?;
+                Ok(self.b.ins().fsub(x, y))
+            }
+            Node::Div(a, b) => {
+                let den = self.expr(b)?;
+                let zero = self.b.ins().f64const(0.0);
+                let z = self.b.ins().fcmp(FloatCC::Equal, den, zero);
+                self.branch(
+                    z,
+                    |t| {
+                        t.warn(Warn::DivZero, 0);
+                        t.store_errno(2);
+                        Ok(t.b.ins().f64const(0.0))
+                    },
+                    |t| {
+                        let num = t.expr(a)?;
+                        Ok(t.b.ins().fdiv(num, den))
+                    },
+                )
+            }
+            Node::Pow(a, b) => {
+                self.store_errno(0);
+                let y = self.expr(b)?;
+                let x = self.expr(a)?;
+                let d = self.call1("pow", &[x, y]);
+                self.flag_result(d, Warn::IllegalPower, 0)
+            }
+        }
+    }
+
+    fn variable(&mut self, v: VarId) -> Result<Value, Unsupported> {
+        let m = &self.calc.module;
+        let Some(d) = m.top(v).filter(|&d| !m.def(d).is_func()) else {
+            return Ok(self.die(Die::UndefinedVariable, v.0));
+        };
+        let Some(&fid) = self.imports.vars.get(&d) else {
+            return Err(Unsupported(format!("{} was not collected", m.slot(v).name)));
+        };
+        let f = self.func_id(fid);
+        let depth = self.depth_here();
+        let c = self.b.ins().call(f, &[self.rt, depth]);
+        let r = self.b.inst_results(c)[0];
+        self.check_fatal();
+        Ok(r)
+    }
+
+    /// Parameter `k` of the current scope: computed at its first use, in the caller's scope.
+    fn argument(&mut self, k: u32) -> Result<Value, Unsupported> {
+        let Some(si) = self.cur else { return Err(Unsupported("a parameter outside a function".into())) };
+        let (args, name) = (self.scopes[si].args, self.scopes[si].name);
+        let idx = k as usize - 1;
+        let Some(expr) = self.calc.module.item(args, idx) else {
+            return Ok(self.die(Die::TooFewArguments, name.0));
+        };
+        if idx >= ALIST {
+            return self.in_caller(si, |t| t.expr(expr));
+        }
+        let (done, val) = self.scopes[si].slots[idx];
+        let have = self.b.use_var(done);
+        self.branch(
+            have,
+            |t| Ok(t.b.use_var(val)),
+            |t| {
+                let v = t.in_caller(si, |t| t.expr(expr))?;
+                t.b.def_var(val, v);
+                let one = t.b.ins().iconst(types::I8, 1);
+                t.b.def_var(done, one);
+                Ok(v)
+            },
+        )
+    }
+
+    /// Runs `f` in the scope where the arguments of scope `si` are computed.
+    fn in_caller<R>(&mut self, si: usize, f: impl FnOnce(&mut Self) -> R) -> R {
+        let (cur, offset) = (self.cur, self.offset);
+        self.cur = self.scopes[si].parent;
+        self.offset = self.scopes[si].offset;
+        let r = f(self);
+        self.cur = cur;
+        self.offset = offset;
+        r
+    }
+
+    /// The slot a function-valued parameter names (calfunc.c `eargf`, resolved statically).
+    fn callee_of_arg(&mut self, k: u32) -> Result<Result<VarId, Value>, Unsupported> {
+        let mut s = self.cur;
+        let mut n = k as usize;
+        loop {
+            let Some(si) = s else { return Err(Unsupported("a function parameter outside a function".into())) };
+            let (args, name, parent) = (self.scopes[si].args, self.scopes[si].name, self.scopes[si].parent);
+            let Some(e) = self.calc.module.item(args, n - 1) else {
+                return Ok(Err(self.die(Die::TooFewArguments, name.0)));
+            };
+            match self.calc.module.node(e) {
+                Node::Var(v) => return Ok(Ok(v)),
+                Node::Arg(j) => {
+                    n = j as usize;
+                    s = parent;
+                }
+                _ => return Ok(Err(self.die(Die::NotAFunction, name.0))),
+            }
+        }
+    }
+
+    fn call(&mut self, id: NodeId, func: Callee, args: List) -> Result<Value, Unsupported> {
+        let v = match func {
+            Callee::Var(v) => v,
+            Callee::Arg(k) => match self.callee_of_arg(k)? {
+                Ok(v) => v,
+                Err(dead) => return Ok(dead),
+            },
+        };
+        self.max_offset = self.max_offset.max(self.offset + 1);
+        let m = &self.calc.module;
+        if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
+            if self.inlining.contains(&v) || (self.cur.is_none() && recursive(self.calc, v)) {
+                return self.interpret(id, format!("{}() is recursive", m.slot(v).name));
+            }
+            let body = m.def(d).body;
+            return self.inline(v, args, body);
+        }
+        let Some(lib) = m.slot(v).lib else {
+            return Ok(self.die(Die::UndefinedFunction, v.0));
+        };
+        match self.calc.library[lib].imp {
+            Imp::Core(c) => self.core(c, v, args),
+            Imp::Host(_) => {
+                let name = self.calc.library[lib].name.clone();
+                self.interpret(id, format!("{name}() is a host function"))
+            }
+        }
+    }
+
+    /// Hands a call to the interpreter: possible only where no parameter is in scope.
+    fn interpret(&mut self, id: NodeId, why: String) -> Result<Value, Unsupported> {
+        if self.cur.is_some() {
+            return Err(Unsupported(why));
+        }
+        let n = self.b.ins().iconst(types::I32, i64::from(id.0));
+        let depth = self.depth_here();
+        let v = self.call1("radcal_node", &[self.rt, n, depth]);
+        self.check_fatal();
+        Ok(v)
+    }
+
+    fn inline(&mut self, v: VarId, args: List, body: NodeId) -> Result<Value, Unsupported> {
+        let n = (args.len as usize).min(ALIST);
+        let mut slots = Vec::with_capacity(n);
+        for _ in 0..n {
+            let done = self.b.declare_var(types::I8);
+            let val = self.b.declare_var(types::F64);
+            let zero = self.b.ins().iconst(types::I8, 0);
+            self.b.def_var(done, zero);
+            let z = self.b.ins().f64const(0.0);
+            self.b.def_var(val, z);
+            slots.push((done, val));
+        }
+        self.scopes.push(Scope { name: v, args, parent: self.cur, offset: self.offset, slots });
+        let (cur, offset) = (self.cur, self.offset);
+        self.cur = Some(self.scopes.len() - 1);
+        self.offset += 1;
+        self.inlining.push(v);
+        let r = self.expr(body);
+        self.inlining.pop();
+        self.cur = cur;
+        self.offset = offset;
+        r
+    }
+
+    /// Argument `k` (1-based) of a library call, or a fatal "too few arguments".
+    fn lib_arg(&mut self, args: List, k: usize, name: VarId) -> Result<Value, Unsupported> {
+        match self.calc.module.item(args, k - 1) {
+            Some(e) => self.expr(e),
+            None => Ok(self.die(Die::TooFewArguments, name.0)),
+        }
+    }
+
+    fn core(&mut self, c: Core, v: VarId, args: List) -> Result<Value, Unsupported> {
+        self.store_errno(0);
+        let d = match c {
+            Core::If => {
+                let cond = self.lib_arg(args, 1, v)?;
+                let zero = self.b.ins().f64const(0.0);
+                let yes = self.b.ins().fcmp(FloatCC::GreaterThan, cond, zero);
+                self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?
+            }
+            Core::Select => self.select(v, args)?,
+            Core::Min | Core::Max => self.min_max(c == Core::Max, v, args)?,
+            Core::Atan2 => {
+                let x = self.lib_arg(args, 2, v)?;
+                let y = self.lib_arg(args, 1, v)?;
+                self.call1("atan2", &[y, x])
+            }
+            _ => {
+                let x = self.lib_arg(args, 1, v)?;
+                self.unary(c, x)
+            }
+        };
+        self.flag_result(d, Warn::LibError, v.0)
+    }
+
+    fn unary(&mut self, c: Core, x: Value) -> Value {
+        let name = match c {
+            Core::Floor if !self.ieee => return self.b.ins().floor(x),
+            Core::Ceil if !self.ieee => return self.b.ins().ceil(x),
+            Core::Sqrt => return self.b.ins().sqrt(x),
+            Core::Floor => "radcal_fast_floor",
+            Core::Ceil => "radcal_fast_ceil",
+            Core::Rand => "radcal_rand",
+            Core::Sin => "sin",
+            Core::Cos => "cos",
+            Core::Tan => "tan",
+            Core::Asin => "asin",
+            Core::Acos => "acos",
+            Core::Atan => "atan",
+            Core::Exp => "exp",
+            Core::Log => "log",
+            _ => "log10",
+        };
+        self.call1(name, &[x])
+    }
+
+    /// C's `(int)x` as x86-64 converts it: NaN and out-of-range values give `INT_MIN`.
+    fn c_int(&mut self, x: Value) -> Value {
+        let lo = self.b.ins().f64const(-2_147_483_649.0);
+        let hi = self.b.ins().f64const(2_147_483_648.0);
+        let above = self.b.ins().fcmp(FloatCC::GreaterThan, x, lo);
+        let below = self.b.ins().fcmp(FloatCC::LessThan, x, hi);
+        let inside = self.b.ins().band(above, below);
+        let n = self.b.ins().fcvt_to_sint_sat(types::I32, x);
+        let min = self.b.ins().iconst(types::I32, i64::from(i32::MIN));
+        self.b.ins().select(inside, n, min)
+    }
+
+    fn select(&mut self, v: VarId, args: List) -> Result<Value, Unsupported> {
+        let narg = i64::from(args.len);
+        let a1 = self.lib_arg(args, 1, v)?;
+        let half = self.b.ins().f64const(0.5);
+        let s = self.b.ins().fadd(a1, half);
+        let n = self.c_int(s);
+        let mhalf = self.b.ins().f64const(-0.5);
+        let below = if self.ieee {
+            let ge = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, a1, mhalf);
+            self.b.ins().bxor_imm_s(ge, 1)
+        } else {
+            self.b.ins().fcmp(FloatCC::LessThan, a1, mhalf)
+        };
+        let over = self.b.ins().icmp_imm_s(IntCC::SignedGreaterThanOrEqual, n, narg);
+        let bad = self.b.ins().bor(below, over);
+        self.branch(
+            bad,
+            |t| {
+                t.store_errno(1);
+                Ok(t.b.ins().f64const(0.0))
+            },
+            |t| {
+                let count = t.b.ins().icmp_imm_s(IntCC::Equal, n, 0);
+                #[allow(clippy::cast_precision_loss)]
+                let nm1 = (narg - 1) as f64;
+                t.branch(count, |t| Ok(t.b.ins().f64const(nm1)), |t| t.select_arg(v, args, n, 1))
+            },
+        )
+    }
+
+    /// Argument `n + 1` of a select, for `n` known at run time to be in `from..narg` or
+    /// negative (a fatal "Bad call to argument!").
+    fn select_arg(&mut self, v: VarId, args: List, n: Value, from: i64) -> Result<Value, Unsupported> {
+        if from >= i64::from(args.len) {
+            return Ok(self.die(Die::BadArgument, v.0));
+        }
+        let is = self.b.ins().icmp_imm_s(IntCC::Equal, n, from);
+        let k = usize::try_from(from).unwrap_or(0) + 1;
+        self.branch(is, |t| t.lib_arg(args, k, v), |t| t.select_arg(v, args, n, from + 1))
+    }
+
+    fn min_max(&mut self, max: bool, v: VarId, args: List) -> Result<Value, Unsupported> {
+        let mut best = self.lib_arg(args, 1, v)?;
+        for k in (2..=args.len as usize).rev() {
+            let x = self.lib_arg(args, k, v)?;
+            // Source: `if (best < x) best = x`; fast-math: maxsd/minsd keep x on NaN.
+            let take = match (max, self.ieee) {
+                (true, false) => self.b.ins().fcmp(FloatCC::LessThan, best, x),
+                (false, false) => self.b.ins().fcmp(FloatCC::GreaterThan, best, x),
+                (true, true) => {
+                    let keep = self.b.ins().fcmp(FloatCC::GreaterThan, best, x);
+                    self.b.ins().bxor_imm_s(keep, 1)
+                }
+                (false, true) => {
+                    let keep = self.b.ins().fcmp(FloatCC::LessThan, best, x);
+                    self.b.ins().bxor_imm_s(keep, 1)
+                }
+            };
+            best = self.b.ins().select(take, x, best);
+        }
+        Ok(best)
+    }
+}
