@@ -1,7 +1,15 @@
-//! C's number formatting and parsing, from the C library itself, so output and input are the
-//! bytes Radiance's tools print and read (`%.9g` with `-0`, `inf`, `-nan`; `atof` with hex
+//! C's number formatting and parsing, byte for byte what glibc gives, so output and input are
+//! the bytes Radiance's tools print and read (`%.9g` with `-0`, `inf`, `-nan`; `atof` with hex
 //! floats, `inf`, `nan` and prefixes).
+//!
+//! The hot cases are done here in Rust and are exact by construction: [`g9_bytes`] rounds with
+//! exact integer arithmetic (ties to even, as glibc does in the default rounding mode) and lays
+//! the digits out as `%g` does; [`atof`] scans the decimal form itself and converts it either
+//! with Clinger's exact fast path or with Rust's correctly rounded `str::parse`, equal to
+//! glibc's correctly rounded `strtod`. The rare forms (hex floats, `inf`, `nan`, any other
+//! `printf` format) go to the C library itself.
 
+use std::cmp::Ordering;
 use std::ffi::{CStr, CString, c_char, c_int};
 
 unsafe extern "C" {
@@ -35,10 +43,243 @@ pub fn g9(v: f64) -> String {
 
 /// `printf("%.9g", v)` into a buffer on the stack, without allocating.
 pub fn g9_bytes(v: f64, buf: &mut [u8; 32]) -> &[u8] {
+    let neg = v.is_sign_negative();
+    let a = v.abs();
+    let (digits, exp) = if a == 0.0 {
+        (0, 0)
+    } else if a.is_nan() {
+        return spell(neg, b"nan", buf);
+    } else if a.is_infinite() {
+        return spell(neg, b"inf", buf);
+    } else if let Some(de) = digits9_exact(a) {
+        de
+    } else if let Some(de) = digits9_rust(a) {
+        de
+    } else {
+        return g9_bytes_libc(v, buf);
+    };
+    layout(neg, digits, exp, buf)
+}
+
+/// `printf("%.9g", v)` from the C library itself (the reference [`g9_bytes`] equals).
+pub fn g9_bytes_libc(v: f64, buf: &mut [u8; 32]) -> &[u8] {
     // SAFETY: `buf` is writable for its 32 bytes; "%.9g" of a double needs at most 16.
     let n = unsafe { snprintf(buf.as_mut_ptr().cast(), buf.len(), c"%.9g".as_ptr(), v) };
     let n = usize::try_from(n).unwrap_or(0).min(buf.len() - 1);
     &buf[..n]
+}
+
+/// `word` with a '-' in front if `neg`: glibc's `inf`, `-inf`, `nan`, `-nan`.
+fn spell<'a>(neg: bool, word: &[u8], buf: &'a mut [u8; 32]) -> &'a [u8] {
+    let n = usize::from(neg);
+    buf[0] = b'-';
+    buf[n..n + word.len()].copy_from_slice(word);
+    &buf[..n + word.len()]
+}
+
+/// `10^i` for every power that fits a `u128`.
+const POW10: [u128; 39] = {
+    let mut t = [1u128; 39];
+    let mut i = 1;
+    while i < t.len() {
+        t[i] = t[i - 1] * 10;
+        i += 1;
+    }
+    t
+};
+
+/// `10^i` for the powers a double holds exactly (Clinger's fast path).
+const POW10_F64: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// The 9 significant decimal digits of finite positive `a`, rounded to nearest with ties to
+/// even from its exact value: `(d, x)` with `10^8 <= d < 10^9` and `a ≈ d * 10^(x - 8)`, `x`
+/// being the exponent `%e` prints (after rounding). `None` when the exact arithmetic does not
+/// fit a `u128`: subnormals, and roughly `a < 1e-14` or `a >= 2^128`.
+///
+/// Every value whose 10th significant digit is an exact tie (a 10-digit decimal ending in 5)
+/// lies in the range this handles, so the values left to other code have no ties and any
+/// correctly rounding formatter gives them glibc's digits (`x` is the exact exponent of `a`,
+/// `k` below is `x` or `x - 1`, `p = 8 - k`; `m` is odd after trailing zero bits go):
+/// * `a = m / 2^s` with `s > 0` has exactly `s` fractional decimal digits, the last a 5; a
+///   tie `a = D * 10^(x - 9)` then needs `x - 9 = -s`, so `D = a * 10^s = m * 5^s < 10^10`,
+///   `s <= 14`, `x <= 8` (hence `p >= 0`), and `m * 10^p <= m * 10^(9 - x) = m * 10^s` is
+///   below `2^53 * 10^14 < 2^100`, shifted right by `s`.
+/// * `a = m * 2^e` with `e >= 0` is an integer; below `10^9` it has no tie, and a tie
+///   `a = D * 10^j` with `j >= 0` needs `5^j` to divide `m < 2^53`, so `j <= 22`,
+///   `a < 10^32 < 2^107` and `k <= 31`: `m << e` and the divisor `10^(k - 8) <= 10^23` (or the
+///   multiplier `10^p`, when `a * 10^p < 10^10`) fit.
+fn digits9_exact(a: f64) -> Option<(u32, i32)> {
+    let bits = a.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    if biased == 0 {
+        return None;
+    }
+    let mut m = (bits & ((1 << 52) - 1)) | (1 << 52);
+    let mut e = biased - 1075;
+    let tz = m.trailing_zeros();
+    m >>= tz;
+    e += tz as i32;
+    // 2^e2 <= a < 2^(e2 + 1), so k = floor(e2 * log10(2)) has 10^k <= a < 10^(k + 2).
+    let e2 = biased - 1023;
+    let k = (e2 * 78_913) >> 18;
+    // x = a * 10^p lies in [10^8, 10^10); find floor(x) = q and how x - q compares with 1/2
+    // (`half`) and with 0 (`exact`).
+    let p = 8 - k;
+    let m = u128::from(m);
+    let (q, half, exact) = if p >= 0 {
+        let num = m.checked_mul(*POW10.get(p as usize)?)?;
+        if e >= 0 {
+            if num.leading_zeros() <= e as u32 {
+                return None;
+            }
+            (num << e, Ordering::Less, true)
+        } else {
+            let s = (-e) as u32;
+            if s >= 128 {
+                return None;
+            }
+            let rem = num & ((1u128 << s) - 1);
+            (num >> s, rem.cmp(&(1u128 << (s - 1))), rem == 0)
+        }
+    } else {
+        let mut num = m;
+        let mut den = *POW10.get((-p) as usize)?;
+        if e >= 0 {
+            if num.leading_zeros() <= e as u32 {
+                return None;
+            }
+            num <<= e;
+        } else {
+            if den.leading_zeros() <= (-e) as u32 {
+                return None;
+            }
+            den <<= -e;
+        }
+        let (q, rem) = match (u64::try_from(num), u64::try_from(den)) {
+            (Ok(n), Ok(d)) => (u128::from(n / d), u128::from(n % d)),
+            _ => (num / den, num % den),
+        };
+        (q, rem.cmp(&(den - rem)), rem == 0)
+    };
+    let q = u64::try_from(q).ok()?;
+    let (mut d, mut x, up) = if q >= 1_000_000_000 {
+        // 10 digits: the 10th and the rest decide.
+        let (d, last) = ((q / 10) as u32, q % 10);
+        let up = last > 5 || (last == 5 && (!exact || d % 2 == 1));
+        (d, k + 1, up)
+    } else {
+        let up = match half {
+            Ordering::Greater => true,
+            Ordering::Equal => q % 2 == 1,
+            Ordering::Less => false,
+        };
+        (q as u32, k, up)
+    };
+    if up {
+        d += 1;
+        if d == 1_000_000_000 {
+            d = 100_000_000;
+            x += 1;
+        }
+    }
+    debug_assert!((100_000_000..1_000_000_000).contains(&d));
+    Some((d, x))
+}
+
+/// [`digits9_exact`]'s result from Rust's exact (and correctly rounding) `{:.8e}`, for the
+/// values it leaves, none of which is a tie.
+fn digits9_rust(a: f64) -> Option<(u32, i32)> {
+    use std::io::Write;
+    let mut tmp = [0u8; 32];
+    let mut w = &mut tmp[..];
+    write!(w, "{a:.8e}").ok()?;
+    let n = 32 - w.len();
+    // "d.dddddddde<exp>"
+    let s = &tmp[..n];
+    if n < 12 || s[1] != b'.' || s[10] != b'e' {
+        return None;
+    }
+    let mut d = u32::from(s[0] - b'0');
+    for &c in &s[2..10] {
+        d = d * 10 + u32::from(c - b'0');
+    }
+    let x = std::str::from_utf8(&s[11..]).ok()?.parse::<i32>().ok()?;
+    Some((d, x))
+}
+
+/// The two-digit pairs "00" to "99".
+const PAIRS: [u8; 200] = {
+    let mut t = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        t[2 * i] = b'0' + (i / 10) as u8;
+        t[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    t
+};
+
+/// `%.9g`'s layout of `±d * 10^(x - 8)` (`d` = 0 for zero): `%f` when `-4 <= x < 9`, else
+/// `%e` with a signed exponent of at least two digits; trailing zeros and '.' dropped.
+/// (Copies are of fixed sizes, into the slack of `buf`, and then cut to length.)
+fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
+    let s = usize::from(neg);
+    buf[0] = b'-';
+    if d == 0 {
+        buf[s] = b'0';
+        return &buf[..s + 1];
+    }
+    // The 9 digits, then zeros.
+    let mut digs = [b'0'; 24];
+    digs[0] = b'0' + (d / 100_000_000) as u8;
+    let mut r = d % 100_000_000;
+    for i in (0..4).rev() {
+        let pair = (r % 100) as usize;
+        r /= 100;
+        digs[1 + 2 * i..3 + 2 * i].copy_from_slice(&PAIRS[2 * pair..2 * pair + 2]);
+    }
+    // How many digits are left once trailing zeros go: digits 2 to 9 as the bytes of a
+    // little-endian word, minus '0', have the trailing zero digits as leading zero bytes.
+    let tail = u64::from_le_bytes(digs[1..9].try_into().expect("8 bytes")) - 0x3030_3030_3030_3030;
+    let n = 9 - (tail.leading_zeros() / 8) as usize;
+    if (0..9).contains(&x) {
+        let int = x as usize + 1;
+        buf[s..s + 16].copy_from_slice(&digs[..16]);
+        if n <= int {
+            return &buf[..s + int];
+        }
+        buf[s + int] = b'.';
+        buf[s + int + 1..s + int + 9].copy_from_slice(&digs[int..int + 8]);
+        &buf[..s + n + 1]
+    } else if (-4..0).contains(&x) {
+        // "0." and -x - 1 zeros.
+        let z = (-x) as usize;
+        buf[s..s + 8].copy_from_slice(b"0.000000");
+        buf[s + 1 + z..s + 17 + z].copy_from_slice(&digs[..16]);
+        &buf[..s + 1 + z + n]
+    } else {
+        buf[s] = digs[0];
+        let mut len = s + 1;
+        if n > 1 {
+            buf[len] = b'.';
+            buf[len + 1..len + 9].copy_from_slice(&digs[1..9]);
+            len += n;
+        }
+        buf[len] = b'e';
+        buf[len + 1] = if x < 0 { b'-' } else { b'+' };
+        len += 2;
+        let mut ax = x.unsigned_abs() as usize;
+        if ax >= 100 {
+            buf[len] = b'0' + (ax / 100) as u8;
+            ax %= 100;
+            len += 1;
+        }
+        buf[len..len + 2].copy_from_slice(&PAIRS[2 * ax..2 * ax + 2]);
+        &buf[..len + 2]
+    }
 }
 
 /// `printf` with a format built at run time (rcalc `-o` fields).
@@ -52,6 +293,27 @@ pub fn format_str(fmt: &str, v: f64) -> String {
 /// C `atof` on the start of `bytes` (stops at the first byte that cannot continue a number,
 /// and at a NUL); leading whitespace is skipped, junk reads as 0.
 pub fn atof(bytes: &[u8]) -> f64 {
+    match atof_decimal(bytes) {
+        Some(v) => v,
+        None => atof_libc(bytes),
+    }
+}
+
+/// C `atof` on bytes that contain a NUL (where the C string ends), without copying.
+pub fn atof_terminated(bytes: &[u8]) -> f64 {
+    if let Some(v) = atof_decimal(bytes) {
+        return v;
+    }
+    if !bytes.contains(&0) {
+        return atof_libc(bytes);
+    }
+    // SAFETY: `bytes` holds a NUL, so strtod stops inside the slice; a null end pointer is fine.
+    unsafe { strtod(bytes.as_ptr().cast(), std::ptr::null_mut()) }
+}
+
+/// glibc `strtod(s, NULL)` itself on the C string at the start of `bytes` (up to a NUL or
+/// the end, at most 512 bytes).
+pub fn atof_libc(bytes: &[u8]) -> f64 {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     let take = bytes[..end].iter().take(512).copied().collect::<Vec<u8>>();
     let Ok(c) = CString::new(take) else {
@@ -61,13 +323,113 @@ pub fn atof(bytes: &[u8]) -> f64 {
     unsafe { strtod(c.as_ptr(), std::ptr::null_mut()) }
 }
 
-/// C `atof` on bytes that contain a NUL (where the C string ends), without copying.
-pub fn atof_terminated(bytes: &[u8]) -> f64 {
-    if !bytes.contains(&0) {
-        return atof(bytes);
+/// C `isspace` in the "C" locale.
+fn is_c_space(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\n' | 0x0b | 0x0c | b'\r')
+}
+
+/// `strtod(s, NULL)` for the decimal form, the end of `bytes` acting as a NUL: C white space,
+/// a sign, digits with an optional '.' and fraction (at least one digit in all), and an
+/// exponent only if it has digits. `None` for what glibc would read as a hex float, `inf`,
+/// `infinity`, `nan` or `nan(...)`, which are left to glibc.
+fn atof_decimal(s: &[u8]) -> Option<f64> {
+    let mut i = 0;
+    while i < s.len() && is_c_space(s[i]) {
+        i += 1;
     }
-    // SAFETY: `bytes` holds a NUL, so strtod stops inside the slice; a null end pointer is fine.
-    unsafe { strtod(bytes.as_ptr().cast(), std::ptr::null_mut()) }
+    let start = i;
+    let neg = match s.get(i) {
+        Some(b'-') => {
+            i += 1;
+            true
+        }
+        Some(b'+') => {
+            i += 1;
+            false
+        }
+        _ => false,
+    };
+    match s.get(i) {
+        Some(b'0') if matches!(s.get(i + 1), Some(b'x' | b'X')) => return None,
+        Some(b'i' | b'I' | b'n' | b'N') => return None,
+        _ => {}
+    }
+    // The significant digits (up to 19 of them, exact in a u64) and the power of ten they
+    // are scaled by; `many` if more non-zero digits followed.
+    let mut mant = 0u64;
+    let mut nd = 0u32;
+    let mut many = false;
+    let mut exp10 = 0i64;
+    let mut any = false;
+    let mut digit = |c: u8, frac: bool| {
+        any = true;
+        if nd < 19 {
+            mant = mant * 10 + u64::from(c - b'0');
+            if mant != 0 {
+                nd += 1;
+            }
+            if frac {
+                exp10 -= 1;
+            }
+        } else {
+            many |= c != b'0';
+            if !frac {
+                exp10 += 1;
+            }
+        }
+    };
+    while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+        digit(c, false);
+        i += 1;
+    }
+    if s.get(i) == Some(&b'.') {
+        i += 1;
+        while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+            digit(c, true);
+            i += 1;
+        }
+    }
+    if !any {
+        // No conversion: glibc returns +0.
+        return Some(0.0);
+    }
+    if let Some(b'e' | b'E') = s.get(i) {
+        let mut j = i + 1;
+        let eneg = match s.get(j) {
+            Some(b'-') => {
+                j += 1;
+                true
+            }
+            Some(b'+') => {
+                j += 1;
+                false
+            }
+            _ => false,
+        };
+        if s.get(j).is_some_and(u8::is_ascii_digit) {
+            let mut ev = 0i64;
+            while let Some(&c) = s.get(j).filter(|c| c.is_ascii_digit()) {
+                ev = (ev * 10 + i64::from(c - b'0')).min(1 << 40);
+                j += 1;
+            }
+            exp10 += if eneg { -ev } else { ev };
+            i = j;
+        }
+    }
+    if mant == 0 {
+        // All digits zero (`many` stays false): ±0 whatever the exponent.
+        return Some(if neg { -0.0 } else { 0.0 });
+    }
+    if !many && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
+        // Clinger: both operands are exact doubles, so the one IEEE operation rounds the exact
+        // value correctly.
+        let m = mant as f64;
+        let p = POW10_F64[exp10.unsigned_abs() as usize];
+        let v = if exp10 < 0 { m / p } else { m * p };
+        return Some(if neg { -v } else { v });
+    }
+    // The scanned prefix is ASCII in Rust's float grammar, so this parse succeeds.
+    std::str::from_utf8(&s[start..i]).ok()?.parse::<f64>().ok()
 }
 
 #[cfg(test)]
