@@ -9,7 +9,7 @@ use crate::ast::DefKind;
 use crate::calc::{ALIST, Act, ActName, Calc, Errno, ErrorMode, FROZEN, Fatal, MAX_DEPTH};
 use crate::env::Env;
 use crate::ir::{Callee, DefId, Node, NodeId, VarId};
-use crate::library::{self, Imp, libm};
+use crate::library::{self, Imp};
 
 /// Stack a single evaluation may use before it stops with an error, unless
 /// [`Calc::stack_budget`] says otherwise.
@@ -160,7 +160,7 @@ impl Calc {
         // gcc evaluates pow()'s arguments right to left: the exponent first (verified).
         let y = self.eval(b, env)?;
         let x = self.eval(a, env)?;
-        let d = libm::pow(x, y);
+        let d = library::pow(x, y, self.mode == ErrorMode::Ieee);
         self.check_result(d);
         if self.errno != Errno::None {
             self.warn("Illegal power");

@@ -31,6 +31,73 @@ pub mod libm {
     }
 }
 
+/// glibc's `__NAME_finite` entry points, which the `-ffast-math` builds of Radiance call:
+/// they skip the error-handling wrappers, so for instance `acos(3)` gives `-nan` where `acos`
+/// gives `nan`. Where the C library has no such symbol, the ordinary functions stand in.
+pub mod finite {
+    use super::libm;
+    use std::ffi::{c_char, c_void};
+    use std::sync::OnceLock;
+
+    pub type F1 = extern "C" fn(f64) -> f64;
+    pub type F2 = extern "C" fn(f64, f64) -> f64;
+
+    unsafe extern "C" {
+        fn dlvsym(handle: *mut c_void, symbol: *const c_char, version: *const c_char) -> *mut c_void;
+    }
+
+    /// The entry points, resolved once.
+    pub struct Table {
+        pub acos: F1,
+        pub asin: F1,
+        pub exp: F1,
+        pub log: F1,
+        pub log10: F1,
+        pub atan2: F2,
+        pub pow: F2,
+    }
+
+    fn find(name: &std::ffi::CStr) -> *mut c_void {
+        // SAFETY: both strings are NUL-terminated; a null handle is RTLD_DEFAULT in glibc.
+        unsafe { dlvsym(std::ptr::null_mut(), name.as_ptr(), c"GLIBC_2.15".as_ptr()) }
+    }
+
+    fn f1(name: &std::ffi::CStr, or: F1) -> F1 {
+        let p = find(name);
+        // SAFETY: glibc's `__NAME_finite` has the C signature `double (double)`.
+        if p.is_null() { or } else { unsafe { std::mem::transmute::<*mut c_void, F1>(p) } }
+    }
+
+    fn f2(name: &std::ffi::CStr, or: F2) -> F2 {
+        let p = find(name);
+        // SAFETY: glibc's `__NAME_finite` has the C signature `double (double, double)`.
+        if p.is_null() { or } else { unsafe { std::mem::transmute::<*mut c_void, F2>(p) } }
+    }
+
+    pub fn table() -> &'static Table {
+        static T: OnceLock<Table> = OnceLock::new();
+        T.get_or_init(|| Table {
+            acos: f1(c"__acos_finite", libm::acos),
+            asin: f1(c"__asin_finite", libm::asin),
+            exp: f1(c"__exp_finite", libm::exp),
+            log: f1(c"__log_finite", libm::log),
+            log10: f1(c"__log10_finite", libm::log10),
+            atan2: f2(c"__atan2_finite", libm::atan2),
+            pow: f2(c"__pow_finite", libm::pow),
+        })
+    }
+}
+
+/// `pow` as the error mode calls it.
+pub fn pow(x: f64, y: f64, ieee: bool) -> f64 {
+    if ieee { (finite::table().pow)(x, y) } else { libm::pow(x, y) }
+}
+
+/// `atan2` as the error mode calls it.
+pub fn atan2(y: f64, x: f64, ieee: bool) -> f64 {
+    if ieee { (finite::table().atan2)(y, x) } else { libm::atan2(y, x) }
+}
+
 /// The functions of calfunc.c.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Core {
@@ -175,7 +242,7 @@ pub fn call_core(c: Core, calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fat
         Core::Atan2 => {
             // gcc evaluates atan2()'s arguments right to left (verified).
             let x = calc.argument(2, env)?;
-            Ok(libm::atan2(calc.argument(1, env)?, x))
+            Ok(atan2(calc.argument(1, env)?, x, ieee))
         }
         _ => Ok(unary(c, calc.argument(1, env)?, ieee)),
     }
@@ -193,11 +260,16 @@ pub fn unary(c: Core, x: f64, ieee: bool) -> f64 {
         Core::Sin => libm::sin(x),
         Core::Cos => libm::cos(x),
         Core::Tan => libm::tan(x),
+        Core::Asin if ieee => (finite::table().asin)(x),
         Core::Asin => libm::asin(x),
+        Core::Acos if ieee => (finite::table().acos)(x),
         Core::Acos => libm::acos(x),
         Core::Atan => libm::atan(x),
+        Core::Exp if ieee => (finite::table().exp)(x),
         Core::Exp => libm::exp(x),
+        Core::Log if ieee => (finite::table().log)(x),
         Core::Log => libm::log(x),
+        Core::Log10 if ieee => (finite::table().log10)(x),
         Core::Log10 => libm::log10(x),
         Core::If | Core::Select | Core::Min | Core::Max | Core::Atan2 => f64::NAN,
     }

@@ -166,6 +166,7 @@ extern "C" fn jit_fast_ceil(x: f64) -> f64 {
 /// The symbols generated code may call, by the names it imports them under.
 fn symbols() -> Vec<(&'static str, *const u8)> {
     use library::libm;
+    let fin = library::finite::table();
     vec![
         ("radcal_chan", cb_chan as *const u8),
         ("radcal_var", cb_var as *const u8),
@@ -189,6 +190,13 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
         ("sqrt", libm::sqrt as *const u8),
         ("floor", libm::floor as *const u8),
         ("ceil", libm::ceil as *const u8),
+        ("ieee_acos", fin.acos as *const u8),
+        ("ieee_asin", fin.asin as *const u8),
+        ("ieee_exp", fin.exp as *const u8),
+        ("ieee_log", fin.log as *const u8),
+        ("ieee_log10", fin.log10 as *const u8),
+        ("ieee_atan2", fin.atan2 as *const u8),
+        ("ieee_pow", fin.pow as *const u8),
     ]
 }
 

@@ -60,11 +60,17 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         "floor",
         "ceil",
         "sqrt",
+        "ieee_acos",
+        "ieee_asin",
+        "ieee_exp",
+        "ieee_log",
+        "ieee_log10",
     ] {
         list.push((name, sig(m, &[f64t], Some(f64t))));
     }
-    list.push(("atan2", sig(m, &[f64t, f64t], Some(f64t))));
-    list.push(("pow", sig(m, &[f64t, f64t], Some(f64t))));
+    for name in ["atan2", "pow", "ieee_atan2", "ieee_pow"] {
+        list.push((name, sig(m, &[f64t, f64t], Some(f64t))));
+    }
     let mut ids = HashMap::new();
     for (name, s) in list {
         let id = m.declare_function(name, Linkage::Import, &s).map_err(|e| JitError(e.to_string()))?;
@@ -535,7 +541,7 @@ impl T<'_, '_> {
                 self.store_errno(0);
                 let y = self.expr(b)?;
                 let x = self.expr(a)?;
-                let d = self.call1("pow", &[x, y]);
+                let d = self.call1(if self.ieee { "ieee_pow" } else { "pow" }, &[x, y]);
                 self.flag_result(d, Warn::IllegalPower, 0)
             }
         }
@@ -702,7 +708,7 @@ impl T<'_, '_> {
             Core::Atan2 => {
                 let x = self.lib_arg(args, 2, v)?;
                 let y = self.lib_arg(args, 1, v)?;
-                self.call1("atan2", &[y, x])
+                self.call1(if self.ieee { "ieee_atan2" } else { "atan2" }, &[y, x])
             }
             _ => {
                 let x = self.lib_arg(args, 1, v)?;
@@ -723,11 +729,16 @@ impl T<'_, '_> {
             Core::Sin => "sin",
             Core::Cos => "cos",
             Core::Tan => "tan",
+            Core::Asin if self.ieee => "ieee_asin",
             Core::Asin => "asin",
+            Core::Acos if self.ieee => "ieee_acos",
             Core::Acos => "acos",
             Core::Atan => "atan",
+            Core::Exp if self.ieee => "ieee_exp",
             Core::Exp => "exp",
+            Core::Log if self.ieee => "ieee_log",
             Core::Log => "log",
+            Core::Log10 if self.ieee => "ieee_log10",
             _ => "log10",
         };
         self.call1(name, &[x])
