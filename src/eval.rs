@@ -15,6 +15,19 @@ use crate::library::{self, Imp};
 /// [`Calc::stack_budget`] says otherwise.
 pub const DEFAULT_STACK_BUDGET: usize = 1 << 20;
 
+/// `s += x` as calcomp's loop computes it: when both are NaN, x86 keeps the accumulator's
+/// (the compiler is free to swap the operands of `+`, so say which NaN wins).
+#[inline]
+pub(crate) fn add(s: f64, x: f64) -> f64 {
+    if s.is_nan() { s + 0.0 } else { s + x }
+}
+
+/// `p *= x`, keeping the accumulator's NaN as [`add`] does.
+#[inline]
+pub(crate) fn mul(p: f64, x: f64) -> f64 {
+    if p.is_nan() { p + 0.0 } else { p * x }
+}
+
 fn stack_pointer() -> usize {
     let marker = 0u8;
     std::hint::black_box(&raw const marker) as usize
@@ -127,14 +140,14 @@ impl Calc {
             Node::Sum(l) => {
                 let mut s = 0.0;
                 for i in l.start..l.start + l.len {
-                    s += self.eval(self.module.lists[i as usize], env)?;
+                    s = add(s, self.eval(self.module.lists[i as usize], env)?);
                 }
                 Ok(s)
             }
             Node::Prod(l) => {
                 let mut p = 1.0;
                 for i in l.start..l.start + l.len {
-                    p *= self.eval(self.module.lists[i as usize], env)?;
+                    p = mul(p, self.eval(self.module.lists[i as usize], env)?);
                 }
                 Ok(p)
             }
@@ -144,10 +157,13 @@ impl Calc {
             }
             Node::Div(a, b) => {
                 let den = self.eval(b, env)?;
-                if den == 0.0 {
+                // The -ffast-math builds take a NaN denominator for zero, and return the
+                // denominator itself (so -0 or NaN) where the source returns 0 (verified).
+                let ieee = self.mode == ErrorMode::Ieee;
+                if den == 0.0 || (ieee && den.is_nan()) {
                     self.warn("Division by zero");
                     self.errno = Errno::Range;
-                    return Ok(0.0);
+                    return Ok(if ieee { den } else { 0.0 });
                 }
                 Ok(self.eval(a, env)? / den)
             }

@@ -245,6 +245,11 @@ impl Calc {
             _ => None,
         };
         let (na, nb) = (num(self, a), num(self, b));
+        // The -ffast-math builds compare with `ucomisd` and look only at the zero flag, so a
+        // NaN constant equals 0 and 1 in these rewrites (`$1^sqrt(-1)` is 1, verified).
+        let ieee = self.mode == crate::calc::ErrorMode::Ieee;
+        let zero = |x: f64| x == 0.0 || (ieee && x.is_nan());
+        let one = |x: f64| x == 1.0 || (ieee && x.is_nan());
         match op {
             BinOp::Add | BinOp::Sub => match (na, nb) {
                 (Some(_), Some(_)) => self.rconst(id, source, env),
@@ -258,7 +263,7 @@ impl Calc {
             BinOp::Mul | BinOp::Div => match (na, nb) {
                 (Some(_), Some(_)) => self.rconst(id, source, env),
                 (_, Some(c)) if op == BinOp::Div => {
-                    if c == 0.0 {
+                    if zero(c) {
                         return Err(Fatal::syntax(
                             "divide by zero constant",
                             source,
@@ -269,11 +274,11 @@ impl Calc {
                     let l = self.module.list(&[a, inv]);
                     Ok(self.module.add(Node::Prod(l), span))
                 }
-                (_, Some(c)) if c == 0.0 => {
+                (_, Some(c)) if zero(c) => {
                     self.release(a);
                     Ok(b)
                 }
-                (Some(z), None) if z == 0.0 => {
+                (Some(z), None) if zero(z) => {
                     self.release(b);
                     Ok(a)
                 }
@@ -281,16 +286,16 @@ impl Calc {
             },
             BinOp::Pow => match (na, nb) {
                 (Some(_), Some(_)) => self.rconst(id, source, env),
-                (Some(z), _) if z == 0.0 => {
+                (Some(z), _) if zero(z) => {
                     self.release(b);
                     Ok(a)
                 }
-                _ if nb == Some(0.0) || na == Some(1.0) => {
+                _ if nb.is_some_and(zero) || na.is_some_and(one) => {
                     self.release(a);
                     self.release(b);
                     Ok(self.module.add(Node::Num(1.0), span))
                 }
-                _ if nb == Some(1.0) => Ok(a),
+                _ if nb.is_some_and(one) => Ok(a),
                 _ => Ok(id),
             },
         }

@@ -509,9 +509,19 @@ impl T<'_, '_> {
             Node::Sum(l) | Node::Prod(l) => {
                 let sum = matches!(m.node(id), Node::Sum(_));
                 let mut acc = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
-                for &k in m.items(l) {
+                for (i, &k) in m.items(l).iter().enumerate() {
                     let v = self.expr(k)?;
-                    acc = if sum { self.b.ins().fadd(acc, v) } else { self.b.ins().fmul(acc, v) };
+                    let r = if sum { self.b.ins().fadd(acc, v) } else { self.b.ins().fmul(acc, v) };
+                    // When both are NaN, calcomp's loop keeps the accumulator's (the first
+                    // accumulator is a number, so the first step needs no care).
+                    acc = if i == 0 {
+                        r
+                    } else {
+                        let zero = self.b.ins().f64const(0.0);
+                        let quiet = self.b.ins().fadd(acc, zero);
+                        let nan = self.b.ins().fcmp(FloatCC::Unordered, acc, acc);
+                        self.b.ins().select(nan, quiet, r)
+                    };
                 }
                 Ok(acc)
             }
@@ -523,13 +533,15 @@ impl T<'_, '_> {
             Node::Div(a, b) => {
                 let den = self.expr(b)?;
                 let zero = self.b.ins().f64const(0.0);
-                let z = self.b.ins().fcmp(FloatCC::Equal, den, zero);
+                let ieee = self.ieee;
+                let cc = if ieee { FloatCC::UnorderedOrEqual } else { FloatCC::Equal };
+                let z = self.b.ins().fcmp(cc, den, zero);
                 self.branch(
                     z,
                     |t| {
                         t.warn(Warn::DivZero, 0);
                         t.store_errno(2);
-                        Ok(t.b.ins().f64const(0.0))
+                        Ok(if ieee { den } else { t.b.ins().f64const(0.0) })
                     },
                     |t| {
                         let num = t.expr(a)?;

@@ -199,6 +199,8 @@ impl Rcalc {
             if width == usize::MAX {
                 return Err(Stop::Fatal("format error".into()));
             }
+            // rcalc.c reads each field into its record buffer.
+            self.env.set_text(&body);
             let name = String::from_utf8_lossy(&body).into_owned();
             match (kind, output) {
                 (Raw::Lit, false) => ins.push(InField {

@@ -143,6 +143,15 @@ impl RecordEnv {
         }
     }
 
+    /// Puts `text` in the record buffer, as rcalc's format reader leaves each field's text
+    /// there (so constants folded while a format is read see it as the record).
+    pub fn set_text(&mut self, text: &[u8]) {
+        self.buf.clear();
+        self.buf.extend_from_slice(text);
+        // The NUL, and zeros for binary columns read across it.
+        self.buf.extend_from_slice(&[0; 9]);
+    }
+
     /// A new record: forget the columns read so far.
     pub fn new_record(&mut self) {
         self.colflg = 0;
