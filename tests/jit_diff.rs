@@ -1,0 +1,70 @@
+//! The JIT against the interpreter: thousands of generated rcalc programs, run in process both
+//! ways, in both error modes; stdout (so every double, sign of zero included), warnings and
+//! exit status must agree byte for byte. A mismatch prints the smallest program that shows it.
+
+#[path = "gen/mod.rs"]
+mod generator;
+
+use generator as cases;
+
+use radcal::calc::ErrorMode;
+use radcal::rcalc::{self, Engine, Settings, Stderr};
+use std::sync::{Arc, Mutex};
+
+/// Output, warnings and status of one in-process run.
+fn run(args: &[String], stdin: &[u8], mode: ErrorMode, engine: Engine) -> (Vec<u8>, Vec<u8>, i32) {
+    let settings = Settings { mode, engine, argv0: "rcalc".into(), ..Settings::default() };
+    let err = Arc::new(Mutex::new(Vec::<u8>::new()));
+    let sink: Stderr = err.clone();
+    let mut out = Vec::new();
+    let mut input = std::io::Cursor::new(stdin.to_vec());
+    let status = rcalc::run(args, &settings, &mut input, &mut out, &sink);
+    let err = err.lock().unwrap().clone();
+    (out, err, status)
+}
+
+fn differs(c: &cases::Case, mode: ErrorMode) -> bool {
+    let (args, stdin) = (c.args(), c.stdin());
+    run(&args, &stdin, mode, Engine::Interp) != run(&args, &stdin, mode, Engine::Jit)
+}
+
+#[test]
+fn jit_matches_interpreter() {
+    let seed: u64 = std::env::var("RADCAL_JIT_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x5eed_0003);
+    let cases: usize = std::env::var("RADCAL_JIT_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(3000);
+    let mut failures = Vec::new();
+    for i in 0..cases {
+        let mode = if i % 2 == 0 { ErrorMode::Ieee } else { ErrorMode::Source };
+        let mut c = cases::generate(seed, i);
+        if !differs(&c, mode) {
+            continue;
+        }
+        // Shrink while it still differs.
+        'outer: loop {
+            for smaller in cases::shrink(&c) {
+                if differs(&smaller, mode) {
+                    c = smaller;
+                    continue 'outer;
+                }
+            }
+            break;
+        }
+        let (args, stdin) = (c.args(), c.stdin());
+        let a = run(&args, &stdin, mode, Engine::Interp);
+        let b = run(&args, &stdin, mode, Engine::Jit);
+        failures.push(format!(
+            "case {i} ({mode:?}): {}\n  interp: {:?} {:?} {}\n  jit:    {:?} {:?} {}",
+            c.shell("radcal rcalc"),
+            String::from_utf8_lossy(&a.0),
+            String::from_utf8_lossy(&a.1),
+            a.2,
+            String::from_utf8_lossy(&b.0),
+            String::from_utf8_lossy(&b.1),
+            b.2
+        ));
+        if failures.len() >= 5 {
+            break;
+        }
+    }
+    assert!(failures.is_empty(), "seed {seed:#x}: the JIT and the interpreter differ:\n{}", failures.join("\n"));
+}

@@ -1,0 +1,1686 @@
+//! Differential test: `radcal rcalc --ieee` against the real rcalc (pyradiance 1.3.1).
+//!
+//! * `generated_programs_match_rcalc`: a seeded generator (tests/gen) writes programs that
+//!   exercise precedence, the parse-time rewrites, caching, lazy and function arguments,
+//!   contexts, formats and errors, with input records full of 0, -0, NaN and Inf. Each case
+//!   runs through both programs; exit statuses must be equal, and stdout must be equal byte
+//!   for byte (text) or double for double (`-od`: bit for bit, except that any NaN equals any
+//!   NaN). A mismatch is shrunk to the smallest run that still shows it, and reported.
+//!   `RADCAL_DIFF_SEED` (decimal or 0x-hex) and `RADCAL_DIFF_CASES` override the seed and
+//!   the number of cases; `RADCAL_DIFF_ONLY=<index>` runs one case and prints it;
+//!   `RADCAL_DIFF_REPORTS` sets how many mismatches are shrunk (5); `RADCAL_DIFF_VERBOSE`
+//!   prints statistics and examples of stderr differences.
+//!   Every fifth case runs radcal with `--interp` (the interpreter), the others with its
+//!   default engine.
+//! * `documented_behaviours_match_rcalc`: a table of hand-written runs, mostly the verified
+//!   behaviours of section 7 of cal-language.md. Each must give the documented output in the
+//!   real rcalc, and the same output in radcal, with either engine.
+//!
+//! `--ieee` because the reference binaries were built with -ffast-math: NaN and Inf pass
+//! through library functions and `^` without warnings.
+
+mod support;
+
+#[path = "gen/mod.rs"]
+mod generator;
+
+use generator::{Case, Out};
+use std::collections::{BTreeMap, HashSet};
+use std::fmt::Write as _;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock, mpsc};
+use std::time::{Duration, Instant};
+
+const DEFAULT_SEED: u64 = 0x5EED_CA1C_2026;
+const DEFAULT_CASES: usize = 5000;
+/// At most this many distinct mismatches are shrunk and reported (`RADCAL_DIFF_REPORTS`).
+const MAX_REPORTS: usize = 5;
+/// Runs, and time, the shrinker may spend on one mismatch.
+const SHRINK_BUDGET: usize = 1500;
+const SHRINK_TIME: Duration = Duration::from_secs(25);
+/// Time all shrinking together may take.
+const SHRINK_TOTAL: Duration = Duration::from_secs(60);
+/// A run taking longer than this is killed.
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+// ------------------------------------------------------------------------------------------
+// Running
+
+/// One finished (or killed) run.
+#[derive(Debug, Clone)]
+struct Run {
+    /// `None`: killed by a signal (or by the timeout).
+    status: Option<i32>,
+    stdout: Vec<u8>,
+    stderr: Vec<u8>,
+    timed_out: bool,
+}
+
+fn work_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rcalc_diff");
+    std::fs::create_dir_all(&dir)
+        .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+    dir
+}
+
+fn raypath() -> String {
+    format!(".:{}", support::radiance().lib.display())
+}
+
+fn rcalc_command() -> Command {
+    let mut c = Command::new(support::radiance().bin.join("rcalc"));
+    c.env("RAYPATH", raypath());
+    c
+}
+
+/// A private hard link to (or copy of) the radcal binary, made once per test process.
+///
+/// target/debug/radcal may be rebuilt while the tests run (another `cargo build`); the
+/// link keeps this run on one binary, and it never sees the file missing.
+fn radcal_bin() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let dir = work_dir();
+        // Snapshots of earlier test processes that have finished.
+        if let Ok(entries) = std::fs::read_dir(&dir) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if let Some(pid) = name.strip_prefix("radcal-snapshot-")
+                    && !Path::new("/proc").join(pid).exists()
+                {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+        let src = PathBuf::from(env!("CARGO_BIN_EXE_radcal"));
+        let dst = dir.join(format!("radcal-snapshot-{}", std::process::id()));
+        let _ = std::fs::remove_file(&dst);
+        let mut last = None;
+        for _ in 0..100 {
+            match std::fs::hard_link(&src, &dst).or_else(|_| std::fs::copy(&src, &dst).map(|_| ()))
+            {
+                Ok(()) => return dst,
+                Err(e) => last = Some(e),
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!(
+            "cannot snapshot {} to {}: {last:?}",
+            src.display(),
+            dst.display()
+        )
+    })
+}
+
+/// How radcal evaluates: its default (native code), or `--interp`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Engine {
+    Default,
+    Interp,
+}
+
+impl Engine {
+    /// Every fifth generated case runs the interpreter.
+    fn for_case(i: usize) -> Engine {
+        if i % 5 == 4 {
+            Engine::Interp
+        } else {
+            Engine::Default
+        }
+    }
+
+    /// The radcal arguments before rcalc's own.
+    fn flags(self) -> &'static [&'static str] {
+        match self {
+            Engine::Default => &["rcalc", "--ieee"],
+            Engine::Interp => &["rcalc", "--ieee", "--interp"],
+        }
+    }
+}
+
+fn radcal_command(engine: Engine) -> Command {
+    let mut c = Command::new(radcal_bin());
+    c.env("RAYPATH", raypath()).args(engine.flags());
+    c
+}
+
+/// Runs `cmd` with `args`, feeding `stdin`; kills it after [`TIMEOUT`].
+fn run(mut cmd: Command, args: &[String], stdin: &[u8]) -> Run {
+    cmd.args(args)
+        .current_dir(work_dir())
+        .env("LC_ALL", "C")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let shown = format!("{cmd:?}");
+    let mut child = cmd
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {shown}: {e}"));
+    let pid = child.id();
+    let (done_tx, done_rx) = mpsc::channel::<()>();
+    // The watchdog can only kill the child before it is reaped: it is joined first.
+    let watchdog = std::thread::spawn(move || {
+        if done_rx.recv_timeout(TIMEOUT).is_err() {
+            let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+            true
+        } else {
+            false
+        }
+    });
+    let mut err_pipe = child.stderr.take().expect("piped");
+    let err_reader = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = err_pipe.read_to_end(&mut v);
+        v
+    });
+    {
+        let mut inp = child.stdin.take().expect("piped");
+        // The child may exit without reading (a syntax error): ignore EPIPE.
+        let _ = inp.write_all(stdin);
+    }
+    let mut stdout = Vec::new();
+    let _ = child.stdout.take().expect("piped").read_to_end(&mut stdout);
+    let stderr = err_reader.join().unwrap_or_default();
+    let _ = done_tx.send(());
+    let timed_out = watchdog.join().unwrap_or(false);
+    let status = child
+        .wait()
+        .unwrap_or_else(|e| panic!("cannot wait for {shown}: {e}"));
+    Run {
+        status: if timed_out { None } else { status.code() },
+        stdout,
+        stderr,
+        timed_out,
+    }
+}
+
+fn run_both(c: &Case, engine: Engine) -> (Run, Run) {
+    let args = c.args();
+    let stdin = c.stdin();
+    (
+        run(rcalc_command(), &args, &stdin),
+        run(radcal_command(engine), &args, &stdin),
+    )
+}
+
+// ------------------------------------------------------------------------------------------
+// Comparing
+
+/// How a mismatch shows: the shrinker keeps only candidates that show it the same way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+struct Sig {
+    rcalc_status: Option<i32>,
+    radcal_status: Option<i32>,
+    stdout_differs: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Verdict {
+    Same,
+    Differs(Sig),
+    /// The reference itself crashed or hung (e.g. a stack overflow): nothing to compare.
+    Invalid,
+}
+
+/// `-od` output: equal lengths, and each double equal bit for bit, or both NaN.
+fn same_doubles(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    if ca.remainder() != cb.remainder() {
+        return false;
+    }
+    ca.zip(cb).all(|(x, y)| {
+        let (x, y) = (
+            f64::from_le_bytes(x.try_into().expect("8 bytes")),
+            f64::from_le_bytes(y.try_into().expect("8 bytes")),
+        );
+        x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan())
+    })
+}
+
+fn same_stdout(binary: bool, a: &[u8], b: &[u8]) -> bool {
+    if binary { same_doubles(a, b) } else { a == b }
+}
+
+fn judge(c: &Case, reference: &Run, ours: &Run) -> Verdict {
+    if reference.timed_out || reference.status.is_none() {
+        return Verdict::Invalid;
+    }
+    let same = same_stdout(c.out == Out::Binary, &reference.stdout, &ours.stdout);
+    if same && reference.status == ours.status && !ours.timed_out {
+        Verdict::Same
+    } else {
+        Verdict::Differs(Sig {
+            rcalc_status: reference.status,
+            radcal_status: ours.status,
+            stdout_differs: !same,
+        })
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Parallelism
+
+fn threads() -> usize {
+    // The work is mostly process start-up and pipes: two per core keeps the cores busy.
+    std::thread::available_parallelism().map_or(2, |n| n.get() * 2)
+}
+
+/// `f(0), f(1), ..., f(n-1)` on a few threads, in order.
+fn par_map<R: Send>(n: usize, f: impl Fn(usize) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<R>>> = Mutex::new((0..n).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads().min(n.max(1)) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= n {
+                        break;
+                    }
+                    let r = f(i);
+                    slots.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(r);
+                }
+            });
+        }
+    });
+    slots
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+        .into_iter()
+        .map(|r| r.expect("every index was computed"))
+        .collect()
+}
+
+// ------------------------------------------------------------------------------------------
+// Shrinking
+
+/// Smaller is better: the program's compact length plus the input's, then the text itself
+/// (so `1` beats `2`). Every accepted step makes this strictly smaller, so shrinking ends.
+fn key(c: &Case) -> (usize, String) {
+    let mut compact = c.clone();
+    compact.layout = generator::Layout::Compact;
+    let text = compact.shell("rcalc");
+    (text.len() + usize::from(c.layout != compact.layout), text)
+}
+
+struct Shrunk {
+    case: Case,
+    reference: Run,
+    ours: Run,
+    runs: usize,
+}
+
+fn shrink(case: &Case, sig: Sig, engine: Engine) -> Shrunk {
+    let mut best = case.clone();
+    let mut best_key = key(&best);
+    let mut runs = 0;
+    let batch = threads();
+    let start = Instant::now();
+    'outer: while runs < SHRINK_BUDGET && start.elapsed() < SHRINK_TIME {
+        let cands: Vec<Case> = generator::shrink(&best)
+            .into_iter()
+            .filter(|c| key(c) < best_key)
+            .collect();
+        for chunk in cands.chunks(batch) {
+            if runs >= SHRINK_BUDGET || start.elapsed() > SHRINK_TIME {
+                break 'outer;
+            }
+            runs += chunk.len();
+            let hits = par_map(chunk.len(), |i| {
+                let (r, m) = run_both(&chunk[i], engine);
+                judge(&chunk[i], &r, &m) == Verdict::Differs(sig)
+            });
+            if let Some(i) = hits.iter().position(|&h| h) {
+                best = chunk[i].clone();
+                best_key = key(&best);
+                continue 'outer;
+            }
+        }
+        break;
+    }
+    let (reference, ours) = run_both(&best, engine);
+    Shrunk {
+        case: best,
+        reference,
+        ours,
+        runs,
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Reporting
+
+fn show_stdout(binary: bool, bytes: &[u8]) -> String {
+    if !binary {
+        return format!("{:?}", String::from_utf8_lossy(bytes));
+    }
+    let mut s = String::from("[");
+    for (i, ch) in bytes.chunks(8).enumerate() {
+        if i > 0 {
+            s.push_str(", ");
+        }
+        match <[u8; 8]>::try_from(ch) {
+            Ok(b) => {
+                let v = f64::from_le_bytes(b);
+                let _ = write!(s, "{v:?} ({:#018x})", v.to_bits());
+            }
+            Err(_) => {
+                let _ = write!(s, "(partial: {ch:02x?})");
+            }
+        }
+    }
+    s.push(']');
+    s
+}
+
+fn show_stderr(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let mut lines: Vec<&str> = text.lines().collect();
+    let more = lines.len().saturating_sub(12);
+    lines.truncate(12);
+    let mut s: String = lines.iter().map(|l| format!("    | {l}\n")).collect();
+    if more > 0 {
+        let _ = writeln!(s, "    | ... ({more} more lines)");
+    }
+    if s.is_empty() {
+        s.push_str("    (empty)\n");
+    }
+    s
+}
+
+fn show_status(r: &Run) -> String {
+    match (r.status, r.timed_out) {
+        (_, true) => format!("killed after {}s", TIMEOUT.as_secs()),
+        (Some(c), _) => format!("exit {c}"),
+        (None, _) => "killed by a signal".to_string(),
+    }
+}
+
+fn describe_run(c: &Case, reference: &Run, ours: &Run) -> String {
+    describe_run_raw(c.out == Out::Binary, reference, ours)
+}
+
+/// What a shrunk mismatch is about, roughly: its signature, the library functions and
+/// operators in it, and `-n`. Two shrunk cases with the same fingerprint are likely the
+/// same bug, and only the first is reported.
+fn fingerprint(c: &Case, sig: Sig) -> String {
+    const LIB: &[&str] = &[
+        "if", "select", "min", "max", "rand", "floor", "ceil", "sqrt", "exp", "log", "log10",
+        "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "in",
+    ];
+    let mut parts: Vec<String> = Vec::new();
+    for a in c.args() {
+        if a == "-n" || a == "-o" {
+            parts.push(a.clone());
+        }
+        let mut word = String::new();
+        for ch in a.chars().chain([' ']) {
+            if ch.is_ascii_alphanumeric() || ch == '_' {
+                word.push(ch);
+                continue;
+            }
+            if LIB.contains(&word.as_str()) {
+                parts.push(word.clone());
+            }
+            word.clear();
+            if "+-*/^".contains(ch) {
+                parts.push(ch.to_string());
+            }
+        }
+    }
+    parts.sort();
+    parts.dedup();
+    format!("{sig:?} {}", parts.join(" "))
+}
+
+/// The last line of rcalc's stderr with names and numbers blanked out, for statistics.
+fn fatal_kind(stderr: &[u8]) -> String {
+    let text = String::from_utf8_lossy(stderr);
+    let last = text.lines().last().unwrap_or("").trim();
+    let mut out = String::new();
+    let mut word = String::new();
+    for ch in last.chars().chain([' ']) {
+        if ch.is_ascii_alphanumeric() || ch == '_' || ch == '.' || ch == '`' {
+            word.push(ch);
+        } else {
+            if !word.is_empty() {
+                let keep = [
+                    "undefined",
+                    "variable",
+                    "function",
+                    "too",
+                    "few",
+                    "arguments",
+                    "argument",
+                    "not",
+                    "a",
+                    "bad",
+                    "constant",
+                    "expression",
+                    "divide",
+                    "by",
+                    "zero",
+                    "expected",
+                    "unexpected",
+                    "character",
+                    "illegal",
+                    "channel",
+                    "number",
+                    "no",
+                    "column",
+                    "input",
+                    "defined",
+                    "as",
+                    "badly",
+                    "formed",
+                    "missing",
+                    "exponent",
+                    "name",
+                    "parameter",
+                    "or",
+                ];
+                out.push_str(if keep.contains(&word.as_str()) {
+                    &word
+                } else {
+                    "X"
+                });
+                word.clear();
+            }
+            if ch != ' ' || !out.ends_with(' ') {
+                out.push(ch);
+            }
+        }
+    }
+    out.trim().to_string()
+}
+
+fn env_number(name: &str) -> Option<u64> {
+    let v = std::env::var(name).ok()?;
+    let v = v.trim();
+    let parsed = match v.strip_prefix("0x").or_else(|| v.strip_prefix("0X")) {
+        Some(hex) => u64::from_str_radix(hex, 16),
+        None => v.parse(),
+    };
+    Some(parsed.unwrap_or_else(|e| panic!("{name}={v:?}: not a number ({e})")))
+}
+
+// ------------------------------------------------------------------------------------------
+// The generated cases
+
+/// What one generated case gave.
+struct Outcome {
+    verdict: Verdict,
+    /// rcalc's exit status.
+    status: Option<i32>,
+    stderr_same: bool,
+    /// rcalc's fatal message, in outline.
+    fatal: Option<String>,
+    /// Both runs, for mismatches.
+    runs: Option<(Run, Run)>,
+}
+
+#[test]
+fn generated_programs_match_rcalc() {
+    support::radiance();
+    let seed = env_number("RADCAL_DIFF_SEED").unwrap_or(DEFAULT_SEED);
+    let count = env_number("RADCAL_DIFF_CASES").map_or(DEFAULT_CASES, |n| n as usize);
+
+    if let Some(only) = env_number("RADCAL_DIFF_ONLY") {
+        let c = generator::generate(seed, only as usize);
+        let (r, m) = run_both(&c, Engine::for_case(only as usize));
+        eprintln!(
+            "case #{only} (seed {seed:#x}): {:?}\n{}\n{}",
+            judge(&c, &r, &m),
+            c.shell("rcalc"),
+            describe_run(&c, &r, &m)
+        );
+        assert_ne!(
+            judge(&c, &r, &m),
+            Verdict::Differs(Sig {
+                rcalc_status: r.status,
+                radcal_status: m.status,
+                stdout_differs: !same_stdout(c.out == Out::Binary, &r.stdout, &m.stdout)
+            }),
+            "case #{only} differs"
+        );
+        return;
+    }
+
+    let start = Instant::now();
+    let results = par_map(count, |i| {
+        let c = generator::generate(seed, i);
+        let (r, m) = run_both(&c, Engine::for_case(i));
+        let stderr_same = r.stderr == m.stderr;
+        let fatal = (r.status == Some(1)).then(|| fatal_kind(&r.stderr));
+        let verdict = judge(&c, &r, &m);
+        Outcome {
+            verdict,
+            status: r.status,
+            stderr_same,
+            fatal,
+            // Kept for the report, in case the mismatch does not show again.
+            runs: matches!(verdict, Verdict::Differs(_)).then_some((r, m)),
+        }
+    });
+    let elapsed = start.elapsed();
+
+    let mut statuses: BTreeMap<Option<i32>, usize> = BTreeMap::new();
+    let mut invalid = 0;
+    let mut stderr_differs = 0;
+    let mut failures: Vec<(usize, Sig)> = Vec::new();
+    let mut fatals: BTreeMap<String, usize> = BTreeMap::new();
+    let mut stderr_examples: Vec<usize> = Vec::new();
+    for (i, o) in results.iter().enumerate() {
+        *statuses.entry(o.status).or_default() += 1;
+        if let Some(f) = &o.fatal {
+            *fatals.entry(f.clone()).or_default() += 1;
+        }
+        match o.verdict {
+            Verdict::Same => {
+                if !o.stderr_same {
+                    stderr_differs += 1;
+                    stderr_examples.push(i);
+                }
+            }
+            Verdict::Differs(sig) => failures.push((i, sig)),
+            Verdict::Invalid => invalid += 1,
+        }
+    }
+    let shown: Vec<String> = statuses
+        .iter()
+        .map(|(s, n)| match s {
+            Some(c) => format!("exit {c}: {n}"),
+            None => format!("signal: {n}"),
+        })
+        .collect();
+    eprintln!(
+        "rcalc_diff: seed {seed:#x}, {count} cases in {:.1}s ({}); rcalc statuses {}; \
+         {invalid} skipped (rcalc crashed); {} mismatches; stderr differs in {stderr_differs} \
+         otherwise equal cases",
+        elapsed.as_secs_f64(),
+        format_args!("{} threads", threads()),
+        shown.join(", "),
+        failures.len(),
+    );
+    if std::env::var_os("RADCAL_DIFF_VERBOSE").is_some() {
+        let mut f: Vec<(&String, &usize)> = fatals.iter().collect();
+        f.sort_by(|a, b| b.1.cmp(a.1));
+        let skipped: Vec<usize> = (0..count)
+            .filter(|&i| results[i].verdict == Verdict::Invalid)
+            .take(10)
+            .collect();
+        eprintln!("skipped cases (rcalc crashed): {skipped:?}");
+        eprintln!("rcalc's fatal errors:");
+        for (k, n) in f {
+            eprintln!("  {n:5}  {k}");
+        }
+        let mut ex: Vec<(usize, Case)> = stderr_examples
+            .iter()
+            .map(|&i| (i, generator::generate(seed, i)))
+            .collect();
+        ex.sort_by_key(|(_, c)| key(c));
+        for (i, c) in ex.iter().take(12) {
+            let (r, m) = run_both(c, Engine::for_case(*i));
+            eprintln!(
+                "stderr differs, case #{i}:\n  {}\n{}",
+                c.shell("rcalc"),
+                describe_run(c, &r, &m)
+            );
+        }
+    }
+    assert!(
+        invalid * 20 < count,
+        "{invalid} of {count} cases crashed the reference rcalc: the generator is broken"
+    );
+    if failures.is_empty() {
+        return;
+    }
+
+    // Shrink a few, distinct signatures first.
+    let mut by_sig: BTreeMap<Sig, Vec<usize>> = BTreeMap::new();
+    for (i, s) in &failures {
+        by_sig.entry(*s).or_default().push(*i);
+    }
+    let mut order: Vec<(usize, Sig)> = Vec::new();
+    let mut round = 0;
+    while order.len() < failures.len() {
+        for (sig, idx) in &by_sig {
+            if let Some(&i) = idx.get(round) {
+                order.push((i, *sig));
+            }
+        }
+        round += 1;
+    }
+
+    let mut report = String::new();
+    let mut seen = HashSet::new();
+    let mut reported = 0;
+    let max_reports = env_number("RADCAL_DIFF_REPORTS").map_or(MAX_REPORTS, |n| n as usize);
+    let shrink_start = Instant::now();
+    for (i, sig) in order.into_iter().take(max_reports * 4) {
+        if reported == max_reports || shrink_start.elapsed() > SHRINK_TOTAL {
+            break;
+        }
+        let original = generator::generate(seed, i);
+        let engine = Engine::for_case(i);
+        let s = shrink(&original, sig, engine);
+        let shown = s.case.shell("rcalc");
+        if !seen.insert(fingerprint(&s.case, sig)) {
+            continue;
+        }
+        reported += 1;
+        let again = judge(&s.case, &s.reference, &s.ours) == Verdict::Differs(sig);
+        let _ = write!(
+            report,
+            "\n--- mismatch {reported}: case #{i} ({} failing cases show it as {sig:?}); \
+             shrunk in {} runs; radcal {} ---\n  {shown}\n{}",
+            by_sig[&sig].len(),
+            s.runs,
+            engine.flags().join(" "),
+            describe_run(&s.case, &s.reference, &s.ours),
+        );
+        if !again {
+            // Not reproducible: show what the first run gave.
+            let (r, m) = results[i].runs.as_ref().expect("kept for mismatches");
+            let _ = write!(
+                report,
+                "  DID NOT SHOW AGAIN (was radcal rebuilt meanwhile?); the first run gave:\n{}",
+                describe_run(&original, r, m)
+            );
+        }
+        let _ = writeln!(report, "  original: {}", original.shell("rcalc"));
+    }
+    panic!(
+        "radcal rcalc differs from rcalc in {} of {count} generated cases (seed {seed:#x}; \
+         rerun one with RADCAL_DIFF_SEED={seed:#x} RADCAL_DIFF_ONLY=<case>).\n\
+         The smallest programs that show it (radcal is run as `radcal rcalc --ieee [--interp] ...`, \
+         the same arguments):\n{report}",
+        failures.len()
+    );
+}
+
+// ------------------------------------------------------------------------------------------
+// Hand-written cases
+
+enum Expect {
+    /// Exact text on stdout.
+    Text(&'static str),
+    /// `-od` doubles, bit for bit.
+    Doubles(Vec<f64>),
+    /// Only compare the two programs.
+    Any,
+}
+
+struct Hand {
+    what: &'static str,
+    args: Vec<String>,
+    stdin: &'static str,
+    status: i32,
+    expect: Expect,
+}
+
+fn hand(
+    what: &'static str,
+    args: &[&str],
+    stdin: &'static str,
+    status: i32,
+    expect: Expect,
+) -> Hand {
+    Hand {
+        what,
+        args: args.iter().map(|s| s.to_string()).collect(),
+        stdin,
+        status,
+        expect,
+    }
+}
+
+use Expect::{Any, Doubles, Text};
+
+fn table() -> Vec<Hand> {
+    let long_a = generator::long_name('A');
+    let long_b = generator::long_name('B');
+    let long = format!("{long_a}=5;$1={long_b}");
+    vec![
+        // Section 7, one row (or a few) each.
+        hand(
+            "7.1 -x^2 is (-x)^2",
+            &["-e", "$1=-$1^2"],
+            "3\n",
+            0,
+            Text("9\n"),
+        ),
+        hand(
+            "7.2 one prefix sign",
+            &["-n", "-e", "$1=--2"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "7.3 running sum",
+            &["-e", "s=s+$1;$1=s"],
+            "1\n2\n3\n",
+            0,
+            Text("1\n3\n6\n"),
+        ),
+        hand(
+            "7.4 cycle reads stale",
+            &["-n", "-e", "a=b;b=a;$1=a"],
+            "",
+            0,
+            Text("0\n"),
+        ),
+        hand("7.5 0^E rewrite", &["-e", "$1=0^$1"], "0\n", 0, Text("0\n")),
+        hand(
+            "7.5 0^x with -n",
+            &["-n", "-e", "$1=0^x;x=0"],
+            "",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "7.6 E*0 rewrite",
+            &["-e", "$1=$1*0+1"],
+            "nan\n",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "7.7 /c is *(1/c)",
+            &["-od", "-e", "$1=$1/3"],
+            "5\n",
+            0,
+            Doubles(vec![1.6666666666666665]),
+        ),
+        hand(
+            "7.7 -n divides",
+            &["-od", "-n", "-e", "x=5;$1=x/3"],
+            "",
+            0,
+            Doubles(vec![5.0 / 3.0]),
+        ),
+        hand(
+            "7.8 merged product",
+            &["-od", "-e", "$1=$1*0.1*3"],
+            "5\n",
+            0,
+            Doubles(vec![1.5000000000000002]),
+        ),
+        hand(
+            "3.3 merged product, grouped",
+            &["-od", "-e", "$1=($1*0.1)*3"],
+            "5\n",
+            0,
+            Doubles(vec![1.5000000000000002]),
+        ),
+        hand(
+            "3.3 merged product, first",
+            &["-od", "-e", "$1=3*$1*0.1"],
+            "5\n",
+            0,
+            Doubles(vec![1.5000000000000002]),
+        ),
+        hand(
+            "7.9 error flag in if",
+            &["-e", "$1=if(-$1,1,1/$2)"],
+            "1 0\n",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "7.10 order, sqrt first",
+            &["-e", "v=1/$2;$1=sqrt(v+4);$2=v"],
+            "1 0\n",
+            0,
+            Text("0\t0\n"),
+        ),
+        hand(
+            "7.10 order, v first",
+            &["-e", "v=1/$2;$1=v;$2=sqrt(v+4)"],
+            "1 0\n",
+            0,
+            Text("0\t2\n"),
+        ),
+        hand(
+            "7.11 sqrt(-1) is -nan",
+            &["-e", "$1=sqrt(-$1)"],
+            "1 0\n",
+            0,
+            Text("-nan\n"),
+        ),
+        hand("7.12 1/0 folded", &["-e", "$1=1/0"], "1\n", 1, Text("")),
+        hand("7.12 E/0", &["-e", "$1=$1/0"], "1\n", 1, Text("")),
+        hand(
+            "7.12 1/0 with -n",
+            &["-n", "-e", "$1=1/0"],
+            "",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "7.13 constants baked, -n",
+            &["-n", "-e", "x:1;y=x", "-e", "x:2;$1=y"],
+            "",
+            0,
+            Text("2\n"),
+        ),
+        hand(
+            "7.13 constants baked",
+            &["-e", "x:1;y=x", "-e", "x:2;$1=y"],
+            "0\n",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "7.14 : frozen at first use",
+            &["-e", "y=c*2;c:$1;$1=y"],
+            "1\n2\n3\n",
+            0,
+            Text("2\n2\n2\n"),
+        ),
+        hand(
+            "7.15 variable named sin",
+            &["-n", "-e", "sin=2;$1=sin+sin(0)"],
+            "",
+            0,
+            Text("2\n"),
+        ),
+        hand(
+            "7.16 missing unused arg",
+            &["-n", "-e", "f(a,b)=a;$1=f(1)"],
+            "",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "7.16 extra arg",
+            &["-n", "-e", "$1=sin(0,5)"],
+            "",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "7.17 select",
+            &["-n", "-e", "$1=select(0,7,8,9);$2=select(1.5,7,8)"],
+            "",
+            0,
+            Text("3\t8\n"),
+        ),
+        hand(
+            "7.18 if(-0)",
+            &["-n", "-e", "$1=if(-0,1,2)"],
+            "",
+            0,
+            Text("2\n"),
+        ),
+        hand(
+            "7.19 channel 0",
+            &["-n", "-e", "$0=4;$1=5"],
+            "",
+            0,
+            Text("45\n"),
+        ),
+        hand(
+            "7.19 gaps",
+            &["-n", "-e", "$3=3;$1=1"],
+            "",
+            0,
+            Text("1\t\t3\n"),
+        ),
+        hand(
+            "7.20 counters per file",
+            &["-in", "1", "-e", "$1=$1", "a.txt", "b.txt"],
+            "",
+            0,
+            Text("1\n3\n"),
+        ),
+        hand(
+            "7.23 names cut at 127",
+            &["-n", "-e", &long],
+            "",
+            0,
+            Text("5\n"),
+        ),
+        hand(
+            "7.24 sums start at +0",
+            &["-e", "$1=-$1;$2=-$1+-$1"],
+            "0\n",
+            0,
+            Text("-0\t0\n"),
+        ),
+        // Section 1: lexical structure.
+        hand(
+            "1 nested comments",
+            &["-n", "-e", "$1=1{a{b}c}+2"],
+            "",
+            0,
+            Text("3\n"),
+        ),
+        hand(
+            "1 blanks in $ N and f (x)",
+            &["-e", "f (x) = x*2; $1 = f($ 1)"],
+            "4\n",
+            0,
+            Text("8\n"),
+        ),
+        hand(
+            "1 CRLF",
+            &["-n", "-e", "a=1;\r\n$1=a+1\r\n"],
+            "",
+            0,
+            Text("2\n"),
+        ),
+        hand(
+            "1 odd names",
+            &["-n", "-e", "a.b=1;a..b=2;x1.5=3;a.=4;$1=a.b+a..b+x1.5+a."],
+            "",
+            0,
+            Text("10\n"),
+        ),
+        hand(
+            "1 numbers",
+            &[
+                "-n",
+                "-od",
+                "-e",
+                "$1=5.;$2=.5;$3=1.e2;$4=.5e1;$5=007;$6=1E+3",
+            ],
+            "",
+            0,
+            Doubles(vec![5.0, 0.5, 100.0, 5.0, 7.0, 1000.0]),
+        ),
+        hand(
+            "1 3e400 is inf",
+            &["-n", "-e", "$1=3e400;$2=1e-400"],
+            "",
+            0,
+            Text("inf\t0\n"),
+        ),
+        hand("1 lone dot", &["-n", "-e", "$1=."], "", 1, Text("")),
+        hand(
+            "1 missing exponent",
+            &["-n", "-e", "$1=1e"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand("1 no hex", &["-n", "-e", "$1=0x10"], "", 1, Text("")),
+        hand(
+            "1 no implicit product",
+            &["-n", "-e", "$1=2x"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "1 unclosed comment",
+            &["-n", "-e", "$1=1{"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "1 empty statements",
+            &["-n", "-e", ";;;$1=1;;"],
+            "",
+            0,
+            Text("1\n"),
+        ),
+        hand("1 $01 is $1", &["-e", "$1=$01"], "4\n", 0, Text("4\n")),
+        hand("1 Pi is not PI", &["-n", "-e", "$1=Pi"], "", 1, Text("")),
+        // Section 2.2: precedence.
+        hand("2.2 -2^2", &["-n", "-e", "$1=-2^2"], "", 0, Text("4\n")),
+        hand(
+            "2.2 -sin(PI/2)^2",
+            &["-n", "-e", "$1=-sin(PI/2)^2"],
+            "",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "2.2 3*-2^2",
+            &["-n", "-e", "$1=3*-2^2"],
+            "",
+            0,
+            Text("12\n"),
+        ),
+        hand("2.2 2^3^2", &["-n", "-e", "$1=2^3^2"], "", 0, Text("512\n")),
+        hand("2.2 2^-1", &["-n", "-e", "$1=2^-1"], "", 0, Text("0.5\n")),
+        hand(
+            "2.2 2^-2^-1",
+            &["-n", "-e", "$1=2^-2^-1"],
+            "",
+            0,
+            Text("0.707106781\n"),
+        ),
+        hand(
+            "2.2 -(2^2)",
+            &["-n", "-e", "$1=-(2^2)"],
+            "",
+            0,
+            Text("-4\n"),
+        ),
+        hand("2.2 3--2", &["-n", "-e", "$1=3--2"], "", 0, Text("5\n")),
+        hand("2.2 3---2", &["-n", "-e", "$1=3---2"], "", 1, Text("")),
+        hand(
+            "2.2 1-1-1, 2/2/2",
+            &["-n", "-e", "$1=1-1-1;$2=2/2/2"],
+            "",
+            0,
+            Text("-1\t0.5\n"),
+        ),
+        hand("2.2 (1,2)", &["-n", "-e", "$1=(1,2)"], "", 1, Text("")),
+        hand(
+            "2.2 same with inputs",
+            &["-e", "$1=-$1^$2;$2=$1^$2^$3;$3=$3--$1"],
+            "2 3 2\n",
+            0,
+            Text("-8\t512\t4\n"),
+        ),
+        // Section 3.3: rewrites.
+        hand(
+            "3.3 0/E with E=0",
+            &["-e", "$1=0/$2"],
+            "1 0\n",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "3.3 E^0, 1^E, E^1",
+            &["-od", "-e", "$1=$1^0;$2=1^$1;$3=$1^1"],
+            "nan\n",
+            0,
+            Any,
+        ),
+        hand(
+            "3.3 literal 0^0",
+            &["-n", "-e", "$1=0^0"],
+            "",
+            0,
+            Text("1\n"),
+        ),
+        hand("3.3 E-c", &["-od", "-e", "$1=$1-0.1-0.2"], "1\n", 0, Any),
+        hand("3.3 -0 - 0", &["-e", "$1=$1-0"], "-0\n", 0, Any),
+        hand(
+            "3.3 bad constant",
+            &["-e", "$1=select(5,1,2)"],
+            "1\n",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.3 rand folded",
+            &["-od", "-e", "$1=rand(3)+$1;$2=rand($1)"],
+            "0.25\n",
+            0,
+            Any,
+        ),
+        // Section 3.4: caching.
+        hand(
+            "3.4 forward reference",
+            &["-n", "-e", "$1=y;y=3"],
+            "",
+            0,
+            Text("3\n"),
+        ),
+        hand(
+            "3.4 dynamic binding",
+            &["-n", "-e", "f(x)=sin(x);sin(x)=x*10;$1=f(1)"],
+            "",
+            0,
+            Text("10\n"),
+        ),
+        // Section 3.5: arguments.
+        hand(
+            "3.5 lazy args",
+            &["-e", "f(a)=a+a+a;$1=f(1/$2)"],
+            "1 0\n",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "3.5 too few args",
+            &["-n", "-e", "f(a,b)=a+b;$1=f(1)"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.5 atan2(1)",
+            &["-n", "-e", "$1=atan2(1)"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.5 if(1,2)",
+            &["-n", "-e", "$1=if(1,2)"],
+            "",
+            0,
+            Text("2\n"),
+        ),
+        hand("3.5 if(0,2)", &["-n", "-e", "$1=if(0,2)"], "", 1, Text("")),
+        hand(
+            "3.5 function argument",
+            &["-n", "-e", "f(g,x)=g(x)+1;$1=f(sqrt,16)"],
+            "",
+            0,
+            Text("5\n"),
+        ),
+        hand(
+            "3.5 argument not a function",
+            &["-n", "-e", "f(g,x)=g(x)+1;$1=f(2,3)"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.5 variable as function",
+            &["-n", "-e", "y=2;f(g,x)=g(x)+1;$1=f(y,3)"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.5 function param as value",
+            &["-n", "-e", "f(g,x)=g+1;$1=f(sin,3)"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.5 passed along",
+            &["-n", "-e", "f(g,x)=g(x)+1;h(g,x)=f(g,x*2);$1=h(sqrt,8)"],
+            "",
+            0,
+            Text("5\n"),
+        ),
+        hand(
+            "3.5 recursion",
+            &["-n", "-e", "fact(n)=if(n-.5,n*fact(n-1),1);$1=fact(10)"],
+            "",
+            0,
+            Text("3628800\n"),
+        ),
+        // Section 3.6.
+        hand(
+            "3.6 if(nan)",
+            &["-e", "$1=if($1,1,2);$2=if(1e-300,1,2)"],
+            "nan\n",
+            0,
+            Text("2\t1\n"),
+        ),
+        hand(
+            "3.6 select rounding",
+            &["-n", "-e", "$1=select(.4,7,8);$2=select(-0.5,7,8)"],
+            "",
+            0,
+            Text("2\t2\n"),
+        ),
+        hand(
+            "3.6 select range",
+            &["-n", "-e", "$1=select(2.5,7,8)"],
+            "",
+            0,
+            Any,
+        ),
+        // Section 3.7: names.
+        hand(
+            "3.7 var becomes function",
+            &["-n", "-e", "x=2;x(a)=a;$1=x"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.7 PI redefined",
+            &["-n", "-e", "PI=3;$1=PI"],
+            "",
+            0,
+            Text("3\n"),
+        ),
+        hand(
+            "3.7 function as value",
+            &["-n", "-e", "$1=sin"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "3.7 undefined function",
+            &["-n", "-e", "$1=zz(1)"],
+            "",
+            1,
+            Text(""),
+        ),
+        // Section 3.8: the error flag.
+        hand(
+            "3.8 sqrt(1/0)+7",
+            &["-e", "$1=sqrt(1/$2)+7"],
+            "1 0\n",
+            0,
+            Text("7\n"),
+        ),
+        hand(
+            "3.8 sin(max(1/0,5))",
+            &["-e", "$1=sin(max(1/$2,5))"],
+            "1 0\n",
+            0,
+            Text("0\n"),
+        ),
+        hand(
+            "3.8 (1/0+3)^2",
+            &["-e", "$1=(1/$2+3)^2"],
+            "1 0\n",
+            0,
+            Text("0\n"),
+        ),
+        // Section 3.10: contexts in the global context.
+        hand(
+            "3.10 marks",
+            &["-n", "-e", "`x=2;y`=3;$1=x`+`y;$2=x*y"],
+            "",
+            0,
+            Text("5\t6\n"),
+        ),
+        hand(
+            "3.10 inner mark",
+            &["-n", "-e", "u`P=4;$1=u`P"],
+            "",
+            0,
+            Text("4\n"),
+        ),
+        // Section 4.1: rand, bit for bit.
+        hand(
+            "4.1 rand",
+            &["-od", "-e", "$1=rand($1);$2=rand(-$1);$3=rand($1*1e3)"],
+            "0.3\n",
+            0,
+            Any,
+        ),
+        // Section 5: rcalc.
+        hand(
+            "5 in(0) counts fields",
+            &["-e", "$1=in(0);$2=in(2)"],
+            "4 5 6\n",
+            0,
+            Text("3\t5\n"),
+        ),
+        hand("5 in(-2)", &["-e", "$1=in(-2)"], "1\n", 1, Text("")),
+        hand(
+            "5 $0 in an expression",
+            &["-e", "$1=$0"],
+            "1\n",
+            1,
+            Text(""),
+        ),
+        hand(
+            "5 atof fields",
+            &["-e", "$1=$1;$2=$2;$3=$3;$4=$4;$5=$5"],
+            "0x10 .5x junk -nan\n",
+            0,
+            Text("16\t0.5\t0\t-nan\t0\n"),
+        ),
+        hand(
+            "5 -b empty field",
+            &["-b", "-e", "$1=$3"],
+            "1 2\t3\t\t4\n",
+            0,
+            Text("4\n"),
+        ),
+        hand(
+            "5 %.9g",
+            &["-e", "$1=$1*1;$2=$2*1;$3=1/$3"],
+            "1234567890 0.00001 7\n",
+            0,
+            Text("1.23456789e+09\t1e-05\t0.142857143\n"),
+        ),
+        hand(
+            "5 gap before $2",
+            &["-n", "-e", "$2=2"],
+            "",
+            0,
+            Text("\t2\n"),
+        ),
+        hand(
+            "5 cond",
+            &["-e", "cond=$1-1;$1=$1"],
+            "1\n2\n0\n3\n",
+            0,
+            Text("2\n3\n"),
+        ),
+        hand(
+            "5 cond nan",
+            &["-e", "cond=$1;$1=$1"],
+            "nan\n2\n",
+            0,
+            Text("2\n"),
+        ),
+        hand(
+            "5 cond constant",
+            &["-e", "cond:1;$1=$1"],
+            "1\n",
+            1,
+            Text(""),
+        ),
+        hand(
+            "5 recno outno",
+            &["-e", "cond=$1;$1=recno;$2=outno"],
+            "1\n0\n1\n",
+            0,
+            Text("1\t1\n3\t2\n"),
+        ),
+        hand(
+            "5 -t,",
+            &["-t,", "-e", "$1=$2;$2=$1"],
+            "1,2\n",
+            0,
+            Text("2,1\n"),
+        ),
+        hand("5 -n with $1", &["-n", "-e", "$1=$1"], "", 1, Text("")),
+        hand("5 usage", &["-x", "-e", "$1=1"], "", 1, Text("")),
+        hand("5 lone dash", &["-"], "", 1, Text("")),
+        hand(
+            "5 -n and files",
+            &["-n", "-e", "$1=1", "a.txt"],
+            "",
+            1,
+            Text(""),
+        ),
+        hand(
+            "5 -id3",
+            &["-id3", "-e", "$1=$3;$2=$4;$3=in(0)"],
+            "",
+            0,
+            Any,
+        ),
+        hand("5 missing -f", &["-f", "no-such-file.cal"], "", 1, Text("")),
+        hand("5 blank line", &["-e", "$1=$1+1"], "\n", 0, Text("1\n")),
+        hand(
+            "5 -in/-on",
+            &["-in", "2", "-e", "$1=$1"],
+            "1\n2\n3\n",
+            0,
+            Text("1\n2\n"),
+        ),
+        hand(
+            "5 partial record on fatal",
+            &["-e", "$1=$1;$2=zz"],
+            "1\n",
+            1,
+            Any,
+        ),
+        // Section 5: -i and -o formats.
+        hand(
+            "5 -o padding",
+            &["-n", "-e", "a=1.5;b=2", "-o", "x=${a} y=${b}"],
+            "",
+            0,
+            Text("x=1.5  y=2\n"),
+        ),
+        hand(
+            "5 -o blanks in braces",
+            &["-n", "-e", "x=PI*1000", "-o", "${  x  }"],
+            "",
+            0,
+            Text(" 3141.59\n"),
+        ),
+        hand(
+            "5 -o width 13",
+            &["-n", "-e", "x=PI*1000", "-o", "${    x     }"],
+            "",
+            0,
+            Text("3.14159265e+03\n"),
+        ),
+        hand(
+            "5 -o integers",
+            &["-n", "-e", "x=3", "-o", "${x}|${x+1e-15}|${x/7}|"],
+            "",
+            0,
+            Any,
+        ),
+        hand(
+            "5 -o expressions and $$",
+            &["-o", "$$${$1*2} ${in(0)}"],
+            "1 2\n3\n",
+            0,
+            Any,
+        ),
+        hand(
+            "5 -i fields",
+            &["-i", "a=${a} b=${b}", "-e", "$1=a+b"],
+            "a=1 b=2\na=3  b=4\n",
+            0,
+            Text("3\n7\n"),
+        ),
+        hand(
+            "5 -i with $N",
+            &["-i", "${a}", "-e", "$1=$1"],
+            "1\n",
+            1,
+            Text(""),
+        ),
+        hand(
+            "5 -i repeated name",
+            &["-i", "${a} ${a}", "-e", "$1=a"],
+            "1 1\n2 3\n",
+            0,
+            Any,
+        ),
+        hand(
+            "5 -i strings",
+            &["-i", "$(s) ${x}", "-o", "$(s)=${x*2}"],
+            "foo 3\nbar 4\n",
+            0,
+            Any,
+        ),
+        hand(
+            "5 -s preset",
+            &["-s", "s=foo", "-i", "$(s) ${x}", "-o", "${x}"],
+            "foo 1\nbar 2\nfoo 3\n",
+            0,
+            Any,
+        ),
+        hand(
+            "5 -p passive",
+            &["-p", "-i", "x=${x};", "-o", "y=${x*2};"],
+            "a x=1; b x=2;\n",
+            0,
+            Any,
+        ),
+        hand("5 -p needs formats", &["-p", "-e", "$1=1"], "", 1, Text("")),
+        // Found by the generated cases: artefacts of the -ffast-math reference build.
+        // edivi() tests `den == 0.0` without the unordered check, so a NaN denominator counts
+        // as zero, and on that path it returns `den` itself (so -0 stays -0).
+        hand(
+            "fm x/-0 is -0",
+            &["-od", "-e", "$1=1/$2;$2=1/-$2"],
+            "0 -0\n",
+            0,
+            Doubles(vec![-0.0, 0.0]),
+        ),
+        hand(
+            "fm x/nan skips x",
+            &["-e", "$1=sqrt/$1"],
+            "nan\n",
+            0,
+            Text("nan\n"),
+        ),
+        hand(
+            "fm x/nan sets the flag",
+            &["-e", "$1=exp(1/$1);$2=(1/$1)^2"],
+            "nan\n",
+            0,
+            Text("0\t0\n"),
+        ),
+        hand(
+            "fm 0/NaN constant",
+            &["-e", "$1=0/log(-1)"],
+            "2\n",
+            1,
+            Text(""),
+        ),
+        // The rewrites compare constants with `==` the same way: NaN equals 0 and 1.
+        hand(
+            "fm E^NaN is 1",
+            &["-e", "$1=$1^(3e400-3e400)"],
+            "2\n",
+            0,
+            Text("1\n"),
+        ),
+        hand(
+            "fm E/NaN is fatal",
+            &["-e", "$1=$1/log(-1)"],
+            "2\n",
+            1,
+            Text(""),
+        ),
+        hand(
+            "fm E*NaN skips E",
+            &["-e", "$1=zz*log(-1);$2=log(-1)*zz"],
+            "2\n",
+            0,
+            Text("-nan\t-nan\n"),
+        ),
+        // The __*_finite entry points give -nan where the public ones give nan.
+        hand(
+            "fm acos asin log10 -nan",
+            &["-e", "$1=acos($1);$2=asin($1);$3=log10(-$1)"],
+            "2\n",
+            0,
+            Text("-nan\t-nan\t-nan\n"),
+        ),
+        // rcalc parses `-o` fields in its input buffer, so a constant folded there sees the
+        // field text as the current record.
+        hand(
+            "-o folds against the field text",
+            &["-e", "v1:in(0)", "-o", "${v1} ${ v1 }"],
+            "\n",
+            0,
+            Text("    1       1\n"),
+        ),
+        hand(
+            "-o folds $1 against the field text",
+            &["-e", "v1:$1", "-o", "${2+v1}"],
+            "5\n",
+            0,
+            Text("      4\n"),
+        ),
+        // ... and with binary input, `$1` reads the buffer's first 8 bytes as a double: the
+        // last field's text "v2\0" over what is left of "if(1,0)\0".
+        hand(
+            "-o folds $1 against stale field bytes",
+            &["-id3", "-e", "v2:$1", "-o", "${if(1,0)}${v2}"],
+            "",
+            0,
+            Text("0.00000e+007.00569e-308\n0.00000e+007.00569e-308\n"),
+        ),
+    ]
+}
+
+#[test]
+fn documented_behaviours_match_rcalc() {
+    support::radiance();
+    let dir = work_dir();
+    for (name, text) in [("a.txt", "1\n2\n"), ("b.txt", "3\n")] {
+        std::fs::write(dir.join(name), text)
+            .unwrap_or_else(|e| panic!("cannot write {}: {e}", dir.join(name).display()));
+    }
+    let cases = table();
+    let results = par_map(cases.len(), |i| {
+        let h = &cases[i];
+        let stdin: Vec<u8> = if h.args.iter().any(|a| a == "-id3") {
+            [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect()
+        } else {
+            h.stdin.as_bytes().to_vec()
+        };
+        (
+            run(rcalc_command(), &h.args, &stdin),
+            run(radcal_command(Engine::Default), &h.args, &stdin),
+            run(radcal_command(Engine::Interp), &h.args, &stdin),
+        )
+    });
+    let mut failures = String::new();
+    for (h, (r, m, mi)) in cases.iter().zip(&results) {
+        let binary = h.args.iter().any(|a| a == "-od");
+        let shown = format!(
+            "{}rcalc {}",
+            if h.stdin.is_empty() {
+                String::new()
+            } else {
+                format!("printf {:?} | ", h.stdin)
+            },
+            h.args
+                .iter()
+                .map(|a| format!("'{a}'"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        let details = describe_run_raw(binary, r, m);
+        let doc_ok = r.status == Some(h.status)
+            && match &h.expect {
+                Text(t) => r.stdout == t.as_bytes(),
+                Doubles(v) => {
+                    let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+                    same_doubles(&r.stdout, &bytes)
+                }
+                Any => true,
+            };
+        if !doc_ok {
+            let _ = write!(
+                failures,
+                "\n--- {}: the REFERENCE rcalc does not do what the table says \
+                 (expected exit {}, stdout {}) ---\n  {shown}\n{details}",
+                h.what,
+                h.status,
+                match &h.expect {
+                    Text(t) => format!("{t:?}"),
+                    Doubles(v) => format!("{v:?}"),
+                    Any => "anything".into(),
+                }
+            );
+        }
+        if r.status != m.status || !same_stdout(binary, &r.stdout, &m.stdout) {
+            let _ = write!(
+                failures,
+                "\n--- {}: radcal differs from rcalc ---\n  {shown}\n{details}",
+                h.what
+            );
+        }
+        if r.status != mi.status || !same_stdout(binary, &r.stdout, &mi.stdout) {
+            let _ = write!(
+                failures,
+                "\n--- {}: radcal --interp differs from rcalc ---\n  {shown}\n{}",
+                h.what,
+                describe_run_raw(binary, r, mi)
+            );
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "hand-written cases ({} of them) failed:\n{failures}",
+        cases.len()
+    );
+}
+
+fn describe_run_raw(binary: bool, reference: &Run, ours: &Run) -> String {
+    format!(
+        "  rcalc:  {}, stdout {}\n  radcal: {}, stdout {}\n  rcalc stderr:\n{}  radcal stderr:\n{}",
+        show_status(reference),
+        show_stdout(binary, &reference.stdout),
+        show_status(ours),
+        show_stdout(binary, &ours.stdout),
+        show_stderr(&reference.stderr),
+        show_stderr(&ours.stderr),
+    )
+}
