@@ -116,11 +116,17 @@ impl std::ops::Deref for Fatal {
 
 impl Fatal {
     pub fn runtime(message: impl Into<String>) -> Fatal {
-        Fatal(Box::new(FatalInfo { message: message.into(), at: None }))
+        Fatal(Box::new(FatalInfo {
+            message: message.into(),
+            at: None,
+        }))
     }
 
     pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
-        Fatal(Box::new(FatalInfo { message: message.into(), at: Some((source, offset)) }))
+        Fatal(Box::new(FatalInfo {
+            message: message.into(),
+            at: Some((source, offset)),
+        }))
     }
 }
 

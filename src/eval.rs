@@ -426,16 +426,30 @@ impl Calc {
 impl Calc {
     /// A variable evaluated by the interpreter on behalf of compiled code, at call depth
     /// `depth`.
-    pub(crate) fn jit_def_value(&mut self, d: DefId, depth: i64, env: &mut dyn Env) -> Result<f64, Fatal> {
+    pub(crate) fn jit_def_value(
+        &mut self,
+        d: DefId,
+        depth: i64,
+        env: &mut dyn Env,
+    ) -> Result<f64, Fatal> {
         self.enter_at(depth, |calc| calc.def_value(d, env))
     }
 
     /// A node with no parameters in it, evaluated by the interpreter for compiled code.
-    pub(crate) fn jit_eval_node(&mut self, id: NodeId, depth: i64, env: &mut dyn Env) -> Result<f64, Fatal> {
+    pub(crate) fn jit_eval_node(
+        &mut self,
+        id: NodeId,
+        depth: i64,
+        env: &mut dyn Env,
+    ) -> Result<f64, Fatal> {
         self.enter_at(depth, |calc| calc.eval(id, env))
     }
 
-    fn enter_at(&mut self, depth: i64, f: impl FnOnce(&mut Calc) -> Result<f64, Fatal>) -> Result<f64, Fatal> {
+    fn enter_at(
+        &mut self,
+        depth: i64,
+        f: impl FnOnce(&mut Calc) -> Result<f64, Fatal>,
+    ) -> Result<f64, Fatal> {
         let (saved_cur, saved_depth) = (self.cur, self.depth);
         let outermost = self.stack_base == 0;
         if outermost {
@@ -458,10 +472,17 @@ impl Calc {
             0 => "Division by zero".to_owned(),
             1 => "Illegal power".to_owned(),
             2 => {
-                let what = if errno == Errno::Domain { "domain error" } else { "range error" };
+                let what = if errno == Errno::Domain {
+                    "domain error"
+                } else {
+                    "range error"
+                };
                 format!("{}(): {what}", self.module.slot(VarId(id)).name)
             }
-            _ => format!("{}: assigned non-constant value", self.module.defs[id as usize].name),
+            _ => format!(
+                "{}: assigned non-constant value",
+                self.module.defs[id as usize].name
+            ),
         };
         self.warn(&msg);
     }

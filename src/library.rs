@@ -43,7 +43,11 @@ pub mod finite {
     pub type F2 = extern "C" fn(f64, f64) -> f64;
 
     unsafe extern "C" {
-        fn dlvsym(handle: *mut c_void, symbol: *const c_char, version: *const c_char) -> *mut c_void;
+        fn dlvsym(
+            handle: *mut c_void,
+            symbol: *const c_char,
+            version: *const c_char,
+        ) -> *mut c_void;
     }
 
     /// The entry points, resolved once.
@@ -65,13 +69,21 @@ pub mod finite {
     fn f1(name: &std::ffi::CStr, or: F1) -> F1 {
         let p = find(name);
         // SAFETY: glibc's `__NAME_finite` has the C signature `double (double)`.
-        if p.is_null() { or } else { unsafe { std::mem::transmute::<*mut c_void, F1>(p) } }
+        if p.is_null() {
+            or
+        } else {
+            unsafe { std::mem::transmute::<*mut c_void, F1>(p) }
+        }
     }
 
     fn f2(name: &std::ffi::CStr, or: F2) -> F2 {
         let p = find(name);
         // SAFETY: glibc's `__NAME_finite` has the C signature `double (double, double)`.
-        if p.is_null() { or } else { unsafe { std::mem::transmute::<*mut c_void, F2>(p) } }
+        if p.is_null() {
+            or
+        } else {
+            unsafe { std::mem::transmute::<*mut c_void, F2>(p) }
+        }
     }
 
     pub fn table() -> &'static Table {
@@ -90,12 +102,20 @@ pub mod finite {
 
 /// `pow` as the error mode calls it.
 pub fn pow(x: f64, y: f64, ieee: bool) -> f64 {
-    if ieee { (finite::table().pow)(x, y) } else { libm::pow(x, y) }
+    if ieee {
+        (finite::table().pow)(x, y)
+    } else {
+        libm::pow(x, y)
+    }
 }
 
 /// `atan2` as the error mode calls it.
 pub fn atan2(y: f64, x: f64, ieee: bool) -> f64 {
-    if ieee { (finite::table().atan2)(y, x) } else { libm::atan2(y, x) }
+    if ieee {
+        (finite::table().atan2)(y, x)
+    } else {
+        libm::atan2(y, x)
+    }
 }
 
 /// The functions of calfunc.c.

@@ -13,12 +13,20 @@ fn references_bind_to_what_exists_when_parsed() {
     let (mut c, mut env) = calc();
     c.load(None, "sq(x) = x*x;", &mut env).unwrap();
     c.context = "`cb".into();
-    c.load(Some("cb.cal"), "v1 = sq(2); sq(x) = 100; v2 = sq(1);", &mut env).unwrap();
+    c.load(
+        Some("cb.cal"),
+        "v1 = sq(2); sq(x) = 100; v2 = sq(1);",
+        &mut env,
+    )
+    .unwrap();
     assert_eq!(c.var_value("v1", &mut env).unwrap(), 4.0);
     assert_eq!(c.var_value("v2", &mut env).unwrap(), 100.0);
     c.context.clear();
     assert_eq!(c.var_value("v1`cb", &mut env).unwrap(), 4.0);
-    assert!(c.var_value("v1", &mut env).is_err(), "v1 lives in the context `cb");
+    assert!(
+        c.var_value("v1", &mut env).is_err(),
+        "v1 lives in the context `cb"
+    );
 }
 
 #[test]
@@ -26,7 +34,8 @@ fn explicit_local_and_global_names() {
     let (mut c, mut env) = calc();
     c.load(None, "x = 1;", &mut env).unwrap();
     c.context = "`f".into();
-    c.load(None, "x = 2; a = x; b = x`; d = `x;", &mut env).unwrap();
+    c.load(None, "x = 2; a = x; b = x`; d = `x;", &mut env)
+        .unwrap();
     assert_eq!(c.var_value("a", &mut env).unwrap(), 2.0);
     assert_eq!(c.var_value("b", &mut env).unwrap(), 1.0);
     assert_eq!(c.var_value("d", &mut env).unwrap(), 2.0);

@@ -13,7 +13,12 @@ use std::sync::{Arc, Mutex};
 
 /// Output, warnings and status of one in-process run.
 fn run(args: &[String], stdin: &[u8], mode: ErrorMode, engine: Engine) -> (Vec<u8>, Vec<u8>, i32) {
-    let settings = Settings { mode, engine, argv0: "rcalc".into(), ..Settings::default() };
+    let settings = Settings {
+        mode,
+        engine,
+        argv0: "rcalc".into(),
+        ..Settings::default()
+    };
     let err = Arc::new(Mutex::new(Vec::<u8>::new()));
     let sink: Stderr = err.clone();
     let mut out = Vec::new();
@@ -30,11 +35,21 @@ fn differs(c: &cases::Case, mode: ErrorMode) -> bool {
 
 #[test]
 fn jit_matches_interpreter() {
-    let seed: u64 = std::env::var("RADCAL_JIT_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x5eed_0003);
-    let cases: usize = std::env::var("RADCAL_JIT_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(3000);
+    let seed: u64 = std::env::var("RADCAL_JIT_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x5eed_0003);
+    let cases: usize = std::env::var("RADCAL_JIT_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000);
     let mut failures = Vec::new();
     for i in 0..cases {
-        let mode = if i % 2 == 0 { ErrorMode::Ieee } else { ErrorMode::Source };
+        let mode = if i % 2 == 0 {
+            ErrorMode::Ieee
+        } else {
+            ErrorMode::Source
+        };
         let mut c = cases::generate(seed, i);
         if !differs(&c, mode) {
             continue;
@@ -66,5 +81,9 @@ fn jit_matches_interpreter() {
             break;
         }
     }
-    assert!(failures.is_empty(), "seed {seed:#x}: the JIT and the interpreter differ:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "seed {seed:#x}: the JIT and the interpreter differ:\n{}",
+        failures.join("\n")
+    );
 }

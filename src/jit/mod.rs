@@ -99,7 +99,10 @@ pub(crate) enum Die {
 /// # Safety
 /// `rt` must be the pointer that [`Compiled::run_output`] passed to generated code, which is
 /// still on the stack, with its calculator and environment borrowed for the whole call.
-unsafe fn with_host(rt: *mut Rt, f: impl FnOnce(&mut Calc, &mut dyn Env) -> Result<f64, Fatal>) -> f64 {
+unsafe fn with_host(
+    rt: *mut Rt,
+    f: impl FnOnce(&mut Calc, &mut dyn Env) -> Result<f64, Fatal>,
+) -> f64 {
     // SAFETY: guaranteed by the caller (generated code only passes on the `rt` it was given).
     let rt = unsafe { &mut *rt };
     // SAFETY: `calc` and `env` were made from exclusive borrows held for the whole run, and
@@ -203,7 +206,9 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
 pub(crate) fn new_module() -> Result<JITModule, JitError> {
     let err = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let mut flags = settings::builder();
-    flags.set("use_colocated_libcalls", "false").map_err(|e| err(&e))?;
+    flags
+        .set("use_colocated_libcalls", "false")
+        .map_err(|e| err(&e))?;
     flags.set("is_pic", "false").map_err(|e| err(&e))?;
     flags.set("opt_level", "speed").map_err(|e| err(&e))?;
     let isa = cranelift_native::builder()
@@ -229,7 +234,10 @@ pub struct Compiled {
 
 impl std::fmt::Debug for Compiled {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Compiled").field("outputs", &self.outputs.len()).field("fallbacks", &self.fallbacks).finish()
+        f.debug_struct("Compiled")
+            .field("outputs", &self.outputs.len())
+            .field("fallbacks", &self.fallbacks)
+            .finish()
     }
 }
 
@@ -238,7 +246,12 @@ impl Compiled {
     pub fn outputs(calc: &Calc) -> Result<Compiled, JitError> {
         let mut module = new_module()?;
         let built = translate::build(&mut module, calc)?;
-        Ok(Compiled { _module: module, outputs: built.outputs, generation: calc.generation, fallbacks: built.fallbacks })
+        Ok(Compiled {
+            _module: module,
+            outputs: built.outputs,
+            generation: calc.generation,
+            fallbacks: built.fallbacks,
+        })
     }
 
     /// What is left to the interpreter, and why (one line per definition).
@@ -252,7 +265,12 @@ impl Compiled {
     }
 
     /// Evaluates the outputs in increasing channel order, as [`Calc::chanout`] does.
-    pub fn chanout(&self, calc: &mut Calc, env: &mut dyn Env, out: &mut dyn FnMut(i32, f64)) -> Result<(), Fatal> {
+    pub fn chanout(
+        &self,
+        calc: &mut Calc,
+        env: &mut dyn Env,
+        out: &mut dyn FnMut(i32, f64),
+    ) -> Result<(), Fatal> {
         if !self.is_current(calc) || calc.tick == 0 {
             return calc.chanout(env, out);
         }

@@ -6,7 +6,9 @@ use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
 use crate::library::{Core, Imp};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
-use cranelift_codegen::ir::{AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Signature, Value, types};
+use cranelift_codegen::ir::{
+    AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Signature, Value, types,
+};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext, Variable};
 use cranelift_jit::JITModule;
 use cranelift_module::{FuncId, Linkage, Module};
@@ -73,7 +75,9 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
     }
     let mut ids = HashMap::new();
     for (name, s) in list {
-        let id = m.declare_function(name, Linkage::Import, &s).map_err(|e| JitError(e.to_string()))?;
+        let id = m
+            .declare_function(name, Linkage::Import, &s)
+            .map_err(|e| JitError(e.to_string()))?;
         ids.insert(name, id);
     }
     Ok(ids)
@@ -91,7 +95,11 @@ fn reachable_vars(calc: &Calc) -> Vec<DefId> {
             continue;
         }
         let slot = match m.node(n) {
-            Node::Var(v) | Node::Call { func: Callee::Var(v), .. } => Some(v),
+            Node::Var(v)
+            | Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => Some(v),
             _ => None,
         };
         if let Some(d) = slot.and_then(|v| m.top(v)) {
@@ -128,13 +136,17 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
     let defs = reachable_vars(calc);
     let mut vars = HashMap::new();
     for &d in &defs {
-        let id = module.declare_function(&format!("var{}", d.0), Linkage::Local, &native).map_err(|e| jerr(&e))?;
+        let id = module
+            .declare_function(&format!("var{}", d.0), Linkage::Local, &native)
+            .map_err(|e| jerr(&e))?;
         vars.insert(d, id);
     }
     let imports = Imports { ids, vars };
     let mut outs = Vec::new();
     for (k, o) in calc.module.outputs.iter().enumerate() {
-        let id = module.declare_function(&format!("out{k}"), Linkage::Local, &native).map_err(|e| jerr(&e))?;
+        let id = module
+            .declare_function(&format!("out{k}"), Linkage::Local, &native)
+            .map_err(|e| jerr(&e))?;
         outs.push((o.chan, o.body, id));
     }
     let mut ctx = module.make_context();
@@ -162,13 +174,17 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
         }
-        module.define_function(imports.vars[&d], &mut ctx).map_err(|e| jerr(&e))?;
+        module
+            .define_function(imports.vars[&d], &mut ctx)
+            .map_err(|e| jerr(&e))?;
         module.clear_context(&mut ctx);
     }
     for &(chan, body, id) in &outs {
         ctx.func.signature = native.clone();
         let kind = Kind::Output;
-        if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, calc, &imports, kind, body) {
+        if let Err(Unsupported(why)) =
+            define(module, &mut ctx, &mut fctx, calc, &imports, kind, body)
+        {
             fallbacks.push(format!("${chan}: {why}"));
             module.clear_context(&mut ctx);
             fctx = FunctionBuilderContext::new();
@@ -184,7 +200,9 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
         .map(|&(chan, _, id)| {
             let ptr = module.get_finalized_function(id);
             // SAFETY: the function was defined with the `NativeFn` signature above.
-            (chan, unsafe { std::mem::transmute::<*const u8, NativeFn>(ptr) })
+            (chan, unsafe {
+                std::mem::transmute::<*const u8, NativeFn>(ptr)
+            })
         })
         .collect();
     Ok(Built { outputs, fallbacks })
@@ -194,7 +212,11 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
 /// passed by name as arguments).
 fn recursive(calc: &Calc, v: VarId) -> bool {
     let m = &calc.module;
-    let body_of = |s: VarId| m.top(s).filter(|&d| m.def(d).is_func()).map(|d| m.def(d).body);
+    let body_of = |s: VarId| {
+        m.top(s)
+            .filter(|&d| m.def(d).is_func())
+            .map(|d| m.def(d).body)
+    };
     let mut seen = std::collections::HashSet::new();
     let mut work: Vec<NodeId> = body_of(v).into_iter().collect();
     while let Some(n) = work.pop() {
@@ -203,8 +225,20 @@ fn recursive(calc: &Calc, v: VarId) -> bool {
         }
         if let Node::Call { func, args } = m.node(n) {
             let named = std::iter::once(func)
-                .filter_map(|f| if let Callee::Var(s) = f { Some(s) } else { None })
-                .chain(m.items(args).iter().filter_map(|&a| if let Node::Var(s) = m.node(a) { Some(s) } else { None }));
+                .filter_map(|f| {
+                    if let Callee::Var(s) = f {
+                        Some(s)
+                    } else {
+                        None
+                    }
+                })
+                .chain(m.items(args).iter().filter_map(|&a| {
+                    if let Node::Var(s) = m.node(a) {
+                        Some(s)
+                    } else {
+                        None
+                    }
+                }));
             for s in named.collect::<Vec<_>>() {
                 if s == v {
                     return true;
@@ -293,7 +327,9 @@ fn define(
     t.b.switch_to_block(entry);
     let due = t.load(types::I64, RT_DREPORT);
     let deepest = t.b.ins().iadd_imm_s(depth, t.max_offset);
-    let slow_needed = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
+    let slow_needed =
+        t.b.ins()
+            .icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
     let slow = t.b.create_block();
     t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
     t.b.switch_to_block(slow);
@@ -359,12 +395,16 @@ impl T<'_, '_> {
     }
 
     fn load(&mut self, ty: types::Type, offset: i32) -> Value {
-        self.b.ins().load(ty, MemFlagsData::trusted(), self.rt, offset)
+        self.b
+            .ins()
+            .load(ty, MemFlagsData::trusted(), self.rt, offset)
     }
 
     fn store_errno(&mut self, code: i64) {
         let v = self.b.ins().iconst(types::I64, code);
-        self.b.ins().store(MemFlagsData::trusted(), v, self.rt, RT_ERRNO);
+        self.b
+            .ins()
+            .store(MemFlagsData::trusted(), v, self.rt, RT_ERRNO);
     }
 
     fn call1(&mut self, name: &str, args: &[Value]) -> Value {
@@ -411,7 +451,11 @@ impl T<'_, '_> {
         then: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
         other: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
     ) -> Result<Value, Unsupported> {
-        let (bt, be, join) = (self.b.create_block(), self.b.create_block(), self.b.create_block());
+        let (bt, be, join) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
         let out = self.b.append_block_param(join, types::F64);
         self.b.ins().brif(c, bt, &[], be, &[]);
         self.b.switch_to_block(bt);
@@ -435,13 +479,18 @@ impl T<'_, '_> {
         let a = self.b.ins().fabs(d);
         let inf = self.b.ins().f64const(f64::INFINITY);
         let isinf = self.b.ins().fcmp(FloatCC::Equal, a, inf);
-        let (one, two, zero) =
-            (self.b.ins().iconst(types::I64, 1), self.b.ins().iconst(types::I64, 2), self.b.ins().iconst(types::I64, 0));
+        let (one, two, zero) = (
+            self.b.ins().iconst(types::I64, 1),
+            self.b.ins().iconst(types::I64, 2),
+            self.b.ins().iconst(types::I64, 0),
+        );
         let code = self.b.ins().select(isinf, two, zero);
         let code = self.b.ins().select(nan, one, code);
         let unset = self.b.ins().icmp_imm_s(IntCC::Equal, e, 0);
         let new = self.b.ins().select(unset, code, e);
-        self.b.ins().store(MemFlagsData::trusted(), new, self.rt, RT_ERRNO);
+        self.b
+            .ins()
+            .store(MemFlagsData::trusted(), new, self.rt, RT_ERRNO);
     }
 
     /// 0 with a warning if the error flag is set, else `d` (the end of calfunc.c `libfunc`).
@@ -480,7 +529,11 @@ impl T<'_, '_> {
             |t| Ok(t.b.ins().load(types::F64, MemFlagsData::trusted(), m, 8)),
             |t| {
                 #[allow(clippy::cast_possible_wrap)]
-                let mark = if konst { t.b.ins().iconst(types::I64, FROZEN as i64) } else { tick };
+                let mark = if konst {
+                    t.b.ins().iconst(types::I64, FROZEN as i64)
+                } else {
+                    tick
+                };
                 t.b.ins().store(MemFlagsData::trusted(), mark, m, 0);
                 let v = t.expr(body)?;
                 t.b.ins().store(MemFlagsData::trusted(), v, m, 8);
@@ -511,7 +564,11 @@ impl T<'_, '_> {
                 let mut acc = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
                 for (i, &k) in m.items(l).iter().enumerate() {
                     let v = self.expr(k)?;
-                    let r = if sum { self.b.ins().fadd(acc, v) } else { self.b.ins().fmul(acc, v) };
+                    let r = if sum {
+                        self.b.ins().fadd(acc, v)
+                    } else {
+                        self.b.ins().fmul(acc, v)
+                    };
                     // When both are NaN, calcomp's loop keeps the accumulator's (the first
                     // accumulator is a number, so the first step needs no care).
                     acc = if i == 0 {
@@ -534,7 +591,11 @@ impl T<'_, '_> {
                 let den = self.expr(b)?;
                 let zero = self.b.ins().f64const(0.0);
                 let ieee = self.ieee;
-                let cc = if ieee { FloatCC::UnorderedOrEqual } else { FloatCC::Equal };
+                let cc = if ieee {
+                    FloatCC::UnorderedOrEqual
+                } else {
+                    FloatCC::Equal
+                };
                 let z = self.b.ins().fcmp(cc, den, zero);
                 self.branch(
                     z,
@@ -577,7 +638,9 @@ impl T<'_, '_> {
 
     /// Parameter `k` of the current scope: computed at its first use, in the caller's scope.
     fn argument(&mut self, k: u32) -> Result<Value, Unsupported> {
-        let Some(si) = self.cur else { return Err(Unsupported("a parameter outside a function".into())) };
+        let Some(si) = self.cur else {
+            return Err(Unsupported("a parameter outside a function".into()));
+        };
         let (args, name) = (self.scopes[si].args, self.scopes[si].name);
         let idx = k as usize - 1;
         let Some(expr) = self.calc.module.item(args, idx) else {
@@ -617,8 +680,16 @@ impl T<'_, '_> {
         let mut s = self.cur;
         let mut n = k as usize;
         loop {
-            let Some(si) = s else { return Err(Unsupported("a function parameter outside a function".into())) };
-            let (args, name, parent) = (self.scopes[si].args, self.scopes[si].name, self.scopes[si].parent);
+            let Some(si) = s else {
+                return Err(Unsupported(
+                    "a function parameter outside a function".into(),
+                ));
+            };
+            let (args, name, parent) = (
+                self.scopes[si].args,
+                self.scopes[si].name,
+                self.scopes[si].parent,
+            );
             let Some(e) = self.calc.module.item(args, n - 1) else {
                 return Ok(Err(self.die(Die::TooFewArguments, name.0)));
             };
@@ -686,7 +757,13 @@ impl T<'_, '_> {
             self.b.def_var(val, z);
             slots.push((done, val));
         }
-        self.scopes.push(Scope { name: v, args, parent: self.cur, offset: self.offset, slots });
+        self.scopes.push(Scope {
+            name: v,
+            args,
+            parent: self.cur,
+            offset: self.offset,
+            slots,
+        });
         let (cur, offset) = (self.cur, self.offset);
         self.cur = Some(self.scopes.len() - 1);
         self.offset += 1;
@@ -781,7 +858,10 @@ impl T<'_, '_> {
         } else {
             self.b.ins().fcmp(FloatCC::LessThan, a1, mhalf)
         };
-        let over = self.b.ins().icmp_imm_s(IntCC::SignedGreaterThanOrEqual, n, narg);
+        let over = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, n, narg);
         let bad = self.b.ins().bor(below, over);
         self.branch(
             bad,
@@ -793,20 +873,34 @@ impl T<'_, '_> {
                 let count = t.b.ins().icmp_imm_s(IntCC::Equal, n, 0);
                 #[allow(clippy::cast_precision_loss)]
                 let nm1 = (narg - 1) as f64;
-                t.branch(count, |t| Ok(t.b.ins().f64const(nm1)), |t| t.select_arg(v, args, n, 1))
+                t.branch(
+                    count,
+                    |t| Ok(t.b.ins().f64const(nm1)),
+                    |t| t.select_arg(v, args, n, 1),
+                )
             },
         )
     }
 
     /// Argument `n + 1` of a select, for `n` known at run time to be in `from..narg` or
     /// negative (a fatal "Bad call to argument!").
-    fn select_arg(&mut self, v: VarId, args: List, n: Value, from: i64) -> Result<Value, Unsupported> {
+    fn select_arg(
+        &mut self,
+        v: VarId,
+        args: List,
+        n: Value,
+        from: i64,
+    ) -> Result<Value, Unsupported> {
         if from >= i64::from(args.len) {
             return Ok(self.die(Die::BadArgument, v.0));
         }
         let is = self.b.ins().icmp_imm_s(IntCC::Equal, n, from);
         let k = usize::try_from(from).unwrap_or(0) + 1;
-        self.branch(is, |t| t.lib_arg(args, k, v), |t| t.select_arg(v, args, n, from + 1))
+        self.branch(
+            is,
+            |t| t.lib_arg(args, k, v),
+            |t| t.select_arg(v, args, n, from + 1),
+        )
     }
 
     fn min_max(&mut self, max: bool, v: VarId, args: List) -> Result<Value, Unsupported> {

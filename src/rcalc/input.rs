@@ -95,7 +95,11 @@ pub struct RecordEnv {
     pub nbicols: usize,
     pub sepchar: u8,
     pub blnkeq: bool,
+    /// rcalc.c's `inpbuf`: one buffer for every record, overwritten in place and never
+    /// cleared (what a short write leaves behind is still there, as in C).
     buf: Vec<u8>,
+    /// The line being read.
+    line: Vec<u8>,
     colval: [f64; MAXCOL],
     colflg: u64,
 }
@@ -109,7 +113,8 @@ impl Default for RecordEnv {
             nbicols: 0,
             sepchar: b'\t',
             blnkeq: true,
-            buf: Vec::new(),
+            buf: vec![0; INBSIZ + 16],
+            line: Vec::new(),
             colval: [0.0; MAXCOL],
             colflg: 0,
         }
@@ -126,30 +131,34 @@ impl RecordEnv {
                 } else {
                     4
                 };
-                self.buf.resize(size * self.nbicols, 0);
-                if !inp.read_full(&mut self.buf)? {
+                let rec = &mut self.buf[..size * self.nbicols];
+                if !inp.read_full(rec)? {
                     return Ok(false);
                 }
                 if matches!(self.itype, b'D' | b'F') {
-                    self.buf.chunks_mut(size).for_each(<[u8]>::reverse);
+                    rec.chunks_mut(size).for_each(<[u8]>::reverse);
                 }
                 Ok(true)
             }
             _ => {
-                let got = inp.fgets(&mut self.buf)?;
-                self.buf.push(0);
+                let got = inp.fgets(&mut self.line)?;
+                if got {
+                    let line = std::mem::take(&mut self.line);
+                    self.set_text(&line);
+                    self.line = line;
+                }
                 Ok(got)
             }
         }
     }
 
-    /// Puts `text` in the record buffer, as rcalc's format reader leaves each field's text
-    /// there (so constants folded while a format is read see it as the record).
+    /// Writes `text` and its NUL over the start of the record buffer, as `fgets` does, and as
+    /// rcalc's format reader leaves each field's text there (so constants folded while a
+    /// format is read see it as the record).
     pub fn set_text(&mut self, text: &[u8]) {
-        self.buf.clear();
-        self.buf.extend_from_slice(text);
-        // The NUL, and zeros for binary columns read across it.
-        self.buf.extend_from_slice(&[0; 9]);
+        let n = text.len().min(INBSIZ - 1);
+        self.buf[..n].copy_from_slice(&text[..n]);
+        self.buf[n] = 0;
     }
 
     /// A new record: forget the columns read so far.
@@ -208,10 +217,18 @@ impl RecordEnv {
             }
             // Before the first record the buffer is empty: C's static buffer reads as zeros.
             return Ok(if matches!(self.itype, b'd' | b'D') {
-                let b = self.buf.get(idx * 8..idx * 8 + 8).and_then(|b| b.try_into().ok()).unwrap_or([0; 8]);
+                let b = self
+                    .buf
+                    .get(idx * 8..idx * 8 + 8)
+                    .and_then(|b| b.try_into().ok())
+                    .unwrap_or([0; 8]);
                 f64::from_ne_bytes(b)
             } else {
-                let b = self.buf.get(idx * 4..idx * 4 + 4).and_then(|b| b.try_into().ok()).unwrap_or([0; 4]);
+                let b = self
+                    .buf
+                    .get(idx * 4..idx * 4 + 4)
+                    .and_then(|b| b.try_into().ok())
+                    .unwrap_or([0; 4]);
                 f64::from(f32::from_ne_bytes(b))
             });
         }
