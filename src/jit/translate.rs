@@ -191,7 +191,9 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
         }
-        module.define_function(id, &mut ctx).map_err(|e| jerr(&e))?;
+        module
+            .define_function(id, &mut ctx)
+            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
     }
     module.finalize_definitions().map_err(|e| jerr(&e))?;
@@ -316,17 +318,13 @@ fn define(
         inlining: Vec::new(),
         ieee: calc.mode == ErrorMode::Ieee,
     };
-    t.b.switch_to_block(fast);
-    let value = match kind {
-        Kind::Var(d) => t.var_body(d, body)?,
-        Kind::Output => t.expr(body)?,
-    };
-    t.b.ins().return_(&[value]);
     // The entry checks, before anything else, whether a "depth level" warning could fall due
-    // inside; then the interpreter does it all, so the warnings come out as they should.
+    // inside; then the interpreter does it all, so the warnings come out as they should. How
+    // deep the body goes is known only once it is translated: the constant is patched then.
     t.b.switch_to_block(entry);
     let due = t.load(types::I64, RT_DREPORT);
-    let deepest = t.b.ins().iadd_imm_s(depth, t.max_offset);
+    let reach = t.b.ins().iconst(types::I64, 0);
+    let deepest = t.b.ins().iadd(depth, reach);
     let slow_needed =
         t.b.ins()
             .icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
@@ -342,6 +340,15 @@ fn define(
     let call = t.b.ins().call(f, &[rt, idv, depth]);
     let v = t.b.inst_results(call)[0];
     t.b.ins().return_(&[v]);
+    t.b.switch_to_block(fast);
+    let value = match kind {
+        Kind::Var(d) => t.var_body(d, body)?,
+        Kind::Output => t.expr(body)?,
+    };
+    t.b.ins().return_(&[value]);
+    if let Some(inst) = t.b.func.dfg.value_def(reach).inst() {
+        t.b.func.replace(inst).iconst(types::I64, t.max_offset);
+    }
     t.b.switch_to_block(exit);
     let zero = t.b.ins().f64const(0.0);
     t.b.ins().return_(&[zero]);

@@ -278,8 +278,14 @@ impl Rcalc {
         }
         self.calc.optimize();
         if s.engine == Engine::Jit && self.outfmt.is_none() {
-            // Anything the JIT cannot do still runs, in the interpreter.
-            self.compiled = crate::jit::Compiled::outputs(&self.calc).ok();
+            // What the JIT cannot compile runs in the interpreter, definition by definition;
+            // if code generation itself fails, that is a bug of ours: say so, and go on.
+            match crate::jit::Compiled::outputs(&self.calc) {
+                Ok(c) => self.compiled = Some(c),
+                Err(e) => self
+                    .calc
+                    .warn(&format!("radcal: {e}; using the interpreter")),
+            }
         }
         if i == args.len() {
             self.execute(Input::new(stdin), out)?;
