@@ -44,6 +44,14 @@ pub(crate) struct Rt {
     pub memo: *mut Memo,
     /// Offset 32: the depth at which the next "depth level" warning is due.
     pub next_dreport: u64,
+    /// Offset 40: input columns of a batch (`$1` is the first).
+    pub cols: *const *const f64,
+    /// Offset 48: how many input columns.
+    pub ncols: u64,
+    /// Offset 56: the row of a batch being computed.
+    pub row: u64,
+    /// Offset 64: output columns of a batch, one per output channel.
+    pub outs: *const *mut f64,
     calc: *mut Calc,
     env: *mut dyn Env,
     error: Option<Fatal>,
@@ -54,6 +62,10 @@ pub(crate) const RT_FATAL: i32 = 8;
 pub(crate) const RT_TICK: i32 = 16;
 pub(crate) const RT_MEMO: i32 = 24;
 pub(crate) const RT_DREPORT: i32 = 32;
+pub(crate) const RT_COLS: i32 = 40;
+pub(crate) const RT_NCOLS: i32 = 48;
+pub(crate) const RT_ROW: i32 = 56;
+pub(crate) const RT_OUTS: i32 = 64;
 
 fn errno_code(e: Errno) -> u64 {
     match e {
@@ -110,6 +122,7 @@ unsafe fn with_host(
     let (calc, env) = unsafe { (&mut *rt.calc, &mut *rt.env) };
     calc.errno = errno_from(rt.errno);
     calc.next_dreport = rt.next_dreport;
+    calc.tick = rt.tick;
     let r = f(calc, env);
     rt.errno = errno_code(calc.errno);
     rt.next_dreport = calc.next_dreport;
@@ -124,8 +137,18 @@ unsafe fn with_host(
 }
 
 extern "C" fn cb_chan(rt: *mut Rt, n: i32) -> f64 {
-    // SAFETY: called by generated code with its own `rt`.
-    unsafe { with_host(rt, |_, env| env.channel(n)) }
+    // SAFETY: called by generated code with its own `rt`, whose `env` is borrowed for the
+    // whole run; reading a channel does not touch the calculator.
+    let rt = unsafe { &mut *rt };
+    // SAFETY: as above.
+    match unsafe { (*rt.env).channel(n) } {
+        Ok(v) => v,
+        Err(e) => {
+            rt.fatal = 1;
+            rt.error = Some(e);
+            0.0
+        }
+    }
 }
 
 extern "C" fn cb_var(rt: *mut Rt, def: u32, depth: i64) -> f64 {
@@ -223,14 +246,54 @@ pub(crate) fn new_module() -> Result<JITModule, JitError> {
 /// Native code of a native output or variable: `(rt, depth) -> value`.
 pub(crate) type NativeFn = unsafe extern "C" fn(*mut Rt, i64) -> f64;
 
+/// Native code of a batch: `(rt, rows) -> rows done` (fewer after a fatal error).
+pub(crate) type BatchFn = unsafe extern "C" fn(*mut Rt, i64) -> i64;
+
+/// The channels of a batch row, for what the interpreter computes inside a batch.
+struct ColumnsEnv {
+    rt: *const Rt,
+}
+
+impl Env for ColumnsEnv {
+    fn channel(&mut self, n: i32) -> Result<f64, Fatal> {
+        // SAFETY: the batch runner keeps the `Rt` alive and unmoved while this is in use.
+        let rt = unsafe { &*self.rt };
+        column(rt, n)
+    }
+
+    fn as_any(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
+/// `$n` of the current batch row: columns past the last read 0, as rcalc's binary input does.
+fn column(rt: &Rt, n: i32) -> Result<f64, Fatal> {
+    if n < 1 {
+        return Err(Fatal::runtime("illegal channel number"));
+    }
+    let k = u64::try_from(n - 1).unwrap_or(u64::MAX);
+    if k >= rt.ncols {
+        return Ok(0.0);
+    }
+    #[allow(clippy::cast_possible_truncation)]
+    // SAFETY: `cols` holds `ncols` column pointers, each valid for the batch's rows.
+    Ok(unsafe { *(*rt.cols.add(k as usize)).add(rt.row as usize) })
+}
+
 /// Compiled output channels of a calculator.
 pub struct Compiled {
     /// Keeps the code alive; never used again once finalised.
     _module: JITModule,
     outputs: Vec<(i32, NativeFn)>,
+    batch: Option<BatchFn>,
     generation: u64,
     fallbacks: Vec<String>,
 }
+
+// SAFETY: after finalisation the module is never touched again (it only keeps the code
+// mapped), and the function pointers are immutable code; all mutable state lives in the
+// `Calc` each call borrows exclusively.
+unsafe impl Sync for Compiled {}
 
 impl std::fmt::Debug for Compiled {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -244,14 +307,108 @@ impl std::fmt::Debug for Compiled {
 impl Compiled {
     /// Compiles the output channels of `calc` and every variable they reach.
     pub fn outputs(calc: &Calc) -> Result<Compiled, JitError> {
+        Self::build(calc, false)
+    }
+
+    /// Compiles the output channels to run over columns of inputs, row by row, with the loop
+    /// in native code (see [`Compiled::run_batch`]): `$N` reads column N of the row.
+    pub fn batch(calc: &Calc) -> Result<Compiled, JitError> {
+        Self::build(calc, true)
+    }
+
+    fn build(calc: &Calc, columns: bool) -> Result<Compiled, JitError> {
         let mut module = new_module()?;
-        let built = translate::build(&mut module, calc)?;
+        let built = translate::build(&mut module, calc, columns)?;
         Ok(Compiled {
             _module: module,
             outputs: built.outputs,
+            batch: built.batch,
             generation: calc.generation,
             fallbacks: built.fallbacks,
         })
+    }
+
+    /// Runs a batch: for each row, the tick advances (as rcalc's does per record) and every
+    /// output channel is computed, in channel order, into `outputs` (one column per output).
+    /// Inputs shorter than the row count read as 0.
+    pub fn run_batch(
+        &self,
+        calc: &mut Calc,
+        inputs: &[&[f64]],
+        outputs: &mut [Vec<f64>],
+    ) -> Result<(), Fatal> {
+        let Some(f) = self.batch else {
+            return Err(Fatal::runtime(
+                "radcal: this code was not compiled for batches",
+            ));
+        };
+        if !self.is_current(calc) {
+            return Err(Fatal::runtime(
+                "radcal: the definitions changed since this code was compiled",
+            ));
+        }
+        if outputs.len() != self.outputs.len() {
+            return Err(Fatal::runtime(format!(
+                "radcal: {} output columns for {} outputs",
+                outputs.len(),
+                self.outputs.len()
+            )));
+        }
+        let rows = inputs.iter().map(|c| c.len()).max().unwrap_or(0);
+        // Short inputs are padded, so that every column has a value for every row.
+        let padded: Vec<std::borrow::Cow<'_, [f64]>> = inputs
+            .iter()
+            .map(|c| {
+                if c.len() == rows {
+                    std::borrow::Cow::Borrowed(*c)
+                } else {
+                    let mut v = c.to_vec();
+                    v.resize(rows, 0.0);
+                    std::borrow::Cow::Owned(v)
+                }
+            })
+            .collect();
+        let cols: Vec<*const f64> = padded.iter().map(|c| c.as_ptr()).collect();
+        for o in outputs.iter_mut() {
+            o.clear();
+            o.resize(rows, 0.0);
+        }
+        let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
+        let mut env = ColumnsEnv {
+            rt: std::ptr::null(),
+        };
+        let mut rt = Rt {
+            errno: errno_code(calc.errno),
+            fatal: 0,
+            tick: calc.tick,
+            memo: calc.memo.as_mut_ptr(),
+            next_dreport: calc.next_dreport,
+            cols: cols.as_ptr(),
+            ncols: cols.len() as u64,
+            row: 0,
+            outs: outs.as_ptr(),
+            calc: std::ptr::from_mut(calc),
+            env: std::ptr::null_mut::<ColumnsEnv>(),
+            error: None,
+        };
+        let rtp = &raw mut rt;
+        env.rt = rtp;
+        // SAFETY: `rtp` points to `rt`, which outlives the call.
+        unsafe { (*rtp).env = std::ptr::from_mut(&mut env) };
+        let n = i64::try_from(rows).unwrap_or(i64::MAX);
+        // SAFETY: `f` was generated for this calculator's definitions (checked above), with
+        // `rows` rows of valid input and output columns behind `rt`.
+        let _done = unsafe { f(rtp, n) };
+        calc.errno = errno_from(rt.errno);
+        calc.next_dreport = rt.next_dreport;
+        calc.tick = rt.tick;
+        match rt.error.take() {
+            Some(e) => {
+                calc.reset_after_fatal();
+                Err(e)
+            }
+            None => Ok(()),
+        }
     }
 
     /// What is left to the interpreter, and why (one line per definition).
@@ -271,7 +428,7 @@ impl Compiled {
         env: &mut dyn Env,
         out: &mut dyn FnMut(i32, f64),
     ) -> Result<(), Fatal> {
-        if !self.is_current(calc) || calc.tick == 0 {
+        if !self.is_current(calc) || calc.tick == 0 || self.batch.is_some() {
             return calc.chanout(env, out);
         }
         for &(chan, f) in &self.outputs {
@@ -288,6 +445,10 @@ impl Compiled {
             tick: calc.tick,
             memo: calc.memo.as_mut_ptr(),
             next_dreport: calc.next_dreport,
+            cols: std::ptr::null(),
+            ncols: 0,
+            row: 0,
+            outs: std::ptr::null(),
             calc: std::ptr::from_mut(calc),
             env: std::ptr::from_mut(env),
             error: None,

@@ -1,6 +1,9 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
-use super::{Die, JitError, NativeFn, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_TICK, Warn};
+use super::{
+    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_NCOLS,
+    RT_OUTS, RT_ROW, RT_TICK, Warn,
+};
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
@@ -17,6 +20,7 @@ use std::collections::HashMap;
 /// What [`build`] made.
 pub(crate) struct Built {
     pub outputs: Vec<(i32, NativeFn)>,
+    pub batch: Option<BatchFn>,
     pub fallbacks: Vec<String>,
 }
 
@@ -128,7 +132,7 @@ fn reachable_vars(calc: &Calc) -> Vec<DefId> {
     defs
 }
 
-pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitError> {
+pub(crate) fn build(module: &mut JITModule, calc: &Calc, columns: bool) -> Result<Built, JitError> {
     let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
@@ -142,6 +146,11 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
         vars.insert(d, id);
     }
     let imports = Imports { ids, vars };
+    let unit = Unit {
+        calc,
+        imports: &imports,
+        columns,
+    };
     let mut outs = Vec::new();
     for (k, o) in calc.module.outputs.iter().enumerate() {
         let id = module
@@ -160,7 +169,7 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
             // Hosts set such variables between records (recno, -i fields): read them live.
             false
         } else {
-            match define(module, &mut ctx, &mut fctx, calc, &imports, kind, def.body) {
+            match define(module, &mut ctx, &mut fctx, &unit, kind, def.body) {
                 Ok(()) => true,
                 Err(Unsupported(why)) => {
                     fallbacks.push(format!("{}: {why}", def.name));
@@ -182,9 +191,7 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
     for &(chan, body, id) in &outs {
         ctx.func.signature = native.clone();
         let kind = Kind::Output;
-        if let Err(Unsupported(why)) =
-            define(module, &mut ctx, &mut fctx, calc, &imports, kind, body)
-        {
+        if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
             fallbacks.push(format!("${chan}: {why}"));
             module.clear_context(&mut ctx);
             fctx = FunctionBuilderContext::new();
@@ -196,7 +203,27 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
             .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
     }
+    let batch_id = if columns {
+        let bsig = sig(module, &[p, types::I64], Some(types::I64));
+        let id = module
+            .declare_function("batch", Linkage::Local, &bsig)
+            .map_err(|e| jerr(&e))?;
+        ctx.func.signature = bsig;
+        let ids: Vec<FuncId> = outs.iter().map(|o| o.2).collect();
+        batch_loop(module, &mut ctx, &mut fctx, &ids);
+        module
+            .define_function(id, &mut ctx)
+            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
+        module.clear_context(&mut ctx);
+        Some(id)
+    } else {
+        None
+    };
     module.finalize_definitions().map_err(|e| jerr(&e))?;
+    // SAFETY: the function was defined with the `BatchFn` signature above.
+    let batch = batch_id.map(|id| unsafe {
+        std::mem::transmute::<*const u8, BatchFn>(module.get_finalized_function(id))
+    });
     let outputs = outs
         .iter()
         .map(|&(chan, _, id)| {
@@ -207,7 +234,11 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc) -> Result<Built, JitErr
             })
         })
         .collect();
-    Ok(Built { outputs, fallbacks })
+    Ok(Built {
+        outputs,
+        batch,
+        fallbacks,
+    })
 }
 
 /// Whether the function in slot `v` can call itself (through calls by name, or functions
@@ -259,6 +290,63 @@ enum Kind {
     Output,
 }
 
+/// The loop of a batch: per row, advance the tick, compute every output into its column.
+fn batch_loop(
+    module: &mut JITModule,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    outs: &[FuncId],
+) {
+    let p = module.target_config().pointer_type();
+    let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    let (rt, n) = (b.block_params(entry)[0], b.block_params(entry)[1]);
+    let head = b.create_block();
+    let row = b.append_block_param(head, types::I64);
+    let body = b.create_block();
+    let done = b.create_block();
+    let fail = b.create_block();
+    b.switch_to_block(entry);
+    let zero = b.ins().iconst(types::I64, 0);
+    b.ins().jump(head, &[BlockArg::Value(zero)]);
+    b.switch_to_block(head);
+    let more = b.ins().icmp(IntCC::SignedLessThan, row, n);
+    b.ins().brif(more, body, &[], done, &[]);
+    b.switch_to_block(body);
+    let flags = MemFlagsData::trusted();
+    b.ins().store(flags, row, rt, RT_ROW);
+    let tick = b.ins().load(types::I64, flags, rt, RT_TICK);
+    let tick = b.ins().iadd_imm_s(tick, 1);
+    b.ins().store(flags, tick, rt, RT_TICK);
+    let outp = b.ins().load(p, flags, rt, RT_OUTS);
+    let byte = b.ins().imul_imm_s(row, 8);
+    for (k, &id) in outs.iter().enumerate() {
+        let f = module.declare_func_in_func(id, b.func);
+        let depth = b.ins().iconst(types::I64, 0);
+        let c = b.ins().call(f, &[rt, depth]);
+        let v = b.inst_results(c)[0];
+        let fatal = b.ins().load(types::I64, flags, rt, RT_FATAL);
+        let next = b.create_block();
+        b.ins().brif(fatal, fail, &[], next, &[]);
+        b.switch_to_block(next);
+        let col = b
+            .ins()
+            .load(p, flags, outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
+        let at = b.ins().iadd(col, byte);
+        b.ins().store(flags, v, at, 0);
+    }
+    let step = b.ins().iadd_imm_s(row, 1);
+    b.ins().jump(head, &[BlockArg::Value(step)]);
+    b.switch_to_block(done);
+    b.ins().return_(&[n]);
+    b.switch_to_block(fail);
+    let r = b.ins().load(types::I64, flags, rt, RT_ROW);
+    b.ins().return_(&[r]);
+    b.seal_all_blocks();
+    b.finalize(module.target_config());
+}
+
 /// A native function that hands the whole definition to the interpreter.
 fn thunk(
     module: &mut JITModule,
@@ -287,15 +375,23 @@ fn thunk(
 }
 
 /// Translates a variable or output into the function in `ctx`.
+/// What every function of one compilation shares.
+struct Unit<'a> {
+    calc: &'a Calc,
+    imports: &'a Imports,
+    /// Channels are columns of a batch.
+    columns: bool,
+}
+
 fn define(
     module: &mut JITModule,
     ctx: &mut cranelift_codegen::Context,
     fctx: &mut FunctionBuilderContext,
-    calc: &Calc,
-    imports: &Imports,
+    unit: &Unit<'_>,
     kind: Kind,
     body: NodeId,
 ) -> Result<(), Unsupported> {
+    let (calc, imports, columns) = (unit.calc, unit.imports, unit.columns);
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
@@ -317,6 +413,7 @@ fn define(
         max_offset: 0,
         inlining: Vec::new(),
         ieee: calc.mode == ErrorMode::Ieee,
+        columns,
     };
     // The entry checks, before anything else, whether a "depth level" warning could fall due
     // inside; then the interpreter does it all, so the warnings come out as they should. How
@@ -385,6 +482,8 @@ struct T<'a, 'f> {
     max_offset: i64,
     inlining: Vec<VarId>,
     ieee: bool,
+    /// Channels are columns of a batch, read directly.
+    columns: bool,
 }
 
 impl T<'_, '_> {
@@ -553,6 +652,7 @@ impl T<'_, '_> {
         let m = &self.calc.module;
         match m.node(id) {
             Node::Num(x) => Ok(self.b.ins().f64const(x)),
+            Node::Chan(n) if self.columns => Ok(self.column(n)),
             Node::Chan(n) => {
                 let n = self.b.ins().iconst(types::I32, i64::from(n));
                 let v = self.call1("radcal_chan", &[self.rt, n]);
@@ -625,6 +725,38 @@ impl T<'_, '_> {
                 self.flag_result(d, Warn::IllegalPower, 0)
             }
         }
+    }
+
+    /// `$n` of the batch row: column n, or 0 past the last column.
+    fn column(&mut self, n: i32) -> Value {
+        if n < 1 {
+            // The interpreter's channel read reports it, in its words.
+            let n = self.b.ins().iconst(types::I32, i64::from(n));
+            let v = self.call1("radcal_chan", &[self.rt, n]);
+            self.check_fatal();
+            return v;
+        }
+        let p = self.module.target_config().pointer_type();
+        let ncols = self.load(types::I64, RT_NCOLS);
+        let have = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::UnsignedGreaterThan, ncols, i64::from(n - 1));
+        self.branch(
+            have,
+            |t| {
+                let cols = t.load(p, RT_COLS);
+                let col =
+                    t.b.ins()
+                        .load(p, MemFlagsData::trusted(), cols, (n - 1) * 8);
+                let row = t.load(types::I64, RT_ROW);
+                let byte = t.b.ins().imul_imm_s(row, 8);
+                let at = t.b.ins().iadd(col, byte);
+                Ok(t.b.ins().load(types::F64, MemFlagsData::trusted(), at, 0))
+            },
+            |t| Ok(t.b.ins().f64const(0.0)),
+        )
+        .unwrap_or_else(|_| self.b.ins().f64const(0.0))
     }
 
     fn variable(&mut self, v: VarId) -> Result<Value, Unsupported> {

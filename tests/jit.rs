@@ -1,0 +1,172 @@
+//! The JIT's API: what it compiles, what it leaves to the interpreter, batches, threads.
+
+use radcal::ast::DefKind;
+use radcal::env::Channels;
+use radcal::jit::Compiled;
+use radcal::{Calc, ErrorMode, Host};
+
+const LOBES: &str = include_str!("../calfiles/lobes.cal");
+
+fn calc(mode: ErrorMode, program: &str) -> Calc {
+    let mut c = Calc::new(Host::Rcalc);
+    c.mode = mode;
+    c.varset("PI", DefKind::Const, std::f64::consts::PI);
+    let mut env = Channels(vec![]);
+    c.load(Some("lobes.cal"), LOBES, &mut env).unwrap();
+    c.load(None, program, &mut env).unwrap();
+    c.optimize();
+    c
+}
+
+/// Rows of inputs with the awkward values: zeros of both signs, NaN, infinities, huge ones.
+fn rows() -> Vec<[f64; 3]> {
+    let specials = [
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        0.5,
+        30.0,
+        89.9,
+        1e300,
+        -1e300,
+        f64::NAN,
+        f64::INFINITY,
+    ];
+    let mut out = Vec::new();
+    for (i, &a) in specials.iter().enumerate() {
+        for (j, &b) in specials.iter().enumerate() {
+            out.push([a, b, specials[(i + j) % specials.len()]]);
+        }
+    }
+    out
+}
+
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+const PROGRAM: &str = "$1 = phong($1, $2, 0.0081859, 0.8203548, 0.6493011, 45);
+    s = s + $3; $2 = s; $3 = if($1 - $2, sqrt($3) / ($2 - 1), select(if($3, 1, 2), $1, $2, 3) ^ -$1);
+    $4 = max($1, $3, -0) * min($2, 1/$3) + atan2($1, $2) - log10(abs2($3));
+    abs2(x) = if(x, x, -x); c : 2 * PI; $5 = c * floor($1) + ceil(-$2) + rand($3)";
+
+#[test]
+fn compiles_the_seed_model_with_no_fallback_and_agrees_with_the_interpreter() {
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut interp = calc(mode, PROGRAM);
+        let mut jitted = calc(mode, PROGRAM);
+        let code = Compiled::outputs(&jitted).unwrap();
+        assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
+        for r in rows() {
+            let mut env = Channels(r.to_vec());
+            interp.advance();
+            jitted.advance();
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            let ra = interp.chanout(&mut env, &mut |n, v| a.push((n, v)));
+            let rb = code.chanout(&mut jitted, &mut env, &mut |n, v| b.push((n, v)));
+            assert_eq!(ra.is_ok(), rb.is_ok());
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(&b) {
+                assert!(
+                    x.0 == y.0 && same(x.1, y.1),
+                    "{mode:?} {r:?}: {x:?} vs {y:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn recursion_inside_a_function_is_left_to_the_interpreter() {
+    let program =
+        "fact(n) = if(n, n * fact(n - 1), 1); g(x) = fact(x) + 1; $1 = g($1); $2 = fact($1)";
+    let mut c = calc(ErrorMode::Source, program);
+    let code = Compiled::outputs(&c).unwrap();
+    assert_eq!(code.fallbacks(), ["$1: fact() is recursive".to_owned()]);
+    let mut env = Channels(vec![5.0]);
+    c.advance();
+    let mut got = Vec::new();
+    code.chanout(&mut c, &mut env, &mut |n, v| got.push((n, v)))
+        .unwrap();
+    assert_eq!(got, vec![(1, 121.0), (2, 120.0)]);
+}
+
+#[test]
+fn batches_match_the_interpreter_row_by_row() {
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut interp = calc(mode, PROGRAM);
+        let mut jitted = calc(mode, PROGRAM);
+        let code = Compiled::batch(&jitted).unwrap();
+        let rows = rows();
+        let cols: Vec<Vec<f64>> = (0..3)
+            .map(|k| rows.iter().map(|r| r[k]).collect())
+            .collect();
+        let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+        let mut outs = vec![Vec::new(); 5];
+        code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
+        for (i, r) in rows.iter().enumerate() {
+            let mut env = Channels(r.to_vec());
+            interp.advance();
+            let mut want = Vec::new();
+            interp.chanout(&mut env, &mut |_, v| want.push(v)).unwrap();
+            for (k, w) in want.iter().enumerate() {
+                assert!(
+                    same(*w, outs[k][i]),
+                    "{mode:?} row {i} ${}: {w} vs {}",
+                    k + 1,
+                    outs[k][i]
+                );
+            }
+        }
+        assert_eq!(interp.tick, jitted.tick);
+    }
+}
+
+#[test]
+fn a_fatal_error_in_a_batch_is_an_error() {
+    let mut c = calc(ErrorMode::Source, "$1 = if($1 - 2, $1, nosuch)");
+    let code = Compiled::batch(&c).unwrap();
+    let mut outs = vec![Vec::new()];
+    let err = code
+        .run_batch(&mut c, &[&[5.0, 3.0, 1.0]], &mut outs)
+        .unwrap_err();
+    assert_eq!(err.message, "nosuch: undefined variable");
+    assert_eq!(&outs[0][..2], &[5.0, 3.0]);
+}
+
+#[test]
+fn one_compiled_batch_serves_several_threads() {
+    let template = calc(ErrorMode::Source, PROGRAM);
+    let code = Compiled::batch(&template).unwrap();
+    let column: Vec<f64> = (0..10_000).map(|i| f64::from(i) * 0.01).collect();
+    let results: Vec<Vec<Vec<f64>>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..2)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = calc(ErrorMode::Source, PROGRAM);
+                    let mut outs = vec![Vec::new(); 5];
+                    code.run_batch(&mut mine, &[&column, &column, &column], &mut outs)
+                        .unwrap();
+                    outs
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(results[0].len(), 5);
+    for (a, b) in results[0].iter().zip(&results[1]) {
+        assert!(a.iter().zip(b).all(|(x, y)| same(*x, *y)));
+    }
+}
+
+#[test]
+fn stale_code_is_refused() {
+    let mut c = calc(ErrorMode::Source, "$1 = $1 * 2");
+    let code = Compiled::batch(&c).unwrap();
+    c.load(None, "$1 = $1 * 3", &mut Channels(vec![])).unwrap();
+    assert!(
+        code.run_batch(&mut c, &[&[1.0]], &mut [Vec::new()])
+            .is_err()
+    );
+}
