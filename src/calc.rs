@@ -431,8 +431,14 @@ impl Calc {
     pub(crate) fn push_def(&mut self, qname: &str, def: crate::ir::Def) -> DefId {
         let v = self.insert_exact(qname);
         let id = DefId(u32::try_from(self.module.defs.len()).expect("fewer than 2^32 definitions"));
+        let value = match self.module.node(def.body) {
+            crate::ir::Node::Num(x) => x,
+            _ => 0.0,
+        };
         self.module.defs.push(def);
-        self.memo.push(Memo::default());
+        // A definition that is a number keeps it in its memo slot too, where compiled code
+        // reads it (hosts change such numbers in place, through `varset`).
+        self.memo.push(Memo { tick: 0, value });
         self.generation += 1;
         self.module.slots[v.0 as usize].defs.push(id);
         id
@@ -483,6 +489,7 @@ impl Calc {
                 && matches!(self.module.node(body), crate::ir::Node::Num(_))
             {
                 self.module.nodes[body.0 as usize] = crate::ir::Node::Num(value);
+                self.memo[top.0 as usize].value = value;
                 if self.module.defs[top.0 as usize].kind != kind {
                     self.module.defs[top.0 as usize].kind = kind;
                     self.generation += 1;

@@ -24,6 +24,12 @@ impl Calc {
         for b in bodies {
             self.optimize_node(b);
         }
+        // Bodies that became numbers keep them in their memo slots (see `push_def`).
+        for (d, def) in self.module.defs.iter().enumerate() {
+            if let Node::Num(x) = self.module.node(def.body) {
+                self.memo[d].value = x;
+            }
+        }
     }
 
     /// Flattens and merges the tree at `id`, in place.

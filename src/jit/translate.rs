@@ -241,6 +241,38 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc, columns: bool) -> Resul
     })
 }
 
+/// Whether a variable's body is small and free of what only the interpreter does (host
+/// functions, recursion), so that it can be expanded where it is used.
+fn inlinable(calc: &Calc, body: NodeId) -> bool {
+    let m = &calc.module;
+    let mut count = 0usize;
+    let mut work = vec![body];
+    while let Some(n) = work.pop() {
+        count += 1;
+        if count > 64 {
+            return false;
+        }
+        if let Node::Call { func, .. } = m.node(n) {
+            let Callee::Var(v) = func else { return false };
+            match m.top(v) {
+                Some(d) if m.def(d).is_func() => {
+                    if recursive(calc, v) {
+                        return false;
+                    }
+                }
+                Some(_) => {}
+                None => {
+                    if !m.slot(v).lib.is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_))) {
+                        return false;
+                    }
+                }
+            }
+        }
+        work.extend(m.kids(n));
+    }
+    true
+}
+
 /// Whether the function in slot `v` can call itself (through calls by name, or functions
 /// passed by name as arguments).
 fn recursive(calc: &Calc, v: VarId) -> bool {
@@ -412,6 +444,7 @@ fn define(
         offset: 0,
         max_offset: 0,
         inlining: Vec::new(),
+        var_stack: Vec::new(),
         ieee: calc.mode == ErrorMode::Ieee,
         columns,
     };
@@ -481,6 +514,8 @@ struct T<'a, 'f> {
     offset: i64,
     max_offset: i64,
     inlining: Vec<VarId>,
+    /// Variables being expanded in place (a cycle among them is called, not expanded).
+    var_stack: Vec<DefId>,
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
@@ -764,6 +799,21 @@ impl T<'_, '_> {
         let Some(d) = m.top(v).filter(|&d| !m.def(d).is_func()) else {
             return Ok(self.die(Die::UndefinedVariable, v.0));
         };
+        if matches!(m.node(m.def(d).body), Node::Num(_)) {
+            // A number, kept in the memo slot (hosts change it in place between records).
+            let p = self.module.target_config().pointer_type();
+            let memo = self.load(p, RT_MEMO);
+            let off = i32::try_from(u64::from(d.0) * 16 + 8).map_err(|_| Unsupported("too many definitions".into()))?;
+            return Ok(self.b.ins().load(types::F64, MemFlagsData::trusted(), memo, off));
+        }
+        let body = m.def(d).body;
+        if !self.var_stack.contains(&d) && inlinable(self.calc, body) {
+            // Small variables are expanded in place, memo and all: no call.
+            self.var_stack.push(d);
+            let r = self.var_body(d, body);
+            self.var_stack.pop();
+            return r;
+        }
         let Some(&fid) = self.imports.vars.get(&d) else {
             return Err(Unsupported(format!("{} was not collected", m.slot(v).name)));
         };
@@ -785,7 +835,7 @@ impl T<'_, '_> {
         let Some(expr) = self.calc.module.item(args, idx) else {
             return Ok(self.die(Die::TooFewArguments, name.0));
         };
-        if idx >= ALIST {
+        if idx >= ALIST || self.direct(expr) {
             return self.in_caller(si, |t| t.expr(expr));
         }
         let (done, val) = self.scopes[si].slots[idx];
@@ -801,6 +851,21 @@ impl T<'_, '_> {
                 Ok(v)
             },
         )
+    }
+
+    /// Whether computing an argument again at each use is the same as computing it once: a
+    /// number, a channel (the same record), a parameter of the caller (cached there), an `=`
+    /// variable (cached per tick). Such arguments need no slot of their own.
+    fn direct(&self, expr: NodeId) -> bool {
+        let m = &self.calc.module;
+        match m.node(expr) {
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => true,
+            Node::Var(v) => m.top(v).is_some_and(|d| {
+                let d = m.def(d);
+                !d.is_func() && (d.kind == DefKind::Var || matches!(m.node(d.body), Node::Num(_)))
+            }),
+            _ => false,
+        }
     }
 
     /// Runs `f` in the scope where the arguments of scope `si` are computed.

@@ -1,0 +1,192 @@
+//! Evaluation speed of the seed's BTDF models over 10^6 (light, view) direction pairs:
+//! hand-written Rust of the same formula, the JIT (batch, and one call per row), the
+//! interpreter, and the real rcalc as a process on the same rows (binary in and out).
+//!
+//! `cargo bench --bench btdf`. The real rcalc is taken from `target/radiance-ref` (the tests
+//! install it there) or from `RADCAL_RCALC`; without it that row is skipped, with a note.
+
+use radcal::ast::DefKind;
+use radcal::env::Channels;
+use radcal::jit::Compiled;
+use radcal::{Calc, Host};
+use std::f64::consts::PI;
+use std::hint::black_box;
+use std::sync::OnceLock;
+
+const ROWS: usize = 1_000_000;
+const ALPHA_PHONG: f64 = 45.0;
+const ALPHA_NEW: f64 = 0.201_073;
+const ALPHA_TRANS: f64 = 0.207_071;
+const OMEGA: f64 = 1e-5;
+
+const MODELS: &[&str] = &["phong", "newTrans_brtd", "trans_head"];
+
+fn main() {
+    divan::main();
+}
+
+/// `$1..$3` toward the light (above), `$4..$6` the ray of a viewer below, looking up.
+fn columns() -> &'static Vec<Vec<f64>> {
+    static C: OnceLock<Vec<Vec<f64>>> = OnceLock::new();
+    C.get_or_init(|| {
+        let mut cols = vec![Vec::with_capacity(ROWS); 6];
+        for k in 0..ROWS {
+            let ti = (k % 8) as f64 * 10.0_f64.to_radians();
+            let j = k / 8;
+            let (to, po) = ((j % 250) as f64 * 0.36_f64.to_radians(), (j / 250) as f64 * 0.72_f64.to_radians());
+            let (l, d) = ([ti.sin(), 0.0, ti.cos()], [to.sin() * po.cos(), to.sin() * po.sin(), to.cos()]);
+            for (c, v) in cols.iter_mut().zip(l.iter().chain(&d)) {
+                c.push(*v);
+            }
+        }
+        cols
+    })
+}
+
+fn param(model: &str) -> f64 {
+    match model {
+        "phong" => ALPHA_PHONG,
+        "newTrans_brtd" => ALPHA_NEW,
+        _ => ALPHA_TRANS,
+    }
+}
+
+fn calc(model: &str) -> Calc {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/");
+    let mut c = Calc::new(Host::Rcalc);
+    c.varset("PI", DefKind::Const, PI);
+    let mut env = Channels(vec![]);
+    for f in ["bench_rays.cal", &format!("{model}.cal")] {
+        let text = std::fs::read_to_string(format!("{dir}{f}")).expect("calfiles/ is there");
+        c.load(Some(f), &text, &mut env).expect("the model loads");
+    }
+    let program = format!("A7 = {}; $1 = brtd($1, $2, $3, {OMEGA})", param(model));
+    c.load(None, &program, &mut env).expect("the program loads");
+    c.optimize();
+    c
+}
+
+/// The same formulas, written by hand: `^` is C's `pow`, as in Radiance (and so the bits
+/// agree; Rust's `powf(2.0)` would become `x*x`).
+fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
+    use radcal::library::libm::pow;
+    let a = param(model);
+    for (k, o) in out.iter_mut().enumerate() {
+        let (x, y, z) = (cols[0][k], cols[1][k], cols[2][k]);
+        let (dx, dy, dz) = (cols[3][k], cols[4][k], cols[5][k]);
+        let ldot = -z;
+        let cos_t = x * dx + y * dy + z * dz;
+        *o = if ldot > 0.0 {
+            0.0
+        } else {
+            match model {
+                "phong" => (a + 2.0) / (2.0 * PI) * if cos_t > 0.0 { pow(cos_t, a) } else { 0.0 },
+                "newTrans_brtd" => {
+                    let a2 = a * a;
+                    ((2.0 * cos_t - 2.0) * pow(ldot, 2.0) / a2).exp() * pow(ldot, 2.0) / (PI * a2 * (-ldot * dz).sqrt())
+                }
+                _ => {
+                    let b2 = a * a + OMEGA / PI;
+                    let cos_v = if dz > 0.001 { dz } else { 0.001 };
+                    (-2.0 * (1.0 - cos_t) / b2).exp() / (PI * b2) / (-ldot * cos_v).sqrt()
+                }
+            }
+        };
+    }
+}
+
+#[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]
+fn hand_written(b: divan::Bencher, model: &str) {
+    let cols = columns();
+    let mut out = vec![0.0; ROWS];
+    b.bench_local(|| hand(model, cols, black_box(&mut out)));
+}
+
+#[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]
+fn jit_batch(b: divan::Bencher, model: &str) {
+    let cols = columns();
+    let mut c = calc(model);
+    let code = Compiled::batch(&c).expect("compiles");
+    assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
+    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+    let mut outs = vec![Vec::new()];
+    b.bench_local(|| code.run_batch(&mut c, &inputs, black_box(&mut outs)).expect("runs"));
+}
+
+#[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
+fn jit_per_call(b: divan::Bencher, model: &str) {
+    let cols = columns();
+    let mut c = calc(model);
+    let code = Compiled::outputs(&c).expect("compiles");
+    let mut env = Channels(vec![0.0; 6]);
+    b.bench_local(|| {
+        let mut sum = 0.0;
+        for k in 0..ROWS {
+            for (j, col) in cols.iter().enumerate() {
+                env.0[j] = col[k];
+            }
+            c.advance();
+            code.chanout(&mut c, &mut env, &mut |_, v| sum += v).expect("runs");
+        }
+        black_box(sum)
+    });
+}
+
+#[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
+fn interpreter(b: divan::Bencher, model: &str) {
+    let cols = columns();
+    let mut c = calc(model);
+    let mut env = Channels(vec![0.0; 6]);
+    b.bench_local(|| {
+        let mut sum = 0.0;
+        for k in 0..ROWS {
+            for (j, col) in cols.iter().enumerate() {
+                env.0[j] = col[k];
+            }
+            c.advance();
+            c.chanout(&mut env, &mut |_, v| sum += v).expect("runs");
+        }
+        black_box(sum)
+    });
+}
+
+fn real_rcalc() -> Option<std::path::PathBuf> {
+    if let Some(p) = std::env::var_os("RADCAL_RCALC") {
+        return Some(p.into());
+    }
+    let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/target/radiance-ref/lib");
+    let py = std::fs::read_dir(venv).ok()?.flatten().find(|e| e.file_name().to_string_lossy().starts_with("python"))?;
+    let p = py.path().join("site-packages/pyradiance/bin/rcalc");
+    p.exists().then_some(p)
+}
+
+#[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
+fn rcalc_process(b: divan::Bencher, model: &str) {
+    let Some(rcalc) = real_rcalc() else {
+        eprintln!("rcalc_process: no Radiance reference (run `cargo test` once, or set RADCAL_RCALC)");
+        return;
+    };
+    let cols = columns();
+    let mut bytes = Vec::with_capacity(ROWS * 48);
+    for k in 0..ROWS {
+        for c in cols {
+            bytes.extend_from_slice(&c[k].to_le_bytes());
+        }
+    }
+    let input = std::env::temp_dir().join(format!("radcal-bench-{}.bin", std::process::id()));
+    std::fs::write(&input, &bytes).expect("temp file");
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles");
+    let program = format!("A7 = {}; $1 = brtd($1, $2, $3, {OMEGA})", param(model));
+    b.bench_local(|| {
+        let st = std::process::Command::new(&rcalc)
+            .env("RAYPATH", format!(".:{dir}"))
+            .args(["-id6", "-od", "-f", "bench_rays.cal"])
+            .args(["-f", &format!("{model}.cal"), "-e", &program])
+            .arg(&input)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .expect("rcalc runs");
+        assert!(st.success());
+    });
+    let _ = std::fs::remove_file(&input);
+}
