@@ -33,8 +33,14 @@ fn columns() -> &'static Vec<Vec<f64>> {
         for k in 0..ROWS {
             let ti = (k % 8) as f64 * 10.0_f64.to_radians();
             let j = k / 8;
-            let (to, po) = ((j % 250) as f64 * 0.36_f64.to_radians(), (j / 250) as f64 * 0.72_f64.to_radians());
-            let (l, d) = ([ti.sin(), 0.0, ti.cos()], [to.sin() * po.cos(), to.sin() * po.sin(), to.cos()]);
+            let (to, po) = (
+                (j % 250) as f64 * 0.36_f64.to_radians(),
+                (j / 250) as f64 * 0.72_f64.to_radians(),
+            );
+            let (l, d) = (
+                [ti.sin(), 0.0, ti.cos()],
+                [to.sin() * po.cos(), to.sin() * po.sin(), to.cos()],
+            );
             for (c, v) in cols.iter_mut().zip(l.iter().chain(&d)) {
                 c.push(*v);
             }
@@ -83,7 +89,8 @@ fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
                 "phong" => (a + 2.0) / (2.0 * PI) * if cos_t > 0.0 { pow(cos_t, a) } else { 0.0 },
                 "newTrans_brtd" => {
                     let a2 = a * a;
-                    ((2.0 * cos_t - 2.0) * pow(ldot, 2.0) / a2).exp() * pow(ldot, 2.0) / (PI * a2 * (-ldot * dz).sqrt())
+                    ((2.0 * cos_t - 2.0) * pow(ldot, 2.0) / a2).exp() * pow(ldot, 2.0)
+                        / (PI * a2 * (-ldot * dz).sqrt())
                 }
                 _ => {
                     let b2 = a * a + OMEGA / PI;
@@ -110,7 +117,10 @@ fn jit_batch(b: divan::Bencher, model: &str) {
     assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
     let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
     let mut outs = vec![Vec::new()];
-    b.bench_local(|| code.run_batch(&mut c, &inputs, black_box(&mut outs)).expect("runs"));
+    b.bench_local(|| {
+        code.run_batch(&mut c, &inputs, black_box(&mut outs))
+            .expect("runs")
+    });
 }
 
 #[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
@@ -126,7 +136,8 @@ fn jit_per_call(b: divan::Bencher, model: &str) {
                 env.0[j] = col[k];
             }
             c.advance();
-            code.chanout(&mut c, &mut env, &mut |_, v| sum += v).expect("runs");
+            code.chanout(&mut c, &mut env, &mut |_, v| sum += v)
+                .expect("runs");
         }
         black_box(sum)
     });
@@ -155,7 +166,10 @@ fn real_rcalc() -> Option<std::path::PathBuf> {
         return Some(p.into());
     }
     let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/target/radiance-ref/lib");
-    let py = std::fs::read_dir(venv).ok()?.flatten().find(|e| e.file_name().to_string_lossy().starts_with("python"))?;
+    let py = std::fs::read_dir(venv)
+        .ok()?
+        .flatten()
+        .find(|e| e.file_name().to_string_lossy().starts_with("python"))?;
     let p = py.path().join("site-packages/pyradiance/bin/rcalc");
     p.exists().then_some(p)
 }
@@ -163,7 +177,9 @@ fn real_rcalc() -> Option<std::path::PathBuf> {
 #[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
 fn rcalc_process(b: divan::Bencher, model: &str) {
     let Some(rcalc) = real_rcalc() else {
-        eprintln!("rcalc_process: no Radiance reference (run `cargo test` once, or set RADCAL_RCALC)");
+        eprintln!(
+            "rcalc_process: no Radiance reference (run `cargo test` once, or set RADCAL_RCALC)"
+        );
         return;
     };
     let cols = columns();

@@ -212,10 +212,15 @@ pub fn tokens(src: &str) -> (Vec<(usize, Tok, usize)>, Vec<LexError>) {
         let tok = match res {
             Ok(t) => t,
             Err(kind) => {
-                errors.push(LexError {
-                    kind,
-                    span: Span::from(range.clone()),
-                });
+                // A character that starts no token is the parser's to report: Radiance's
+                // message depends on what could have come there (`x = a < b` is "';'
+                // expected", `x = <` "unexpected character").
+                if kind != LexErrorKind::UnexpectedCharacter {
+                    errors.push(LexError {
+                        kind,
+                        span: Span::from(range.clone()),
+                    });
+                }
                 Tok::Bad(kind)
             }
         };

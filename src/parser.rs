@@ -77,9 +77,9 @@ pub fn parse_expr(src: &str) -> Result<Expr, Diagnostic> {
 fn convert(src: &str, e: ParseError<usize, Tok, LexErrorKind>) -> Option<Diagnostic> {
     let (span, expected) = match e {
         ParseError::UnrecognizedToken {
-            token: (_, Tok::Bad(_), _),
+            token: (_, Tok::Bad(k), _),
             ..
-        } => return None,
+        } if k != LexErrorKind::UnexpectedCharacter => return None,
         ParseError::UnrecognizedToken {
             token: (l, _, r),
             expected,

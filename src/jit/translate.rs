@@ -262,7 +262,11 @@ fn inlinable(calc: &Calc, body: NodeId) -> bool {
                 }
                 Some(_) => {}
                 None => {
-                    if !m.slot(v).lib.is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_))) {
+                    if !m
+                        .slot(v)
+                        .lib
+                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)))
+                    {
                         return false;
                     }
                 }
@@ -803,8 +807,12 @@ impl T<'_, '_> {
             // A number, kept in the memo slot (hosts change it in place between records).
             let p = self.module.target_config().pointer_type();
             let memo = self.load(p, RT_MEMO);
-            let off = i32::try_from(u64::from(d.0) * 16 + 8).map_err(|_| Unsupported("too many definitions".into()))?;
-            return Ok(self.b.ins().load(types::F64, MemFlagsData::trusted(), memo, off));
+            let off = i32::try_from(u64::from(d.0) * 16 + 8)
+                .map_err(|_| Unsupported("too many definitions".into()))?;
+            return Ok(self
+                .b
+                .ins()
+                .load(types::F64, MemFlagsData::trusted(), memo, off));
         }
         let body = m.def(d).body;
         if !self.var_stack.contains(&d) && inlinable(self.calc, body) {
