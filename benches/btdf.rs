@@ -29,7 +29,7 @@ fn main() {
 fn columns() -> &'static Vec<Vec<f64>> {
     static C: OnceLock<Vec<Vec<f64>>> = OnceLock::new();
     C.get_or_init(|| {
-        let mut cols = vec![Vec::with_capacity(ROWS); 6];
+        let mut cols: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(ROWS)).collect();
         for k in 0..ROWS {
             let ti = (k % 8) as f64 * 10.0_f64.to_radians();
             let j = k / 8;
