@@ -206,3 +206,21 @@ fn rcalc_process(b: divan::Bencher, model: &str) {
     });
     let _ = std::fs::remove_file(&input);
 }
+
+/// Compiling a model of 20 definitions (the rays, the "new" model, and eight more).
+#[divan::bench(sample_count = 20, sample_size = 5)]
+fn compile_20_definitions(b: divan::Bencher) {
+    let mut c = calc("newTrans_brtd");
+    let extra = "e1 = brtd($1, $2, $3) * 2; e2 = e1 + Dx; e3(a) = a * e2; e4 = e3($4) ^ 2;
+        e5 = if(e4 - 1, sqrt(e4), exp(-e4)); e6 = max(e5, e1, 0); e7 = select(1, e6, e5);
+        e8 = atan2(e7, e6) + log(1 + e4*e4); $2 = e8";
+    c.load(None, extra, &mut Channels(vec![])).expect("loads");
+    let defs = c
+        .module
+        .slots
+        .iter()
+        .filter(|s| !s.defs.is_empty() && s.name != "PI")
+        .count();
+    assert!(defs >= 20, "{defs} definitions");
+    b.bench_local(|| Compiled::batch(black_box(&c)).expect("compiles"));
+}

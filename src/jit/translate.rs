@@ -241,36 +241,38 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc, columns: bool) -> Resul
     })
 }
 
-/// Whether a variable's body is small and free of what only the interpreter does (host
-/// functions, recursion), so that it can be expanded where it is used.
+/// Whether a variable is a leaf worth expanding where it is used: a small body of numbers,
+/// channels, arithmetic, core library calls and numbers kept in variables (`Dx = $4`,
+/// `a2 = A7*A7`). Anything that reaches further is called, so that expansions never nest.
 fn inlinable(calc: &Calc, body: NodeId) -> bool {
     let m = &calc.module;
     let mut count = 0usize;
     let mut work = vec![body];
     while let Some(n) = work.pop() {
         count += 1;
-        if count > 64 {
+        if count > 16 {
             return false;
         }
-        if let Node::Call { func, .. } = m.node(n) {
-            let Callee::Var(v) = func else { return false };
-            match m.top(v) {
-                Some(d) if m.def(d).is_func() => {
-                    if recursive(calc, v) {
-                        return false;
-                    }
-                }
-                Some(_) => {}
-                None => {
-                    if !m
-                        .slot(v)
-                        .lib
-                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)))
-                    {
-                        return false;
-                    }
+        match m.node(n) {
+            Node::Var(v) => {
+                let number = m.top(v).is_some_and(|d| {
+                    !m.def(d).is_func() && matches!(m.node(m.def(d).body), Node::Num(_))
+                });
+                if !number {
+                    return false;
                 }
             }
+            Node::Call { func, .. } => {
+                let Callee::Var(v) = func else { return false };
+                let core = m.top(v).is_none()
+                    && m.slot(v)
+                        .lib
+                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)));
+                if !core {
+                    return false;
+                }
+            }
+            _ => {}
         }
         work.extend(m.kids(n));
     }
