@@ -224,3 +224,57 @@ fn compile_20_definitions(b: divan::Bencher) {
     assert!(defs >= 20, "{defs} definitions");
     b.bench_local(|| Compiled::batch(black_box(&c)).expect("compiles"));
 }
+
+/// The whole pipeline on 10^6 rows (the Phong lobe of `lobes.cal`): text in and out, or
+/// binary (`-id3 -od`), for the real rcalc and for `radcal rcalc`, as processes.
+#[divan::bench(args = ["rcalc text", "radcal text", "rcalc binary", "radcal binary"], sample_count = 3, sample_size = 1)]
+fn end_to_end(b: divan::Bencher, which: &str) {
+    let tool = if which.starts_with("rcalc") {
+        let Some(r) = real_rcalc() else {
+            eprintln!(
+                "end_to_end: no Radiance reference (run `cargo test` once, or set RADCAL_RCALC)"
+            );
+            return;
+        };
+        vec![r.display().to_string()]
+    } else {
+        vec![env!("CARGO_BIN_EXE_radcal").to_owned(), "rcalc".to_owned()]
+    };
+    let binary = which.ends_with("binary");
+    let input = std::env::temp_dir().join(format!("radcal-e2e-{}-{binary}", std::process::id()));
+    if !input.exists() {
+        let mut text = String::new();
+        let mut bin = Vec::new();
+        for k in 0..ROWS {
+            let (ti, to, x) = (
+                (k % 7) as f64 * 10.0,
+                (k % 89) as f64,
+                (k % 1000) as f64 * 1e-3,
+            );
+            if binary {
+                for v in [ti, to, x] {
+                    bin.extend_from_slice(&v.to_le_bytes());
+                }
+            } else {
+                text.push_str(&format!("{ti} {to} {x}\n"));
+            }
+        }
+        std::fs::write(&input, if binary { bin } else { text.into_bytes() }).expect("temp file");
+    }
+    let program = "$1=$1;$2=$2;$3=phong($1,$2,0.0081859,0.8203548,0.6493011,45)";
+    let lobes = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/lobes.cal");
+    b.bench_local(|| {
+        let mut cmd = std::process::Command::new(&tool[0]);
+        cmd.args(&tool[1..]);
+        if binary {
+            cmd.args(["-id3", "-od"]);
+        }
+        let st = cmd
+            .args(["-f", lobes, "-e", program])
+            .arg(&input)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .expect("runs");
+        assert!(st.success());
+    });
+}

@@ -542,9 +542,14 @@ impl T<'_, '_> {
     }
 
     fn load(&mut self, ty: types::Type, offset: i32) -> Value {
-        self.b
-            .ins()
-            .load(ty, MemFlagsData::trusted(), self.rt, offset)
+        // Only the error flag and the fatal flag change while generated code runs; the rest
+        // of `Rt` (tick, memo table, columns, row, depth bound) is fixed for a call.
+        let flags = if offset == RT_ERRNO || offset == RT_FATAL {
+            MemFlagsData::trusted()
+        } else {
+            MemFlagsData::trusted().with_readonly()
+        };
+        self.b.ins().load(ty, flags, self.rt, offset)
     }
 
     fn store_errno(&mut self, code: i64) {
@@ -617,36 +622,37 @@ impl T<'_, '_> {
 
     /// Source semantics: a NaN result sets a domain error, an infinite one a range error,
     /// unless the flag is already set.
-    fn check_result(&mut self, d: Value) {
-        if self.ieee {
-            return;
-        }
-        let e = self.load(types::I64, RT_ERRNO);
-        let nan = self.b.ins().fcmp(FloatCC::Unordered, d, d);
-        let a = self.b.ins().fabs(d);
-        let inf = self.b.ins().f64const(f64::INFINITY);
-        let isinf = self.b.ins().fcmp(FloatCC::Equal, a, inf);
-        let (one, two, zero) = (
-            self.b.ins().iconst(types::I64, 1),
-            self.b.ins().iconst(types::I64, 2),
-            self.b.ins().iconst(types::I64, 0),
-        );
-        let code = self.b.ins().select(isinf, two, zero);
-        let code = self.b.ins().select(nan, one, code);
-        let unset = self.b.ins().icmp_imm_s(IntCC::Equal, e, 0);
-        let new = self.b.ins().select(unset, code, e);
-        self.b
-            .ins()
-            .store(MemFlagsData::trusted(), new, self.rt, RT_ERRNO);
-    }
-
-    /// 0 with a warning if the error flag is set, else `d` (the end of calfunc.c `libfunc`).
+    /// The end of calfunc.c `libfunc` (and of `epow`): in source semantics a NaN result is a
+    /// domain error and an infinite one a range error, unless the flag is already set; then a
+    /// set flag gives 0 and a warning. The usual case (flag clear, finite result) is one test.
     fn flag_result(&mut self, d: Value, what: Warn, id: u32) -> Result<Value, Unsupported> {
-        self.check_result(d);
         let e = self.load(types::I64, RT_ERRNO);
+        let flagged = self.b.ins().icmp_imm_s(IntCC::NotEqual, e, 0);
+        let any = if self.ieee {
+            flagged
+        } else {
+            let a = self.b.ins().fabs(d);
+            let inf = self.b.ins().f64const(f64::INFINITY);
+            let finite = self.b.ins().fcmp(FloatCC::LessThan, a, inf);
+            let bad = self.b.ins().bxor_imm_s(finite, 1);
+            self.b.ins().bor(flagged, bad)
+        };
+        let ieee = self.ieee;
         self.branch(
-            e,
+            any,
             |t| {
+                if !ieee {
+                    // A flag already set stays; else NaN is a domain error, Inf a range one.
+                    let nan = t.b.ins().fcmp(FloatCC::Unordered, d, d);
+                    let (one, two) = (
+                        t.b.ins().iconst(types::I64, 1),
+                        t.b.ins().iconst(types::I64, 2),
+                    );
+                    let code = t.b.ins().select(nan, one, two);
+                    let new = t.b.ins().select(flagged, e, code);
+                    t.b.ins()
+                        .store(MemFlagsData::trusted(), new, t.rt, RT_ERRNO);
+                }
                 t.warn(what, id);
                 Ok(t.b.ins().f64const(0.0))
             },
