@@ -234,6 +234,14 @@ pub(crate) fn new_module() -> Result<JITModule, JitError> {
         .map_err(|e| err(&e))?;
     flags.set("is_pic", "false").map_err(|e| err(&e))?;
     flags.set("opt_level", "speed").map_err(|e| err(&e))?;
+    // The IR is checked by the tests (debug builds); skipping the verifier saves a fifth of
+    // the compile time in release builds.
+    let verify = if cfg!(debug_assertions) {
+        "true"
+    } else {
+        "false"
+    };
+    flags.set("enable_verifier", verify).map_err(|e| err(&e))?;
     let isa = cranelift_native::builder()
         .map_err(|e| err(&e))?
         .finish(settings::Flags::new(flags))

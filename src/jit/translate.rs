@@ -451,6 +451,7 @@ fn define(
         max_offset: 0,
         inlining: Vec::new(),
         var_stack: Vec::new(),
+        known: vec![HashMap::new()],
         ieee: calc.mode == ErrorMode::Ieee,
         columns,
     };
@@ -522,6 +523,8 @@ struct T<'a, 'f> {
     inlining: Vec<VarId>,
     /// Variables being expanded in place (a cycle among them is called, not expanded).
     var_stack: Vec<DefId>,
+    /// Values of variables already computed on the path to here, one map per open branch.
+    known: Vec<HashMap<DefId, Value>>,
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
@@ -611,11 +614,16 @@ impl T<'_, '_> {
         let out = self.b.append_block_param(join, types::F64);
         self.b.ins().brif(c, bt, &[], be, &[]);
         self.b.switch_to_block(bt);
-        let v = then(self)?;
-        self.b.ins().jump(join, &[BlockArg::Value(v)]);
+        // What an arm computes is known only inside that arm.
+        self.known.push(HashMap::new());
+        let v = then(self);
+        self.known.pop();
+        self.b.ins().jump(join, &[BlockArg::Value(v?)]);
         self.b.switch_to_block(be);
-        let w = other(self)?;
-        self.b.ins().jump(join, &[BlockArg::Value(w)]);
+        self.known.push(HashMap::new());
+        let w = other(self);
+        self.known.pop();
+        self.b.ins().jump(join, &[BlockArg::Value(w?)]);
         self.b.switch_to_block(join);
         Ok(out)
     }
@@ -822,6 +830,22 @@ impl T<'_, '_> {
                 .ins()
                 .load(types::F64, MemFlagsData::trusted(), memo, off));
         }
+        // Once a variable is computed, every use that code reaches afterwards has its value
+        // (the memo would give it for the rest of the tick), except a `:` one that warns at
+        // each use.
+        if let Some(&v) = self.known.iter().rev().find_map(|k| k.get(&d)) {
+            return Ok(v);
+        }
+        let warns = m.def(d).kind == DefKind::Const && self.calc.features.rconst;
+        let r = self.variable_value(d)?;
+        if !warns && let Some(top) = self.known.last_mut() {
+            top.insert(d, r);
+        }
+        Ok(r)
+    }
+
+    fn variable_value(&mut self, d: DefId) -> Result<Value, Unsupported> {
+        let m = &self.calc.module;
         let body = m.def(d).body;
         if !self.var_stack.contains(&d) && inlinable(self.calc, body) {
             // Small variables are expanded in place, memo and all: no call.
@@ -831,7 +855,7 @@ impl T<'_, '_> {
             return r;
         }
         let Some(&fid) = self.imports.vars.get(&d) else {
-            return Err(Unsupported(format!("{} was not collected", m.slot(v).name)));
+            return Err(Unsupported(format!("{} was not collected", m.def(d).name)));
         };
         let f = self.func_id(fid);
         let depth = self.depth_here();
