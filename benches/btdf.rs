@@ -72,10 +72,12 @@ fn calc(model: &str) -> Calc {
     c
 }
 
-/// The same formulas, written by hand: `^` is C's `pow`, as in Radiance (and so the bits
-/// agree; Rust's `powf(2.0)` would become `x*x`).
+/// The same formulas, written by hand: `^` is C's `pow`, as in Radiance, called through a
+/// pointer, because LLVM rewrites a call named `pow` with exponent 2 into `x*x` (another
+/// result for one argument in a few thousand, and another speed). `exp` is `f64::exp`, which
+/// is glibc's.
 fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
-    use radcal::library::libm::pow;
+    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::library::libm::pow);
     let a = param(model);
     for (k, o) in out.iter_mut().enumerate() {
         let (x, y, z) = (cols[0][k], cols[1][k], cols[2][k]);
@@ -106,6 +108,22 @@ fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
 fn hand_written(b: divan::Bencher, model: &str) {
     let cols = columns();
     let mut out = vec![0.0; ROWS];
+    // The hand-written code computes what the model computes, to the bit.
+    hand(model, cols, &mut out);
+    let mut c = calc(model);
+    let code = Compiled::batch(&c).expect("compiles");
+    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+    let mut outs = vec![Vec::new()];
+    code.run_batch(&mut c, &inputs, &mut outs).expect("runs");
+    let differ = out
+        .iter()
+        .zip(&outs[0])
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
+    assert_eq!(
+        differ, 0,
+        "{model}: {differ} of {ROWS} results differ from the .cal model"
+    );
     b.bench_local(|| hand(model, cols, black_box(&mut out)));
 }
 
