@@ -295,13 +295,9 @@ impl Calc {
             }
             self.statement(stmt, Some(source), env)?;
         }
-        match parsed.errors.first() {
-            Some(d) => Err(Fatal::syntax(
-                d.message.clone(),
-                Some(source),
-                d.span.start as usize,
-            )),
-            None => Ok(()),
+        match (parsed.errors.first(), parsed.carets.first()) {
+            (Some(d), Some(&caret)) => Err(Fatal::syntax(d.message.clone(), Some(source), caret)),
+            _ => Ok(()),
         }
     }
 

@@ -111,23 +111,33 @@ impl Diagnostic {
 /// Radiance's own rendering of a syntax error (calexpr.c `esyntax`): an optional
 /// `file, line N:` line, the source line, a caret under the offending character, the message.
 pub fn radiance_syntax(name: Option<&str>, source: &str, offset: usize, message: &str) -> String {
-    let index = LineIndex::new(source);
     // At the end of the text Radiance's scanner stays on the last character read.
     let offset = if offset >= source.len() {
         source.len().saturating_sub(1)
     } else {
         offset
     };
-    let (line, col) = index.line_col(offset);
-    let text = &source[index.line_range(source, line)];
-    let text = text.strip_suffix('\r').unwrap_or(text);
+    // A file is read line by line, so its current line is shown; a string (`-e`) is one
+    // buffer, shown whole, with the caret counted from its start.
+    let (text, before) = match name {
+        Some(_) => {
+            let index = LineIndex::new(source);
+            let (line, col) = index.line_col(offset);
+            let text = &source[index.line_range(source, line)];
+            (text.strip_suffix('\r').unwrap_or(text), col - 1)
+        }
+        None => (source, offset),
+    };
     let mut out = String::new();
     if let Some(n) = name {
+        let line = LineIndex::new(source).line_col(offset).0;
         out.push_str(&format!("{n}, line {line}:\n"));
     }
     out.push_str(text);
-    out.push('\n');
-    for c in text.bytes().take(col - 1) {
+    if !text.ends_with('\n') {
+        out.push('\n');
+    }
+    for c in text.bytes().take(before) {
         out.push(if c == b'\t' { '\t' } else { ' ' });
     }
     out.push_str("^ ");

@@ -18,6 +18,9 @@ pub struct Parsed {
     pub program: Program,
     /// Syntax errors, in source order, each in Radiance's words.
     pub errors: Vec<Diagnostic>,
+    /// For each error, where Radiance's caret goes: its scanner stands on the character after
+    /// a malformed number (blanks skipped), and at the end of the text for an open comment.
+    pub carets: Vec<usize>,
 }
 
 impl Parsed {
@@ -27,33 +30,58 @@ impl Parsed {
     }
 }
 
+/// Where calexpr.c's scanner stands when it reports a lexical error.
+fn lex_caret(src: &str, kind: LexErrorKind, span: Span) -> usize {
+    match kind {
+        LexErrorKind::MissingExponent | LexErrorKind::BadlyFormedNumber => {
+            let end = (span.end as usize).min(src.len());
+            let rest = &src[end..];
+            end + (rest.len() - rest.trim_start().len())
+        }
+        LexErrorKind::UnclosedComment => src.len(),
+        LexErrorKind::UnexpectedCharacter => span.start as usize,
+    }
+}
+
 /// Parses a whole `.cal` text (a file, or one `-e` argument).
 pub fn parse(src: &str) -> Parsed {
     let (toks, lex_errors) = lexer::tokens(src);
     let mut recovered = Vec::new();
     let result = grammar::ProgramParser::new()
         .parse(&mut recovered, toks.into_iter().map(Ok::<_, LexErrorKind>));
-    let mut errors: Vec<Diagnostic> = lex_errors
+    let mut errors: Vec<(Diagnostic, usize)> = lex_errors
         .iter()
-        .map(|e| Diagnostic::error(SYNTAX, e.kind.message(), e.span))
+        .map(|e| {
+            (
+                Diagnostic::error(SYNTAX, e.kind.message(), e.span),
+                lex_caret(src, e.kind, e.span),
+            )
+        })
         .collect();
+    let with_caret = |d: Diagnostic| {
+        let at = d.span.start as usize;
+        (d, at)
+    };
     let stmts = match result {
         Ok(stmts) => stmts,
         Err(e) => {
-            errors.extend(convert(src, e));
+            errors.extend(convert(src, e).map(with_caret));
             Vec::new()
         }
     };
     errors.extend(
         recovered
             .into_iter()
-            .filter_map(|r: ErrorRecovery<usize, Tok, LexErrorKind>| convert(src, r.error)),
+            .filter_map(|r: ErrorRecovery<usize, Tok, LexErrorKind>| convert(src, r.error))
+            .map(with_caret),
     );
-    errors.sort_by_key(|d| d.span.start);
-    errors.dedup_by_key(|d| d.span.start);
+    errors.sort_by_key(|d| d.0.span.start);
+    errors.dedup_by_key(|d| d.0.span.start);
+    let (errors, carets) = errors.into_iter().unzip();
     Parsed {
         program: Program { stmts },
         errors,
+        carets,
     }
 }
 
