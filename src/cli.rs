@@ -1,7 +1,6 @@
 //! The command line: the only place that prints to the terminal or decides the exit status.
 
-use crate::diag::Severity;
-use crate::parser;
+use crate::lint;
 use crate::rcalc;
 use clap::{Parser, Subcommand};
 use std::io::Write;
@@ -38,12 +37,25 @@ enum Command {
         args: Vec<String>,
     },
     /// Check .cal files and report every problem with its place.
+    ///
+    /// Every syntax error (the parser recovers at `;`), then the rules (`--explain CODE`
+    /// documents one). Exit status: 0 without errors (warnings allowed), 1 with errors, 2 when
+    /// a file cannot be read.
     Lint {
+        /// The program that loads the files: rcalc, rtrace, pcomb or icalc.
+        #[arg(long, default_value = "rcalc")]
+        host: String,
+        /// text (code frames) or json.
+        #[arg(long, default_value = "text")]
+        format: String,
         /// Report syntax errors only.
         #[arg(long)]
         syntax_only: bool,
+        /// Print the documentation of a rule (a code such as CAL010, or its name) and exit.
+        #[arg(long, value_name = "CODE")]
+        explain: Option<String>,
         /// The .cal files.
-        #[arg(required = true)]
+        #[arg(required_unless_present = "explain")]
         files: Vec<std::path::PathBuf>,
     },
 }
@@ -52,7 +64,13 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
-        Command::Lint { syntax_only, files } => lint_main(syntax_only, &files),
+        Command::Lint {
+            host,
+            format,
+            syntax_only,
+            explain,
+            files,
+        } => lint_main(&host, &format, syntax_only, explain.as_deref(), &files),
     };
     match std::thread::Builder::new().stack_size(STACK).spawn(work) {
         Ok(h) => h.join().unwrap_or(ExitCode::FAILURE),
@@ -98,31 +116,65 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
     ExitCode::from(u8::try_from(status).unwrap_or(1))
 }
 
-fn lint_main(syntax_only: bool, files: &[std::path::PathBuf]) -> ExitCode {
-    if !syntax_only {
-        eprintln!(
-            "radcal lint: only --syntax-only is available so far (the semantic rules are in progress)"
-        );
-        return ExitCode::from(2);
+fn lint_main(
+    host: &str,
+    format: &str,
+    syntax_only: bool,
+    explain: Option<&str>,
+    files: &[std::path::PathBuf],
+) -> ExitCode {
+    if let Some(code) = explain {
+        return match lint::explain(code) {
+            Some(doc) => {
+                print!("{doc}");
+                ExitCode::SUCCESS
+            }
+            None => {
+                eprintln!("radcal lint: no rule {code}");
+                ExitCode::from(2)
+            }
+        };
     }
+    let Some(host) = lint::LintHost::parse(host) else {
+        eprintln!("radcal lint: unknown host {host} (rcalc, rtrace, pcomb or icalc)");
+        return ExitCode::from(2);
+    };
+    let json = match format {
+        "text" => false,
+        "json" => true,
+        _ => {
+            eprintln!("radcal lint: unknown format {format} (text or json)");
+            return ExitCode::from(2);
+        }
+    };
+    let settings = lint::Settings { host, syntax_only };
     let mut status = 0u8;
+    let mut objects = Vec::new();
     let mut out = std::io::stdout().lock();
     for f in files {
+        let name = f.display().to_string();
         let text = match std::fs::read(f) {
             Ok(b) => String::from_utf8_lossy(&b).into_owned(),
             Err(e) => {
-                eprintln!("{}: cannot read: {e}", f.display());
+                eprintln!("{name}: cannot read: {e}");
                 status = 2;
                 continue;
             }
         };
-        let parsed = parser::parse(&text);
-        for d in &parsed.errors {
-            let _ = write!(out, "{}", d.render(&f.display().to_string(), &text));
-            if d.severity == Severity::Error && status == 0 {
-                status = 1;
+        let found = lint::check(&text, &settings);
+        if lint::has_errors(&found) && status == 0 {
+            status = 1;
+        }
+        if json {
+            objects.extend(lint::json_objects(&name, &text, &found));
+        } else {
+            for d in &found {
+                let _ = write!(out, "{}", d.render(&name, &text));
             }
         }
+    }
+    if json {
+        let _ = write!(out, "{}", lint::to_json(&objects));
     }
     ExitCode::from(status)
 }

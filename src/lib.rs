@@ -10,6 +10,7 @@ pub mod ir;
 pub mod jit;
 pub mod lexer;
 pub mod library;
+pub mod lint;
 mod optimize;
 pub mod parser;
 pub mod rcalc;

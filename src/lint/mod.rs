@@ -1,0 +1,378 @@
+//! `radcal lint`: the syntax errors of a `.cal` file (all of them, the parser recovers at `;`),
+//! then semantic rules, each in its own file under `rules/` with its code and its
+//! What / Why / Example documentation (`radcal lint --explain CODE`).
+//!
+//! The rules read the syntax tree statically: nothing is evaluated, so a file that would stop
+//! Radiance at its first error is still checked to the end.
+
+pub mod rules;
+
+use crate::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
+use crate::diag::{Diagnostic, Severity};
+use crate::ir::truncate;
+use crate::library;
+use crate::parser;
+use crate::span::LineIndex;
+use std::collections::{HashMap, HashSet};
+
+/// The program that will load the file, which decides what names exist beside its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LintHost {
+    #[default]
+    Rcalc,
+    Rtrace,
+    Pcomb,
+    Icalc,
+}
+
+impl LintHost {
+    pub fn parse(s: &str) -> Option<LintHost> {
+        match s {
+            "rcalc" => Some(LintHost::Rcalc),
+            "rtrace" => Some(LintHost::Rtrace),
+            "pcomb" => Some(LintHost::Pcomb),
+            "icalc" => Some(LintHost::Icalc),
+            _ => None,
+        }
+    }
+
+    /// Variables the host defines.
+    fn variables(self) -> &'static [&'static str] {
+        match self {
+            LintHost::Rcalc => &["PI", "recno", "outno"],
+            LintHost::Icalc => &["PI"],
+            LintHost::Pcomb => &[
+                "PI", "nfiles", "xmax", "ymax", "xres", "yres", "x", "y", "WE",
+            ],
+            LintHost::Rtrace => RTRACE_VARIABLES,
+        }
+    }
+
+    /// Functions the host defines, beside the core library.
+    fn functions(self) -> &'static [&'static str] {
+        match self {
+            LintHost::Rcalc => &["in"],
+            LintHost::Icalc => &[],
+            LintHost::Pcomb => &[
+                "ri", "gi", "bi", "li", "re", "ge", "be", "le", "pa", "Ox", "Oy", "Oz", "Dx", "Dy",
+                "Dz", "T", "S",
+            ],
+            LintHost::Rtrace => RTRACE_FUNCTIONS,
+        }
+    }
+
+    /// Whether `$N` reads data in this host.
+    pub fn has_channels(self) -> bool {
+        self != LintHost::Pcomb
+    }
+}
+
+/// rtrace's ray variables (func.c) and the variables of rayinit.cal.
+const RTRACE_VARIABLES: &[&str] = &[
+    "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Rdot", "S", "Tx", "Ty", "Tz", "Ix",
+    "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz", "Ts", "Lu", "Lv", "NxP", "NyP", "NzP", "RdotP",
+    "CrP", "CgP", "CbP", "DxA", "DyA", "DzA", "PI", "DEGREE", "FTINY", "AC", "A1", "A2", "A3",
+    "A4", "A5", "A6", "A7", "A8", "A9", "A10", "U", "V", "Idx", "Idy", "Idz",
+];
+
+/// rtrace's functions (func.c) and the functions of rayinit.cal.
+const RTRACE_FUNCTIONS: &[&str] = &[
+    "arg",
+    "erf",
+    "erfc",
+    "noise3",
+    "noise3x",
+    "noise3y",
+    "noise3z",
+    "fnoise3",
+    "fprism_val",
+    "source_corr",
+    "source_theta",
+    "source_phi",
+    "noise3a",
+    "noise3b",
+    "noise3c",
+    "noise3d",
+    "D",
+    "N",
+    "P",
+    "bound",
+    "Acos",
+    "Asin",
+    "Atan2",
+    "Exp",
+    "Sqrt",
+    "and",
+    "or",
+    "not",
+    "xor",
+    "abs",
+    "sgn",
+    "sq",
+    "inside",
+    "frac",
+    "mod",
+    "tri",
+    "linterp",
+    "noop",
+    "clip",
+    "noneg",
+    "red",
+    "green",
+    "blue",
+    "grey",
+    "clip_r",
+    "clip_g",
+    "clip_b",
+    "clipgrey",
+    "dot",
+    "cross",
+    "fade",
+    "hermite",
+    "bezier",
+    "bspline",
+    "turbulence",
+    "turbulencex",
+    "turbulencey",
+    "turbulencez",
+    "unif2norm",
+    "nrand",
+    "Ldx",
+    "Ldy",
+    "Ldz",
+];
+
+/// Variables that change from ray to ray (or record to record) in rtrace.
+pub const RAY_DATA: &[&str] = &[
+    "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Rdot", "S", "Tx", "Ty", "Tz", "Ix",
+    "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz", "Ts", "Lu", "Lv", "NxP", "NyP", "NzP", "RdotP",
+    "CrP", "CgP", "CbP", "DxA", "DyA", "DzA", "AC", "A1", "A2", "A3", "A4", "A5", "A6", "A7", "A8",
+    "A9", "A10", "U", "V", "Idx", "Idy", "Idz",
+];
+
+/// How lint runs.
+#[derive(Debug, Clone, Default)]
+pub struct Settings {
+    pub host: LintHost,
+    pub syntax_only: bool,
+}
+
+/// A rule: its code, its name, and its check.
+pub struct Rule {
+    pub code: &'static str,
+    /// What it flags, as a kebab-case name.
+    pub name: &'static str,
+    /// What / Why / Example.
+    pub doc: &'static str,
+    pub check: fn(&Context<'_>, &mut Vec<Diagnostic>),
+}
+
+/// What the rules see of a file.
+pub struct Context<'a> {
+    pub src: &'a str,
+    pub program: &'a Program,
+    pub host: LintHost,
+    /// Definitions by name (as Radiance keeps it, cut at 127 characters), in order.
+    pub defs: HashMap<String, Vec<&'a Def>>,
+    /// Whether the file assigns output channels (`$N = ...`): then it is a whole program.
+    pub has_outputs: bool,
+}
+
+impl<'a> Context<'a> {
+    fn new(src: &'a str, program: &'a Program, host: LintHost) -> Context<'a> {
+        let mut defs: HashMap<String, Vec<&Def>> = HashMap::new();
+        let mut has_outputs = false;
+        for s in &program.stmts {
+            match s {
+                Stmt::Def(d) => defs.entry(key(&d.name.name)).or_default().push(d),
+                Stmt::Chan(_) => has_outputs = true,
+            }
+        }
+        Context {
+            src,
+            program,
+            host,
+            defs,
+            has_outputs,
+        }
+    }
+
+    /// The definitions of the file, in order.
+    pub fn definitions(&self) -> impl Iterator<Item = &'a Def> + '_ {
+        self.program
+            .stmts
+            .iter()
+            .filter_map(|s| if let Stmt::Def(d) = s { Some(d) } else { None })
+    }
+
+    /// Every expression of the file with the parameters in scope there.
+    pub fn bodies(&self) -> impl Iterator<Item = (&'a Expr, &'a [crate::ast::Ident])> + '_ {
+        self.program.stmts.iter().map(|s| match s {
+            Stmt::Def(d) => (&d.body, d.params.as_deref().unwrap_or(&[])),
+            Stmt::Chan(c) => (&c.body, &[][..]),
+        })
+    }
+
+    /// The last definition of a name in the file (the one in force once it is loaded).
+    pub fn last(&self, name: &str) -> Option<&'a Def> {
+        self.defs.get(&key(name)).and_then(|v| v.last().copied())
+    }
+
+    /// Whether `name` is a variable the file or the host defines.
+    pub fn variable_exists(&self, name: &str) -> bool {
+        let k = key(name);
+        self.defs
+            .get(&k)
+            .is_some_and(|v| v.iter().any(|d| d.params.is_none()))
+            || self.host.variables().contains(&k.as_str())
+    }
+
+    /// Whether `name` is a function the file, the host or the library defines.
+    pub fn function_exists(&self, name: &str) -> bool {
+        let k = key(name);
+        self.defs
+            .get(&k)
+            .is_some_and(|v| v.iter().any(|d| d.params.is_some()))
+            || self.host.functions().contains(&k.as_str())
+            || library_nargs(&k).is_some()
+    }
+
+    /// 1-based line and column of a byte offset.
+    pub fn position(&self, offset: usize) -> (usize, usize) {
+        LineIndex::new(self.src).line_col(offset)
+    }
+}
+
+/// A name as Radiance compares it: cut at 127 characters, context marks at the ends dropped.
+pub fn key(name: &str) -> String {
+    truncate(name).trim_matches(crate::ir::CNTXMARK).to_owned()
+}
+
+/// Declared arity of a core library function (`None` if it is not one).
+pub fn library_nargs(name: &str) -> Option<usize> {
+    library::core()
+        .into_iter()
+        .find(|f| f.name == name)
+        .map(|f| f.nargs)
+}
+
+/// Names a tree reads as values or calls (parameters excluded).
+pub fn references<'a>(e: &'a Expr, params: &[crate::ast::Ident]) -> Vec<&'a str> {
+    let is_param = |n: &str| params.iter().any(|p| p.name == n);
+    let mut out = Vec::new();
+    e.walk(&mut |x| match &x.kind {
+        ExprKind::Name(n) if !is_param(n) => out.push(n.as_str()),
+        ExprKind::Call { func, .. } if !is_param(&func.name) => out.push(func.name.as_str()),
+        _ => {}
+    });
+    out
+}
+
+/// All syntax errors of `src`, then (unless `syntax_only`) what the rules find, in source
+/// order.
+pub fn check(src: &str, settings: &Settings) -> Vec<Diagnostic> {
+    let parsed = parser::parse(src);
+    let mut out = parsed.errors.clone();
+    if !settings.syntax_only {
+        let cx = Context::new(src, &parsed.program, settings.host);
+        for r in rules::ALL {
+            (r.check)(&cx, &mut out);
+        }
+    }
+    out.sort_by_key(|d| (d.span.start, d.code));
+    out
+}
+
+/// The documentation of a rule, by code or name.
+pub fn explain(code: &str) -> Option<String> {
+    let r = rules::ALL
+        .iter()
+        .find(|r| r.code.eq_ignore_ascii_case(code) || r.name == code)?;
+    Some(format!("{} ({})\n\n{}\n", r.code, r.name, r.doc.trim()))
+}
+
+/// Whether any finding is an error.
+pub fn has_errors(diags: &[Diagnostic]) -> bool {
+    diags.iter().any(|d| d.severity == Severity::Error)
+}
+
+fn json_string(s: &str) -> String {
+    let mut o = String::with_capacity(s.len() + 2);
+    o.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\n' => o.push_str("\\n"),
+            '\t' => o.push_str("\\t"),
+            c if (c as u32) < 0x20 => o.push_str(&format!("\\u{:04x}", c as u32)),
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+/// The findings of one file as JSON objects (`code`, `severity`, `message`, `file`, `line`,
+/// `column`, `end_line`, `end_column`), for [`to_json`].
+pub fn json_objects(file: &str, src: &str, diags: &[Diagnostic]) -> Vec<String> {
+    let index = LineIndex::new(src);
+    diags
+        .iter()
+        .map(|d| {
+            let ((l, c), (el, ec)) = d.position(&index);
+            format!(
+                "{{\"code\":{},\"severity\":{},\"message\":{},\"file\":{},\"line\":{l},\"column\":{c},\"end_line\":{el},\"end_column\":{ec}}}",
+                json_string(d.code),
+                json_string(d.severity.as_str()),
+                json_string(&d.message),
+                json_string(file)
+            )
+        })
+        .collect()
+}
+
+/// A JSON array of objects.
+pub fn to_json(objects: &[String]) -> String {
+    if objects.is_empty() {
+        return "[]\n".to_owned();
+    }
+    format!("[\n  {}\n]\n", objects.join(",\n  "))
+}
+
+/// The names a definition's body reads, resolved to variables of the file, for the rules that
+/// follow variables.
+pub fn variable_refs<'a>(cx: &Context<'a>, d: &'a Def) -> HashSet<String> {
+    let params = d.params.as_deref().unwrap_or(&[]);
+    let mut out = HashSet::new();
+    d.body.walk(&mut |x| {
+        if let ExprKind::Name(n) = &x.kind
+            && !params.iter().any(|p| &p.name == n)
+            && cx.last(n).is_some_and(|d| d.params.is_none())
+        {
+            out.insert(key(n));
+        }
+    });
+    out
+}
+
+/// Whether a definition is a `:` constant.
+pub fn is_const(d: &Def) -> bool {
+    d.kind == DefKind::Const
+}
+
+/// Indices of the parameters a function body reads.
+pub fn walk_params(body: &Expr, params: &[crate::ast::Ident]) -> HashSet<usize> {
+    let mut used = HashSet::new();
+    body.walk(&mut |e| {
+        let n = match &e.kind {
+            ExprKind::Name(n) => n,
+            ExprKind::Call { func, .. } => &func.name,
+            _ => return,
+        };
+        if let Some(i) = params.iter().position(|p| &p.name == n) {
+            used.insert(i);
+        }
+    });
+    used
+}

@@ -1,0 +1,51 @@
+use crate::ast::ExprKind;
+use crate::diag::Diagnostic;
+use crate::lint::{Context, Rule, library_nargs};
+
+pub const RULE: Rule = Rule {
+    code: "CAL003",
+    name: "extra-arguments",
+    doc: "
+What: a call that passes more arguments than the function has parameters.
+
+Why: Radiance ignores the extra arguments without a word, so `sin(x, 2)` is `sin(x)`. (A
+material's function called with (x,y,z,omega) may declare three parameters: that is not a
+call in the file, and not flagged.)
+
+Example:
+    y = atan2(dy, dx, 1);     { the 1 is ignored }
+",
+    check,
+};
+
+fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
+    for (body, params) in cx.bodies() {
+        let is_param = |n: &str| params.iter().any(|p| p.name == n);
+        body.walk(&mut |e| {
+            let ExprKind::Call { func, args } = &e.kind else {
+                return;
+            };
+            if is_param(&func.name) {
+                return;
+            }
+            let declared = match cx.last(&func.name) {
+                Some(d) => d.params.as_ref().map(Vec::len),
+                None if ["select", "min", "max"].contains(&func.name.as_str()) => None,
+                None => library_nargs(&func.name),
+            };
+            if let Some(n) = declared
+                && args.len() > n
+            {
+                out.push(Diagnostic::warning(
+                    RULE.code,
+                    format!(
+                        "{}(): {} arguments given, {n} used; the rest are ignored",
+                        func.name,
+                        args.len()
+                    ),
+                    args[n].span.to(args[args.len() - 1].span),
+                ));
+            }
+        });
+    }
+}

@@ -1,0 +1,44 @@
+use crate::ast::ExprKind;
+use crate::diag::Diagnostic;
+use crate::ir::MAX_NAME;
+use crate::lint::{Context, Rule};
+
+pub const RULE: Rule = Rule {
+    code: "CAL004",
+    name: "long-name",
+    doc: "
+What: a name longer than 127 characters.
+
+Why: Radiance silently keeps only the first 127 characters, so two long names that share them
+are the same variable.
+
+Example:
+    a_very_long_name_... (128 characters) = 1;
+",
+    check,
+};
+
+fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
+    let mut flag = |name: &str, span| {
+        if name.chars().count() > MAX_NAME {
+            out.push(Diagnostic::warning(
+                RULE.code,
+                format!(
+                    "name of {} characters: Radiance keeps the first {MAX_NAME}",
+                    name.chars().count()
+                ),
+                span,
+            ));
+        }
+    };
+    for d in cx.definitions() {
+        flag(&d.name.name, d.name.span);
+    }
+    for (body, _) in cx.bodies() {
+        body.walk(&mut |e| match &e.kind {
+            ExprKind::Name(n) => flag(n, e.span),
+            ExprKind::Call { func, .. } => flag(&func.name, func.span),
+            _ => {}
+        });
+    }
+}

@@ -1,0 +1,76 @@
+use crate::ast::ExprKind;
+use crate::diag::Diagnostic;
+use crate::lint::{Context, Rule, library_nargs};
+
+pub const RULE: Rule = Rule {
+    code: "CAL002",
+    name: "too-few-arguments",
+    doc: "
+What: a call that passes fewer arguments than the function has parameters, where the body
+uses a parameter that is not passed.
+
+Why: Radiance accepts the call and stops with `NAME(): too few arguments` when the missing
+parameter is first read; a parameter that is never read does no harm, so such calls are not
+flagged.
+
+Example:
+    f(a,b) = a + b;
+    x = f(1);          { b is read but not passed }
+",
+    check,
+};
+
+fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
+    for (body, params) in cx.bodies() {
+        let is_param = |n: &str| params.iter().any(|p| p.name == n);
+        body.walk(&mut |e| {
+            let ExprKind::Call { func, args } = &e.kind else {
+                return;
+            };
+            if is_param(&func.name) {
+                return;
+            }
+            if let Some(d) = cx.last(&func.name).filter(|d| d.params.is_some()) {
+                let ps = d.params.as_deref().unwrap_or(&[]);
+                let used = crate::lint::walk_params(&d.body, ps);
+                if let Some(missing) = ps
+                    .iter()
+                    .enumerate()
+                    .skip(args.len())
+                    .find(|(i, _)| used.contains(i))
+                {
+                    out.push(Diagnostic::error(
+                        RULE.code,
+                        format!(
+                            "{}(): too few arguments ({} given; `{}` is used)",
+                            func.name,
+                            args.len(),
+                            missing.1.name
+                        ),
+                        e.span,
+                    ));
+                }
+            } else if cx.last(&func.name).is_none()
+                && let Some(n) = library_nargs(&func.name)
+                && args.len() < n
+            {
+                let msg = if func.name == "if" {
+                    "if(): the third argument is read whenever the condition is not positive"
+                        .to_owned()
+                } else {
+                    format!(
+                        "{}(): too few arguments ({} given, {n} read)",
+                        func.name,
+                        args.len()
+                    )
+                };
+                let sev = if func.name == "if" {
+                    Diagnostic::warning
+                } else {
+                    Diagnostic::error
+                };
+                out.push(sev(RULE.code, msg, e.span));
+            }
+        });
+    }
+}

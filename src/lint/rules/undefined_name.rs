@@ -1,0 +1,50 @@
+use crate::ast::ExprKind;
+use crate::diag::Diagnostic;
+use crate::lint::{Context, Rule};
+
+pub const RULE: Rule = Rule {
+    code: "CAL001",
+    name: "undefined-name",
+    doc: "
+What: a variable or function that neither the file, the host (see --host) nor the library
+defines, or a function name used as a variable (and the other way round).
+
+Why: Radiance stops with `NAME: undefined variable` or `NAME(): undefined function` -- but only
+when the expression is first evaluated, which in rtrace can be hours into a rendering.
+
+Example:
+    brtd(x,y,z) = exp(-x/alpah);    { alpah: undefined variable }
+",
+    check,
+};
+
+fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
+    for (body, params) in cx.bodies() {
+        let is_param = |n: &str| params.iter().any(|p| p.name == n);
+        body.walk(&mut |e| match &e.kind {
+            ExprKind::Name(n) if !is_param(n) && !cx.variable_exists(n) => {
+                let what = if cx.function_exists(n) {
+                    "is a function, used as a variable"
+                } else {
+                    "undefined variable"
+                };
+                out.push(Diagnostic::error(RULE.code, format!("{n}: {what}"), e.span));
+            }
+            ExprKind::Call { func, .. }
+                if !is_param(&func.name) && !cx.function_exists(&func.name) =>
+            {
+                let what = if cx.variable_exists(&func.name) {
+                    "is a variable, called as a function"
+                } else {
+                    "undefined function"
+                };
+                out.push(Diagnostic::error(
+                    RULE.code,
+                    format!("{}(): {what}", func.name),
+                    func.span,
+                ));
+            }
+            _ => {}
+        });
+    }
+}

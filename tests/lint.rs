@@ -1,0 +1,95 @@
+//! One fixture per rule, positive and negative, with the rendered findings as snapshots.
+
+use radcal::lint::{self, LintHost, Settings};
+
+/// What `radcal lint --host HOST` prints for `src`, for the rule `code` only.
+fn findings(code: &str, host: LintHost, src: &str) -> String {
+    let found = lint::check(
+        src,
+        &Settings {
+            host,
+            syntax_only: false,
+        },
+    );
+    found
+        .iter()
+        .filter(|d| d.code == code)
+        .map(|d| d.render("fixture.cal", src))
+        .collect()
+}
+
+macro_rules! rule {
+    ($test:ident, $code:expr, $host:expr, flags: $bad:expr, passes: $good:expr) => {
+        #[test]
+        fn $test() {
+            let bad = findings($code, $host, $bad);
+            assert!(!bad.is_empty(), "{} should flag:\n{}", $code, $bad);
+            let good = findings($code, $host, $good);
+            assert!(good.is_empty(), "{} should not flag:\n{}\n{good}", $code, $good);
+            insta::with_settings!({ omit_expression => true, description => $bad }, {
+                insta::assert_snapshot!(bad);
+            });
+        }
+    };
+}
+
+use LintHost::{Rcalc, Rtrace};
+
+rule!(undefined_name, "CAL001", Rtrace,
+    flags: "brtd(x,y,z) = exp(-x/alpah) + nosuch(y);\ng = brtd;\n",
+    passes: "alpha = A7;\nbrtd(x,y,z) = exp(-x/alpha) * Dz + sq(y);\n");
+rule!(too_few_arguments, "CAL002", Rcalc,
+    flags: "f(a,b) = a + b;\nx = f(1);\ny = atan2(1);\n",
+    passes: "f(a,b) = a;\nx = f(1);\ny = atan2(1, 2);\n");
+rule!(extra_arguments, "CAL003", Rcalc,
+    flags: "y = atan2(1, 2, 3);\nf(a) = a;\nz = f(1, 2);\n",
+    passes: "y = atan2(1, 2);\nz = select(1, 2, 3, 4) + max(1, 2, 3);\n");
+rule!(long_name, "CAL004", Rcalc,
+    flags: &format!("{} = 1;\n", "n".repeat(128)),
+    passes: &format!("{} = 1;\n", "n".repeat(127)));
+rule!(constant_reads_data, "CAL005", Rtrace,
+    flags: "c : Dz*2;\nd : e + 1;\ne = $1;\nk : arg(1);\n",
+    passes: "c = Dz*2;\nk : PI/2;\n");
+rule!(constant_redefined, "CAL006", Rcalc,
+    flags: "k : 2;\ny = k;\nk : 3;\nPI = 3;\n",
+    passes: "k = 2;\nk = 3;\n");
+rule!(definition_hides_library, "CAL007", Rcalc,
+    flags: "exp(x) = 1 + x;\n",
+    passes: "myexp(x) = 1 + x;\nsin = 2;\n");
+rule!(variable_cycle, "CAL008", Rcalc,
+    flags: "a = b + 1;\nb = a + 1;\ns = s + $1;\n",
+    passes: "a = b + 1;\nb = 2;\n");
+rule!(division_by_zero, "CAL009", Rcalc,
+    flags: "y = $1 / 0;\nz = 2 / -0.0;\n",
+    passes: "y = $1 / 0.5;\nz = 0 / $1;\n");
+rule!(negated_power, "CAL010", Rcalc,
+    flags: "g = exp(-$1^2);\n",
+    passes: "g = exp(-($1^2));\nh = (-$1)^2;\n");
+rule!(unused_definition, "CAL011", Rcalc,
+    flags: "$1 = phong($1);\nphong(x) = x*2;\nphomg(x) = x^2;\n",
+    passes: "$1 = phong($1) + k;\nphong(x) = x*2;\nk = 1;\n");
+rule!(not_as_boolean, "CAL012", Rtrace,
+    flags: "w = Dx * not(Dz);\n",
+    passes: "w = if(not(Dz), Dx, 0);\n");
+
+#[test]
+fn json_has_the_fields_scripts_read() {
+    let src = "y = $1 / 0;\n";
+    let found = lint::check(src, &Settings::default());
+    let json = lint::to_json(&lint::json_objects("f.cal", src, &found));
+    insta::assert_snapshot!(json, @r#"
+    [
+      {"code":"CAL009","severity":"error","message":"division by zero","file":"f.cal","line":1,"column":10,"end_line":1,"end_column":11}
+    ]
+    "#);
+}
+
+#[test]
+fn every_rule_is_documented() {
+    for r in lint::rules::ALL {
+        let doc = lint::explain(r.code).expect("documented");
+        for part in ["What:", "Why:", "Example:"] {
+            assert!(doc.contains(part), "{} lacks {part}", r.code);
+        }
+    }
+}
