@@ -54,8 +54,12 @@ enum Command {
         /// Print the documentation of a rule (a code such as CAL010, or its name) and exit.
         #[arg(long, value_name = "CODE")]
         explain: Option<String>,
+        /// A scene file whose materials load .cal files: check them as rtrace uses them
+        /// (function files are found next to it, then through RAYPATH).
+        #[arg(long, value_name = "FILE.rad")]
+        material: Option<std::path::PathBuf>,
         /// The .cal files.
-        #[arg(required_unless_present = "explain")]
+        #[arg(required_unless_present_any = ["explain", "material"])]
         files: Vec<std::path::PathBuf>,
     },
 }
@@ -69,8 +73,16 @@ pub fn run() -> ExitCode {
             format,
             syntax_only,
             explain,
+            material,
             files,
-        } => lint_main(&host, &format, syntax_only, explain.as_deref(), &files),
+        } => lint_main(
+            &host,
+            &format,
+            syntax_only,
+            explain.as_deref(),
+            material.as_deref(),
+            &files,
+        ),
     };
     match std::thread::Builder::new().stack_size(STACK).spawn(work) {
         Ok(h) => h.join().unwrap_or(ExitCode::FAILURE),
@@ -121,6 +133,7 @@ fn lint_main(
     format: &str,
     syntax_only: bool,
     explain: Option<&str>,
+    material: Option<&std::path::Path>,
     files: &[std::path::PathBuf],
 ) -> ExitCode {
     if let Some(code) = explain {
@@ -151,6 +164,28 @@ fn lint_main(
     let mut status = 0u8;
     let mut objects = Vec::new();
     let mut out = std::io::stdout().lock();
+    if let Some(scene) = material {
+        let text = match std::fs::read(scene) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => {
+                eprintln!("{}: cannot read: {e}", scene.display());
+                return ExitCode::from(2);
+            }
+        };
+        let raypath = std::env::var("RAYPATH").ok();
+        for (name, src, found) in lint::material::check_material(scene, &text, raypath.as_deref()) {
+            if lint::has_errors(&found) {
+                status = 1;
+            }
+            if json {
+                objects.extend(lint::json_objects(&name, &src, &found));
+            } else {
+                for d in &found {
+                    let _ = write!(out, "{}", d.render(&name, &src));
+                }
+            }
+        }
+    }
     for f in files {
         let name = f.display().to_string();
         let text = match std::fs::read(f) {

@@ -93,3 +93,62 @@ fn every_rule_is_documented() {
         }
     }
 }
+
+/// Writes `files` into a fresh folder under the target directory and checks `scene.rad`.
+fn material(files: &[(&str, &str)]) -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("lint-material-{}", files[0].1.len()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let scene = dir.join("scene.rad");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    lint::material::check_material(&scene, &text, Some(""))
+        .into_iter()
+        .flat_map(|(file, _, found)| {
+            let file = std::path::Path::new(&file)
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            found
+                .into_iter()
+                .map(move |d| format!("{file}: {}: {}", d.severity.as_str(), d.message))
+        })
+        .collect()
+}
+
+#[test]
+fn material_checks() {
+    let found = material(&[
+        (
+            "scene.rad",
+            "void transfunc t1\n2 brtd model.cal\n0\n6 1 1 1 0 .5 .5\n\nvoid transfunc t2\n2 nosuch model.cal\n0\n7 1 1 1 0 .5 .5 2\n\nvoid plasfunc p\n2 brtd gone.cal\n0\n4 1 1 1 .1\n",
+        ),
+        ("model.cal", "brtd(x,y,z,o,extra) = A5 * A7 * x + extra;\n"),
+    ]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad: error: transfunc "t2": nosuch(): undefined function
+    scene.rad: error: plasfunc "p": cannot find function file "gone.cal"
+    model.cal: error: brtd(): Radiance passes 4 arguments; `extra` is never given
+    model.cal: warning: brtd(): reads A5, but Radiance already multiplies its result by trans (A5)
+    model.cal: warning: brtd(): does not look at the side of the light; the same function serves reflection and transmission
+    model.cal: error: missing real argument 7 for transfunc "t1" (it gives 6)
+    "#);
+}
+
+#[test]
+fn a_sound_material_passes() {
+    let found = material(&[
+        (
+            "scene.rad",
+            "void transfunc glass\n2 brtd lobe.cal\n0\n7 1 1 1 0 .8 .6 20\n",
+        ),
+        (
+            "lobe.cal",
+            "c(x,y,z) = x*Dx + y*Dy + z*Dz;\nbrtd(x,y,z) = if(x*NxP + y*NyP + z*NzP, 0, (A7 + 2)/(2*PI) * if(c(x,y,z), c(x,y,z)^A7, 0));\n",
+        ),
+    ]);
+    assert!(found.is_empty(), "{found:#?}");
+}

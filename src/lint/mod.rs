@@ -5,6 +5,7 @@
 //! The rules read the syntax tree statically: nothing is evaluated, so a file that would stop
 //! Radiance at its first error is still checked to the end.
 
+pub mod material;
 pub mod rules;
 
 use crate::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
@@ -179,7 +180,7 @@ pub struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    fn new(src: &'a str, program: &'a Program, host: LintHost) -> Context<'a> {
+    pub(crate) fn new(src: &'a str, program: &'a Program, host: LintHost) -> Context<'a> {
         let mut defs: HashMap<String, Vec<&Def>> = HashMap::new();
         let mut has_outputs = false;
         for s in &program.stmts {
