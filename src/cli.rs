@@ -36,6 +36,9 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Measurement data (PAB-Opto goniophotometer files).
+    #[command(subcommand)]
+    Data(DataCommand),
     /// Check .cal files and report every problem with its place.
     ///
     /// Every syntax error (the parser recovers at `;`), then the rules (`--explain CODE`
@@ -64,10 +67,25 @@ enum Command {
     },
 }
 
+#[derive(Subcommand, Debug)]
+enum DataCommand {
+    /// Counts, incidence, angle ranges, sample name and the direct-hemispherical
+    /// transmittance estimated from the samples, for each file.
+    Info {
+        /// Print a JSON array, one object per file.
+        #[arg(long)]
+        json: bool,
+        /// PAB-Opto files (`#format: theta phi DSF|BSDF|BRDF|BTDF`, or raw `[uA]`).
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+    },
+}
+
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
+        Command::Data(DataCommand::Info { json, files }) => data_info_main(json, &files),
         Command::Lint {
             host,
             format,
@@ -210,6 +228,40 @@ fn lint_main(
     }
     if json {
         let _ = write!(out, "{}", lint::to_json(&objects));
+    }
+    ExitCode::from(status)
+}
+
+fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCode {
+    let mut status = 0u8;
+    let mut objects = Vec::new();
+    let mut out = std::io::stdout().lock();
+    for f in files {
+        match crate::data::read(f) {
+            Ok(scan) => {
+                let info = crate::data::info(&scan);
+                if json {
+                    objects.push(info.to_json());
+                } else {
+                    let _ = write!(out, "{}", info.to_text());
+                }
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                status = 1;
+            }
+        }
+    }
+    if json {
+        let _ = writeln!(
+            out,
+            "[{}]",
+            objects
+                .iter()
+                .map(|o| o.trim_end())
+                .collect::<Vec<_>>()
+                .join(",\n")
+        );
     }
     ExitCode::from(status)
 }

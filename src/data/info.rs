@@ -1,0 +1,322 @@
+//! Summary of a scan and a direct-hemispherical transmittance estimate.
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+
+use super::{HemisphereCounts, Kind, Scan, Side, num};
+
+/// Direct-hemispherical transmittance estimated from the transmission-hemisphere samples.
+///
+/// The hemisphere is partitioned into cells of `theta_step`×`phi_step` degrees (θ measured
+/// from the transmission-side normal, φ taken modulo 360); τ = Σ over cells holding samples
+/// of (mean DSF of the cell's samples)·(cell solid angle). Empty cells contribute nothing:
+/// `uncovered_sr` and `uncovered_projected` say how much of the hemisphere that is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transmittance {
+    pub tau: f64,
+    pub theta_step: f64,
+    pub phi_step: f64,
+    /// Samples that went into the estimate (all transmission samples).
+    pub samples: usize,
+    pub cells_used: usize,
+    pub cells_total: usize,
+    /// Solid angle of the empty cells (sr; the hemisphere is 2π).
+    pub uncovered_sr: f64,
+    /// Projected solid angle (∫cos θ dω) of the empty cells as a fraction of π: the share of
+    /// a Lambertian transmittance the estimate misses.
+    pub uncovered_projected: f64,
+}
+
+/// Grids finer than this many cells are refused (about 0.01°×0.1°).
+const MAX_CELLS: usize = 40_000_000;
+
+/// [`Transmittance`] of `scan` on a `theta_step`×`phi_step` (degrees) grid; `None` for raw
+/// data, for a scan without transmission samples, or for non-positive or absurdly fine steps
+/// (more than 4·10⁷ cells). Negative values are averaged in as they are (offset noise).
+pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Transmittance> {
+    if scan.kind.is_raw() || !(theta_step > 0.0 && phi_step > 0.0) {
+        return None;
+    }
+    let nt = (90.0 / theta_step).ceil() as usize;
+    let np = (360.0 / phi_step).ceil() as usize;
+    if nt.saturating_mul(np) > MAX_CELLS {
+        return None;
+    }
+    let mut sum = vec![0.0f64; nt * np];
+    let mut count = vec![0usize; nt * np];
+    let mut samples = 0;
+    for s in scan.hemisphere(Side::Transmission) {
+        let dsf = scan.dsf_of(s)?;
+        let t = if scan.front_incidence() {
+            180.0 - s.theta
+        } else {
+            s.theta
+        };
+        let p = s.phi.rem_euclid(360.0);
+        let i = ((t / theta_step) as usize).min(nt - 1);
+        let j = ((p / phi_step) as usize).min(np - 1);
+        sum[i * np + j] += dsf;
+        count[i * np + j] += 1;
+        samples += 1;
+    }
+    if samples == 0 {
+        return None;
+    }
+    let (mut tau, mut uncovered_sr, mut uncovered_proj, mut used) = (0.0, 0.0, 0.0, 0);
+    for i in 0..nt {
+        let a = (i as f64 * theta_step).to_radians();
+        let b = ((i + 1) as f64 * theta_step).min(90.0).to_radians();
+        for j in 0..np {
+            let dp = (((j + 1) as f64 * phi_step).min(360.0) - j as f64 * phi_step).to_radians();
+            let omega = dp * (a.cos() - b.cos());
+            let k = i * np + j;
+            if count[k] > 0 {
+                used += 1;
+                tau += sum[k] / count[k] as f64 * omega;
+            } else {
+                uncovered_sr += omega;
+                uncovered_proj += dp * (b.sin().powi(2) - a.sin().powi(2)) / 2.0;
+            }
+        }
+    }
+    Some(Transmittance {
+        tau,
+        theta_step,
+        phi_step,
+        samples,
+        cells_used: used,
+        cells_total: nt * np,
+        uncovered_sr,
+        uncovered_projected: uncovered_proj / PI,
+    })
+}
+
+/// Summary of one scan; see [`info`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Info {
+    pub file: String,
+    pub sample_name: Option<String>,
+    pub kind: Kind,
+    pub theta_in: f64,
+    pub phi_in: f64,
+    pub up_phi: f64,
+    pub front_incidence: bool,
+    pub points: usize,
+    pub negatives: usize,
+    pub hemispheres: HemisphereCounts,
+    /// (min, max) of θout, φout and the values as written.
+    pub theta_range: (f64, f64),
+    pub phi_range: (f64, f64),
+    pub value_range: (f64, f64),
+    pub metadata_keywords: usize,
+    /// On a 2°×5° grid; `None` for raw data or without transmission samples.
+    pub transmittance: Option<Transmittance>,
+}
+
+fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
+    it.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    })
+}
+
+/// Counts, ranges and the transmittance estimate of `scan`.
+pub fn info(scan: &Scan) -> Info {
+    Info {
+        file: scan.file.clone(),
+        sample_name: scan.sample_name.clone(),
+        kind: scan.kind.clone(),
+        theta_in: scan.theta_in,
+        phi_in: scan.phi_in,
+        up_phi: scan.up_phi,
+        front_incidence: scan.front_incidence(),
+        points: scan.samples.len(),
+        negatives: scan.negatives(),
+        hemispheres: scan.hemisphere_counts(),
+        theta_range: range(scan.samples.iter().map(|s| s.theta)),
+        phi_range: range(scan.samples.iter().map(|s| s.phi)),
+        value_range: range(scan.samples.iter().map(|s| s.value)),
+        metadata_keywords: scan.metadata.len(),
+        transmittance: transmittance(scan, 2.0, 5.0),
+    }
+}
+
+/// `x` to 6 significant digits, for estimates.
+fn sig6(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 {
+        "0".to_string()
+    } else if (1e-4..1e6).contains(&a) {
+        let decimals = (5 - a.log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.5e}")
+    }
+}
+
+fn json_str(s: &str) -> String {
+    let mut o = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\n' => o.push_str("\\n"),
+            '\r' => o.push_str("\\r"),
+            '\t' => o.push_str("\\t"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(o, "\\u{:04x}", c as u32);
+            }
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+fn json_num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        "null".to_string()
+    }
+}
+
+impl Info {
+    fn side(&self) -> &'static str {
+        if self.front_incidence {
+            "front"
+        } else {
+            "back"
+        }
+    }
+
+    /// Human-readable summary, one `key: value` per line.
+    pub fn to_text(&self) -> String {
+        let mut o = String::new();
+        let _ = writeln!(o, "file: {}", self.file);
+        match &self.sample_name {
+            Some(n) => {
+                let _ = writeln!(o, "sample: \"{n}\"");
+            }
+            None => o.push_str("sample: (unnamed)\n"),
+        }
+        let _ = writeln!(o, "kind: {}", self.kind);
+        let _ = writeln!(
+            o,
+            "incidence: theta {} phi {} ({} side)",
+            num(self.theta_in),
+            num(self.phi_in),
+            self.side()
+        );
+        let _ = writeln!(o, "upphi: {}", num(self.up_phi));
+        let _ = writeln!(o, "points: {} ({} negative)", self.points, self.negatives);
+        let h = &self.hemispheres;
+        let _ = writeln!(
+            o,
+            "hemispheres: reflection {}, transmission {}, grazing (theta = 90) {}",
+            h.reflection, h.transmission, h.grazing
+        );
+        let _ = writeln!(
+            o,
+            "theta out: {} .. {}",
+            num(self.theta_range.0),
+            num(self.theta_range.1)
+        );
+        let _ = writeln!(
+            o,
+            "phi out: {} .. {}",
+            num(self.phi_range.0),
+            num(self.phi_range.1)
+        );
+        let _ = writeln!(
+            o,
+            "values: {} .. {}",
+            num(self.value_range.0),
+            num(self.value_range.1)
+        );
+        let _ = writeln!(o, "other header keywords: {}", self.metadata_keywords);
+        match &self.transmittance {
+            Some(t) => {
+                let _ = writeln!(
+                    o,
+                    "transmittance: {} ({} samples, {}x{} deg grid, {}/{} cells, uncovered \
+                     {} sr = {}% of the projected solid angle)",
+                    sig6(t.tau),
+                    t.samples,
+                    t.theta_step,
+                    t.phi_step,
+                    t.cells_used,
+                    t.cells_total,
+                    sig6(t.uncovered_sr),
+                    sig6(100.0 * t.uncovered_projected)
+                );
+            }
+            None if self.kind.is_raw() => {
+                o.push_str("transmittance: n/a (raw data needs a beam-flux normalisation)\n");
+            }
+            None => o.push_str("transmittance: n/a (no transmission samples)\n"),
+        }
+        o
+    }
+
+    /// The summary as a JSON object (hand-written; non-finite numbers become `null`).
+    pub fn to_json(&self) -> String {
+        let mut o = String::from("{");
+        let _ = write!(o, "\"file\":{}", json_str(&self.file));
+        let _ = write!(
+            o,
+            ",\"sample_name\":{}",
+            self.sample_name
+                .as_deref()
+                .map_or("null".to_string(), json_str)
+        );
+        let _ = write!(o, ",\"kind\":{}", json_str(&self.kind.to_string()));
+        let _ = write!(
+            o,
+            ",\"incidence\":{{\"theta\":{},\"phi\":{},\"side\":\"{}\"}}",
+            json_num(self.theta_in),
+            json_num(self.phi_in),
+            self.side()
+        );
+        let _ = write!(o, ",\"upphi\":{}", json_num(self.up_phi));
+        let _ = write!(
+            o,
+            ",\"points\":{},\"negatives\":{}",
+            self.points, self.negatives
+        );
+        let h = &self.hemispheres;
+        let _ = write!(
+            o,
+            ",\"reflection\":{},\"transmission\":{},\"grazing\":{}",
+            h.reflection, h.transmission, h.grazing
+        );
+        for (name, (lo, hi)) in [
+            ("theta_range", self.theta_range),
+            ("phi_range", self.phi_range),
+            ("value_range", self.value_range),
+        ] {
+            let _ = write!(o, ",\"{name}\":[{},{}]", json_num(lo), json_num(hi));
+        }
+        let _ = write!(o, ",\"metadata_keywords\":{}", self.metadata_keywords);
+        match &self.transmittance {
+            Some(t) => {
+                let _ = write!(
+                    o,
+                    ",\"transmittance\":{{\"tau\":{},\"theta_step\":{},\"phi_step\":{},\
+                     \"samples\":{},\"cells_used\":{},\"cells_total\":{},\"uncovered_sr\":{},\
+                     \"uncovered_projected\":{}}}",
+                    json_num(t.tau),
+                    json_num(t.theta_step),
+                    json_num(t.phi_step),
+                    t.samples,
+                    t.cells_used,
+                    t.cells_total,
+                    json_num(t.uncovered_sr),
+                    json_num(t.uncovered_projected)
+                );
+            }
+            None => o.push_str(",\"transmittance\":null"),
+        }
+        o.push('}');
+        o
+    }
+}
