@@ -37,11 +37,17 @@ impl Calc {
     /// Evaluates `id` from outside any call. After a fatal error the evaluation state is reset,
     /// so the calculator can be used again.
     pub fn eval_top(&mut self, id: NodeId, env: &mut dyn Env) -> Result<f64, Fatal> {
-        let outermost = self.acts.is_empty() && self.stack_base == 0;
+        self.entry(|calc| calc.eval(id, env))
+    }
+
+    /// Runs an evaluation that comes from outside: the outermost one marks where the stack
+    /// starts (for the recursion limit), and a fatal error leaves no half-finished call behind.
+    fn entry(&mut self, f: impl FnOnce(&mut Calc) -> Result<f64, Fatal>) -> Result<f64, Fatal> {
+        let outermost = self.stack_base == 0;
         if outermost {
             self.stack_base = stack_pointer();
         }
-        let r = self.eval(id, env);
+        let r = f(self);
         if outermost {
             self.stack_base = 0;
         }
@@ -62,20 +68,7 @@ impl Calc {
     pub fn var_value(&mut self, name: &str, env: &mut dyn Env) -> Result<f64, Fatal> {
         let def = self.lookup(name).and_then(|v| self.module.top(v));
         match def {
-            Some(d) if !self.module.def(d).is_func() => {
-                let outermost = self.stack_base == 0;
-                if outermost {
-                    self.stack_base = stack_pointer();
-                }
-                let r = self.def_value(d, env);
-                if outermost {
-                    self.stack_base = 0;
-                }
-                if r.is_err() {
-                    self.reset_activations();
-                }
-                r
-            }
+            Some(d) if !self.module.def(d).is_func() => self.entry(|calc| calc.def_value(d, env)),
             _ => Err(Fatal::runtime(format!("{name}: undefined variable"))),
         }
     }
@@ -96,37 +89,26 @@ impl Calc {
         };
         let mut vals = [0.0; ALIST];
         vals[..args.len()].copy_from_slice(args);
-        let outermost = self.stack_base == 0;
-        if outermost {
-            self.stack_base = stack_pointer();
-        }
         let an = (1u64 << args.len()) - 1;
-        let r = self
-            .push_act(Act {
+        self.entry(|calc| {
+            let act = Act {
                 name,
-                prev: self.cur,
+                prev: calc.cur,
                 vals,
                 an,
                 fun: None,
-            })
-            .and_then(|()| {
-                let body = slot
-                    .and_then(|v| self.func_def(v))
-                    .map(|d| self.module.def(d).body);
-                let r = match body {
-                    Some(b) => self.eval(b, env),
-                    None => self.libfunc(name, lib, env),
-                };
-                self.pop_act();
-                r
-            });
-        if outermost {
-            self.stack_base = 0;
-        }
-        if r.is_err() {
-            self.reset_activations();
-        }
-        r
+            };
+            calc.push_act(act)?;
+            let body = slot
+                .and_then(|v| calc.func_def(v))
+                .map(|d| calc.module.def(d).body);
+            let r = match body {
+                Some(b) => calc.eval(b, env),
+                None => calc.libfunc(name, lib, env),
+            };
+            calc.pop_act();
+            r
+        })
     }
 
     pub(crate) fn eval(&mut self, id: NodeId, env: &mut dyn Env) -> Result<f64, Fatal> {

@@ -2,11 +2,10 @@
 //! file: the functions it names, the real arguments it gives, what Radiance does with the
 //! result (cal-language.md §6).
 
-use super::{Context, LintHost, Settings, key, references};
+use super::{Context, LintHost, Settings, key};
 use crate::ast::{ExprKind, Stmt};
 use crate::diag::Diagnostic;
 use crate::span::Span;
-use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 /// The code of every material check.
@@ -259,7 +258,7 @@ fn function_checks(
         ));
     }
     // What the function reads, through the functions and variables it calls.
-    let reach = reachable(cx, f);
+    let reach = super::reachable(cx, [key(f)]);
     for (a, meaning) in u.multiplied {
         if reach.contains(*a) {
             on_cal.push(Diagnostic::warning(
@@ -280,25 +279,6 @@ fn function_checks(
             d.name.span,
         ).with_note("test the light direction against the normal, e.g. if(x*NxP+y*NyP+z*NzP, refl, trans)"));
     }
-}
-
-/// Names reachable from the definition of `start` (through the file's own definitions).
-fn reachable(cx: &Context<'_>, start: &str) -> HashSet<String> {
-    let mut seen = HashSet::new();
-    let mut work = vec![key(start)];
-    while let Some(n) = work.pop() {
-        if !seen.insert(n.clone()) {
-            continue;
-        }
-        for d in cx.defs.get(&n).into_iter().flatten() {
-            work.extend(
-                references(&d.body, d.params.as_deref().unwrap_or(&[]))
-                    .into_iter()
-                    .map(key),
-            );
-        }
-    }
-    seen
 }
 
 /// `An` and `arg(n)` past the real arguments the material gives (rtrace stops with

@@ -377,3 +377,22 @@ pub fn walk_params(body: &Expr, params: &[crate::ast::Ident]) -> HashSet<usize> 
     });
     used
 }
+
+/// The names reachable from `seeds` through the file's own definitions (the seeds included).
+pub fn reachable(cx: &Context<'_>, seeds: impl IntoIterator<Item = String>) -> HashSet<String> {
+    let mut seen = HashSet::new();
+    let mut work: Vec<String> = seeds.into_iter().collect();
+    while let Some(n) = work.pop() {
+        if !seen.insert(n.clone()) {
+            continue;
+        }
+        for d in cx.defs.get(&n).into_iter().flatten() {
+            work.extend(
+                references(&d.body, d.params.as_deref().unwrap_or(&[]))
+                    .into_iter()
+                    .map(key),
+            );
+        }
+    }
+    seen
+}

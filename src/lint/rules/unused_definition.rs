@@ -1,7 +1,6 @@
 use crate::ast::Stmt;
 use crate::diag::Diagnostic;
-use crate::lint::{Context, Rule, key, references};
-use std::collections::HashSet;
+use crate::lint::{Context, Rule, key, reachable, references};
 
 pub const RULE: Rule = Rule {
     code: "CAL011",
@@ -23,25 +22,13 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     if !cx.has_outputs {
         return;
     }
-    let mut live: HashSet<String> = HashSet::new();
-    let mut work: Vec<String> = vec!["cond".to_owned()];
+    let mut seeds = vec!["cond".to_owned()];
     for s in &cx.program.stmts {
         if let Stmt::Chan(c) = s {
-            work.extend(references(&c.body, &[]).into_iter().map(key));
+            seeds.extend(references(&c.body, &[]).into_iter().map(key));
         }
     }
-    while let Some(n) = work.pop() {
-        if !live.insert(n.clone()) {
-            continue;
-        }
-        for d in cx.defs.get(&n).into_iter().flatten() {
-            work.extend(
-                references(&d.body, d.params.as_deref().unwrap_or(&[]))
-                    .into_iter()
-                    .map(key),
-            );
-        }
-    }
+    let live = reachable(cx, seeds);
     for d in cx.definitions() {
         if !live.contains(&key(&d.name.name)) {
             out.push(Diagnostic::warning(
