@@ -69,6 +69,25 @@ enum Command {
 
 #[derive(Subcommand, Debug)]
 enum DataCommand {
+    /// Convert files to DSF (pabopto2bsdf's input), BTDF or a plain table
+    /// (`θi φi θo φo BSDF`); raw detector files are normalised by the beam's flux first.
+    Convert {
+        /// dsf, btdf or table.
+        #[arg(long)]
+        to: String,
+        /// An unobstructed-beam scan whose integral is the beam's flux (for raw files).
+        #[arg(long, conflicts_with = "beam_flux")]
+        beam: Option<std::path::PathBuf>,
+        /// The beam's flux as a number, in the raw files' units times sr (for raw files).
+        #[arg(long)]
+        beam_flux: Option<f64>,
+        /// The folder to write into (created if need be).
+        #[arg(short = 'o', long = "out")]
+        out: std::path::PathBuf,
+        /// PAB-Opto files.
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+    },
     /// Counts, incidence, angle ranges, sample name and the direct-hemispherical
     /// transmittance estimated from the samples, for each file.
     Info {
@@ -86,6 +105,13 @@ pub fn run() -> ExitCode {
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
         Command::Data(DataCommand::Info { json, files }) => data_info_main(json, &files),
+        Command::Data(DataCommand::Convert {
+            to,
+            beam,
+            beam_flux,
+            out,
+            files,
+        }) => data_convert_main(&to, beam.as_deref(), beam_flux, &out, &files),
         Command::Lint {
             host,
             format,
@@ -262,6 +288,77 @@ fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCode {
                 .collect::<Vec<_>>()
                 .join(",\n")
         );
+    }
+    ExitCode::from(status)
+}
+
+fn data_convert_main(
+    to: &str,
+    beam: Option<&std::path::Path>,
+    beam_flux: Option<f64>,
+    out: &std::path::Path,
+    files: &[std::path::PathBuf],
+) -> ExitCode {
+    let ext = match to {
+        "dsf" => "dsf",
+        "btdf" => "btdf",
+        "table" => "txt",
+        _ => {
+            eprintln!("radcal data convert: --to {to}: expected dsf, btdf or table");
+            return ExitCode::from(2);
+        }
+    };
+    let flux = match (beam, beam_flux) {
+        (Some(b), _) => match crate::data::read(b).and_then(|s| crate::data::beam_flux(&s)) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        (None, f) => f,
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("{}: cannot create: {e}", out.display());
+        return ExitCode::from(2);
+    }
+    let mut status = 0u8;
+    for f in files {
+        let result = crate::data::read(f).and_then(|scan| {
+            let scan = match (scan.kind.is_raw(), flux) {
+                (true, Some(flux)) => crate::data::normalise(&scan, flux)?,
+                (true, None) => {
+                    return Err(crate::data::DataError::new(
+                        &scan.file,
+                        0,
+                        None,
+                        "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
+                    ));
+                }
+                (false, _) => scan,
+            };
+            match to {
+                "dsf" => crate::data::write_dsf(&scan),
+                "btdf" => crate::data::write_btdf(&scan),
+                _ => crate::data::write_table(&scan),
+            }
+        });
+        let stem = f
+            .file_stem()
+            .map_or_else(|| "data".into(), |s| s.to_string_lossy().into_owned());
+        let dest = out.join(format!("{stem}.{ext}"));
+        match result {
+            Ok(text) => {
+                if let Err(e) = std::fs::write(&dest, text) {
+                    eprintln!("{}: cannot write: {e}", dest.display());
+                    status = 1;
+                }
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                status = 1;
+            }
+        }
     }
     ExitCode::from(status)
 }

@@ -15,12 +15,14 @@
 //! written). Following pabopto2bsdf, DSF = BSDF·|cos θout|.
 
 mod info;
+mod normalise;
 mod read;
 mod write;
 
 pub use info::{Info, Transmittance, info, transmittance};
+pub use normalise::{beam_flux, normalise};
 pub use read::{parse, read};
-pub use write::{write_dsf, write_dsf_file};
+pub use write::{write_btdf, write_dsf, write_dsf_file, write_table};
 
 use std::fmt;
 

@@ -60,3 +60,82 @@ pub fn write_dsf_file(scan: &Scan, path: impl AsRef<Path>) -> Result<(), DataErr
         )
     })
 }
+
+/// BSDF values of a scan (DSF / |cos θout|); samples exactly at 90° have none, and are an
+/// error rather than dropped.
+fn bsdf_values(scan: &Scan) -> Result<Vec<f64>, DataError> {
+    let dsf = scan.to_dsf()?;
+    let grazing: Vec<usize> = dsf
+        .samples
+        .iter()
+        .filter(|s| s.theta == 90.0)
+        .map(|s| s.line)
+        .take(5)
+        .collect();
+    if !grazing.is_empty() {
+        return Err(DataError::new(
+            &scan.file,
+            grazing[0],
+            None,
+            format!(
+                "samples at theta = 90 (lines {grazing:?}...) have no BSDF (|cos| = 0); write DSF instead"
+            ),
+        ));
+    }
+    Ok(dsf
+        .samples
+        .iter()
+        .map(|s| s.value / s.theta.to_radians().cos().abs())
+        .collect())
+}
+
+/// The scan as a PAB-Opto BTDF file (every sample must be on the transmission side).
+pub fn write_btdf(scan: &Scan) -> Result<String, DataError> {
+    if let Some(s) = scan
+        .samples
+        .iter()
+        .find(|s| scan.side_of(s.theta) != super::Side::Transmission)
+    {
+        return Err(DataError::new(
+            &scan.file,
+            s.line,
+            None,
+            format!(
+                "theta {} is not on the transmission side: a BTDF file holds transmission only",
+                s.theta
+            ),
+        ));
+    }
+    let values = bsdf_values(scan)?;
+    let dsf = write_dsf(scan)?;
+    let mut out = dsf.replace("#format: theta phi DSF", "#format: theta phi BTDF");
+    // Replace the data lines, keeping the header.
+    let header_end = out
+        .lines()
+        .take_while(|l| l.starts_with('#'))
+        .map(|l| l.len() + 1)
+        .sum();
+    out.truncate(header_end);
+    for (s, v) in scan.samples.iter().zip(values) {
+        let _ = writeln!(out, "{} {} {}", num(s.theta), num(s.phi), num(v));
+    }
+    Ok(out)
+}
+
+/// The scan as a plain table: `θi φi θo φo BSDF` per line, whitespace separated, degrees.
+pub fn write_table(scan: &Scan) -> Result<String, DataError> {
+    let values = bsdf_values(scan)?;
+    let mut out = String::from("# theta_in phi_in theta_out phi_out BSDF\n");
+    for (s, v) in scan.samples.iter().zip(values) {
+        let _ = writeln!(
+            out,
+            "{} {} {} {} {}",
+            num(scan.theta_in),
+            num(scan.phi_in),
+            num(s.theta),
+            num(s.phi),
+            num(v)
+        );
+    }
+    Ok(out)
+}
