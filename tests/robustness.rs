@@ -3,10 +3,26 @@
 
 use proptest::prelude::*;
 use radcal::env::Channels;
+use radcal::lint::LintHost;
 use radcal::{Calc, ErrorMode, Host};
 
-/// Parses, loads and evaluates `src` as rcalc would, in both error modes.
+/// Parses, loads and evaluates `src` as rcalc would, in both error modes, and lints it.
 fn exercise(src: &str) {
+    for host in [
+        LintHost::Rcalc,
+        LintHost::Rtrace,
+        LintHost::Pcomb,
+        LintHost::Icalc,
+    ] {
+        let _ = radcal::lint::check(
+            src,
+            &radcal::lint::Settings {
+                host,
+                syntax_only: false,
+            },
+        );
+    }
+    let _ = radcal::lint::material::parse_scene(src);
     let _ = radcal::parser::parse(src);
     let _ = radcal::parser::parse_expr(src);
     for mode in [ErrorMode::Source, ErrorMode::Ieee] {
