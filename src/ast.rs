@@ -155,10 +155,15 @@ pub fn fmt_number(x: f64, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(if x > 0.0 { "1e999" } else { "-1e999" })
     } else if x.is_nan() {
         f.write_str("(0/0)")
-    } else if x == x.trunc() && x.abs() < 1e15 {
-        write!(f, "{x}")
     } else {
-        write!(f, "{x:e}")
+        // Both forms are the shortest text that reads back as `x`; the plain one unless it
+        // is long (1e-300 would take 300 zeros).
+        let plain = x.to_string();
+        if plain.len() <= 24 {
+            f.write_str(&plain)
+        } else {
+            write!(f, "{x:e}")
+        }
     }
 }
 
