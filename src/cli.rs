@@ -81,6 +81,12 @@ enum DataCommand {
         /// The beam's flux as a number, in the raw files' units times sr (for raw files).
         #[arg(long)]
         beam_flux: Option<f64>,
+        /// Which outgoing hemisphere to keep: transmission, reflection, or both (a scan with
+        /// both is then written as two files, `NAME_reflection` and `NAME_transmission`, as
+        /// pabopto2bsdf takes one side per file). Samples exactly at 90 degrees belong to
+        /// neither and are left out, with a note.
+        #[arg(long, default_value = "both")]
+        hemisphere: String,
         /// The folder to write into (created if need be).
         #[arg(short = 'o', long = "out")]
         out: std::path::PathBuf,
@@ -109,9 +115,10 @@ pub fn run() -> ExitCode {
             to,
             beam,
             beam_flux,
+            hemisphere,
             out,
             files,
-        }) => data_convert_main(&to, beam.as_deref(), beam_flux, &out, &files),
+        }) => data_convert_main(&to, beam.as_deref(), beam_flux, &hemisphere, &out, &files),
         Command::Lint {
             host,
             format,
@@ -296,9 +303,22 @@ fn data_convert_main(
     to: &str,
     beam: Option<&std::path::Path>,
     beam_flux: Option<f64>,
+    hemisphere: &str,
     out: &std::path::Path,
     files: &[std::path::PathBuf],
 ) -> ExitCode {
+    use crate::data::Side;
+    let sides: &[Side] = match hemisphere {
+        "transmission" => &[Side::Transmission],
+        "reflection" => &[Side::Reflection],
+        "both" => &[Side::Reflection, Side::Transmission],
+        _ => {
+            eprintln!(
+                "radcal data convert: --hemisphere {hemisphere}: expected transmission, reflection or both"
+            );
+            return ExitCode::from(2);
+        }
+    };
     let ext = match to {
         "dsf" => "dsf",
         "btdf" => "btdf",
@@ -324,40 +344,75 @@ fn data_convert_main(
     }
     let mut status = 0u8;
     for f in files {
-        let result = crate::data::read(f).and_then(|scan| {
-            let scan = match (scan.kind.is_raw(), flux) {
-                (true, Some(flux)) => crate::data::normalise(&scan, flux)?,
-                (true, None) => {
-                    return Err(crate::data::DataError::new(
-                        &scan.file,
-                        0,
-                        None,
-                        "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
-                    ));
-                }
-                (false, _) => scan,
-            };
-            match to {
-                "dsf" => crate::data::write_dsf(&scan),
-                "btdf" => crate::data::write_btdf(&scan),
-                _ => crate::data::write_table(&scan),
-            }
-        });
         let stem = f
             .file_stem()
             .map_or_else(|| "data".into(), |s| s.to_string_lossy().into_owned());
-        let dest = out.join(format!("{stem}.{ext}"));
-        match result {
-            Ok(text) => {
-                if let Err(e) = std::fs::write(&dest, text) {
-                    eprintln!("{}: cannot write: {e}", dest.display());
-                    status = 1;
-                }
-            }
+        let scan = crate::data::read(f).and_then(|scan| match (scan.kind.is_raw(), flux) {
+            (true, Some(flux)) => crate::data::normalise(&scan, flux),
+            (true, None) => Err(crate::data::DataError::new(
+                &scan.file,
+                0,
+                None,
+                "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
+            )),
+            (false, _) => Ok(scan),
+        });
+        let scan = match scan {
+            Ok(s) => s,
             Err(e) => {
                 eprintln!("{e}");
                 status = 1;
+                continue;
             }
+        };
+        let counts = scan.hemisphere_counts();
+        if counts.grazing > 0 {
+            eprintln!(
+                "{}: {} samples at theta = 90 belong to neither hemisphere and are not written",
+                scan.file, counts.grazing
+            );
+        }
+        let present: Vec<Side> = sides
+            .iter()
+            .copied()
+            .filter(|&s| scan.hemisphere(s).next().is_some())
+            .collect();
+        for &side in &present {
+            let part = scan.only(side);
+            let name = if present.len() > 1 {
+                format!(
+                    "{stem}_{}.{ext}",
+                    if side == Side::Reflection {
+                        "reflection"
+                    } else {
+                        "transmission"
+                    }
+                )
+            } else {
+                format!("{stem}.{ext}")
+            };
+            let text = match to {
+                "dsf" => crate::data::write_dsf(&part),
+                "btdf" => crate::data::write_btdf(&part),
+                _ => crate::data::write_table(&part),
+            };
+            let dest = out.join(name);
+            match text {
+                Ok(text) => {
+                    if let Err(e) = std::fs::write(&dest, text) {
+                        eprintln!("{}: cannot write: {e}", dest.display());
+                        status = 1;
+                    }
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    status = 1;
+                }
+            }
+        }
+        if present.is_empty() {
+            eprintln!("{}: no samples in the {hemisphere} hemisphere", scan.file);
+            status = 1;
         }
     }
     ExitCode::from(status)

@@ -163,6 +163,13 @@ impl Scan {
             .filter(move |s| self.side_of(s.theta) == side)
     }
 
+    /// The same scan with only the samples of one hemisphere.
+    pub fn only(&self, side: Side) -> Scan {
+        let mut out = self.clone();
+        out.samples = self.hemisphere(side).cloned().collect();
+        out
+    }
+
     /// Number of samples with a negative value (offset noise in raw data).
     pub fn negatives(&self) -> usize {
         self.samples.iter().filter(|s| s.value < 0.0).count()
