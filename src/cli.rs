@@ -87,6 +87,13 @@ enum DataCommand {
         /// neither and are left out, with a note.
         #[arg(long, default_value = "both")]
         hemisphere: String,
+        /// Resample onto a regular grid of this many degrees in θ and φ (cell means at the
+        /// cell centres); a peak narrower than two cells is reported.
+        #[arg(long, value_name = "DEG")]
+        grid: Option<f64>,
+        /// With --grid: fold φ about the plane of incidence (isotropic samples).
+        #[arg(long, requires = "grid")]
+        isotropic: bool,
         /// The folder to write into (created if need be).
         #[arg(short = 'o', long = "out")]
         out: std::path::PathBuf,
@@ -116,9 +123,22 @@ pub fn run() -> ExitCode {
             beam,
             beam_flux,
             hemisphere,
+            grid,
+            isotropic,
             out,
             files,
-        }) => data_convert_main(&to, beam.as_deref(), beam_flux, &hemisphere, &out, &files),
+        }) => {
+            let grid = grid.map(|g| (g, isotropic));
+            data_convert_main(
+                &to,
+                beam.as_deref(),
+                beam_flux,
+                &hemisphere,
+                grid,
+                &out,
+                &files,
+            )
+        }
         Command::Lint {
             host,
             format,
@@ -304,6 +324,7 @@ fn data_convert_main(
     beam: Option<&std::path::Path>,
     beam_flux: Option<f64>,
     hemisphere: &str,
+    grid: Option<(f64, bool)>,
     out: &std::path::Path,
     files: &[std::path::PathBuf],
 ) -> ExitCode {
@@ -378,7 +399,25 @@ fn data_convert_main(
             .filter(|&s| scan.hemisphere(s).next().is_some())
             .collect();
         for &side in &present {
-            let part = scan.only(side);
+            let mut part = scan.only(side);
+            if let Some((step, isotropic)) = grid {
+                match crate::data::resample(&part, step, isotropic) {
+                    Ok(r) => {
+                        if let Some(w) = r.narrow_peak {
+                            eprintln!(
+                                "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
+                                scan.file
+                            );
+                        }
+                        part = r.scan;
+                    }
+                    Err(e) => {
+                        eprintln!("{e}");
+                        status = 1;
+                        continue;
+                    }
+                }
+            }
             let name = if present.len() > 1 {
                 format!(
                     "{stem}_{}.{ext}",

@@ -17,11 +17,13 @@
 mod info;
 mod normalise;
 mod read;
+mod resample;
 mod write;
 
 pub use info::{Info, Transmittance, info, transmittance};
 pub use normalise::{beam_flux, normalise};
 pub use read::{parse, read};
+pub use resample::{Resampled, resample};
 pub use write::{write_btdf, write_dsf, write_dsf_file, write_table};
 
 use std::fmt;
