@@ -31,7 +31,7 @@ fn angle(t1: f64, p1: f64, t2: f64, p2: f64) -> f64 {
 /// the nearest sample below half its value.
 fn fwhm(samples: &[Sample]) -> Option<f64> {
     let peak = samples.iter().max_by(|a, b| a.value.total_cmp(&b.value))?;
-    if !(peak.value > 0.0) {
+    if peak.value.is_nan() || peak.value <= 0.0 {
         return None;
     }
     samples
