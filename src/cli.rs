@@ -36,6 +36,37 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Synthetic measurements from a model, as PAB-Opto DSF files (one per incidence) of the
+    /// transmission hemisphere.
+    Synth {
+        /// A transfunc .cal model (found as rcalc -f finds files), or trans, or trans-4.0.
+        #[arg(long)]
+        model: String,
+        /// The material's real arguments, comma separated (A1,A2,...).
+        #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+        params: Vec<f64>,
+        /// The .cal model's function.
+        #[arg(long, default_value = "brtd")]
+        function: String,
+        /// Angles of incidence in degrees, comma separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        thetas: Vec<f64>,
+        /// Grid step of the outgoing directions, degrees.
+        #[arg(long, default_value_t = 5.0)]
+        grid: f64,
+        /// Relative Gaussian noise on each value.
+        #[arg(long, default_value_t = 0.0)]
+        noise: f64,
+        /// Seed of the noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Solid angle of the source, sr.
+        #[arg(long, default_value_t = 1e-5)]
+        omega: f64,
+        /// The folder to write into (created if need be).
+        #[arg(short = 'o', long = "out")]
+        out: std::path::PathBuf,
+    },
     /// Measurement data (PAB-Opto goniophotometer files).
     #[command(subcommand)]
     Data(DataCommand),
@@ -117,6 +148,24 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
+        Command::Synth {
+            model,
+            params,
+            function,
+            thetas,
+            grid,
+            noise,
+            seed,
+            omega,
+            out,
+        } => synth_main(
+            &model,
+            params,
+            function,
+            thetas,
+            (grid, noise, seed, omega),
+            &out,
+        ),
         Command::Data(DataCommand::Info { json, files }) => data_info_main(json, &files),
         Command::Data(DataCommand::Convert {
             to,
@@ -455,4 +504,76 @@ fn data_convert_main(
         }
     }
     ExitCode::from(status)
+}
+
+fn synth_main(
+    model: &str,
+    params: Vec<f64>,
+    function: String,
+    thetas: Vec<f64>,
+    (grid, noise, seed, omega): (f64, f64, u64, f64),
+    out: &std::path::Path,
+) -> ExitCode {
+    use crate::model::TransVersion;
+    use crate::synth::{Plan, Source, synth};
+    let source = match model {
+        "trans" => Source::Trans(TransVersion::Head),
+        "trans-4.0" => Source::Trans(TransVersion::V40),
+        file => {
+            let raypath = std::env::var("RAYPATH").ok();
+            let Some(path) = rcalc::find_file(file, raypath.as_deref()) else {
+                eprintln!("radcal synth: cannot find file '{file}'");
+                return ExitCode::from(2);
+            };
+            let text = match std::fs::read(&path) {
+                Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+                Err(e) => {
+                    eprintln!("{}: cannot read: {e}", path.display());
+                    return ExitCode::from(2);
+                }
+            };
+            let name = path
+                .file_name()
+                .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
+            Source::Cal {
+                name,
+                text,
+                func: function,
+            }
+        }
+    };
+    let stem = model
+        .rsplit('/')
+        .next()
+        .unwrap_or(model)
+        .trim_end_matches(".cal")
+        .to_owned();
+    let plan = Plan {
+        source,
+        params,
+        thetas,
+        grid,
+        noise,
+        seed,
+        omega,
+    };
+    let scans = match synth(&plan) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("radcal synth: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("{}: cannot create: {e}", out.display());
+        return ExitCode::from(2);
+    }
+    for s in &scans {
+        let dest = out.join(format!("{stem}_{}.dsf", s.theta_in));
+        if let Err(e) = crate::data::write_dsf_file(s, &dest) {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    ExitCode::SUCCESS
 }

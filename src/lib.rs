@@ -12,10 +12,12 @@ pub mod jit;
 pub mod lexer;
 pub mod library;
 pub mod lint;
+pub mod model;
 mod optimize;
 pub mod parser;
 pub mod rcalc;
 mod resolve;
 pub mod span;
+pub mod synth;
 
 pub use calc::{Calc, ErrorMode, Fatal, Host};

@@ -1,0 +1,314 @@
+//! BTDF models as Radiance renders them: a `transfunc` `.cal` model evaluated with the ray
+//! state rtrace gives it (cal-language.md §4.4, §6.2), and the built-in `trans` (§6.4, in its
+//! current and its 4.0 normalisation).
+//!
+//! Directions are unit vectors in the sample's frame: `normal` is the sample's front normal,
+//! `light` points toward the light, `view` is the direction of the ray from the viewer into
+//! the surface (so for transmission the viewer is on the far side and `view` continues toward
+//! the light side).
+
+use crate::ast::DefKind;
+use crate::calc::{Calc, Errno, Fatal, Host};
+use crate::env::Env;
+use crate::library::{Imp, LibFn, c_int};
+
+/// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
+pub const PRELUDE: &str = include_str!("../calfiles/prelude.cal");
+
+/// One evaluation's geometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    pub normal: [f64; 3],
+    pub light: [f64; 3],
+    pub view: [f64; 3],
+    /// Solid angle of the light source (sr).
+    pub omega: f64,
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// A unit direction from PAB-Opto angles in degrees (θ from the front normal +z, φ counter-
+/// clockwise seen from the front).
+pub fn direction(theta: f64, phi: f64) -> [f64; 3] {
+    let (t, p) = (theta.to_radians(), phi.to_radians());
+    [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]
+}
+
+/// The host state of an evaluation: the ray channels and the material's real arguments.
+#[derive(Debug, Clone)]
+pub struct RayEnv {
+    pub chans: [f64; 27],
+    pub reals: Vec<f64>,
+}
+
+impl Env for RayEnv {
+    fn channel(&mut self, n: i32) -> Result<f64, Fatal> {
+        usize::try_from(n)
+            .ok()
+            .filter(|k| (1..=27).contains(k))
+            .map(|k| self.chans[k - 1])
+            .ok_or_else(|| Fatal::runtime("illegal channel number"))
+    }
+
+    fn as_any(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
+/// rtrace's `arg(n)`: the material's real argument n (`arg(0)`: how many there are).
+fn l_arg(calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
+    let n = c_int(calc.argument(1, env)? + 0.5);
+    let Some(ray) = env.as_any().downcast_mut::<RayEnv>() else {
+        return Ok(0.0);
+    };
+    #[allow(clippy::cast_precision_loss)]
+    match usize::try_from(n) {
+        Ok(0) | Err(_) => Ok(ray.reals.len() as f64),
+        Ok(k) => ray
+            .reals
+            .get(k - 1)
+            .copied()
+            .ok_or_else(|| Fatal::runtime(format!("missing real argument {k}"))),
+    }
+}
+
+/// rtrace's context for a function file: its path without `.cal`, non-name characters as `_`.
+pub fn context_of(path: &str) -> String {
+    let stem = path
+        .strip_suffix(".cal")
+        .or_else(|| path.strip_suffix(".CAL"))
+        .unwrap_or(path);
+    let mut c = String::from("`");
+    c.extend(stem.chars().map(|ch| {
+        if ch.is_ascii_alphanumeric() || "_.`".contains(ch) {
+            ch
+        } else {
+            '_'
+        }
+    }));
+    c
+}
+
+/// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.
+pub struct CalModel {
+    calc: Calc,
+    context: String,
+    func: String,
+    env: RayEnv,
+}
+
+impl std::fmt::Debug for CalModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CalModel")
+            .field("func", &self.func)
+            .field("reals", &self.env.reals)
+            .finish()
+    }
+}
+
+/// transfunc's thresholds (m_brdf.c `FTINY`).
+const FTINY: f64 = 1e-7;
+
+impl CalModel {
+    /// Loads `text` (the file `name`) after the prelude, as rtrace loads a function file.
+    pub fn new(name: &str, text: &str, func: &str, reals: Vec<f64>) -> Result<CalModel, Fatal> {
+        let mut calc = Calc::new(Host::Rtrace);
+        calc.varset("PI", DefKind::Const, std::f64::consts::PI);
+        calc.set_library(LibFn {
+            name: "arg".into(),
+            nargs: 1,
+            constant: false,
+            imp: Imp::Host(l_arg),
+        });
+        let mut env = RayEnv {
+            chans: [0.0; 27],
+            reals,
+        };
+        calc.load(Some("prelude.cal"), PRELUDE, &mut env)?;
+        calc.optimize();
+        let context = context_of(name);
+        calc.context.clone_from(&context);
+        calc.load(Some(name), text, &mut env)?;
+        calc.context.clear();
+        Ok(CalModel {
+            calc,
+            context,
+            func: func.to_owned(),
+            env,
+        })
+    }
+
+    /// The material's real arguments (A1...).
+    pub fn reals_mut(&mut self) -> &mut Vec<f64> {
+        &mut self.env.reals
+    }
+
+    /// Sets the ray state of a hit seen by a viewer on the far side (transfunc flips the
+    /// surface toward the viewer, so the normal and Rdot face it).
+    fn set_ray(&mut self, g: &Geometry) {
+        let flip = if dot(g.view, g.normal) > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        let n = g.normal.map(|c| c * flip);
+        let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
+        let c = &mut self.env.chans;
+        c[0..3].copy_from_slice(&g.view);
+        c[3..6].copy_from_slice(&n);
+        c[6..9].fill(0.0);
+        c[9] = 1.0;
+        c[10] = rdot;
+        c[11] = 1.0;
+        c[12..15].fill(0.0);
+        c[15..24].copy_from_slice(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+        c[24] = 1.0;
+        c[25..27].fill(0.0);
+        // The material sets these in the function file's context, as rtrace does.
+        self.calc.context.clone_from(&self.context);
+        for (name, v) in [("NxP", n[0]), ("NyP", n[1]), ("NzP", n[2]), ("RdotP", rdot)] {
+            self.calc.varset(name, DefKind::Var, v);
+        }
+        let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
+        let (r, gr, b) = (real(0), real(1), real(2));
+        for (name, v) in [("CrP", r), ("CgP", gr), ("CbP", b)] {
+            self.calc.varset(name, DefKind::Var, v);
+        }
+        self.calc.context.clear();
+    }
+
+    /// The value of the model's function for the light direction and source solid angle
+    /// (`brtd(lx, ly, lz, omega)`), and whether calcomp's error flag was set.
+    pub fn value(&mut self, g: &Geometry) -> Result<(f64, bool), Fatal> {
+        self.set_ray(g);
+        self.calc.advance();
+        self.calc.context.clone_from(&self.context);
+        self.calc.errno = Errno::None;
+        let args = [g.light[0], g.light[1], g.light[2], g.omega];
+        let r = self.calc.funvalue(&self.func, &args, &mut self.env);
+        self.calc.context.clear();
+        let v = r?;
+        Ok((v, self.calc.errno != Errno::None))
+    }
+
+    /// The BTDF rtrace applies for this geometry (per colour channel), m_brdf.c's transfunc
+    /// arithmetic: C·(τd/π + τs·v), τ = A5(1−A4), τs = τ·A6, v dropped at or below 1e-7 and
+    /// after a compute error.
+    pub fn btdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
+        let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
+        let color = [real(0), real(1), real(2)];
+        let (rspec, trans, tspec) = (real(3), real(4), real(5));
+        let tau = trans * (1.0 - rspec);
+        let tau_s = tau * tspec;
+        let tau_d = tau - tau_s;
+        let flip = if dot(g.view, g.normal) > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        let c = dot(g.normal.map(|x| x * flip), g.light);
+        if c.abs() <= FTINY || c > 0.0 || tau <= FTINY {
+            return Ok([0.0; 3]);
+        }
+        let mut spec = 0.0;
+        if tau_s > FTINY {
+            let (v, error) = self.value(g)?;
+            if !error && v > FTINY {
+                spec = tau_s * v;
+            }
+        }
+        Ok(color.map(|k| k * (tau_d / std::f64::consts::PI + spec)))
+    }
+}
+
+/// Which normalisation of `trans` (cal-language.md §6.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TransVersion {
+    /// Releases 4.1 and later: the lobe over sqrt(|cos θi|·cos θo).
+    Head,
+    /// Releases 3.6 to 4.0: over |cos θi|·cos θo.
+    V40,
+}
+
+/// The BTDF of Radiance's `trans` (real arguments r g b ρs roughness τ τs) for a rough
+/// surface, per colour channel: the diffuse part and the direct specular transmission lobe.
+pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 3] {
+    let color = [args[0], args[1], args[2]];
+    let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
+    let alpha2 = rough * rough;
+    let tau = trans * (1.0 - rspec);
+    let tau_s = tau * tspec;
+    let tau_d = tau - tau_s;
+    let flip = if dot(g.view, g.normal) > 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let n = g.normal.map(|x| x * flip);
+    let c = dot(n, g.light);
+    if c >= -FTINY {
+        return [0.0; 3];
+    }
+    let cos_v = (-dot(g.view, n)).max(0.001);
+    let mut spec = 0.0;
+    if alpha2 > FTINY && tau_s > FTINY {
+        let beta2 = alpha2 + g.omega / std::f64::consts::PI;
+        let lobe =
+            (-2.0 * (1.0 - dot(g.view, g.light)) / beta2).exp() / (std::f64::consts::PI * beta2);
+        if lobe > FTINY {
+            spec = tau_s
+                * lobe
+                * match version {
+                    TransVersion::Head => 1.0 / (c.abs() * cos_v).sqrt(),
+                    TransVersion::V40 => 1.0 / (c.abs() * cos_v),
+                };
+        }
+    }
+    color.map(|k| k * (tau_d / std::f64::consts::PI + spec))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn geometry(theta_in: f64, theta_out: f64, phi_out: f64) -> Geometry {
+        let light = direction(theta_in, 0.0);
+        let out = direction(theta_out, phi_out);
+        Geometry {
+            normal: [0.0, 0.0, 1.0],
+            light,
+            view: out.map(|c| -c),
+            omega: 1e-5,
+        }
+    }
+
+    #[test]
+    fn the_trans_head_cal_model_renders_as_the_built_in_trans() {
+        let text = include_str!("../calfiles/trans_head.cal");
+        let reals = vec![1.0, 1.0, 1.0, 0.0348859, 0.8385432, 0.6247525, 0.2070709];
+        let mut m = CalModel::new("trans_head.cal", text, "brtd", reals).unwrap();
+        let args = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
+        for (ti, to, po) in [
+            (0.0, 180.0, 0.0),
+            (30.0, 150.0, 180.0),
+            (30.0, 160.0, 170.0),
+            (60.0, 100.0, 90.0),
+        ] {
+            let g = geometry(ti, to, po);
+            let a = m.btdf(&g).unwrap()[0];
+            let b = trans_btdf(&args, TransVersion::Head, &g)[0];
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                "{ti} {to} {po}: {a} vs {b}"
+            );
+        }
+    }
+
+    #[test]
+    fn contexts_are_named_after_the_file() {
+        assert_eq!(context_of("lib/my-f.cal"), "`lib_my_f");
+        assert_eq!(context_of("phong.cal"), "`phong");
+    }
+}

@@ -1,0 +1,141 @@
+//! `radcal synth`: synthetic goniophotometer scans from a model, for tests and examples.
+
+use crate::calc::Fatal;
+use crate::data::{Kind, Sample, Scan};
+use crate::model::{CalModel, Geometry, TransVersion, direction, trans_btdf};
+
+/// The model to sample.
+pub enum Source {
+    /// A transfunc `.cal` model: its file name and text, and the function's name.
+    Cal {
+        name: String,
+        text: String,
+        func: String,
+    },
+    /// Radiance's built-in trans.
+    Trans(TransVersion),
+}
+
+/// What to sample and how.
+pub struct Plan {
+    pub source: Source,
+    /// The material's real arguments.
+    pub params: Vec<f64>,
+    /// Angles of incidence, degrees.
+    pub thetas: Vec<f64>,
+    /// Grid step of the outgoing directions, degrees.
+    pub grid: f64,
+    /// Relative Gaussian noise on each value (0: none).
+    pub noise: f64,
+    pub seed: u64,
+    /// Solid angle of the source, sr.
+    pub omega: f64,
+}
+
+/// splitmix64, for reproducible noise.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        #[allow(clippy::cast_precision_loss)]
+        let u = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
+        u
+    }
+
+    /// A standard normal deviate (Box-Muller).
+    fn gauss(&mut self) -> f64 {
+        let u = self.next().max(f64::MIN_POSITIVE);
+        let v = self.next();
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+}
+
+/// One DSF scan of the transmission hemisphere per angle of incidence.
+pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
+    if !(plan.grid > 0.0 && plan.grid <= 90.0) {
+        return Err(Fatal::runtime(format!(
+            "--grid {}: it must be in (0, 90] degrees",
+            plan.grid
+        )));
+    }
+    let mut cal = match &plan.source {
+        Source::Cal { name, text, func } => {
+            Some(CalModel::new(name, text, func, plan.params.clone())?)
+        }
+        Source::Trans(_) => {
+            if plan.params.len() != 7 {
+                return Err(Fatal::runtime(format!(
+                    "trans takes 7 real arguments, not {}",
+                    plan.params.len()
+                )));
+            }
+            None
+        }
+    };
+    let mut rng = Rng(plan.seed);
+    let mut scans = Vec::new();
+    for &ti in &plan.thetas {
+        if !(0.0..90.0).contains(&ti) {
+            return Err(Fatal::runtime(format!(
+                "angle of incidence {ti}: it must be in [0, 90)"
+            )));
+        }
+        let light = direction(ti, 0.0);
+        let mut samples = Vec::new();
+        let mut to = 90.0 + plan.grid / 2.0;
+        while to <= 180.0 {
+            let mut po = 0.0;
+            while po < 360.0 {
+                let out = direction(to, po);
+                let g = Geometry {
+                    normal: [0.0, 0.0, 1.0],
+                    light,
+                    view: out.map(|c| -c),
+                    omega: plan.omega,
+                };
+                let btdf = match (&plan.source, cal.as_mut()) {
+                    (Source::Trans(v), _) => {
+                        let args: [f64; 7] = plan.params[..7].try_into().unwrap_or([0.0; 7]);
+                        trans_btdf(&args, *v, &g)
+                    }
+                    (_, Some(m)) => m.btdf(&g)?,
+                    (_, None) => [0.0; 3],
+                };
+                let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;
+                let mut dsf = grey * to.to_radians().cos().abs();
+                if plan.noise > 0.0 {
+                    dsf *= 1.0 + plan.noise * rng.gauss();
+                }
+                samples.push(Sample {
+                    theta: to,
+                    phi: po,
+                    value: dsf,
+                    line: 0,
+                });
+                po += plan.grid;
+            }
+            to += plan.grid;
+        }
+        let name = match &plan.source {
+            Source::Cal { name, .. } => name.clone(),
+            Source::Trans(TransVersion::Head) => "trans".into(),
+            Source::Trans(TransVersion::V40) => "trans-4.0".into(),
+        };
+        let params: Vec<String> = plan.params.iter().map(f64::to_string).collect();
+        scans.push(Scan {
+            file: format!("{name} at {ti}"),
+            kind: Kind::Dsf,
+            theta_in: ti,
+            phi_in: 0.0,
+            up_phi: 0.0,
+            sample_name: Some(format!("radcal synth {name} {}", params.join(" "))),
+            metadata: Vec::new(),
+            samples,
+        });
+    }
+    Ok(scans)
+}
