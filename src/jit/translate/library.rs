@@ -1,0 +1,161 @@
+//! Library calls in generated code: the core functions of calfunc.c, with the error-flag
+//! protocol of `libfunc` and the comparisons of the error mode.
+
+use super::{T, Unsupported};
+use crate::ir::{List, VarId};
+use crate::jit::{Die, Warn};
+use crate::library::Core;
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{InstBuilder, Value, types};
+
+impl T<'_, '_> {
+    /// Argument `k` (1-based) of a library call, or a fatal "too few arguments".
+    fn lib_arg(&mut self, args: List, k: usize, name: VarId) -> Result<Value, Unsupported> {
+        match self.calc.module.item(args, k - 1) {
+            Some(e) => self.expr(e),
+            None => Ok(self.die(Die::TooFewArguments, name.0)),
+        }
+    }
+
+    pub(super) fn core(&mut self, c: Core, v: VarId, args: List) -> Result<Value, Unsupported> {
+        self.store_errno(0);
+        let d = match c {
+            Core::If => {
+                let cond = self.lib_arg(args, 1, v)?;
+                let zero = self.b.ins().f64const(0.0);
+                let yes = self.b.ins().fcmp(FloatCC::GreaterThan, cond, zero);
+                self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?
+            }
+            Core::Select => self.select(v, args)?,
+            Core::Min | Core::Max => self.min_max(c == Core::Max, v, args)?,
+            Core::Atan2 => {
+                let x = self.lib_arg(args, 2, v)?;
+                let y = self.lib_arg(args, 1, v)?;
+                self.call1(if self.ieee { "ieee_atan2" } else { "atan2" }, &[y, x])
+            }
+            _ => {
+                let x = self.lib_arg(args, 1, v)?;
+                self.unary(c, x)
+            }
+        };
+        self.flag_result(d, Warn::LibError, v.0)
+    }
+
+    fn unary(&mut self, c: Core, x: Value) -> Value {
+        let name = match c {
+            Core::Floor if !self.ieee => return self.b.ins().floor(x),
+            Core::Ceil if !self.ieee => return self.b.ins().ceil(x),
+            Core::Sqrt => return self.b.ins().sqrt(x),
+            Core::Floor => "radcal_fast_floor",
+            Core::Ceil => "radcal_fast_ceil",
+            Core::Rand => "radcal_rand",
+            Core::Sin => "sin",
+            Core::Cos => "cos",
+            Core::Tan => "tan",
+            Core::Asin if self.ieee => "ieee_asin",
+            Core::Asin => "asin",
+            Core::Acos if self.ieee => "ieee_acos",
+            Core::Acos => "acos",
+            Core::Atan => "atan",
+            Core::Exp if self.ieee => "ieee_exp",
+            Core::Exp => "exp",
+            Core::Log if self.ieee => "ieee_log",
+            Core::Log => "log",
+            Core::Log10 if self.ieee => "ieee_log10",
+            _ => "log10",
+        };
+        self.call1(name, &[x])
+    }
+
+    /// C's `(int)x` as x86-64 converts it: NaN and out-of-range values give `INT_MIN`.
+    fn c_int(&mut self, x: Value) -> Value {
+        let lo = self.b.ins().f64const(-2_147_483_649.0);
+        let hi = self.b.ins().f64const(2_147_483_648.0);
+        let above = self.b.ins().fcmp(FloatCC::GreaterThan, x, lo);
+        let below = self.b.ins().fcmp(FloatCC::LessThan, x, hi);
+        let inside = self.b.ins().band(above, below);
+        let n = self.b.ins().fcvt_to_sint_sat(types::I32, x);
+        let min = self.b.ins().iconst(types::I32, i64::from(i32::MIN));
+        self.b.ins().select(inside, n, min)
+    }
+
+    fn select(&mut self, v: VarId, args: List) -> Result<Value, Unsupported> {
+        let narg = i64::from(args.len);
+        let a1 = self.lib_arg(args, 1, v)?;
+        let half = self.b.ins().f64const(0.5);
+        let s = self.b.ins().fadd(a1, half);
+        let n = self.c_int(s);
+        let mhalf = self.b.ins().f64const(-0.5);
+        let below = if self.ieee {
+            let ge = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, a1, mhalf);
+            self.b.ins().bxor_imm_s(ge, 1)
+        } else {
+            self.b.ins().fcmp(FloatCC::LessThan, a1, mhalf)
+        };
+        let over = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, n, narg);
+        let bad = self.b.ins().bor(below, over);
+        self.branch(
+            bad,
+            |t| {
+                t.store_errno(1);
+                Ok(t.b.ins().f64const(0.0))
+            },
+            |t| {
+                let count = t.b.ins().icmp_imm_s(IntCC::Equal, n, 0);
+                #[allow(clippy::cast_precision_loss)]
+                let nm1 = (narg - 1) as f64;
+                t.branch(
+                    count,
+                    |t| Ok(t.b.ins().f64const(nm1)),
+                    |t| t.select_arg(v, args, n, 1),
+                )
+            },
+        )
+    }
+
+    /// Argument `n + 1` of a select, for `n` known at run time to be in `from..narg` or
+    /// negative (a fatal "Bad call to argument!").
+    fn select_arg(
+        &mut self,
+        v: VarId,
+        args: List,
+        n: Value,
+        from: i64,
+    ) -> Result<Value, Unsupported> {
+        if from >= i64::from(args.len) {
+            return Ok(self.die(Die::BadArgument, v.0));
+        }
+        let is = self.b.ins().icmp_imm_s(IntCC::Equal, n, from);
+        let k = usize::try_from(from).unwrap_or(0) + 1;
+        self.branch(
+            is,
+            |t| t.lib_arg(args, k, v),
+            |t| t.select_arg(v, args, n, from + 1),
+        )
+    }
+
+    fn min_max(&mut self, max: bool, v: VarId, args: List) -> Result<Value, Unsupported> {
+        let mut best = self.lib_arg(args, 1, v)?;
+        for k in (2..=args.len as usize).rev() {
+            let x = self.lib_arg(args, k, v)?;
+            // Source: `if (best < x) best = x`; fast-math: maxsd/minsd keep x on NaN.
+            let take = match (max, self.ieee) {
+                (true, false) => self.b.ins().fcmp(FloatCC::LessThan, best, x),
+                (false, false) => self.b.ins().fcmp(FloatCC::GreaterThan, best, x),
+                (true, true) => {
+                    let keep = self.b.ins().fcmp(FloatCC::GreaterThan, best, x);
+                    self.b.ins().bxor_imm_s(keep, 1)
+                }
+                (false, true) => {
+                    let keep = self.b.ins().fcmp(FloatCC::LessThan, best, x);
+                    self.b.ins().bxor_imm_s(keep, 1)
+                }
+            };
+            best = self.b.ins().select(take, x, best);
+        }
+        Ok(best)
+    }
+}
