@@ -7,6 +7,8 @@ pub mod data;
 pub mod diag;
 pub mod env;
 mod eval;
+pub mod fit;
+mod fitcli;
 pub mod ir;
 pub mod jit;
 pub mod lexer;

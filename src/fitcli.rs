@@ -1,0 +1,278 @@
+//! `radcal fit`: reading the data, setting up the model, writing the material and reports.
+//! (Part of the command line: it prints and picks the exit status.)
+
+use crate::fit::{self, Model, Outcome, Setup};
+use crate::model::{CalModel, TransVersion};
+use std::fmt::Write as _;
+use std::process::ExitCode;
+
+/// The command's arguments.
+pub struct Request {
+    pub model: String,
+    pub data: Vec<std::path::PathBuf>,
+    pub params: Vec<f64>,
+    pub free: Vec<String>,
+    pub fix: Vec<String>,
+    pub objective: String,
+    pub function: String,
+    pub omega: f64,
+    pub out: std::path::PathBuf,
+}
+
+/// `An` as an index (0-based).
+fn index(name: &str) -> Option<usize> {
+    name.trim()
+        .strip_prefix('A')?
+        .parse::<usize>()
+        .ok()
+        .filter(|&k| k >= 1)
+        .map(|k| k - 1)
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("radcal fit: {msg}");
+    ExitCode::FAILURE
+}
+
+pub fn run(r: &Request) -> ExitCode {
+    if r.objective != "seed" {
+        return fail(format!(
+            "--objective {}: only seed is available so far",
+            r.objective
+        ));
+    }
+    let (mut model, cal) = match r.model.as_str() {
+        "trans" => (Model::Trans(TransVersion::Head), None),
+        "trans-4.0" => (Model::Trans(TransVersion::V40), None),
+        file => {
+            let raypath = std::env::var("RAYPATH").ok();
+            let Some(path) = crate::rcalc::find_file(file, raypath.as_deref()) else {
+                return fail(format!("cannot find file '{file}'"));
+            };
+            let text = match std::fs::read(&path) {
+                Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+                Err(e) => return fail(format!("{}: {e}", path.display())),
+            };
+            let name = path
+                .file_name()
+                .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
+            match CalModel::new(&name, &text, &r.function, r.params.clone()) {
+                Ok(m) => (Model::Cal(Box::new(m)), Some((name, text))),
+                Err(e) => return fail(e),
+            }
+        }
+    };
+    let mut start = r.params.clone();
+    if start.is_empty() {
+        if cal.is_some() {
+            return fail("a .cal model needs --params with the starting real arguments A1,A2,...");
+        }
+        start = vec![1.0, 1.0, 1.0, 0.05, 0.1, 0.8, 0.5];
+    }
+    let n = start.len();
+    let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
+    if !r.free.is_empty() {
+        free = vec![false; n];
+        for f in &r.free {
+            match index(f).filter(|&i| i < n) {
+                Some(i) => free[i] = true,
+                None => return fail(format!("--free {f}: not one of A1..A{n}")),
+            }
+        }
+    }
+    for f in &r.fix {
+        let Some((k, v)) = f.split_once('=') else {
+            return fail(format!("--fix {f}: expected An=value"));
+        };
+        let (Some(i), Ok(v)) = (index(k).filter(|&i| i < n), v.trim().parse::<f64>()) else {
+            return fail(format!("--fix {f}: expected An=value with n in 1..{n}"));
+        };
+        start[i] = v;
+        free[i] = false;
+    }
+    let trans_like = cal.is_none();
+    // Colours and fractions lie in [0, 1] (trans's roughness too, above 0); a .cal model's
+    // own arguments (A7 on) only need to stay positive.
+    let lower: Vec<f64> = (0..n)
+        .map(|i| if trans_like && i == 4 { 1e-3 } else { 0.0 })
+        .collect();
+    let upper: Vec<f64> = (0..n)
+        .map(|i| {
+            if i < 6 || (trans_like && i == 6) {
+                1.0
+            } else {
+                1e6
+            }
+        })
+        .collect();
+    let mut scans = Vec::new();
+    for f in &r.data {
+        match crate::data::read(f) {
+            Ok(s) => scans.push(s),
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    let pts = match fit::points(&scans) {
+        Ok(p) => p,
+        Err(e) => return fail(e),
+    };
+    let setup = Setup {
+        start,
+        free,
+        lower,
+        upper,
+        omega: r.omega,
+        max_iterations: 200,
+    };
+    let started = std::time::Instant::now();
+    let outcome = match fit::fit(&mut model, &pts, &setup) {
+        Ok(o) => o,
+        Err(e) => return fail(e),
+    };
+    let seconds = started.elapsed().as_secs_f64();
+    if let Err(e) = write_outputs(r, &outcome, cal.as_ref(), seconds) {
+        return fail(e);
+    }
+    print!("{}", report_text(r, &outcome, seconds));
+    ExitCode::SUCCESS
+}
+
+fn material(r: &Request, o: &Outcome, cal: Option<&(String, String)>) -> String {
+    let values: Vec<String> = o.params.iter().map(|p| format!("{}", p.value)).collect();
+    let name = match cal {
+        Some((file, _)) => file.trim_end_matches(".cal").to_owned(),
+        None => r.model.replace(['-', '.'], "_"),
+    };
+    match cal {
+        Some((file, _)) => format!(
+            "# fitted by radcal fit (objective {}, RMS per point {})\nvoid transfunc {name}\n2 {} {file}\n0\n{} {}\n",
+            r.objective,
+            o.rms_per_point,
+            r.function,
+            values.len(),
+            values.join(" ")
+        ),
+        None => format!(
+            "# fitted by radcal fit (model {}, objective {}, RMS per point {})\nvoid trans {name}\n0\n0\n7 {}\n",
+            r.model,
+            r.objective,
+            o.rms_per_point,
+            values.join(" ")
+        ),
+    }
+}
+
+fn json_num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        "null".into()
+    }
+}
+
+fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
+    let mut s = String::from("{\n");
+    let _ = writeln!(s, "  \"model\": {:?},", r.model);
+    let _ = writeln!(s, "  \"objective\": {:?},", r.objective);
+    let _ = writeln!(s, "  \"rms_per_point\": {},", json_num(o.rms_per_point));
+    let _ = writeln!(s, "  \"points\": {},", o.points);
+    let _ = writeln!(s, "  \"iterations\": {},", o.iterations);
+    let _ = writeln!(s, "  \"seconds\": {},", json_num(seconds));
+    s.push_str("  \"parameters\": {\n");
+    let params: Vec<String> = o
+        .params
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let se = p.stderr.map_or_else(|| "null".to_owned(), json_num);
+            format!(
+                "    \"A{}\": {{\"value\": {}, \"stderr\": {se}, \"free\": {}}}",
+                i + 1,
+                json_num(p.value),
+                p.free
+            )
+        })
+        .collect();
+    s.push_str(&params.join(",\n"));
+    s.push_str("\n  },\n  \"per_incidence\": [\n");
+    let inc: Vec<String> = o
+        .per_incidence
+        .iter()
+        .map(|(t, n, rms)| {
+            format!(
+                "    {{\"theta_in\": {}, \"points\": {n}, \"rms\": {}}}",
+                json_num(*t),
+                json_num(*rms)
+            )
+        })
+        .collect();
+    s.push_str(&inc.join(",\n"));
+    s.push_str("\n  ],\n  \"correlations\": [\n");
+    let cor: Vec<String> = o
+        .correlations
+        .iter()
+        .map(|(a, b, c)| {
+            format!(
+                "    {{\"a\": \"A{}\", \"b\": \"A{}\", \"r\": {}}}",
+                a + 1,
+                b + 1,
+                json_num(*c)
+            )
+        })
+        .collect();
+    s.push_str(&cor.join(",\n"));
+    s.push_str("\n  ],\n  \"unidentified\": [");
+    let un: Vec<String> = o.unidentified.iter().map(|u| format!("{u:?}")).collect();
+    s.push_str(&un.join(", "));
+    s.push_str("]\n}\n");
+    s
+}
+
+fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "model {}, objective {} (sum of ((data - model) cos theta_in)^2)",
+        r.model, r.objective
+    );
+    let _ = writeln!(
+        s,
+        "{} points, {} iterations, {seconds:.2} s",
+        o.points, o.iterations
+    );
+    let _ = writeln!(s, "RMS per point: {:.6}", o.rms_per_point);
+    for (i, p) in o.params.iter().enumerate() {
+        let se = p
+            .stderr
+            .map_or_else(String::new, |e| format!(" +- {e:.3e}"));
+        let what = if p.free { "free" } else { "fixed" };
+        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, p.value);
+    }
+    for (t, n, rms) in &o.per_incidence {
+        let _ = writeln!(s, "  theta_in {t:>5}: {n} points, RMS {rms:.6}");
+    }
+    for u in &o.unidentified {
+        let _ = writeln!(s, "note: {u}");
+    }
+    s
+}
+
+fn write_outputs(
+    r: &Request,
+    o: &Outcome,
+    cal: Option<&(String, String)>,
+    seconds: f64,
+) -> Result<(), String> {
+    let err = |e: std::io::Error| format!("{}: {e}", r.out.display());
+    std::fs::create_dir_all(&r.out).map_err(err)?;
+    std::fs::write(r.out.join("material.rad"), material(r, o, cal)).map_err(err)?;
+    std::fs::write(r.out.join("report.json"), report_json(r, o, seconds)).map_err(err)?;
+    std::fs::write(r.out.join("report.txt"), report_text(r, o, seconds)).map_err(err)?;
+    if let Some((file, text)) = cal {
+        std::fs::write(r.out.join(file), text).map_err(err)?;
+    }
+    Ok(())
+}

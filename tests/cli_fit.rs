@@ -1,0 +1,122 @@
+//! `radcal fit` end to end: synthetic data from the "new" model, the fit recovers the
+//! parameters that made it, and writes a material, the reports and the model beside them.
+
+use std::process::Command;
+
+fn radcal(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_radcal"))
+        .args(args)
+        .output()
+        .expect("radcal runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn fit_recovers_the_new_model_and_writes_a_material() {
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit");
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (data, out) = (tmp.join("data"), tmp.join("out"));
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/newTrans_brtd.cal");
+    let truth = [0.82, 0.656, 0.2];
+    let params = format!("1,1,1,0.03,{},{},{}", truth[0], truth[1], truth[2]);
+    let (code, _, err) = radcal(&[
+        "synth",
+        "--model",
+        model,
+        "--params",
+        &params,
+        "--thetas",
+        "0,30,60",
+        "--grid",
+        "6",
+        "--noise",
+        "0.03",
+        "--seed",
+        "5",
+        "-o",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let mut files: Vec<String> = std::fs::read_dir(&data)
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .collect();
+    files.sort();
+    let mut args = vec![
+        "fit",
+        "--model",
+        model,
+        "--params",
+        "1,1,1,0.03,0.6,0.5,0.3",
+        "--free",
+        "A5,A6,A7",
+        "--data",
+    ];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, stdout, err) = radcal(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("RMS per point"), "{stdout}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for key in [
+        "\"model\"",
+        "\"objective\"",
+        "\"rms_per_point\"",
+        "\"parameters\"",
+        "\"per_incidence\"",
+        "\"A7\"",
+    ] {
+        assert!(json.contains(key), "{key} missing from {json}");
+    }
+    // Each free parameter within 1% of the value the data were made with.
+    for (k, want) in ["A5", "A6", "A7"].iter().zip(truth) {
+        let key = format!("\"{k}\": {{\"value\": ");
+        let at = json.find(&key).unwrap() + key.len();
+        let got: f64 = json[at..].split(',').next().unwrap().parse().unwrap();
+        assert!(((got - want) / want).abs() < 0.01, "{k}: {got} vs {want}");
+    }
+    let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    assert!(
+        material
+            .contains("void transfunc newTrans_brtd\n2 brtd newTrans_brtd.cal\n0\n7 1 1 1 0.03 "),
+        "{material}"
+    );
+    assert!(out.join("newTrans_brtd.cal").exists());
+    assert!(
+        std::fs::read_to_string(out.join("report.txt"))
+            .unwrap()
+            .contains("theta_in")
+    );
+}
+
+#[test]
+fn fit_refuses_bad_requests_with_a_message() {
+    let (code, _, err) = radcal(&[
+        "fit",
+        "--model",
+        "nosuch.cal",
+        "--data",
+        "x.dsf",
+        "--out",
+        "/tmp/never",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot find file 'nosuch.cal'"), "{err}");
+    let (code, _, err) = radcal(&[
+        "fit",
+        "--model",
+        "trans",
+        "--data",
+        "x.dsf",
+        "--free",
+        "A9",
+        "--out",
+        "/tmp/never",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--free A9"), "{err}");
+}
