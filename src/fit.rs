@@ -308,15 +308,9 @@ mod tests {
             max_iterations: 100,
         };
         let out = fit(&mut Model::Trans(TransVersion::Head), &pts, &setup).unwrap();
-        for i in 4..7 {
-            let rel = (out.params[i].value - truth[i]).abs() / truth[i];
-            assert!(
-                rel < 1e-4,
-                "A{}: {} vs {}",
-                i + 1,
-                out.params[i].value,
-                truth[i]
-            );
+        for (i, (p, t)) in out.params.iter().zip(&truth).enumerate().skip(4) {
+            let rel = (p.value - t).abs() / t;
+            assert!(rel < 1e-4, "A{}: {} vs {t}", i + 1, p.value);
         }
         assert!(out.rms_per_point < 1e-6);
     }
