@@ -107,8 +107,8 @@ pub fn run(r: &Request) -> ExitCode {
         .collect();
     let mut scans = Vec::new();
     for f in &r.data {
-        match crate::data::read(f) {
-            Ok(s) => scans.push(s),
+        match crate::data::read_any(f) {
+            Ok(s) => scans.extend(s),
             Err(e) => {
                 eprintln!("{e}");
                 return ExitCode::FAILURE;

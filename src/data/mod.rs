@@ -18,12 +18,14 @@ mod info;
 mod normalise;
 mod read;
 mod resample;
+mod table;
 mod write;
 
 pub use info::{Info, Transmittance, info, transmittance};
 pub use normalise::{beam_flux, normalise};
 pub use read::{parse, read};
 pub use resample::{Resampled, resample};
+pub use table::{is_table, parse_table, read_any};
 pub use write::{write_btdf, write_dsf, write_dsf_file, write_table};
 
 use std::fmt;

@@ -1,0 +1,141 @@
+//! The plain table format: one sample per line, `θi φi θo φo BSDF` in degrees and 1/sr,
+//! separated by blanks or commas; `#` lines are comments. A table may hold several incidences.
+
+use super::{DataError, Kind, Sample, Scan};
+
+/// Whether a text looks like a table rather than a PAB-Opto file: no `#format` header and a
+/// first data line of five numbers.
+pub fn is_table(text: &str) -> bool {
+    if text
+        .lines()
+        .any(|l| l.trim_start().to_ascii_lowercase().starts_with("#format"))
+    {
+        return false;
+    }
+    text.lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'))
+        .is_some_and(|l| fields(l).len() == 5 && fields(l).iter().all(|f| f.parse::<f64>().is_ok()))
+}
+
+fn fields(line: &str) -> Vec<&str> {
+    line.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|f| !f.is_empty())
+        .collect()
+}
+
+/// Reads a table into one scan per incidence, in order of first appearance.
+pub fn parse_table(text: &str, file: &str) -> Result<Vec<Scan>, DataError> {
+    let mut scans: Vec<Scan> = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = raw.trim_end_matches('\r').trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f = fields(line);
+        if f.len() != 5 {
+            return Err(DataError::new(
+                file,
+                k + 1,
+                None,
+                format!(
+                    "expected 5 values (theta_in phi_in theta_out phi_out BSDF), found {}",
+                    f.len()
+                ),
+            ));
+        }
+        let mut v = [0.0; 5];
+        for (i, s) in f.iter().enumerate() {
+            let col = raw.find(s).map(|c| c + 1);
+            v[i] = s
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    DataError::new(file, k + 1, col, format!("`{s}` is not a number"))
+                })?;
+        }
+        for (i, (lo, hi)) in [(0.0, 180.0), (-360.0, 360.0), (0.0, 180.0), (-360.0, 360.0)]
+            .iter()
+            .enumerate()
+        {
+            if !(lo..=hi).contains(&&v[i]) {
+                return Err(DataError::new(
+                    file,
+                    k + 1,
+                    None,
+                    format!("angle {} out of range [{lo}, {hi}]", v[i]),
+                ));
+            }
+        }
+        let sample = Sample {
+            theta: v[2],
+            phi: v[3],
+            value: v[4],
+            line: k + 1,
+        };
+        match scans
+            .iter_mut()
+            .find(|s| s.theta_in == v[0] && s.phi_in == v[1])
+        {
+            Some(s) => s.samples.push(sample),
+            None => scans.push(Scan {
+                file: file.to_owned(),
+                kind: Kind::Bsdf,
+                theta_in: v[0],
+                phi_in: v[1],
+                up_phi: 0.0,
+                sample_name: None,
+                metadata: Vec::new(),
+                samples: vec![sample],
+            }),
+        }
+    }
+    if scans.is_empty() {
+        return Err(DataError::new(file, 0, None, "no samples in the table"));
+    }
+    Ok(scans)
+}
+
+/// Reads a PAB-Opto file (one scan) or a table (one scan per incidence).
+pub fn read_any(path: impl AsRef<std::path::Path>) -> Result<Vec<Scan>, DataError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path)
+        .map_err(|e| DataError::new(&name, 0, None, format!("cannot read: {e}")))?;
+    let text = String::from_utf8_lossy(&bytes);
+    if is_table(&text) {
+        parse_table(&text, &name)
+    } else {
+        super::parse(&text, &name).map(|s| vec![s])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_group_by_incidence_and_round_trip_with_the_writer() {
+        let text = "# theta_in phi_in theta_out phi_out BSDF\n0 0 180 0 0.5\n0,0,170,90,0.25\n30 0 150 0 2\n";
+        assert!(is_table(text));
+        let scans = parse_table(text, "t.txt").unwrap();
+        assert_eq!(scans.len(), 2);
+        assert_eq!(scans[0].samples.len(), 2);
+        let written = super::super::write_table(&scans[1]).unwrap();
+        let back = parse_table(&written, "w").unwrap();
+        assert_eq!(back[0].samples[0].value.to_bits(), 2.0f64.to_bits());
+        assert!(
+            parse_table("0 0 180 0\n", "bad")
+                .unwrap_err()
+                .to_string()
+                .contains("bad:1")
+        );
+        assert!(
+            parse_table("0 0 180 x 1\n", "bad")
+                .unwrap_err()
+                .to_string()
+                .contains("bad:1:9")
+        );
+    }
+}
