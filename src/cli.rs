@@ -40,35 +40,7 @@ enum Command {
     ///
     /// Writes DIR/material.rad, DIR/report.txt, DIR/report.json and, for a .cal model, a
     /// copy of the .cal file that material.rad names.
-    Fit {
-        /// trans, trans-4.0, or a transfunc .cal model.
-        #[arg(long)]
-        model: String,
-        /// PAB-Opto files (DSF, BSDF or BTDF), one or more incidences.
-        #[arg(long, num_args = 1.., required = true)]
-        data: Vec<std::path::PathBuf>,
-        /// Starting values of the real arguments A1,A2,... (trans: 1,1,1,0.05,0.1,0.8,0.5).
-        #[arg(long, value_delimiter = ',')]
-        params: Vec<f64>,
-        /// The free arguments (default: A5,A6,A7 and any beyond; A4 only with reflection data).
-        #[arg(long, value_delimiter = ',')]
-        free: Vec<String>,
-        /// Arguments held at a value, as A1=1,A2=1.
-        #[arg(long, value_delimiter = ',')]
-        fix: Vec<String>,
-        /// The objective: seed (Σ((data − model)·cos θi)²).
-        #[arg(long, default_value = "seed")]
-        objective: String,
-        /// The .cal model's function.
-        #[arg(long, default_value = "brtd")]
-        function: String,
-        /// Solid angle of the measuring source, sr.
-        #[arg(long, default_value_t = 1e-5)]
-        omega: f64,
-        /// The folder to write into.
-        #[arg(long)]
-        out: std::path::PathBuf,
-    },
+    Fit(crate::fitcli::Request),
     /// Synthetic measurements from a model, as PAB-Opto DSF files (one per incidence) of the
     /// transmission hemisphere.
     Synth {
@@ -181,27 +153,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
-        Command::Fit {
-            model,
-            data,
-            params,
-            free,
-            fix,
-            objective,
-            function,
-            omega,
-            out,
-        } => crate::fitcli::run(&crate::fitcli::Request {
-            model,
-            data,
-            params,
-            free,
-            fix,
-            objective,
-            function,
-            omega,
-            out,
-        }),
+        Command::Fit(request) => crate::fitcli::run(&request),
         Command::Synth {
             model,
             params,

@@ -7,15 +7,34 @@ use std::fmt::Write as _;
 use std::process::ExitCode;
 
 /// The command's arguments.
+#[derive(clap::Args, Debug)]
 pub struct Request {
+    /// trans, trans-4.0, or a transfunc .cal model.
+    #[arg(long)]
     pub model: String,
+    /// PAB-Opto files (DSF, BSDF or BTDF), one or more incidences.
+    #[arg(long, num_args = 1.., required = true)]
     pub data: Vec<std::path::PathBuf>,
+    /// Starting values of the real arguments A1,A2,... (trans: 1,1,1,0.05,0.1,0.8,0.5).
+    #[arg(long, value_delimiter = ',')]
     pub params: Vec<f64>,
+    /// The free arguments (default: A5,A6,A7 and any beyond; A4 only with reflection data).
+    #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
+    /// Arguments held at a value, as A1=1,A2=1.
+    #[arg(long, value_delimiter = ',')]
     pub fix: Vec<String>,
+    /// The objective: seed (Σ((data − model)·cos θi)²).
+    #[arg(long, default_value = "seed")]
     pub objective: String,
+    /// The .cal model's function.
+    #[arg(long, default_value = "brtd")]
     pub function: String,
+    /// Solid angle of the measuring source, sr.
+    #[arg(long, default_value_t = 1e-5)]
     pub omega: f64,
+    /// The folder to write into.
+    #[arg(long)]
     pub out: std::path::PathBuf,
 }
 

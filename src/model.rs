@@ -29,6 +29,16 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// The normal turned toward the viewer, as materials that flip see it.
+fn facing(g: &Geometry) -> [f64; 3] {
+    let flip = if dot(g.view, g.normal) > 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    g.normal.map(|c| c * flip)
+}
+
 /// A unit direction from PAB-Opto angles in degrees (θ from the front normal +z, φ counter-
 /// clockwise seen from the front).
 pub fn direction(theta: f64, phi: f64) -> [f64; 3] {
@@ -148,12 +158,7 @@ impl CalModel {
     /// Sets the ray state of a hit seen by a viewer on the far side (transfunc flips the
     /// surface toward the viewer, so the normal and Rdot face it).
     fn set_ray(&mut self, g: &Geometry) {
-        let flip = if dot(g.view, g.normal) > 0.0 {
-            -1.0
-        } else {
-            1.0
-        };
-        let n = g.normal.map(|c| c * flip);
+        let n = facing(g);
         let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
         let c = &mut self.env.chans;
         c[0..3].copy_from_slice(&g.view);
@@ -203,12 +208,7 @@ impl CalModel {
         let tau = trans * (1.0 - rspec);
         let tau_s = tau * tspec;
         let tau_d = tau - tau_s;
-        let flip = if dot(g.view, g.normal) > 0.0 {
-            -1.0
-        } else {
-            1.0
-        };
-        let c = dot(g.normal.map(|x| x * flip), g.light);
+        let c = dot(facing(g), g.light);
         if c.abs() <= FTINY || c > 0.0 || tau <= FTINY {
             return Ok([0.0; 3]);
         }
@@ -241,12 +241,7 @@ pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64;
     let tau = trans * (1.0 - rspec);
     let tau_s = tau * tspec;
     let tau_d = tau - tau_s;
-    let flip = if dot(g.view, g.normal) > 0.0 {
-        -1.0
-    } else {
-        1.0
-    };
-    let n = g.normal.map(|x| x * flip);
+    let n = facing(g);
     let c = dot(n, g.light);
     if c >= -FTINY {
         return [0.0; 3];
