@@ -86,6 +86,7 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
         "{material}"
     );
     assert!(out.join("newTrans_brtd.cal").exists());
+    insta::assert_snapshot!("new_model_material", material);
     assert!(
         std::fs::read_to_string(out.join("report.txt"))
             .unwrap()
@@ -119,4 +120,56 @@ fn fit_refuses_bad_requests_with_a_message() {
     ]);
     assert_eq!(code, 1);
     assert!(err.contains("--free A9"), "{err}");
+}
+
+#[test]
+fn fit_writes_a_trans_material() {
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit-trans");
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (data, out) = (tmp.join("data"), tmp.join("out"));
+    let params = "1,1,1,0.0348859,0.2070709,0.8385432,0.6247525";
+    let (code, _, err) = radcal(&[
+        "synth",
+        "--model",
+        "trans",
+        "--params",
+        params,
+        "--thetas",
+        "0,30",
+        "--grid",
+        "6",
+        "-o",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let mut files: Vec<String> = std::fs::read_dir(&data)
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .collect();
+    files.sort();
+    let mut args = vec!["fit", "--model", "trans", "--fix", "A4=0.0348859", "--data"];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, _, err) = radcal(&args);
+    assert_eq!(code, 0, "{err}");
+    let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    // Noise-free data: the fit lands on the values that made them.
+    let reals: Vec<f64> = material
+        .lines()
+        .last()
+        .unwrap()
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    for (got, want) in reals
+        .iter()
+        .zip([1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525])
+    {
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+    }
+    insta::assert_snapshot!(
+        "trans_material",
+        material.lines().skip(1).collect::<Vec<_>>()[..3].join("\n")
+    );
 }
