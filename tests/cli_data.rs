@@ -1,18 +1,8 @@
 //! `radcal data` from the command line: conversions, the hemisphere split, exit statuses.
 
-use std::process::Command;
+mod support;
 
-fn radcal(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_radcal"))
-        .args(args)
-        .output()
-        .expect("radcal runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use support::radcal;
 
 fn fixture(name: &str) -> String {
     format!("{}/tests/fixtures/data/{name}", env!("CARGO_MANIFEST_DIR"))

@@ -1,19 +1,9 @@
 //! `radcal fit` end to end: synthetic data from the "new" model, the fit recovers the
 //! parameters that made it, and writes a material, the reports and the model beside them.
 
-use std::process::Command;
+mod support;
 
-fn radcal(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_radcal"))
-        .args(args)
-        .output()
-        .expect("radcal runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use support::{files_in, radcal};
 
 #[test]
 fn fit_recovers_the_new_model_and_writes_a_material() {
@@ -41,11 +31,7 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
         data.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let mut files: Vec<String> = std::fs::read_dir(&data)
-        .unwrap()
-        .map(|e| e.unwrap().path().display().to_string())
-        .collect();
-    files.sort();
+    let files = files_in(&data);
     let mut args = vec![
         "fit",
         "--model",
@@ -142,11 +128,7 @@ fn fit_writes_a_trans_material() {
         data.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let mut files: Vec<String> = std::fs::read_dir(&data)
-        .unwrap()
-        .map(|e| e.unwrap().path().display().to_string())
-        .collect();
-    files.sort();
+    let files = files_in(&data);
     let mut args = vec!["fit", "--model", "trans", "--fix", "A4=0.0348859", "--data"];
     args.extend(files.iter().map(String::as_str));
     args.extend(["--out", out.to_str().unwrap()]);

@@ -283,3 +283,29 @@ fn install() -> Result<Radiance, String> {
         .map_err(|e| format!("cannot write {}: {e}", marker.display()))?;
     Ok(r)
 }
+
+/// Runs the `radcal` binary of this build: exit status, stdout, stderr.
+pub fn radcal(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_radcal"))
+        .args(args)
+        .output()
+        .expect("radcal runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The paths of the files in `dir`, sorted.
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path().display().to_string())
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
+}
