@@ -100,6 +100,10 @@ pub struct RecordEnv {
     buf: Vec<u8>,
     /// The line being read.
     line: Vec<u8>,
+    /// Where each field's scan starts in the current text (see `field_start`).
+    starts: Vec<usize>,
+    /// Where the current text ends (its NUL), once looked for.
+    text_len: Option<usize>,
     colval: [f64; MAXCOL],
     colflg: u64,
 }
@@ -115,6 +119,8 @@ impl Default for RecordEnv {
             blnkeq: true,
             buf: vec![0; INBSIZ + 16],
             line: Vec::new(),
+            starts: Vec::new(),
+            text_len: None,
             colval: [0.0; MAXCOL],
             colflg: 0,
         }
@@ -159,6 +165,8 @@ impl RecordEnv {
         let n = text.len().min(INBSIZ - 1);
         self.buf[..n].copy_from_slice(&text[..n]);
         self.buf[n] = 0;
+        self.starts.clear();
+        self.text_len = None;
     }
 
     /// A new record: forget the columns read so far.
@@ -203,6 +211,48 @@ impl RecordEnv {
         f64::from(n)
     }
 
+    /// Where rcalc.c's scan for column `idx + 1` stands after skipping `idx` fields, and
+    /// where the record's text ends; the positions are kept for the rest of the record.
+    fn field_start(&mut self, idx: usize) -> (usize, usize) {
+        let end = match self.text_len {
+            Some(e) => e,
+            None => {
+                let e = self
+                    .buf
+                    .iter()
+                    .position(|&c| c == 0)
+                    .unwrap_or(self.buf.len());
+                self.text_len = Some(e);
+                e
+            }
+        };
+        if self.starts.is_empty() {
+            self.starts.push(0);
+        }
+        let blanks = self.split_blanks();
+        while self.starts.len() <= idx {
+            let b = &self.buf[..end];
+            let mut cp = self.starts[self.starts.len() - 1];
+            if blanks {
+                while cp < b.len() && isspace(b[cp]) {
+                    cp += 1;
+                }
+                while cp < b.len() && !isspace(b[cp]) {
+                    cp += 1;
+                }
+            } else {
+                while cp < b.len() {
+                    cp += 1;
+                    if b[cp - 1] == self.sepchar {
+                        break;
+                    }
+                }
+            }
+            self.starts.push(cp);
+        }
+        (self.starts[idx], end)
+    }
+
     /// The value of column `n` (rcalc.c `chanvalue`).
     fn column(&mut self, n: i32) -> Result<f64, Fatal> {
         if self.noinput || self.has_inpfmt {
@@ -235,31 +285,11 @@ impl RecordEnv {
         if idx < MAXCOL && self.colflg & (1 << idx) != 0 {
             return Ok(self.colval[idx]);
         }
-        let whole = &self.buf;
-        let end = whole.iter().position(|&c| c == 0).unwrap_or(whole.len());
-        let b = &whole[..end];
-        let mut cp = 0usize;
-        for _ in 0..idx {
-            if self.split_blanks() {
-                while cp < b.len() && isspace(b[cp]) {
-                    cp += 1;
-                }
-                while cp < b.len() && !isspace(b[cp]) {
-                    cp += 1;
-                }
-            } else {
-                while cp < b.len() {
-                    cp += 1;
-                    if b[cp - 1] == self.sepchar {
-                        break;
-                    }
-                }
-            }
-        }
-        while cp < b.len() && isspace(b[cp]) {
+        let (mut cp, end) = self.field_start(idx);
+        while cp < end && isspace(self.buf[cp]) {
             cp += 1;
         }
-        let v = cfmt::atof_terminated(&whole[cp..]);
+        let v = cfmt::atof_terminated(&self.buf[cp..]);
         if idx < MAXCOL {
             self.colflg |= 1 << idx;
             self.colval[idx] = v;
