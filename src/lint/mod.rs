@@ -214,6 +214,19 @@ impl<'a> Context<'a> {
         })
     }
 
+    /// Every call of the file to something other than a parameter, as `(call, name, args)`.
+    pub fn calls(&self, f: &mut impl FnMut(&'a Expr, &'a crate::ast::Ident, &'a [Expr])) {
+        for (body, params) in self.bodies() {
+            body.walk(&mut |e| {
+                if let ExprKind::Call { func, args } = &e.kind
+                    && !params.iter().any(|p| p.name == func.name)
+                {
+                    f(e, func, args);
+                }
+            });
+        }
+    }
+
     /// The last definition of a name in the file (the one in force once it is loaded).
     pub fn last(&self, name: &str) -> Option<&'a Def> {
         self.defs.get(&key(name)).and_then(|v| v.last().copied())

@@ -25,9 +25,10 @@ impl<'a> Input<'a> {
         Input { r }
     }
 
-    /// `fgets(buf, INBSIZ, fp)`: up to `INBSIZ - 1` bytes, through the first newline.
-    pub fn fgets(&mut self, buf: &mut Vec<u8>) -> std::io::Result<bool> {
-        buf.clear();
+    /// `fgets(buf, INBSIZ, fp)`: up to `INBSIZ - 1` bytes, through the first newline, written
+    /// over the start of `buf` and ended with a NUL; the length, or `None` at the end.
+    pub fn fgets(&mut self, buf: &mut [u8]) -> std::io::Result<Option<usize>> {
+        let mut len = 0;
         loop {
             let avail = match self.r.fill_buf() {
                 Ok(b) => b,
@@ -35,19 +36,24 @@ impl<'a> Input<'a> {
                 Err(e) => return Err(e),
             };
             if avail.is_empty() {
-                return Ok(!buf.is_empty());
+                if len > 0 {
+                    buf[len] = 0;
+                }
+                return Ok((len > 0).then_some(len));
             }
-            let room = INBSIZ - 1 - buf.len();
+            let room = INBSIZ - 1 - len;
             let take = avail
                 .iter()
                 .take(room)
                 .position(|&b| b == b'\n')
                 .map_or(avail.len().min(room), |i| i + 1);
-            let done = buf.len() + take == INBSIZ - 1 || avail[take - 1] == b'\n';
-            buf.extend_from_slice(&avail[..take]);
+            let done = len + take == INBSIZ - 1 || avail[take - 1] == b'\n';
+            buf[len..len + take].copy_from_slice(&avail[..take]);
+            len += take;
             self.r.consume(take);
             if done {
-                return Ok(true);
+                buf[len] = 0;
+                return Ok(Some(len));
             }
         }
     }
@@ -98,8 +104,6 @@ pub struct RecordEnv {
     /// rcalc.c's `inpbuf`: one buffer for every record, overwritten in place and never
     /// cleared (what a short write leaves behind is still there, as in C).
     buf: Vec<u8>,
-    /// The line being read.
-    line: Vec<u8>,
     /// Where each field's scan starts in the current text (see `field_start`).
     starts: Vec<usize>,
     /// Where the current text ends (its NUL), once looked for.
@@ -118,7 +122,6 @@ impl Default for RecordEnv {
             sepchar: b'\t',
             blnkeq: true,
             buf: vec![0; INBSIZ + 16],
-            line: Vec::new(),
             starts: Vec::new(),
             text_len: None,
             colval: [0.0; MAXCOL],
@@ -147,11 +150,10 @@ impl RecordEnv {
                 Ok(true)
             }
             _ => {
-                let got = inp.fgets(&mut self.line)?;
+                let got = inp.fgets(&mut self.buf)?.is_some();
                 if got {
-                    let line = std::mem::take(&mut self.line);
-                    self.set_text(&line);
-                    self.line = line;
+                    self.starts.clear();
+                    self.text_len = None;
                 }
                 Ok(got)
             }

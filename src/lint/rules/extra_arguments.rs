@@ -1,4 +1,3 @@
-use crate::ast::ExprKind;
 use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, library_nargs};
 
@@ -19,33 +18,24 @@ Example:
 };
 
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
-    for (body, params) in cx.bodies() {
-        let is_param = |n: &str| params.iter().any(|p| p.name == n);
-        body.walk(&mut |e| {
-            let ExprKind::Call { func, args } = &e.kind else {
-                return;
-            };
-            if is_param(&func.name) {
-                return;
-            }
-            let declared = match cx.last(&func.name) {
-                Some(d) => d.params.as_ref().map(Vec::len),
-                None if ["select", "min", "max"].contains(&func.name.as_str()) => None,
-                None => library_nargs(&func.name),
-            };
-            if let Some(n) = declared
-                && args.len() > n
-            {
-                out.push(Diagnostic::warning(
-                    RULE.code,
-                    format!(
-                        "{}(): {} arguments given, {n} used; the rest are ignored",
-                        func.name,
-                        args.len()
-                    ),
-                    args[n].span.to(args[args.len() - 1].span),
-                ));
-            }
-        });
-    }
+    cx.calls(&mut |_, func, args| {
+        let declared = match cx.last(&func.name) {
+            Some(d) => d.params.as_ref().map(Vec::len),
+            None if ["select", "min", "max"].contains(&func.name.as_str()) => None,
+            None => library_nargs(&func.name),
+        };
+        if let Some(n) = declared
+            && args.len() > n
+        {
+            out.push(Diagnostic::warning(
+                RULE.code,
+                format!(
+                    "{}(): {} arguments given, {n} used; the rest are ignored",
+                    func.name,
+                    args.len()
+                ),
+                args[n].span.to(args[args.len() - 1].span),
+            ));
+        }
+    });
 }

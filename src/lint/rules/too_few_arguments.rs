@@ -1,4 +1,3 @@
-use crate::ast::ExprKind;
 use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, library_nargs};
 
@@ -21,56 +20,46 @@ Example:
 };
 
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
-    for (body, params) in cx.bodies() {
-        let is_param = |n: &str| params.iter().any(|p| p.name == n);
-        body.walk(&mut |e| {
-            let ExprKind::Call { func, args } = &e.kind else {
-                return;
-            };
-            if is_param(&func.name) {
-                return;
-            }
-            if let Some(d) = cx.last(&func.name).filter(|d| d.params.is_some()) {
-                let ps = d.params.as_deref().unwrap_or(&[]);
-                let used = crate::lint::walk_params(&d.body, ps);
-                if let Some(missing) = ps
-                    .iter()
-                    .enumerate()
-                    .skip(args.len())
-                    .find(|(i, _)| used.contains(i))
-                {
-                    out.push(Diagnostic::error(
-                        RULE.code,
-                        format!(
-                            "{}(): too few arguments ({} given; `{}` is used)",
-                            func.name,
-                            args.len(),
-                            missing.1.name
-                        ),
-                        e.span,
-                    ));
-                }
-            } else if cx.last(&func.name).is_none()
-                && let Some(n) = library_nargs(&func.name)
-                && args.len() < n
+    cx.calls(&mut |e, func, args| {
+        if let Some(d) = cx.last(&func.name).filter(|d| d.params.is_some()) {
+            let ps = d.params.as_deref().unwrap_or(&[]);
+            let used = crate::lint::walk_params(&d.body, ps);
+            if let Some(missing) = ps
+                .iter()
+                .enumerate()
+                .skip(args.len())
+                .find(|(i, _)| used.contains(i))
             {
-                let msg = if func.name == "if" {
-                    "if(): the third argument is read whenever the condition is not positive"
-                        .to_owned()
-                } else {
+                out.push(Diagnostic::error(
+                    RULE.code,
                     format!(
-                        "{}(): too few arguments ({} given, {n} read)",
+                        "{}(): too few arguments ({} given; `{}` is used)",
                         func.name,
-                        args.len()
-                    )
-                };
-                let sev = if func.name == "if" {
-                    Diagnostic::warning
-                } else {
-                    Diagnostic::error
-                };
-                out.push(sev(RULE.code, msg, e.span));
+                        args.len(),
+                        missing.1.name
+                    ),
+                    e.span,
+                ));
             }
-        });
-    }
+        } else if cx.last(&func.name).is_none()
+            && let Some(n) = library_nargs(&func.name)
+            && args.len() < n
+        {
+            let msg = if func.name == "if" {
+                "if(): the third argument is read whenever the condition is not positive".to_owned()
+            } else {
+                format!(
+                    "{}(): too few arguments ({} given, {n} read)",
+                    func.name,
+                    args.len()
+                )
+            };
+            let sev = if func.name == "if" {
+                Diagnostic::warning
+            } else {
+                Diagnostic::error
+            };
+            out.push(sev(RULE.code, msg, e.span));
+        }
+    });
 }
