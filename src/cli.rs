@@ -97,6 +97,13 @@ enum Command {
         /// (function files are found next to it, then through RAYPATH).
         #[arg(long, value_name = "FILE.rad")]
         material: Option<std::path::PathBuf>,
+        /// A file loaded with the checked ones, as rcalc's -f: its definitions exist, its
+        /// findings are not shown (found through RAYPATH like rcalc's).
+        #[arg(short = 'f', value_name = "FILE")]
+        load: Vec<String>,
+        /// An expression loaded with the checked files, as rcalc's -e.
+        #[arg(short = 'e', value_name = "EXPR")]
+        expr: Vec<String>,
         /// The .cal files.
         #[arg(required_unless_present_any = ["explain", "material"])]
         files: Vec<std::path::PathBuf>,
@@ -200,11 +207,13 @@ pub fn run() -> ExitCode {
             syntax_only,
             explain,
             material,
+            load,
+            expr,
             files,
         } => lint_main(
             &host,
             &format,
-            syntax_only,
+            (syntax_only, &load, expr),
             explain.as_deref(),
             material.as_deref(),
             &files,
@@ -257,7 +266,7 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
 fn lint_main(
     host: &str,
     format: &str,
-    syntax_only: bool,
+    (syntax_only, load, mut context): (bool, &[String], Vec<String>),
     explain: Option<&str>,
     material: Option<&std::path::Path>,
     files: &[std::path::PathBuf],
@@ -286,7 +295,25 @@ fn lint_main(
             return ExitCode::from(2);
         }
     };
-    let settings = lint::Settings { host, syntax_only };
+    let raypath = std::env::var("RAYPATH").ok();
+    for f in load {
+        let Some(path) = crate::rcalc::find_file(f, raypath.as_deref()) else {
+            eprintln!("radcal lint: cannot find file \"{f}\"");
+            return ExitCode::from(2);
+        };
+        match std::fs::read(&path) {
+            Ok(b) => context.push(String::from_utf8_lossy(&b).into_owned()),
+            Err(e) => {
+                eprintln!("{}: cannot read: {e}", path.display());
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let settings = lint::Settings {
+        host,
+        syntax_only,
+        context,
+    };
     let mut status = 0u8;
     let mut objects = Vec::new();
     let mut out = std::io::stdout().lock();
@@ -298,7 +325,6 @@ fn lint_main(
                 return ExitCode::from(2);
             }
         };
-        let raypath = std::env::var("RAYPATH").ok();
         for (name, src, found) in lint::material::check_material(scene, &text, raypath.as_deref()) {
             if lint::has_errors(&found) {
                 status = 1;

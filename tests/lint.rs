@@ -9,6 +9,7 @@ fn findings(code: &str, host: LintHost, src: &str) -> String {
         &Settings {
             host,
             syntax_only: false,
+            ..Default::default()
         },
     );
     found
@@ -131,9 +132,9 @@ fn material_checks() {
     insta::assert_snapshot!(found.join("\n"), @r#"
     scene.rad: error: transfunc "t2": nosuch(): undefined function
     scene.rad: error: plasfunc "p": cannot find function file "gone.cal"
-    model.cal: error: brtd(): Radiance passes 4 arguments; `extra` is never given
     model.cal: warning: brtd(): reads A5, but Radiance already multiplies its result by trans (A5)
     model.cal: warning: brtd(): does not look at the side of the light; the same function serves reflection and transmission
+    model.cal: error: brtd(): Radiance passes 4 arguments; `extra` is never given
     model.cal: error: missing real argument 7 for transfunc "t1" (it gives 6)
     "#);
 }
@@ -151,4 +152,28 @@ fn a_sound_material_passes() {
         ),
     ]);
     assert!(found.is_empty(), "{found:#?}");
+}
+
+#[test]
+fn pattern_data_and_texture_materials() {
+    let found = material(&[
+        (
+            "scene.rad",
+            "void colordata cd\n9 red green blue d.dat d.dat d.dat pat.cal u v\n0\n0\n\n             void brightfunc bf\n2 u*gain pat.cal\n0\n1 2\n\n             void colorfunc cf\n6 red(1,2,3) 1+ A3 pat.cal -rz 90\n0\n1 1\n\n             void texfunc tf\n4 nosuch 0 0 pat.cal\n0\n0\n\n             void brightdata bd\n4 gain missing.dat pat.cal u\n0\n0\n\n             void mixfunc mf\n4 cd bf mix pat.cal\n0\n0\n\n             void plasdata pd\n4 red d.dat pat.cal green\n0\n4 1 1 1 0\n\n             void aBSDF ab\n5 d.dat 0 0 zz .\n0\n0\n",
+        ),
+        ("d.dat", "1\n0 1 2\n1 1\n"),
+        (
+            "pat.cal",
+            "u = Px;\nv = Py;\ngain = 2;\nmix = .5;\nred(r,g,b) = r;\ngreen(r) = r;\nblue(r,g,b) = b;\nunused = 3;\n",
+        ),
+    ]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad: error: colorfunc "cf": unexpected character
+    scene.rad: error: missing real argument 3 for colorfunc "cf" (it gives 1)
+    scene.rad: error: texfunc "tf": nosuch: undefined variable
+    scene.rad: error: brightdata "bd": gain(): undefined function (it is a variable)
+    scene.rad: error: brightdata "bd": cannot find data file "missing.dat"
+    scene.rad: error: aBSDF "ab": zz: undefined variable
+    pat.cal: warning: unused: defined but never used by the materials of scene.rad
+    "#);
 }

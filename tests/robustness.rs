@@ -19,6 +19,8 @@ fn exercise(src: &str) {
             &radcal::lint::Settings {
                 host,
                 syntax_only: false,
+            ..Default::default()
+                context: Vec::new(),
             },
         );
     }

@@ -3,7 +3,7 @@
 //! result (cal-language.md §6).
 
 use super::{Context, LintHost, Settings, key};
-use crate::ast::{ExprKind, Stmt};
+use crate::ast::ExprKind;
 use crate::diag::Diagnostic;
 use crate::span::Span;
 use std::path::{Path, PathBuf};
@@ -19,6 +19,8 @@ pub struct Primitive {
     pub ptype: String,
     pub name: String,
     pub sargs: Vec<String>,
+    /// Where each string argument is in the scene file.
+    pub sarg_spans: Vec<Span>,
     pub reals: Vec<f64>,
     /// Where the primitive starts in the scene file.
     pub span: Span,
@@ -74,6 +76,12 @@ pub fn parse_scene(text: &str) -> Result<Vec<Primitive>, (usize, String)> {
             .take(ns)
             .map(|x| x.1.to_owned())
             .collect();
+        let sarg_spans: Vec<Span> = w
+            .iter()
+            .skip(i + 1)
+            .take(ns)
+            .map(|x| Span::new(x.0, x.0 + x.1.len()))
+            .collect();
         if sargs.len() < ns {
             return Err((
                 text.len(),
@@ -101,6 +109,7 @@ pub fn parse_scene(text: &str) -> Result<Vec<Primitive>, (usize, String)> {
             ptype: ptype.to_owned(),
             name: name.to_owned(),
             sargs,
+            sarg_spans,
             reals,
             span: Span::new(start, end),
         });
@@ -108,65 +117,152 @@ pub fn parse_scene(text: &str) -> Result<Vec<Primitive>, (usize, String)> {
     Ok(out)
 }
 
-/// What a material type does with its strings: the function names, the file.
-struct Uses<'a> {
-    functions: Vec<&'a str>,
-    file: Option<&'a str>,
-    /// Arguments the host passes to each function (the light direction and the solid angle).
-    args: usize,
-    /// Real arguments Radiance multiplies the function's result by, as `(An, meaning)`.
-    multiplied: &'static [(&'static str, &'static str)],
+/// What Radiance does with one string argument of a material (func.c `getfunc` and the
+/// primitives' own code).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Slot {
+    /// The name of a function Radiance calls with `args` arguments. `any` when it adapts to the
+    /// declared arity (colordata's green and blue functions); `none` when the literal `0` means
+    /// no function (BRTDfunc).
+    Func { args: usize, any: bool, none: bool },
+    /// An expression, parsed and evaluated in the file's context.
+    Expr,
+    /// A data or picture file.
+    Data,
+    /// Anything else (a modifier name).
+    Other,
 }
 
-fn uses(p: &Primitive) -> Option<Uses<'_>> {
-    let s = &p.sargs;
-    let get = |k: usize| s.get(k).map(String::as_str);
-    match p.ptype.as_str() {
-        "plasfunc" | "metfunc" => Some(Uses {
-            functions: get(0).into_iter().collect(),
-            file: get(1),
-            args: 4,
-            multiplied: &[("A4", "rspec")],
-        }),
-        "transfunc" => Some(Uses {
-            functions: get(0).into_iter().collect(),
-            file: get(1),
-            args: 4,
-            multiplied: &[("A4", "1 - rspec"), ("A5", "trans"), ("A6", "tspec")],
-        }),
-        "BRTDfunc" => Some(Uses {
-            functions: (6..9).filter_map(get).filter(|f| *f != "0").collect(),
-            file: get(9),
-            args: 4,
-            multiplied: &[],
-        }),
-        "colorfunc" | "texfunc" => Some(Uses {
-            functions: Vec::new(),
-            file: get(3),
-            args: 0,
-            multiplied: &[],
-        }),
-        "brightfunc" => Some(Uses {
-            functions: Vec::new(),
-            file: get(1),
-            args: 0,
-            multiplied: &[],
-        }),
+const fn f(args: usize) -> Slot {
+    Slot::Func {
+        args,
+        any: false,
+        none: false,
+    }
+}
+const F1: Slot = f(1);
+const F2: Slot = f(2);
+const F3: Slot = f(3);
+const F4: Slot = f(4);
+const F5: Slot = f(5);
+const E: Slot = Slot::Expr;
+const D: Slot = Slot::Data;
+const O: Slot = Slot::Other;
+/// colordata/colorpict green and blue: one value if the function declares fewer than 3
+/// parameters, (r,g,b) otherwise.
+const G: Slot = Slot::Func {
+    args: 3,
+    any: true,
+    none: false,
+};
+/// BRTDfunc's rbrtd gbrtd bbrtd.
+const B: Slot = Slot::Func {
+    args: 4,
+    any: false,
+    none: true,
+};
+
+/// The string layout of a material type that loads a function file.
+struct Layout {
+    /// The strings before the function file.
+    before: &'static [Slot],
+    /// The strings after it, up to the transform (the index expressions of *data).
+    after: Option<Slot>,
+    /// Real arguments Radiance multiplies the function's result by, as `(An, meaning)`.
+    multiplied: &'static [(&'static str, &'static str)],
+    /// Whether the function is a BRDF/BTDF that serves both sides of the surface.
+    brdf: bool,
+}
+
+const PLASTIC: &[(&str, &str)] = &[("A4", "rspec")];
+const TRANS: &[(&str, &str)] = &[("A4", "1 - rspec"), ("A5", "trans"), ("A6", "tspec")];
+
+fn layout(ptype: &str) -> Option<Layout> {
+    let l = |before, after, multiplied, brdf| {
+        Some(Layout {
+            before,
+            after,
+            multiplied,
+            brdf,
+        })
+    };
+    match ptype {
+        "plasfunc" | "metfunc" => l(&[F4], None, PLASTIC, true),
+        "transfunc" => l(&[F4], None, TRANS, true),
+        "plasdata" | "metdata" => l(&[F5, D], Some(F4), PLASTIC, false),
+        "transdata" => l(&[F5, D], Some(F4), TRANS, false),
+        "BRTDfunc" => l(&[E, E, E, E, E, E, B, B, B], None, &[], false),
+        "brightfunc" => l(&[E], None, &[], false),
+        "colorfunc" | "texfunc" => l(&[E, E, E], None, &[], false),
+        "specfunc" => l(&[F1], None, &[], false),
+        "mixfunc" => l(&[O, O, E], None, &[], false),
+        "brightdata" => l(&[F1, D], Some(E), &[], false),
+        "specdata" => l(&[F2, D], Some(E), &[], false),
+        "colordata" => l(&[F3, G, G, D, D, D], Some(E), &[], false),
+        "texdata" => l(&[F3, F3, F3, D, D, D], Some(E), &[], false),
+        "colorpict" => l(&[F3, G, G, D], Some(E), &[], false),
+        "specpict" => l(&[F2, D], Some(E), &[], false),
+        "mixdata" => l(&[O, O, F1, D], Some(E), &[], false),
+        "mixpict" => l(&[O, O, F3, D], Some(E), &[], false),
+        "prism1" => l(&[E, E, E, E], None, &[], false),
+        "prism2" => l(&[E, E, E, E, E, E, E, E], None, &[], false),
+        "BSDF" => l(&[E, D, E, E, E], None, &[], false),
+        "aBSDF" => l(&[D, E, E, E], None, &[], false),
         _ => None,
     }
 }
 
-/// Where Radiance would find a function file: next to the scene file, then along RAYPATH.
-fn find(file: &str, scene: &Path, raypath: Option<&str>) -> Option<PathBuf> {
+/// Whether a string starts a transform (xf.c `isxfopt`).
+fn is_xf_option(s: &str) -> bool {
+    matches!(
+        s,
+        "-t" | "-s" | "-i" | "-rx" | "-ry" | "-rz" | "-mx" | "-my" | "-mz"
+    )
+}
+
+impl Layout {
+    /// The role of each string argument of `p` (after the function file, up to the transform,
+    /// the `after` slot), with the index of the function file; `None` when there are too few
+    /// strings.
+    fn slots(&self, p: &Primitive) -> Option<(Vec<Slot>, usize)> {
+        let file = self.before.len();
+        if p.sargs.len() <= file {
+            return None;
+        }
+        let mut slots = self.before.to_vec();
+        slots.push(O);
+        if let Some(a) = self.after {
+            slots.extend(
+                p.sargs[file + 1..]
+                    .iter()
+                    .take_while(|s| !is_xf_option(s))
+                    .map(|_| a),
+            );
+        }
+        Some((slots, file))
+    }
+}
+
+/// Where Radiance would find a file: next to the scene file, then along RAYPATH. The flag
+/// tells whether it was found next to the scene (a file of the user's own).
+fn find(file: &str, scene: &Path, raypath: Option<&str>) -> Option<(PathBuf, bool)> {
     let near = scene.parent().unwrap_or(Path::new(".")).join(file);
     if near.is_file() {
-        return Some(near);
+        return Some((near, true));
     }
-    crate::rcalc::find_file(file, raypath)
+    crate::rcalc::find_file(file, raypath).map(|p| (p, false))
 }
 
 /// Findings for the scene file and for each function file it names, as `(file, text, found)`.
 pub type Report = Vec<(String, String, Vec<Diagnostic>)>;
+
+/// A function file and the primitives that load it.
+struct Loaded<'p> {
+    path: Option<PathBuf>,
+    own: bool,
+    text: String,
+    users: Vec<&'p Primitive>,
+}
 
 /// Checks the materials of a scene file and the `.cal` files they load.
 pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report {
@@ -182,84 +278,263 @@ pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report
         }
     };
     let mut on_scene = Vec::new();
-    let mut report = Vec::new();
+    let mut files: Vec<Loaded<'_>> = Vec::new();
     for p in &prims {
-        let Some(u) = uses(p) else { continue };
-        let Some(file) = u.file.filter(|f| *f != ".") else {
-            continue;
-        };
-        let Some(path) = find(file, scene, raypath) else {
+        let Some(l) = layout(&p.ptype) else { continue };
+        let Some((_, k)) = l.slots(p) else {
             on_scene.push(Diagnostic::error(
                 MATERIAL,
                 format!(
-                    "{} \"{}\": cannot find function file \"{file}\"",
-                    p.ptype, p.name
+                    "{} \"{}\": too few string arguments (the function file is string {})",
+                    p.ptype,
+                    p.name,
+                    l.before.len() + 1
                 ),
                 p.span,
             ));
             continue;
         };
-        let cal = String::from_utf8_lossy(&std::fs::read(&path).unwrap_or_default()).into_owned();
-        let mut found = super::check(
-            &cal,
-            &Settings {
-                host: LintHost::Rtrace,
-                syntax_only: false,
-            },
-        );
-        let parsed = crate::parser::parse(&cal);
-        let cx = Context::new(&cal, &parsed.program, LintHost::Rtrace);
-        for f in &u.functions {
-            function_checks(&cx, p, &u, f, &mut on_scene, &mut found);
+        let file = p.sargs[k].as_str();
+        let (path, own) = if file == "." {
+            (None, false)
+        } else {
+            match find(file, scene, raypath) {
+                Some((path, own)) => (Some(path), own),
+                None => {
+                    on_scene.push(Diagnostic::error(
+                        MATERIAL,
+                        format!(
+                            "{} \"{}\": cannot find function file \"{file}\"",
+                            p.ptype, p.name
+                        ),
+                        p.sarg_spans[k],
+                    ));
+                    continue;
+                }
+            }
+        };
+        match files.iter_mut().find(|f| f.path == path) {
+            Some(f) => f.users.push(p),
+            None => {
+                let text = path.as_ref().map_or(String::new(), |path| {
+                    String::from_utf8_lossy(&std::fs::read(path).unwrap_or_default()).into_owned()
+                });
+                files.push(Loaded {
+                    path,
+                    own,
+                    text,
+                    users: vec![p],
+                });
+            }
         }
-        real_arguments(&cx, p, &mut found);
-        report.push((path.display().to_string(), cal, found));
     }
+    let mut report = Vec::new();
+    for f in &files {
+        let cal = &f.text;
+        let mut found = match f.path {
+            Some(_) => super::check(
+                cal,
+                &Settings {
+                    host: LintHost::Rtrace,
+                    ..Settings::default()
+                },
+            ),
+            None => Vec::new(),
+        };
+        let parsed = crate::parser::parse(cal);
+        let cx = Context::new(cal, &parsed.program, LintHost::Rtrace);
+        let mut seeds = Vec::new();
+        for p in &f.users {
+            primitive_checks(
+                &cx,
+                p,
+                scene,
+                raypath,
+                &mut seeds,
+                &mut on_scene,
+                &mut found,
+            );
+        }
+        if f.own {
+            let shown = scene
+                .file_name()
+                .map_or(scene_name.clone(), |n| n.to_string_lossy().into_owned());
+            unreachable_definitions(&cx, &shown, seeds, &mut found);
+        }
+        found.sort_by_key(|d| (d.span.start, d.code));
+        if let Some(path) = &f.path {
+            report.push((path.display().to_string(), cal.clone(), found));
+        }
+    }
+    on_scene.sort_by_key(|d| (d.span.start, d.code));
     report.insert(0, (scene_name, text.to_owned(), on_scene));
     report
 }
 
+/// The checks of one primitive against the file it loads; `seeds` gathers the names it uses.
+fn primitive_checks(
+    cx: &Context<'_>,
+    p: &Primitive,
+    scene: &Path,
+    raypath: Option<&str>,
+    seeds: &mut Vec<String>,
+    on_scene: &mut Vec<Diagnostic>,
+    on_cal: &mut Vec<Diagnostic>,
+) {
+    let Some(l) = layout(&p.ptype) else { return };
+    let Some((slots, _)) = l.slots(p) else { return };
+    for (k, slot) in slots.iter().enumerate() {
+        let (s, span) = (p.sargs[k].as_str(), p.sarg_spans[k]);
+        match *slot {
+            Slot::Func { none: true, .. } if s == "0" => {}
+            Slot::Func { args, any, .. } => {
+                seeds.push(key(s));
+                function_checks(cx, p, &l, s, span, (args, any), on_scene, on_cal);
+            }
+            Slot::Expr => expression_checks(cx, p, s, span, seeds, on_scene),
+            Slot::Data => {
+                if find(s, scene, raypath).is_none() {
+                    on_scene.push(Diagnostic::error(
+                        MATERIAL,
+                        format!("{} \"{}\": cannot find data file \"{s}\"", p.ptype, p.name),
+                        span,
+                    ));
+                }
+            }
+            Slot::Other => {}
+        }
+    }
+    real_arguments(cx, p, on_cal);
+}
+
+/// An expression argument: its syntax, the names it reads, the real arguments it needs.
+fn expression_checks(
+    cx: &Context<'_>,
+    p: &Primitive,
+    s: &str,
+    span: Span,
+    seeds: &mut Vec<String>,
+    on_scene: &mut Vec<Diagnostic>,
+) {
+    let at = |inner: Span| {
+        Span::new(
+            (span.start + inner.start) as usize,
+            (span.start + inner.end) as usize,
+        )
+    };
+    let e = match crate::parser::parse_expr(s) {
+        Ok(e) => e,
+        Err(d) => {
+            on_scene.push(Diagnostic::error(
+                MATERIAL,
+                format!("{} \"{}\": {}", p.ptype, p.name, d.message),
+                at(d.span),
+            ));
+            return;
+        }
+    };
+    seeds.extend(super::references(&e, &[]).into_iter().map(key));
+    e.walk(&mut |x| match &x.kind {
+        ExprKind::Name(n) if !cx.variable_exists(n) => on_scene.push(Diagnostic::error(
+            MATERIAL,
+            format!("{} \"{}\": {n}: undefined variable", p.ptype, p.name),
+            at(x.span),
+        )),
+        ExprKind::Call { func, .. } if !cx.function_exists(&func.name) => {
+            on_scene.push(Diagnostic::error(
+                MATERIAL,
+                format!(
+                    "{} \"{}\": {}(): undefined function",
+                    p.ptype, p.name, func.name
+                ),
+                at(func.span),
+            ))
+        }
+        _ => {}
+    });
+    e.walk(&mut |x| {
+        if let Some(k) = real_argument(x, cx).filter(|&k| k > p.reals.len()) {
+            on_scene.push(missing_real(k, p, at(x.span)));
+        }
+    });
+}
+
+/// In a file that only materials load (one next to the scene), the definitions that none of
+/// the functions and expressions they name reaches.
+fn unreachable_definitions(
+    cx: &Context<'_>,
+    scene: &str,
+    seeds: Vec<String>,
+    out: &mut Vec<Diagnostic>,
+) {
+    if cx.has_outputs {
+        return;
+    }
+    let live = super::reachable(cx, seeds);
+    for d in cx.definitions() {
+        if !live.contains(&key(&d.name.name)) {
+            out.push(Diagnostic::warning(
+                "CAL011",
+                format!(
+                    "{}: defined but never used by the materials of {scene}",
+                    d.name.name
+                ),
+                d.name.span,
+            ));
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn function_checks(
     cx: &Context<'_>,
     p: &Primitive,
-    u: &Uses<'_>,
+    l: &Layout,
     f: &str,
+    span: Span,
+    (args, any): (usize, bool),
     on_scene: &mut Vec<Diagnostic>,
     on_cal: &mut Vec<Diagnostic>,
 ) {
     let Some(d) = cx.last(f) else {
-        on_scene.push(Diagnostic::error(
-            MATERIAL,
-            format!("{} \"{}\": {f}(): undefined function", p.ptype, p.name),
-            p.span,
-        ));
+        if !cx.function_exists(f) {
+            on_scene.push(Diagnostic::error(
+                MATERIAL,
+                format!("{} \"{}\": {f}(): undefined function", p.ptype, p.name),
+                span,
+            ));
+        }
         return;
     };
     let Some(params) = d.params.as_deref() else {
         on_scene.push(
             Diagnostic::error(
                 MATERIAL,
-                format!("{f}(): undefined function (it is a variable)"),
-                p.span,
+                format!(
+                    "{} \"{}\": {f}(): undefined function (it is a variable)",
+                    p.ptype, p.name
+                ),
+                span,
             )
             .with_label(d.name.span, "defined here as a variable"),
         );
         return;
     };
     let used = super::walk_params(&d.body, params);
-    if let Some(k) = used.iter().copied().filter(|&k| k >= u.args).min() {
+    if let Some(k) = used.iter().copied().filter(|&k| k >= args && !any).min() {
         on_cal.push(Diagnostic::error(
             MATERIAL,
             format!(
-                "{f}(): Radiance passes {} arguments; `{}` is never given",
-                u.args, params[k].name
+                "{f}(): Radiance passes {args} argument{}; `{}` is never given",
+                if args == 1 { "" } else { "s" },
+                params[k].name
             ),
             params[k].span,
         ));
     }
     // What the function reads, through the functions and variables it calls.
     let reach = super::reachable(cx, [key(f)]);
-    for (a, meaning) in u.multiplied {
+    for (a, meaning) in l.multiplied {
         if reach.contains(*a) {
             on_cal.push(Diagnostic::warning(
                 MATERIAL,
@@ -268,7 +543,7 @@ fn function_checks(
             ));
         }
     }
-    if u.args == 4
+    if l.brdf
         && !["Nx", "Ny", "Nz", "NxP", "NyP", "NzP", "Rdot", "RdotP"]
             .iter()
             .any(|n| reach.contains(*n))
@@ -281,42 +556,45 @@ fn function_checks(
     }
 }
 
-/// `An` and `arg(n)` past the real arguments the material gives (rtrace stops with
-/// `missing real argument n`).
-fn real_arguments(cx: &Context<'_>, p: &Primitive, out: &mut Vec<Diagnostic>) {
-    let n = p.reals.len();
-    for s in &cx.program.stmts {
-        let body = match s {
-            Stmt::Def(d) => &d.body,
-            Stmt::Chan(c) => &c.body,
-        };
-        body.walk(&mut |e| {
-            let k = match &e.kind {
-                ExprKind::Name(name) if cx.last(name).is_none() => name
-                    .strip_prefix('A')
-                    .and_then(|r| r.parse::<usize>().ok())
-                    .filter(|k| (1..=10).contains(k)),
-                ExprKind::Call { func, args } if func.name == "arg" => {
-                    match args.first().map(|a| &a.kind) {
-                        Some(ExprKind::Num(x)) if *x >= 0.5 => {
-                            Some(crate::library::c_int(*x + 0.5) as usize)
-                        }
-                        _ => None,
-                    }
+/// The real argument a node reads (`An` not defined in the file, `arg(n)` with a literal n).
+fn real_argument(e: &crate::ast::Expr, cx: &Context<'_>) -> Option<usize> {
+    match &e.kind {
+        ExprKind::Name(name) if cx.last(name).is_none() => name
+            .strip_prefix('A')
+            .and_then(|r| r.parse::<usize>().ok())
+            .filter(|k| (1..=10).contains(k)),
+        ExprKind::Call { func, args } if func.name == "arg" => {
+            match args.first().map(|a| &a.kind) {
+                Some(ExprKind::Num(x)) if *x >= 0.5 => {
+                    Some(crate::library::c_int(*x + 0.5) as usize)
                 }
                 _ => None,
-            };
-            if let Some(k) = k
-                && k > n
-            {
-                out.push(Diagnostic::error(
-                    MATERIAL,
-                    format!(
-                        "missing real argument {k} for {} \"{}\" (it gives {n})",
-                        p.ptype, p.name
-                    ),
-                    e.span,
-                ));
+            }
+        }
+        _ => None,
+    }
+}
+
+fn missing_real(k: usize, p: &Primitive, span: Span) -> Diagnostic {
+    Diagnostic::error(
+        MATERIAL,
+        format!(
+            "missing real argument {k} for {} \"{}\" (it gives {})",
+            p.ptype,
+            p.name,
+            p.reals.len()
+        ),
+        span,
+    )
+}
+
+/// `An` and `arg(n)` past the real arguments the material gives (rtrace stops with
+/// `missing real argument n`), in the file's definitions.
+fn real_arguments(cx: &Context<'_>, p: &Primitive, out: &mut Vec<Diagnostic>) {
+    for (body, _) in cx.bodies() {
+        body.walk(&mut |e| {
+            if let Some(k) = real_argument(e, cx).filter(|&k| k > p.reals.len()) {
+                out.push(missing_real(k, p, e.span));
             }
         });
     }

@@ -156,6 +156,49 @@ pub const RAY_DATA: &[&str] = &[
 pub struct Settings {
     pub host: LintHost,
     pub syntax_only: bool,
+    /// Sources loaded with the file (rcalc's `-f FILE` and `-e EXPR`): their definitions
+    /// exist and their references count as uses; their own findings are not reported.
+    pub context: Vec<String>,
+}
+
+/// What the sources loaded with a file define and read.
+#[derive(Debug, Clone, Default)]
+pub struct Outer {
+    pub variables: HashSet<String>,
+    pub functions: HashSet<String>,
+    /// Names the outer sources read (so the file's definitions they use are used).
+    pub uses: HashSet<String>,
+    /// Whether they assign output channels (then the file is part of a whole program).
+    pub outputs: bool,
+}
+
+impl Outer {
+    /// Collects the definitions and references of `sources`.
+    pub fn new<S: AsRef<str>>(sources: &[S]) -> Outer {
+        let mut o = Outer::default();
+        for src in sources {
+            let parsed = parser::parse(src.as_ref());
+            for s in &parsed.program.stmts {
+                let (body, params) = match s {
+                    Stmt::Def(d) => {
+                        let set = if d.params.is_some() {
+                            &mut o.functions
+                        } else {
+                            &mut o.variables
+                        };
+                        set.insert(key(&d.name.name));
+                        (&d.body, d.params.as_deref().unwrap_or(&[]))
+                    }
+                    Stmt::Chan(c) => {
+                        o.outputs = true;
+                        (&c.body, &[][..])
+                    }
+                };
+                o.uses.extend(references(body, params).into_iter().map(key));
+            }
+        }
+        o
+    }
 }
 
 /// A rule: its code, its name, and its check.
@@ -177,6 +220,8 @@ pub struct Context<'a> {
     pub defs: HashMap<String, Vec<&'a Def>>,
     /// Whether the file assigns output channels (`$N = ...`): then it is a whole program.
     pub has_outputs: bool,
+    /// What the sources loaded with the file define and read.
+    pub outer: Outer,
 }
 
 impl<'a> Context<'a> {
@@ -195,7 +240,15 @@ impl<'a> Context<'a> {
             host,
             defs,
             has_outputs,
+            outer: Outer::default(),
         }
+    }
+
+    /// The context with the definitions and uses of the sources loaded with the file.
+    pub fn with_outer(mut self, outer: Outer) -> Context<'a> {
+        self.has_outputs |= outer.outputs;
+        self.outer = outer;
+        self
     }
 
     /// The definitions of the file, in order.
@@ -239,6 +292,7 @@ impl<'a> Context<'a> {
             .get(&k)
             .is_some_and(|v| v.iter().any(|d| d.params.is_none()))
             || self.host.variables().contains(&k.as_str())
+            || self.outer.variables.contains(&k)
     }
 
     /// Whether `name` is a function the file, the host or the library defines.
@@ -249,6 +303,7 @@ impl<'a> Context<'a> {
             .is_some_and(|v| v.iter().any(|d| d.params.is_some()))
             || self.host.functions().contains(&k.as_str())
             || library_nargs(&k).is_some()
+            || self.outer.functions.contains(&k)
     }
 
     /// 1-based line and column of a byte offset.
@@ -288,7 +343,8 @@ pub fn check(src: &str, settings: &Settings) -> Vec<Diagnostic> {
     let parsed = parser::parse(src);
     let mut out = parsed.errors.clone();
     if !settings.syntax_only {
-        let cx = Context::new(src, &parsed.program, settings.host);
+        let cx = Context::new(src, &parsed.program, settings.host)
+            .with_outer(Outer::new(&settings.context));
         for r in rules::ALL {
             (r.check)(&cx, &mut out);
         }

@@ -23,6 +23,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
         return;
     }
     let mut seeds = vec!["cond".to_owned()];
+    seeds.extend(cx.outer.uses.iter().cloned());
     for s in &cx.program.stmts {
         if let Stmt::Chan(c) = s {
             seeds.extend(references(&c.body, &[]).into_iter().map(key));
