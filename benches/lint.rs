@@ -54,7 +54,6 @@ fn lint_the_corpus(b: divan::Bencher) {
     let settings = radcal::lint::Settings {
         host: radcal::lint::LintHost::Rtrace,
         syntax_only: false,
-            ..Default::default()
         context: Vec::new(),
     };
     b.bench_local(|| {

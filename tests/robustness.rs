@@ -19,7 +19,6 @@ fn exercise(src: &str) {
             &radcal::lint::Settings {
                 host,
                 syntax_only: false,
-            ..Default::default()
                 context: Vec::new(),
             },
         );
