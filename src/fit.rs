@@ -69,6 +69,138 @@ impl Model {
     }
 }
 
+/// What the fit minimises: Σ (w_k·(data_k − model_k))².
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Objective {
+    /// The seed's: w = cos θi.
+    #[default]
+    Seed,
+    /// Ngan et al. (2005): w = cos θi·√ω_k, ω_k the solid angle each sample stands for.
+    Ngan,
+    /// Relative error: w = 1 / max(data, 0.001·the incidence's peak).
+    Relative,
+}
+
+impl Objective {
+    pub fn parse(s: &str) -> Option<Objective> {
+        match s {
+            "seed" => Some(Objective::Seed),
+            "ngan" => Some(Objective::Ngan),
+            "relative" => Some(Objective::Relative),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Seed => "seed",
+            Objective::Ngan => "ngan",
+            Objective::Relative => "relative",
+        }
+    }
+
+    /// The formula, for reports.
+    pub fn formula(self) -> &'static str {
+        match self {
+            Objective::Seed => "sum of ((data - model) cos theta_in)^2",
+            Objective::Ngan => {
+                "sum of omega_k ((data - model) cos theta_in)^2, omega_k the solid angle of sample k (Ngan et al. 2005)"
+            }
+            Objective::Relative => {
+                "sum of ((data - model) / max(data, 0.001 peak of its incidence))^2"
+            }
+        }
+    }
+
+    /// The weight of each point.
+    pub fn weights(self, pts: &[Point]) -> Vec<f64> {
+        let cos_in = |p: &Point| p.theta_in.to_radians().cos();
+        match self {
+            Objective::Seed => pts.iter().map(cos_in).collect(),
+            Objective::Ngan => {
+                let omega = solid_angles(pts);
+                pts.iter()
+                    .zip(omega)
+                    .map(|(p, w)| cos_in(p) * w.sqrt())
+                    .collect()
+            }
+            Objective::Relative => {
+                let mut peak: Vec<(f64, f64, f64)> = Vec::new();
+                for p in pts {
+                    match peak
+                        .iter_mut()
+                        .find(|e| e.0 == p.theta_in && e.1 == p.phi_in)
+                    {
+                        Some(e) => e.2 = e.2.max(p.btdf),
+                        None => peak.push((p.theta_in, p.phi_in, p.btdf)),
+                    }
+                }
+                pts.iter()
+                    .map(|p| {
+                        let top = peak
+                            .iter()
+                            .find(|e| e.0 == p.theta_in && e.1 == p.phi_in)
+                            .map_or(1.0, |e| e.2);
+                        1.0 / p.btdf.max(1e-3 * top).max(f64::MIN_POSITIVE)
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The median of the gaps between sorted distinct values (`None` with fewer than two).
+fn median_gap(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    let mut gaps: Vec<f64> = v.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_by(f64::total_cmp);
+    gaps.get(gaps.len() / 2).copied()
+}
+
+/// The solid angle (sr) each sample stands for: per incidence, a cell of sin θ·Δθ·Δφ, with Δθ
+/// the median gap between the outgoing polar angles and Δφ the ring's share of its azimuths
+/// (a cap of radius Δθ/2 at the pole).
+pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
+    let mut out = vec![0.0; pts.len()];
+    let mut incidences: Vec<(f64, f64)> = Vec::new();
+    for p in pts {
+        if !incidences.contains(&(p.theta_in, p.phi_in)) {
+            incidences.push((p.theta_in, p.phi_in));
+        }
+    }
+    for inc in incidences {
+        let idx: Vec<usize> = (0..pts.len())
+            .filter(|&k| (pts[k].theta_in, pts[k].phi_in) == inc)
+            .collect();
+        let dtheta = median_gap(idx.iter().map(|&k| pts[k].theta_out).collect())
+            .unwrap_or(1.0)
+            .to_radians();
+        for &k in &idx {
+            let t = pts[k].theta_out;
+            let ring: Vec<f64> = idx
+                .iter()
+                .filter(|&&j| pts[j].theta_out == t)
+                .map(|&j| pts[j].phi_out)
+                .collect();
+            let sin = t.to_radians().sin().abs();
+            out[k] = if sin < 1e-9 {
+                std::f64::consts::PI * (dtheta / 2.0).powi(2) / ring.len() as f64
+            } else {
+                let span = ring.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                    - ring.iter().copied().fold(f64::INFINITY, f64::min);
+                let dphi = if span > 300.0 || ring.len() < 2 {
+                    std::f64::consts::TAU / ring.len() as f64
+                } else {
+                    median_gap(ring).unwrap_or(1.0).to_radians()
+                };
+                sin * dtheta * dphi
+            };
+        }
+    }
+    out
+}
+
 /// What is fitted: the starting reals, which of them are free, and their bounds.
 #[derive(Debug, Clone)]
 pub struct Setup {
@@ -78,6 +210,7 @@ pub struct Setup {
     pub upper: Vec<f64>,
     pub omega: f64,
     pub max_iterations: usize,
+    pub objective: Objective,
 }
 
 /// A fitted parameter.
@@ -93,8 +226,11 @@ pub struct Param {
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub params: Vec<Param>,
-    /// sqrt(Σ residual² / N): the seed's "fitting error per data point".
+    /// sqrt(Σ ((data − model)·cos θi)² / N): the seed's "fitting error per data point",
+    /// whatever the objective.
     pub rms_per_point: f64,
+    /// The objective's value, Σ (w·(data − model))².
+    pub cost: f64,
     /// Per angle of incidence: (θi, number of points, RMS).
     pub per_incidence: Vec<(f64, usize, f64)>,
     /// Correlations between free parameters (indices into `params`).
@@ -105,15 +241,16 @@ pub struct Outcome {
     pub points: usize,
 }
 
+/// The weighted residuals w_k·(data_k − model_k).
 fn residuals(
     model: &mut Model,
     a: &[f64],
     pts: &[Point],
-    omega: f64,
+    (weights, omega): (&[f64], f64),
 ) -> Result<DVector<f64>, Fatal> {
     let mut r = DVector::zeros(pts.len());
     for (k, p) in pts.iter().enumerate() {
-        r[k] = (p.btdf - model.eval(a, p, omega)?) * p.theta_in.to_radians().cos();
+        r[k] = (p.btdf - model.eval(a, p, omega)?) * weights[k];
     }
     Ok(r)
 }
@@ -124,6 +261,8 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
         return Err(Fatal::runtime("no transmission samples to fit"));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
+    let weights = setup.objective.weights(pts);
+    let w = (&weights[..], setup.omega);
     let mut a = setup.start.clone();
     let clamp = |a: &mut Vec<f64>| {
         for (x, (lo, hi)) in a.iter_mut().zip(setup.lower.iter().zip(&setup.upper)) {
@@ -139,14 +278,14 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
             up[i] = (a[i] + h).min(setup.upper[i]);
             dn[i] = (a[i] - h).max(setup.lower[i]);
             let (ru, rd) = (
-                residuals(model, &up, pts, setup.omega)?,
-                residuals(model, &dn, pts, setup.omega)?,
+                residuals(model, &up, pts, w)?,
+                residuals(model, &dn, pts, w)?,
             );
             j.set_column(c, &((ru - rd) / (up[i] - dn[i])));
         }
         Ok(j)
     };
-    let mut r = residuals(model, &a, pts, setup.omega)?;
+    let mut r = residuals(model, &a, pts, w)?;
     let mut cost = r.norm_squared();
     let mut lambda = 1e-3;
     let mut iterations = 0;
@@ -167,7 +306,7 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
                 trial[i] -= step[c];
             }
             clamp(&mut trial);
-            let rt = residuals(model, &trial, pts, setup.omega)?;
+            let rt = residuals(model, &trial, pts, w)?;
             let ct = rt.norm_squared();
             if ct < cost {
                 let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
@@ -184,11 +323,13 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
             break;
         }
     }
-    #[allow(clippy::cast_precision_loss)]
-    let n = pts.len() as f64;
-    let rms = (cost / n).sqrt();
     let (params, correlations, unidentified) =
         statistics(model, &a, pts, setup, &free, cost, &jacobian)?;
+    // The seed's error measure, whatever was minimised.
+    let seed = Objective::Seed.weights(pts);
+    let r = residuals(model, &a, pts, (&seed, setup.omega))?;
+    #[allow(clippy::cast_precision_loss)]
+    let rms = (r.norm_squared() / pts.len() as f64).sqrt();
     let mut per_incidence: Vec<(f64, usize, f64)> = Vec::new();
     for (k, p) in pts.iter().enumerate() {
         match per_incidence.iter_mut().find(|e| e.0 == p.theta_in) {
@@ -207,6 +348,7 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
     Ok(Outcome {
         params,
         rms_per_point: rms,
+        cost,
         per_incidence,
         correlations,
         unidentified,
@@ -306,6 +448,7 @@ mod tests {
             upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
             omega: 1e-5,
             max_iterations: 100,
+            objective: Objective::Seed,
         };
         let out = fit(&mut Model::Trans(TransVersion::Head), &pts, &setup).unwrap();
         for (i, (p, t)) in out.params.iter().zip(&truth).enumerate().skip(4) {
@@ -335,6 +478,7 @@ mod tests {
             upper: vec![1.0, 1.0, 1.0, 0.9, 1.0, 1.0, 1.0],
             omega: 1e-5,
             max_iterations: 60,
+            objective: Objective::Seed,
         };
         let out = fit(&mut Model::Trans(TransVersion::Head), &pts, &setup).unwrap();
         assert!(

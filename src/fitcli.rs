@@ -24,7 +24,8 @@ pub struct Request {
     /// Arguments held at a value, as A1=1,A2=1.
     #[arg(long, value_delimiter = ',')]
     pub fix: Vec<String>,
-    /// The objective: seed (Σ((data − model)·cos θi)²).
+    /// The objective: seed (Σ((data − model)·cos θi)²), ngan (the same, each sample weighted
+    /// by the solid angle it stands for) or relative (Σ((data − model)/data)²).
     #[arg(long, default_value = "seed")]
     pub objective: String,
     /// The .cal model's function.
@@ -54,12 +55,12 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
 }
 
 pub fn run(r: &Request) -> ExitCode {
-    if r.objective != "seed" {
+    let Some(objective) = fit::Objective::parse(&r.objective) else {
         return fail(format!(
-            "--objective {}: only seed is available so far",
+            "--objective {}: not one of seed, ngan, relative",
             r.objective
         ));
-    }
+    };
     let (mut model, cal) = match r.model.as_str() {
         "trans" => (Model::Trans(TransVersion::Head), None),
         "trans-4.0" => (Model::Trans(TransVersion::V40), None),
@@ -145,6 +146,7 @@ pub fn run(r: &Request) -> ExitCode {
         upper,
         omega: r.omega,
         max_iterations: 200,
+        objective,
     };
     let started = std::time::Instant::now();
     let outcome = match fit::fit(&mut model, &pts, &setup) {
@@ -197,6 +199,7 @@ fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
     let _ = writeln!(s, "  \"model\": {:?},", r.model);
     let _ = writeln!(s, "  \"objective\": {:?},", r.objective);
     let _ = writeln!(s, "  \"rms_per_point\": {},", json_num(o.rms_per_point));
+    let _ = writeln!(s, "  \"cost\": {},", json_num(o.cost));
     let _ = writeln!(s, "  \"points\": {},", o.points);
     let _ = writeln!(s, "  \"iterations\": {},", o.iterations);
     let _ = writeln!(s, "  \"seconds\": {},", json_num(seconds));
@@ -254,15 +257,21 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "model {}, objective {} (sum of ((data - model) cos theta_in)^2)",
-        r.model, r.objective
+        "model {}, objective {} ({})",
+        r.model,
+        r.objective,
+        fit::Objective::parse(&r.objective).map_or("", fit::Objective::formula)
     );
     let _ = writeln!(
         s,
         "{} points, {} iterations, {seconds:.2} s",
         o.points, o.iterations
     );
-    let _ = writeln!(s, "RMS per point: {:.6}", o.rms_per_point);
+    let _ = writeln!(
+        s,
+        "RMS per point: {:.6} (sqrt of the mean of ((data - model) cos theta_in)^2); objective {:.6e}",
+        o.rms_per_point, o.cost
+    );
     for (i, p) in o.params.iter().enumerate() {
         let se = p
             .stderr

@@ -38,7 +38,7 @@ use LintHost::{Rcalc, Rtrace};
 
 rule!(undefined_name, "CAL001", Rtrace,
     flags: "brtd(x,y,z) = exp(-x/alpah) + nosuch(y);\ng = brtd;\n",
-    passes: "alpha = A7;\nbrtd(x,y,z) = exp(-x/alpha) * Dz + sq(y);\n");
+    passes: "alpha = A7;\nbrtd(x,y,z) = exp(-x/alpha) * Dz + sq(y);\nsum(f,n) = if(n, f(n) + sum(f, n-1), 0);\ntotal = sum(brtd, 3);\n");
 rule!(too_few_arguments, "CAL002", Rcalc,
     flags: "f(a,b) = a + b;\nx = f(1);\ny = atan2(1);\n",
     passes: "f(a,b) = a;\nx = f(1);\ny = atan2(1, 2);\n");

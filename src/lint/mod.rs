@@ -24,6 +24,8 @@ pub enum LintHost {
     Rtrace,
     Pcomb,
     Icalc,
+    /// gensurf, genrev and genworm: PI and the spline functions.
+    Gensurf,
 }
 
 impl LintHost {
@@ -33,6 +35,7 @@ impl LintHost {
             "rtrace" => Some(LintHost::Rtrace),
             "pcomb" => Some(LintHost::Pcomb),
             "icalc" => Some(LintHost::Icalc),
+            "gensurf" | "genrev" | "genworm" => Some(LintHost::Gensurf),
             _ => None,
         }
     }
@@ -41,7 +44,7 @@ impl LintHost {
     fn variables(self) -> &'static [&'static str] {
         match self {
             LintHost::Rcalc => &["PI", "recno", "outno"],
-            LintHost::Icalc => &["PI"],
+            LintHost::Icalc | LintHost::Gensurf => &["PI"],
             LintHost::Pcomb => &[
                 "PI", "nfiles", "xmax", "ymax", "xres", "yres", "x", "y", "WE",
             ],
@@ -54,6 +57,7 @@ impl LintHost {
         match self {
             LintHost::Rcalc => &["in"],
             LintHost::Icalc => &[],
+            LintHost::Gensurf => &["hermite", "bezier", "bspline"],
             LintHost::Pcomb => &[
                 "ri", "gi", "bi", "li", "re", "ge", "be", "le", "pa", "Ox", "Oy", "Oz", "Dx", "Dy",
                 "Dz", "T", "S",
@@ -64,7 +68,7 @@ impl LintHost {
 
     /// Whether `$N` reads data in this host.
     pub fn has_channels(self) -> bool {
-        self != LintHost::Pcomb
+        !matches!(self, LintHost::Pcomb | LintHost::Gensurf)
     }
 }
 

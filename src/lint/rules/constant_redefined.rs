@@ -5,7 +5,7 @@ pub const RULE: Rule = Rule {
     code: "CAL006",
     name: "constant-redefined",
     doc: "
-What: a name defined again after a `:` definition (or a host constant such as PI redefined).
+What: a name defined again after a `:` definition (or rcalc's constant PI redefined).
 
 Why: references parsed before the new definition already hold the old constant's value
 (constants are substituted while the file is read), so the file means different things in
@@ -32,7 +32,9 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
             }
         }
     }
-    if cx.host != crate::lint::LintHost::Icalc {
+    // rcalc sets PI before it reads its files. rtrace's PI (rayinit.cal) is global, and a
+    // function file defines its own in its context; pcomb sets PI after loading its files.
+    if cx.host == crate::lint::LintHost::Rcalc {
         for d in cx.definitions() {
             if d.name.name == "PI" {
                 out.push(Diagnostic::warning(

@@ -21,10 +21,26 @@ Example:
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     for (body, params) in cx.bodies() {
         let is_param = |n: &str| params.iter().any(|p| p.name == n);
+        // A bare name given as an argument may be a function passed to the callee
+        // (`sum(f, n)` calling `f(n)`): a function name is fine there.
+        let mut passed = std::collections::HashSet::new();
+        body.walk(&mut |e| {
+            if let ExprKind::Call { args, .. } = &e.kind {
+                passed.extend(
+                    args.iter()
+                        .filter(|a| matches!(a.kind, ExprKind::Name(_)))
+                        .map(|a| a.span.start),
+                );
+            }
+        });
         body.walk(&mut |e| match &e.kind {
+            ExprKind::Name(n)
+                if passed.contains(&e.span.start) && !is_param(n) && cx.function_exists(n) => {}
             ExprKind::Name(n) if !is_param(n) && !cx.variable_exists(n) => {
                 let what = if cx.function_exists(n) {
                     "is a function, used as a variable"
+                } else if passed.contains(&e.span.start) {
+                    "undefined variable or function (passed as an argument)"
                 } else {
                     "undefined variable"
                 };
