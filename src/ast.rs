@@ -281,6 +281,13 @@ impl Program {
 }
 
 impl Expr {
+    /// The same tree with every span set to `Span::default()`.
+    pub fn without_spans(&self) -> Expr {
+        let mut e = self.clone();
+        e.clear_spans();
+        e
+    }
+
     fn clear_spans(&mut self) {
         self.span = Span::default();
         match &mut self.kind {

@@ -296,27 +296,47 @@ fn lint_main(
         }
     };
     let raypath = std::env::var("RAYPATH").ok();
+    let mut sources: Vec<(String, String)> =
+        context.drain(..).map(|e| ("-e".to_owned(), e)).collect();
     for f in load {
         let Some(path) = crate::rcalc::find_file(f, raypath.as_deref()) else {
             eprintln!("radcal lint: cannot find file \"{f}\"");
             return ExitCode::from(2);
         };
         match std::fs::read(&path) {
-            Ok(b) => context.push(String::from_utf8_lossy(&b).into_owned()),
+            Ok(b) => sources.push((
+                path.display().to_string(),
+                String::from_utf8_lossy(&b).into_owned(),
+            )),
             Err(e) => {
                 eprintln!("{}: cannot read: {e}", path.display());
                 return ExitCode::from(2);
             }
         }
     }
+    let mut status = 0u8;
+    let mut objects = Vec::new();
+    let mut out = std::io::stdout().lock();
+    // A broken -e or -f source is an error of its own (rcalc would stop there).
+    for (name, text) in &sources {
+        let errors = crate::parser::parse(text).errors;
+        if !errors.is_empty() {
+            status = 1;
+        }
+        if json {
+            objects.extend(lint::json_objects(name, text, &errors));
+        } else {
+            for d in &errors {
+                let _ = write!(out, "{}", d.render(name, text));
+            }
+        }
+    }
+    context = sources.into_iter().map(|(_, t)| t).collect();
     let settings = lint::Settings {
         host,
         syntax_only,
         context,
     };
-    let mut status = 0u8;
-    let mut objects = Vec::new();
-    let mut out = std::io::stdout().lock();
     if let Some(scene) = material {
         let text = match std::fs::read(scene) {
             Ok(b) => String::from_utf8_lossy(&b).into_owned(),

@@ -53,7 +53,7 @@ rule!(constant_reads_data, "CAL005", Rtrace,
     passes: "c = Dz*2;\nk : PI/2;\n");
 rule!(constant_redefined, "CAL006", Rcalc,
     flags: "k : 2;\ny = k;\nk : 3;\nPI = 3;\n",
-    passes: "k = 2;\nk = 3;\n");
+    passes: "k = 2;\nk = 3;\nc : 2;\nc : 2;\nPI : 3.14159265358979323846;\n");
 rule!(definition_hides_library, "CAL007", Rcalc,
     flags: "exp(x) = 1 + x;\n",
     passes: "myexp(x) = 1 + x;\nsin = 2;\n");

@@ -26,6 +26,8 @@ pub enum LintHost {
     Icalc,
     /// gensurf, genrev and genworm: PI and the spline functions.
     Gensurf,
+    /// rcomb: `ci(p,c)`, `wl()`, the matrix sizes, R G B and the row and column.
+    Rcomb,
 }
 
 impl LintHost {
@@ -36,6 +38,7 @@ impl LintHost {
             "pcomb" => Some(LintHost::Pcomb),
             "icalc" => Some(LintHost::Icalc),
             "gensurf" | "genrev" | "genworm" => Some(LintHost::Gensurf),
+            "rcomb" => Some(LintHost::Rcomb),
             _ => None,
         }
     }
@@ -45,6 +48,9 @@ impl LintHost {
         match self {
             LintHost::Rcalc => &["PI", "recno", "outno"],
             LintHost::Icalc | LintHost::Gensurf => &["PI"],
+            LintHost::Rcomb => &[
+                "PI", "nfiles", "nrows", "ncols", "ncomp", "R", "G", "B", "r", "c",
+            ],
             LintHost::Pcomb => &[
                 "PI", "nfiles", "xmax", "ymax", "xres", "yres", "x", "y", "WE",
             ],
@@ -58,6 +64,7 @@ impl LintHost {
             LintHost::Rcalc => &["in"],
             LintHost::Icalc => &[],
             LintHost::Gensurf => &["hermite", "bezier", "bspline"],
+            LintHost::Rcomb => &["ci", "wl"],
             LintHost::Pcomb => &[
                 "ri", "gi", "bi", "li", "re", "ge", "be", "le", "pa", "Ox", "Oy", "Oz", "Dx", "Dy",
                 "Dz", "T", "S",
@@ -68,7 +75,7 @@ impl LintHost {
 
     /// Whether `$N` reads data in this host.
     pub fn has_channels(self) -> bool {
-        !matches!(self, LintHost::Pcomb | LintHost::Gensurf)
+        !matches!(self, LintHost::Pcomb | LintHost::Gensurf | LintHost::Rcomb)
     }
 }
 
@@ -172,8 +179,6 @@ pub struct Outer {
     pub functions: HashSet<String>,
     /// Names the outer sources read (so the file's definitions they use are used).
     pub uses: HashSet<String>,
-    /// Whether they assign output channels (then the file is part of a whole program).
-    pub outputs: bool,
 }
 
 impl Outer {
@@ -193,10 +198,7 @@ impl Outer {
                         set.insert(key(&d.name.name));
                         (&d.body, d.params.as_deref().unwrap_or(&[]))
                     }
-                    Stmt::Chan(c) => {
-                        o.outputs = true;
-                        (&c.body, &[][..])
-                    }
+                    Stmt::Chan(c) => (&c.body, &[][..]),
                 };
                 o.uses.extend(references(body, params).into_iter().map(key));
             }
@@ -250,7 +252,6 @@ impl<'a> Context<'a> {
 
     /// The context with the definitions and uses of the sources loaded with the file.
     pub fn with_outer(mut self, outer: Outer) -> Context<'a> {
-        self.has_outputs |= outer.outputs;
         self.outer = outer;
         self
     }

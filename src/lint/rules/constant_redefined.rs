@@ -20,7 +20,11 @@ Example:
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     for defs in cx.defs.values() {
         for w in defs.windows(2) {
-            if crate::lint::is_const(w[0]) {
+            // Radiance compares the expressions (`epcmp`): the same one again is no change.
+            let same = w[0].kind == w[1].kind
+                && w[0].params.as_ref().map(Vec::len) == w[1].params.as_ref().map(Vec::len)
+                && w[0].body.without_spans() == w[1].body.without_spans();
+            if crate::lint::is_const(w[0]) && !same {
                 out.push(
                     Diagnostic::warning(
                         RULE.code,
@@ -36,7 +40,9 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     // function file defines its own in its context; pcomb sets PI after loading its files.
     if cx.host == crate::lint::LintHost::Rcalc {
         for d in cx.definitions() {
-            if d.name.name == "PI" {
+            let pi = matches!(d.body.kind, crate::ast::ExprKind::Num(x)
+                if (x / std::f64::consts::PI - 1.0).abs() <= 1e-12);
+            if d.name.name == "PI" && !(pi && crate::lint::is_const(d)) {
                 out.push(Diagnostic::warning(
                     RULE.code,
                     "PI: constant redefined",

@@ -18,29 +18,67 @@ Example:
     check,
 };
 
+/// Whether parameter `k` of the file's function `f` is called as a function: in its body,
+/// or by a function it passes the parameter on to.
+fn calls_parameter(cx: &Context<'_>, f: &str, k: usize, seen: &mut Vec<(String, usize)>) -> bool {
+    let key = (f.to_owned(), k);
+    if seen.contains(&key) {
+        return false;
+    }
+    seen.push(key);
+    let Some(d) = cx.last(f) else { return false };
+    let Some(p) = d.params.as_deref().and_then(|ps| ps.get(k)) else {
+        return false;
+    };
+    let mut called = false;
+    d.body.walk(&mut |e| {
+        if let ExprKind::Call { func, args } = &e.kind {
+            if func.name == p.name {
+                called = true;
+            }
+            for (j, a) in args.iter().enumerate() {
+                if matches!(&a.kind, ExprKind::Name(n) if *n == p.name)
+                    && calls_parameter(cx, &func.name, j, seen)
+                {
+                    called = true;
+                }
+            }
+        }
+    });
+    called
+}
+
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     for (body, params) in cx.bodies() {
         let is_param = |n: &str| params.iter().any(|p| p.name == n);
-        // A bare name given as an argument may be a function passed to the callee
-        // (`sum(f, n)` calling `f(n)`): a function name is fine there.
+        // A bare name given as an argument that the callee calls is a function passed to it
+        // (`sum(f, n)` calling `f(n)`).
         let mut passed = std::collections::HashSet::new();
         body.walk(&mut |e| {
-            if let ExprKind::Call { args, .. } = &e.kind {
-                passed.extend(
-                    args.iter()
-                        .filter(|a| matches!(a.kind, ExprKind::Name(_)))
-                        .map(|a| a.span.start),
-                );
+            if let ExprKind::Call { func, args } = &e.kind {
+                for (k, a) in args.iter().enumerate() {
+                    if matches!(a.kind, ExprKind::Name(_))
+                        && calls_parameter(cx, &func.name, k, &mut Vec::new())
+                    {
+                        passed.insert(a.span.start);
+                    }
+                }
             }
         });
         body.walk(&mut |e| match &e.kind {
             ExprKind::Name(n)
-                if passed.contains(&e.span.start) && !is_param(n) && cx.function_exists(n) => {}
+                if passed.contains(&e.span.start) && !is_param(n) && !cx.function_exists(n) =>
+            {
+                out.push(Diagnostic::error(
+                    RULE.code,
+                    format!("{n}(): undefined function (passed as a function argument)"),
+                    e.span,
+                ));
+            }
+            ExprKind::Name(_) if passed.contains(&e.span.start) => {}
             ExprKind::Name(n) if !is_param(n) && !cx.variable_exists(n) => {
                 let what = if cx.function_exists(n) {
                     "is a function, used as a variable"
-                } else if passed.contains(&e.span.start) {
-                    "undefined variable or function (passed as an argument)"
                 } else {
                     "undefined variable"
                 };
