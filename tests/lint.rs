@@ -73,6 +73,10 @@ rule!(not_as_boolean, "CAL012", Rtrace,
     flags: "w = Dx * not(Dz);\n",
     passes: "w = if(not(Dz), Dx, 0);\n");
 
+rule!(function_argument_not_a_name, "CAL013", Rcalc,
+    flags: "apply(f, x) = f(x);\ny = apply(sqrt(2), 3);\nz = apply(2, 3);\n",
+    passes: "apply(f, x) = f(x);\ntwice(g, x) = apply(g, apply(g, x));\ny = twice(sqrt, 16);\n");
+
 #[test]
 fn json_has_the_fields_scripts_read() {
     let src = "y = $1 / 0;\n";

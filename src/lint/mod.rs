@@ -470,3 +470,38 @@ pub fn reachable(cx: &Context<'_>, seeds: impl IntoIterator<Item = String>) -> H
     }
     seen
 }
+
+/// Whether parameter `k` of the file's function `f` is called as a function: in its body,
+/// or by a function it passes the parameter on to.
+pub fn calls_parameter(
+    cx: &Context<'_>,
+    f: &str,
+    k: usize,
+    seen: &mut Vec<(String, usize)>,
+) -> bool {
+    let key = (f.to_owned(), k);
+    if seen.contains(&key) {
+        return false;
+    }
+    seen.push(key);
+    let Some(d) = cx.last(f) else { return false };
+    let Some(p) = d.params.as_deref().and_then(|ps| ps.get(k)) else {
+        return false;
+    };
+    let mut called = false;
+    d.body.walk(&mut |e| {
+        if let ExprKind::Call { func, args } = &e.kind {
+            if func.name == p.name {
+                called = true;
+            }
+            for (j, a) in args.iter().enumerate() {
+                if matches!(&a.kind, ExprKind::Name(n) if *n == p.name)
+                    && calls_parameter(cx, &func.name, j, seen)
+                {
+                    called = true;
+                }
+            }
+        }
+    });
+    called
+}

@@ -5,6 +5,7 @@ mod constant_redefined;
 mod definition_hides_library;
 mod division_by_zero;
 mod extra_arguments;
+mod function_argument;
 mod long_name;
 mod negated_power;
 mod not_as_boolean;
@@ -28,4 +29,5 @@ pub const ALL: &[Rule] = &[
     negated_power::RULE,
     unused_definition::RULE,
     not_as_boolean::RULE,
+    function_argument::RULE,
 ];

@@ -18,36 +18,6 @@ Example:
     check,
 };
 
-/// Whether parameter `k` of the file's function `f` is called as a function: in its body,
-/// or by a function it passes the parameter on to.
-fn calls_parameter(cx: &Context<'_>, f: &str, k: usize, seen: &mut Vec<(String, usize)>) -> bool {
-    let key = (f.to_owned(), k);
-    if seen.contains(&key) {
-        return false;
-    }
-    seen.push(key);
-    let Some(d) = cx.last(f) else { return false };
-    let Some(p) = d.params.as_deref().and_then(|ps| ps.get(k)) else {
-        return false;
-    };
-    let mut called = false;
-    d.body.walk(&mut |e| {
-        if let ExprKind::Call { func, args } = &e.kind {
-            if func.name == p.name {
-                called = true;
-            }
-            for (j, a) in args.iter().enumerate() {
-                if matches!(&a.kind, ExprKind::Name(n) if *n == p.name)
-                    && calls_parameter(cx, &func.name, j, seen)
-                {
-                    called = true;
-                }
-            }
-        }
-    });
-    called
-}
-
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     for (body, params) in cx.bodies() {
         let is_param = |n: &str| params.iter().any(|p| p.name == n);
@@ -58,7 +28,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
             if let ExprKind::Call { func, args } = &e.kind {
                 for (k, a) in args.iter().enumerate() {
                     if matches!(a.kind, ExprKind::Name(_))
-                        && calls_parameter(cx, &func.name, k, &mut Vec::new())
+                        && crate::lint::calls_parameter(cx, &func.name, k, &mut Vec::new())
                     {
                         passed.insert(a.span.start);
                     }
