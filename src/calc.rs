@@ -336,6 +336,16 @@ impl Calc {
         }
     }
 
+    /// Marks the definitions as changed (compiled code made before is stale).
+    pub(crate) fn bump_generation(&mut self) {
+        self.generation += 1;
+    }
+
+    /// Sets output channel `chan` to the expression at `body` (as `$chan = ...` would).
+    pub fn set_output(&mut self, chan: i32, body: NodeId) {
+        self.add_output(chan, body, Origin::default());
+    }
+
     fn add_output(&mut self, chan: i32, body: NodeId, origin: Origin) {
         self.generation += 1;
         let outs = &mut self.module.outputs;

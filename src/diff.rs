@@ -163,10 +163,7 @@ impl<'a> Differ<'a> {
                 func: Callee::Var(v),
                 args,
             } => self.call(v, args, nparams)?,
-            Node::Neg(a) => match self.tangent(a, nparams)? {
-                Some(t) => Some(self.add(Node::Neg(t))),
-                None => None,
-            },
+            Node::Neg(a) => self.tangent(a, nparams)?.map(|t| self.add(Node::Neg(t))),
             Node::Sum(l) => {
                 let items = m.items(l).to_vec();
                 let mut ts = Vec::new();
@@ -286,7 +283,10 @@ impl<'a> Differ<'a> {
         if let Some(top) = slot.defs.last().copied() {
             let def = self.calc.module.def(top).clone();
             let Lhs::Func { params } = &def.lhs else {
-                return Err(DiffError(format!("{}: a variable called as a function", def.name)));
+                return Err(DiffError(format!(
+                    "{}: a variable called as a function",
+                    def.name
+                )));
             };
             let n = params.len();
             let mut tangents = Vec::with_capacity(n);
@@ -297,7 +297,8 @@ impl<'a> Differ<'a> {
                 });
             }
             let f = self.tangent_fn(v, &def)?;
-            if tangents.iter().all(Option::is_none) && !self.reads_channel(def.body, &mut Vec::new())
+            if tangents.iter().all(Option::is_none)
+                && !self.reads_channel(def.body, &mut Vec::new())
             {
                 return Ok(None);
             }
@@ -453,8 +454,7 @@ impl<'a> Differ<'a> {
                 }
                 Some(acc)
             }
-            "sqrt" | "exp" | "log" | "log10" | "sin" | "cos" | "tan" | "asin" | "acos"
-            | "atan" => {
+            "sqrt" | "exp" | "log" | "log10" | "sin" | "cos" | "tan" | "asin" | "acos" | "atan" => {
                 let a = arg(0)?;
                 let Some(ta) = self.tangent(a, nparams)? else {
                     return Ok(None);

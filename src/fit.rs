@@ -5,8 +5,13 @@
 
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
-use crate::model::{CalModel, Geometry, TransVersion, direction, trans_btdf};
+use crate::model::{CalModel, Geometry, TransVersion, direction, trans_btdf, trans_btdf_gradient};
+use crate::staged::Staged;
+use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
+use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use std::cell::{Cell, RefCell};
 
 /// One measured direction: incidence and outgoing angles in degrees, the BTDF (1/sr).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,32 +46,6 @@ pub fn points(scans: &[Scan]) -> Result<Vec<Point>, Fatal> {
 pub enum Model {
     Trans(TransVersion),
     Cal(Box<CalModel>),
-}
-
-impl Model {
-    /// The grey BTDF for a point with real arguments `a` (the mean of the three channels).
-    pub fn eval(&mut self, a: &[f64], p: &Point, omega: f64) -> Result<f64, Fatal> {
-        let g = Geometry {
-            normal: [0.0, 0.0, 1.0],
-            light: direction(p.theta_in, p.phi_in),
-            view: direction(p.theta_out, p.phi_out).map(|c| -c),
-            omega,
-        };
-        let v = match self {
-            Model::Trans(version) => {
-                let args: [f64; 7] =
-                    a.get(..7).and_then(|s| s.try_into().ok()).ok_or_else(|| {
-                        Fatal::runtime(format!("trans takes 7 real arguments, not {}", a.len()))
-                    })?;
-                trans_btdf(&args, *version, &g)
-            }
-            Model::Cal(m) => {
-                m.reals_mut().clone_from(&a.to_vec());
-                m.btdf(&g)?
-            }
-        };
-        Ok((v[0] + v[1] + v[2]) / 3.0)
-    }
 }
 
 /// What the fit minimises: Σ (w_k·(data_k − model_k))².
@@ -211,6 +190,9 @@ pub struct Setup {
     pub omega: f64,
     pub max_iterations: usize,
     pub objective: Objective,
+    /// How many starting points (the given one; then a particle swarm's best and a Halton
+    /// sequence in the search box).
+    pub starts: usize,
 }
 
 /// A fitted parameter.
@@ -231,119 +213,472 @@ pub struct Outcome {
     pub rms_per_point: f64,
     /// The objective's value, Σ (w·(data − model))².
     pub cost: f64,
-    /// Per angle of incidence: (θi, number of points, RMS).
-    pub per_incidence: Vec<(f64, usize, f64)>,
+    /// Per angle of incidence: the seed's RMS of its points.
+    pub per_incidence: Vec<Incidence>,
     /// Correlations between free parameters (indices into `params`).
     pub correlations: Vec<(usize, usize, f64)>,
     /// Free parameters the data cannot separate, with why.
     pub unidentified: Vec<String>,
+    /// Levenberg–Marquardt iterations of the best start.
     pub iterations: usize,
+    /// Evaluations of the model at every sample (values and derivatives together).
+    pub evaluations: usize,
     pub points: usize,
+    /// How the derivatives were computed.
+    pub derivatives: String,
+    /// Each start (free values) and the cost it reached.
+    pub starts: Vec<(Vec<f64>, f64)>,
+    /// The fitted model's BTDF at each point.
+    pub model: Vec<f64>,
 }
 
-/// The weighted residuals w_k·(data_k − model_k).
-fn residuals(
-    model: &mut Model,
-    a: &[f64],
-    pts: &[Point],
-    (weights, omega): (&[f64], f64),
-) -> Result<DVector<f64>, Fatal> {
-    let mut r = DVector::zeros(pts.len());
-    for (k, p) in pts.iter().enumerate() {
-        r[k] = (p.btdf - model.eval(a, p, omega)?) * weights[k];
+/// One angle of incidence in a fit's report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Incidence {
+    pub theta_in: f64,
+    pub points: usize,
+    /// sqrt of the mean of ((data − model)·cos θi)².
+    pub rms: f64,
+    /// The direct-hemispherical transmittance Σ BTDF·|cos θo|·ω over the samples, of the data
+    /// and of the model (ω as in [`solid_angles`]; as complete as the scan is).
+    pub tau_data: f64,
+    pub tau_model: f64,
+}
+
+/// How a fit evaluates the model: values at every sample and their derivatives in the reals.
+enum Engine<'m> {
+    Trans(TransVersion),
+    /// Interpreted, derivatives by central differences (a model the JIT or the forward-mode
+    /// differentiation cannot take).
+    Interp(&'m mut CalModel),
+    /// Compiled over the staged samples, with exact derivatives.
+    Compiled(Box<Staged>),
+}
+
+/// A point, its residuals and their Jacobian.
+type Evaluated = (Vec<f64>, DVector<f64>, DMatrix<f64>);
+
+/// The least-squares problem argmin sees, in the free parameters: the residuals
+/// w_k·(data_k − model_k) and their Jacobian.
+pub struct Problem<'m> {
+    engine: RefCell<Engine<'m>>,
+    geometry: Vec<Geometry>,
+    data: DVector<f64>,
+    weights: DVector<f64>,
+    /// All reals; the free ones are replaced by the parameter vector.
+    template: Vec<f64>,
+    free: Vec<usize>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// The last point evaluated, its residuals and Jacobian (the solver asks for both).
+    last: RefCell<Option<Evaluated>>,
+    evaluations: Cell<usize>,
+}
+
+impl std::fmt::Debug for Problem<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Problem")
+            .field("samples", &self.geometry.len())
+            .field("free", &self.free)
+            .finish_non_exhaustive()
     }
-    Ok(r)
 }
 
-/// Fits by bounded Levenberg–Marquardt (values are clamped into their bounds at each step).
-pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, Fatal> {
+fn error(e: impl std::fmt::Display) -> argmin::core::Error {
+    argmin::core::Error::msg(e.to_string())
+}
+
+impl Problem<'_> {
+    /// The reals for a vector of free values, clamped into their bounds.
+    fn reals(&self, x: &[f64]) -> Vec<f64> {
+        let mut a = self.template.clone();
+        for (k, &i) in self.free.iter().enumerate() {
+            a[i] = x[k].clamp(self.lower[i], self.upper[i]);
+        }
+        a
+    }
+
+    /// The model at every sample and its derivatives in the free reals (rows: samples).
+    fn model(&self, a: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let n = self.geometry.len();
+        let mut f = DVector::zeros(n);
+        let mut j = DMatrix::zeros(n, self.free.len());
+        match &mut *self.engine.borrow_mut() {
+            Engine::Trans(version) => {
+                let args: [f64; 7] =
+                    a.get(..7).and_then(|s| s.try_into().ok()).ok_or_else(|| {
+                        Fatal::runtime(format!("trans takes 7 real arguments, not {}", a.len()))
+                    })?;
+                for (k, g) in self.geometry.iter().enumerate() {
+                    let v = trans_btdf(&args, *version, g);
+                    f[k] = (v[0] + v[1] + v[2]) / 3.0;
+                    let grad = trans_btdf_gradient(&args, *version, g);
+                    for (c, &i) in self.free.iter().enumerate() {
+                        j[(k, c)] = grad[i];
+                    }
+                }
+            }
+            Engine::Interp(m) => {
+                let mut eval = |a: &[f64], out: &mut DVector<f64>| -> Result<(), Fatal> {
+                    m.reals_mut().clone_from(&a.to_vec());
+                    for (k, g) in self.geometry.iter().enumerate() {
+                        let v = m.btdf(g)?;
+                        out[k] = (v[0] + v[1] + v[2]) / 3.0;
+                    }
+                    Ok(())
+                };
+                eval(a, &mut f)?;
+                let (mut fu, mut fd) = (DVector::zeros(n), DVector::zeros(n));
+                for (c, &i) in self.free.iter().enumerate() {
+                    let h = 1e-6 * a[i].abs().max(1e-3);
+                    let (mut up, mut dn) = (a.to_vec(), a.to_vec());
+                    up[i] = (a[i] + h).min(self.upper[i]);
+                    dn[i] = (a[i] - h).max(self.lower[i]);
+                    eval(&up, &mut fu)?;
+                    eval(&dn, &mut fd)?;
+                    j.set_column(c, &((&fu - &fd) / (up[i] - dn[i])));
+                }
+            }
+            Engine::Compiled(s) => {
+                let ev = s.evaluate(a, &self.free)?;
+                f = DVector::from_vec(ev.values);
+                for (c, col) in ev.jacobian.iter().enumerate() {
+                    j.set_column(c, &DVector::from_column_slice(col));
+                }
+            }
+        }
+        Ok((f, j))
+    }
+
+    /// Residuals and their Jacobian at free values `x` (cached for the last `x`).
+    fn evaluate(&self, x: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+        if let Some((at, r, j)) = &*self.last.borrow()
+            && at == x
+        {
+            return Ok((r.clone(), j.clone()));
+        }
+        let (f, mut j) = self.model(&self.reals(x))?;
+        let r = (&self.data - f).component_mul(&self.weights);
+        for k in 0..j.nrows() {
+            let mut row = j.row_mut(k);
+            row *= -self.weights[k];
+        }
+        *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j.clone()));
+        Ok((r, j))
+    }
+}
+
+/// The problem as argmin's executors take it (they own what they run).
+struct Ls<'p, 'm>(&'p Problem<'m>);
+
+impl argmin::core::Operator for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = DVector<f64>;
+
+    fn apply(&self, x: &Vec<f64>) -> Result<DVector<f64>, argmin::core::Error> {
+        self.0.evaluate(x).map(|e| e.0).map_err(error)
+    }
+}
+
+impl argmin::core::Jacobian for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Jacobian = DMatrix<f64>;
+
+    fn jacobian(&self, x: &Vec<f64>) -> Result<DMatrix<f64>, argmin::core::Error> {
+        self.0.evaluate(x).map(|e| e.1).map_err(error)
+    }
+}
+
+impl argmin::core::CostFunction for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        self.0
+            .evaluate(x)
+            .map(|e| e.0.norm_squared())
+            .map_err(error)
+    }
+}
+
+/// argmin's state for least squares: parameters, the Jacobian, the residuals.
+type LsState = IterState<Vec<f64>, (), DMatrix<f64>, (), DVector<f64>, f64>;
+
+/// Bounded Levenberg–Marquardt as an argmin solver: a damped Gauss–Newton step on JᵀJ
+/// (Marquardt's diagonal scaling), trial points clamped into the bounds, the damping lowered
+/// after a step that reduces the cost and raised until one does.
+#[derive(Debug, Clone)]
+pub struct LevenbergMarquardt {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    lambda: f64,
+    /// Relative decrease of the cost below which a step counts as no progress.
+    tolerance: f64,
+    converged: bool,
+}
+
+impl LevenbergMarquardt {
+    pub fn new(lower: Vec<f64>, upper: Vec<f64>) -> LevenbergMarquardt {
+        LevenbergMarquardt {
+            lower,
+            upper,
+            lambda: 1e-3,
+            tolerance: 1e-12,
+            converged: false,
+        }
+    }
+}
+
+impl<O> Solver<O, LsState> for LevenbergMarquardt
+where
+    O: argmin::core::Operator<Param = Vec<f64>, Output = DVector<f64>>
+        + argmin::core::Jacobian<Param = Vec<f64>, Jacobian = DMatrix<f64>>,
+{
+    fn name(&self) -> &str {
+        "Levenberg-Marquardt (bounded)"
+    }
+
+    fn init(
+        &mut self,
+        problem: &mut argmin::core::Problem<O>,
+        mut state: LsState,
+    ) -> Result<(LsState, Option<KV>), argmin::core::Error> {
+        let x = state
+            .take_param()
+            .ok_or_else(|| error("Levenberg-Marquardt needs a starting point"))?;
+        let x = clamp(&x, &self.lower, &self.upper);
+        let r = problem.apply(&x)?;
+        let cost = r.norm_squared();
+        Ok((state.param(x).residuals(r).cost(cost), None))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut argmin::core::Problem<O>,
+        mut state: LsState,
+    ) -> Result<(LsState, Option<KV>), argmin::core::Error> {
+        let x = state.take_param().ok_or_else(|| error("no parameters"))?;
+        let r = state
+            .take_residuals()
+            .ok_or_else(|| error("no residuals"))?;
+        let cost = state.get_cost();
+        let j = problem.jacobian(&x)?;
+        let jtj = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        for _ in 0..16 {
+            let mut m = jtj.clone();
+            for d in 0..x.len() {
+                m[(d, d)] += self.lambda * jtj[(d, d)].max(1e-12);
+            }
+            let Some(step) = m.lu().solve(&g) else { break };
+            // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr.
+            let trial: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
+            let trial = clamp(&trial, &self.lower, &self.upper);
+            let rt = problem.apply(&trial)?;
+            let ct = rt.norm_squared();
+            if ct < cost {
+                let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
+                self.lambda = (self.lambda / 3.0).max(1e-12);
+                self.converged = gain <= self.tolerance;
+                return Ok((state.param(trial).residuals(rt).cost(ct).jacobian(j), None));
+            }
+            self.lambda *= 4.0;
+        }
+        self.converged = true;
+        Ok((state.param(x).residuals(r).cost(cost).jacobian(j), None))
+    }
+
+    fn terminate(&mut self, _state: &LsState) -> TerminationStatus {
+        if self.converged {
+            TerminationStatus::Terminated(TerminationReason::SolverConverged)
+        } else {
+            TerminationStatus::NotTerminated
+        }
+    }
+}
+
+fn clamp(x: &[f64], lower: &[f64], upper: &[f64]) -> Vec<f64> {
+    x.iter()
+        .zip(lower.iter().zip(upper))
+        .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
+        .collect()
+}
+
+/// Starting points for `starts` runs: the given one, the best of a seeded particle swarm over
+/// the search box (argmin's ParticleSwarm), then points of a Halton sequence in the box.
+fn starting_points(
+    problem: &Problem<'_>,
+    x0: &[f64],
+    (lo, hi): (&[f64], &[f64]),
+    starts: usize,
+) -> Result<Vec<Vec<f64>>, Fatal> {
+    let mut out = vec![x0.to_vec()];
+    if starts < 2 {
+        return Ok(out);
+    }
+    let swarm = ParticleSwarm::new((lo.to_vec(), hi.to_vec()), 20)
+        .with_rng_generator(rand::rngs::StdRng::seed_from_u64(2010));
+    let run = Executor::new(Ls(problem), swarm)
+        .configure(|s| s.max_iters(30))
+        .run()
+        .map_err(|e| Fatal::runtime(format!("particle swarm: {e}")))?;
+    if let Some(best) = run.state().get_best_param() {
+        out.push(best.position.clone());
+    }
+    let primes = [2u32, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
+    let mut k = 1u32;
+    while out.len() < starts {
+        let x: Vec<f64> = (0..x0.len())
+            .map(|d| {
+                let (mut f, mut r, mut i) = (1.0, 0.0, k);
+                let b = primes[d % primes.len()];
+                while i > 0 {
+                    f /= f64::from(b);
+                    r += f * f64::from(i % b);
+                    i /= b;
+                }
+                lo[d] + r * (hi[d] - lo[d])
+            })
+            .collect();
+        out.push(x);
+        k += 1;
+    }
+    Ok(out)
+}
+
+/// The box the global starts search: the bounds, narrowed to a decade either side of the
+/// starting value where the bounds are wider.
+fn search_box(x0: &[f64], lower: &[f64], upper: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut lo = Vec::new();
+    let mut hi = Vec::new();
+    for ((&x, &l), &u) in x0.iter().zip(lower).zip(upper) {
+        if u - l <= 10.0 {
+            lo.push(l);
+            hi.push(u);
+        } else {
+            let s = x.abs().max(1e-3);
+            lo.push((s / 10.0).max(l));
+            hi.push((s * 10.0).min(u));
+        }
+    }
+    (lo, hi)
+}
+
+/// Fits by bounded Levenberg–Marquardt under argmin, from `setup.starts` starting points,
+/// with exact derivatives where the model allows (see [`Outcome::derivatives`]);
+/// `progress(done, of)` is called after each start.
+pub fn fit(
+    model: &mut Model,
+    pts: &[Point],
+    setup: &Setup,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Outcome, Fatal> {
     if pts.is_empty() {
         return Err(Fatal::runtime("no transmission samples to fit"));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
+    let geometry: Vec<Geometry> = pts.iter().map(|p| geometry(p, setup.omega)).collect();
+    let (engine, derivatives) = match model {
+        Model::Trans(v) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
+        Model::Cal(m) => {
+            let (name, text, func) = m.source();
+            match Staged::new(name, text, func, setup.start.len(), &geometry, &free) {
+                Ok(s) => (
+                    Engine::Compiled(Box::new(s)),
+                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT)"
+                        .to_owned(),
+                ),
+                Err(why) => (
+                    Engine::Interp(m),
+                    format!("central differences, interpreted ({why})"),
+                ),
+            }
+        }
+    };
     let weights = setup.objective.weights(pts);
-    let w = (&weights[..], setup.omega);
-    let mut a = setup.start.clone();
-    let clamp = |a: &mut Vec<f64>| {
-        for (x, (lo, hi)) in a.iter_mut().zip(setup.lower.iter().zip(&setup.upper)) {
-            *x = x.clamp(*lo, *hi);
-        }
+    let problem = Problem {
+        engine: RefCell::new(engine),
+        geometry,
+        data: DVector::from_iterator(pts.len(), pts.iter().map(|p| p.btdf)),
+        weights: DVector::from_vec(weights),
+        template: clamp(&setup.start, &setup.lower, &setup.upper),
+        free: free.clone(),
+        lower: setup.lower.clone(),
+        upper: setup.upper.clone(),
+        last: RefCell::new(None),
+        evaluations: Cell::new(0),
     };
-    clamp(&mut a);
-    let jacobian = |model: &mut Model, a: &[f64]| -> Result<DMatrix<f64>, Fatal> {
-        let mut j = DMatrix::zeros(pts.len(), free.len());
-        for (c, &i) in free.iter().enumerate() {
-            let h = 1e-6 * a[i].abs().max(1e-3);
-            let (mut up, mut dn) = (a.to_vec(), a.to_vec());
-            up[i] = (a[i] + h).min(setup.upper[i]);
-            dn[i] = (a[i] - h).max(setup.lower[i]);
-            let (ru, rd) = (
-                residuals(model, &up, pts, w)?,
-                residuals(model, &dn, pts, w)?,
-            );
-            j.set_column(c, &((ru - rd) / (up[i] - dn[i])));
-        }
-        Ok(j)
-    };
-    let mut r = residuals(model, &a, pts, w)?;
-    let mut cost = r.norm_squared();
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    while iterations < setup.max_iterations && !free.is_empty() {
-        iterations += 1;
-        let j = jacobian(model, &a)?;
-        let jtj = j.transpose() * &j;
-        let g = j.transpose() * &r;
-        let mut improved = false;
-        for _ in 0..12 {
-            let mut m = jtj.clone();
-            for d in 0..free.len() {
-                m[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
+    let lower: Vec<f64> = free.iter().map(|&i| setup.lower[i]).collect();
+    let upper: Vec<f64> = free.iter().map(|&i| setup.upper[i]).collect();
+    let x0: Vec<f64> = free.iter().map(|&i| problem.template[i]).collect();
+    let (mut best, mut cost, mut iterations) = (x0.clone(), f64::INFINITY, 0);
+    let mut starts = Vec::new();
+    if free.is_empty() {
+        cost = problem.evaluate(&x0)?.0.norm_squared();
+    } else {
+        let (lo, hi) = search_box(&x0, &lower, &upper);
+        let points = starting_points(&problem, &x0, (&lo, &hi), setup.starts.max(1))?;
+        let n = points.len();
+        for (k, x) in points.into_iter().enumerate() {
+            let solver = LevenbergMarquardt::new(lower.clone(), upper.clone());
+            let run = Executor::new(Ls(&problem), solver)
+                .configure(|s| s.param(x.clone()).max_iters(setup.max_iterations as u64))
+                .run()
+                .map_err(|e| Fatal::runtime(e.to_string()))?;
+            let state = run.state();
+            let c = state.get_best_cost();
+            if let Some(p) = state.get_best_param()
+                && c < cost
+            {
+                best = p.clone();
+                cost = c;
+                iterations = usize::try_from(state.get_iter()).unwrap_or(usize::MAX);
             }
-            let Some(step) = m.lu().solve(&g) else { break };
-            let mut trial = a.clone();
-            for (c, &i) in free.iter().enumerate() {
-                trial[i] -= step[c];
-            }
-            clamp(&mut trial);
-            let rt = residuals(model, &trial, pts, w)?;
-            let ct = rt.norm_squared();
-            if ct < cost {
-                let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
-                a = trial;
-                r = rt;
-                cost = ct;
-                lambda = (lambda / 3.0).max(1e-12);
-                improved = gain > 1e-12;
-                break;
-            }
-            lambda *= 4.0;
-        }
-        if !improved {
-            break;
+            starts.push((x, c));
+            progress(k + 1, n);
         }
     }
-    let (params, correlations, unidentified) =
-        statistics(model, &a, pts, setup, &free, cost, &jacobian)?;
+    let a = problem.reals(&best);
+    let (_, j) = problem.evaluate(&best)?;
+    let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &j);
     // The seed's error measure, whatever was minimised.
-    let seed = Objective::Seed.weights(pts);
-    let r = residuals(model, &a, pts, (&seed, setup.omega))?;
+    let (f, _) = problem.model(&a)?;
+    let r = DVector::from_iterator(
+        pts.len(),
+        pts.iter()
+            .enumerate()
+            .map(|(k, p)| (p.btdf - f[k]) * p.theta_in.to_radians().cos()),
+    );
     #[allow(clippy::cast_precision_loss)]
     let rms = (r.norm_squared() / pts.len() as f64).sqrt();
-    let mut per_incidence: Vec<(f64, usize, f64)> = Vec::new();
+    let omega = solid_angles(pts);
+    let mut per_incidence: Vec<Incidence> = Vec::new();
     for (k, p) in pts.iter().enumerate() {
-        match per_incidence.iter_mut().find(|e| e.0 == p.theta_in) {
-            Some(e) => {
-                e.1 += 1;
-                e.2 += r[k] * r[k];
+        let i = match per_incidence.iter().position(|e| e.theta_in == p.theta_in) {
+            Some(i) => i,
+            None => {
+                per_incidence.push(Incidence {
+                    theta_in: p.theta_in,
+                    points: 0,
+                    rms: 0.0,
+                    tau_data: 0.0,
+                    tau_model: 0.0,
+                });
+                per_incidence.len() - 1
             }
-            None => per_incidence.push((p.theta_in, 1, r[k] * r[k])),
-        }
+        };
+        let e = &mut per_incidence[i];
+        e.points += 1;
+        e.rms += r[k] * r[k];
+        let w = p.theta_out.to_radians().cos().abs() * omega[k];
+        e.tau_data += p.btdf * w;
+        e.tau_model += f[k] * w;
     }
     for e in &mut per_incidence {
         #[allow(clippy::cast_precision_loss)]
-        let m = e.1 as f64;
-        e.2 = (e.2 / m).sqrt();
+        let m = e.points as f64;
+        e.rms = (e.rms / m).sqrt();
     }
     Ok(Outcome {
         params,
@@ -353,25 +688,35 @@ pub fn fit(model: &mut Model, pts: &[Point], setup: &Setup) -> Result<Outcome, F
         correlations,
         unidentified,
         iterations,
+        evaluations: problem.evaluations.get(),
         points: pts.len(),
+        derivatives,
+        starts,
+        model: f.iter().copied().collect(),
     })
+}
+
+/// A sample's geometry: the light at (θi, φi), the viewer along (θo, φo).
+fn geometry(p: &Point, omega: f64) -> Geometry {
+    Geometry {
+        normal: [0.0, 0.0, 1.0],
+        light: direction(p.theta_in, p.phi_in),
+        view: direction(p.theta_out, p.phi_out).map(|c| -c),
+        omega,
+    }
 }
 
 type Stats = (Vec<Param>, Vec<(usize, usize, f64)>, Vec<String>);
 
-/// The Jacobian of the residuals in the free parameters, at given reals.
-type JacobianFn<'a> = dyn Fn(&mut Model, &[f64]) -> Result<DMatrix<f64>, Fatal> + 'a;
-
 /// Standard errors and correlations from (JᵀJ)⁻¹·s², and what the data cannot determine.
 fn statistics(
-    model: &mut Model,
     a: &[f64],
     pts: &[Point],
     setup: &Setup,
     free: &[usize],
     cost: f64,
-    jacobian: &JacobianFn<'_>,
-) -> Result<Stats, Fatal> {
+    j: &DMatrix<f64>,
+) -> Stats {
     let mut params: Vec<Param> = a
         .iter()
         .zip(&setup.free)
@@ -384,10 +729,9 @@ fn statistics(
     let mut correlations = Vec::new();
     let mut unidentified = Vec::new();
     if free.is_empty() {
-        return Ok((params, correlations, unidentified));
+        return (params, correlations, unidentified);
     }
-    let j = jacobian(model, a)?;
-    let jtj = j.transpose() * &j;
+    let jtj = j.transpose() * j;
     let dof = pts.len().saturating_sub(free.len()).max(1);
     #[allow(clippy::cast_precision_loss)]
     let s2 = cost / dof as f64;
@@ -419,7 +763,7 @@ fn statistics(
             smax / smin.max(f64::MIN_POSITIVE)
         )),
     }
-    Ok((params, correlations, unidentified))
+    (params, correlations, unidentified)
 }
 
 #[cfg(test)]
@@ -449,8 +793,15 @@ mod tests {
             omega: 1e-5,
             max_iterations: 100,
             objective: Objective::Seed,
+            starts: 1,
         };
-        let out = fit(&mut Model::Trans(TransVersion::Head), &pts, &setup).unwrap();
+        let out = fit(
+            &mut Model::Trans(TransVersion::Head),
+            &pts,
+            &setup,
+            &mut |_, _| {},
+        )
+        .unwrap();
         for (i, (p, t)) in out.params.iter().zip(&truth).enumerate().skip(4) {
             let rel = (p.value - t).abs() / t;
             assert!(rel < 1e-4, "A{}: {} vs {t}", i + 1, p.value);
@@ -479,8 +830,15 @@ mod tests {
             omega: 1e-5,
             max_iterations: 60,
             objective: Objective::Seed,
+            starts: 1,
         };
-        let out = fit(&mut Model::Trans(TransVersion::Head), &pts, &setup).unwrap();
+        let out = fit(
+            &mut Model::Trans(TransVersion::Head),
+            &pts,
+            &setup,
+            &mut |_, _| {},
+        )
+        .unwrap();
         assert!(
             !out.unidentified.is_empty(),
             "A4 and A6 only appear as A6*(1-A4)"

@@ -28,6 +28,10 @@ pub struct Request {
     /// by the solid angle it stands for) or relative (Σ((data − model)/data)²).
     #[arg(long, default_value = "seed")]
     pub objective: String,
+    /// How many starting points: the given one, then the best of a particle swarm and a
+    /// Halton sequence over the search box (bounds, or a decade either side of the start).
+    #[arg(long, default_value_t = 1)]
+    pub starts: usize,
     /// The .cal model's function.
     #[arg(long, default_value = "brtd")]
     pub function: String,
@@ -147,9 +151,22 @@ pub fn run(r: &Request) -> ExitCode {
         omega: r.omega,
         max_iterations: 200,
         objective,
+        starts: r.starts,
     };
     let started = std::time::Instant::now();
-    let outcome = match fit::fit(&mut model, &pts, &setup) {
+    let bar = indicatif::ProgressBar::new(r.starts as u64);
+    if r.starts > 1 {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("fit {bar:30} {pos}/{len} starts {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut progress = |done: usize, _of: usize| bar.set_position(done as u64);
+    let result = fit::fit(&mut model, &pts, &setup, &mut progress);
+    bar.finish_and_clear();
+    let outcome = match result {
         Ok(o) => o,
         Err(e) => return fail(e),
     };
@@ -202,6 +219,9 @@ fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
     let _ = writeln!(s, "  \"cost\": {},", json_num(o.cost));
     let _ = writeln!(s, "  \"points\": {},", o.points);
     let _ = writeln!(s, "  \"iterations\": {},", o.iterations);
+    let _ = writeln!(s, "  \"evaluations\": {},", o.evaluations);
+    let _ = writeln!(s, "  \"starts\": {},", o.starts.len().max(1));
+    let _ = writeln!(s, "  \"derivatives\": {:?},", o.derivatives);
     let _ = writeln!(s, "  \"seconds\": {},", json_num(seconds));
     s.push_str("  \"parameters\": {\n");
     let params: Vec<String> = o
@@ -223,11 +243,14 @@ fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
     let inc: Vec<String> = o
         .per_incidence
         .iter()
-        .map(|(t, n, rms)| {
+        .map(|e| {
             format!(
-                "    {{\"theta_in\": {}, \"points\": {n}, \"rms\": {}}}",
-                json_num(*t),
-                json_num(*rms)
+                "    {{\"theta_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}}}",
+                json_num(e.theta_in),
+                e.points,
+                json_num(e.rms),
+                json_num(e.tau_data),
+                json_num(e.tau_model)
             )
         })
         .collect();
@@ -264,9 +287,14 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
     );
     let _ = writeln!(
         s,
-        "{} points, {} iterations, {seconds:.2} s",
-        o.points, o.iterations
+        "{} points, {} iterations ({} evaluations, {} start{}), {seconds:.2} s",
+        o.points,
+        o.iterations,
+        o.evaluations,
+        o.starts.len().max(1),
+        if o.starts.len() > 1 { "s" } else { "" }
     );
+    let _ = writeln!(s, "derivatives: {}", o.derivatives);
     let _ = writeln!(
         s,
         "RMS per point: {:.6} (sqrt of the mean of ((data - model) cos theta_in)^2); objective {:.6e}",
@@ -279,8 +307,12 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
         let what = if p.free { "free" } else { "fixed" };
         let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, p.value);
     }
-    for (t, n, rms) in &o.per_incidence {
-        let _ = writeln!(s, "  theta_in {t:>5}: {n} points, RMS {rms:.6}");
+    for e in &o.per_incidence {
+        let _ = writeln!(
+            s,
+            "  theta_in {:>5}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}",
+            e.theta_in, e.points, e.rms, e.tau_data, e.tau_model
+        );
     }
     for u in &o.unidentified {
         let _ = writeln!(s, "note: {u}");

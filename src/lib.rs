@@ -5,6 +5,7 @@ pub mod cfmt;
 pub mod cli;
 pub mod data;
 pub mod diag;
+pub mod diff;
 pub mod env;
 mod eval;
 pub mod fit;
@@ -20,6 +21,7 @@ pub mod parser;
 pub mod rcalc;
 mod resolve;
 pub mod span;
+pub mod staged;
 pub mod synth;
 
 pub use calc::{Calc, ErrorMode, Fatal, Host};

@@ -30,7 +30,7 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 /// The normal turned toward the viewer, as materials that flip see it.
-fn facing(g: &Geometry) -> [f64; 3] {
+pub(crate) fn facing(g: &Geometry) -> [f64; 3] {
     let flip = if dot(g.view, g.normal) > 0.0 {
         -1.0
     } else {
@@ -101,12 +101,32 @@ pub fn context_of(path: &str) -> String {
     c
 }
 
+/// rtrace's ray channels `$1..$27` (func.c) for a hit seen by a viewer on the far side:
+/// D, the normal turned toward the viewer, P at the origin, T = 1, Rdot, S = 1, no
+/// texture, the identity frame, Ts = 1, no (Lu, Lv).
+pub(crate) fn ray_channels(g: &Geometry) -> [f64; 27] {
+    let n = facing(g);
+    let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
+    let mut c = [0.0; 27];
+    c[0..3].copy_from_slice(&g.view);
+    c[3..6].copy_from_slice(&n);
+    c[9] = 1.0;
+    c[10] = rdot;
+    c[11] = 1.0;
+    c[15..24].copy_from_slice(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    c[24] = 1.0;
+    c
+}
+
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.
 pub struct CalModel {
     calc: Calc,
     context: String,
     func: String,
     env: RayEnv,
+    /// The file's name and text, to compile it again (see [`crate::staged`]).
+    name: String,
+    text: String,
 }
 
 impl std::fmt::Debug for CalModel {
@@ -119,7 +139,7 @@ impl std::fmt::Debug for CalModel {
 }
 
 /// transfunc's thresholds (m_brdf.c `FTINY`).
-const FTINY: f64 = 1e-7;
+pub(crate) const FTINY: f64 = 1e-7;
 
 impl CalModel {
     /// Loads `text` (the file `name`) after the prelude, as rtrace loads a function file.
@@ -147,7 +167,14 @@ impl CalModel {
             context,
             func: func.to_owned(),
             env,
+            name: name.to_owned(),
+            text: text.to_owned(),
         })
+    }
+
+    /// The file's name, its text and the function's name.
+    pub fn source(&self) -> (&str, &str, &str) {
+        (&self.name, &self.text, &self.func)
     }
 
     /// The material's real arguments (A1...).
@@ -160,17 +187,7 @@ impl CalModel {
     fn set_ray(&mut self, g: &Geometry) {
         let n = facing(g);
         let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
-        let c = &mut self.env.chans;
-        c[0..3].copy_from_slice(&g.view);
-        c[3..6].copy_from_slice(&n);
-        c[6..9].fill(0.0);
-        c[9] = 1.0;
-        c[10] = rdot;
-        c[11] = 1.0;
-        c[12..15].fill(0.0);
-        c[15..24].copy_from_slice(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-        c[24] = 1.0;
-        c[25..27].fill(0.0);
+        self.env.chans = ray_channels(g);
         // The material sets these in the function file's context, as rtrace does.
         self.calc.context.clone_from(&self.context);
         for (name, v) in [("NxP", n[0]), ("NyP", n[1]), ("NzP", n[2]), ("RdotP", rdot)] {
@@ -264,6 +281,48 @@ pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64;
     color.map(|k| k * (tau_d / std::f64::consts::PI + spec))
 }
 
+/// The derivatives of the grey (channel mean) [`trans_btdf`] in its seven real arguments.
+pub fn trans_btdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 7] {
+    let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
+    let grey = (args[0] + args[1] + args[2]) / 3.0;
+    let alpha2 = rough * rough;
+    let tau = trans * (1.0 - rspec);
+    let tau_s = tau * tspec;
+    let tau_d = tau - tau_s;
+    let n = facing(g);
+    let c = dot(n, g.light);
+    if c >= -FTINY {
+        return [0.0; 7];
+    }
+    let cos_v = (-dot(g.view, n)).max(0.001);
+    let pi = std::f64::consts::PI;
+    // The lobe times its normalisation, and its derivative in the roughness.
+    let (mut s, mut ds) = (0.0, 0.0);
+    if alpha2 > FTINY && tau_s > FTINY {
+        let beta2 = alpha2 + g.omega / pi;
+        let u = 2.0 * (1.0 - dot(g.view, g.light));
+        let lobe = (-u / beta2).exp() / (pi * beta2);
+        if lobe > FTINY {
+            let norm = match version {
+                TransVersion::Head => 1.0 / (c.abs() * cos_v).sqrt(),
+                TransVersion::V40 => 1.0 / (c.abs() * cos_v),
+            };
+            s = lobe * norm;
+            ds = s * (u / (beta2 * beta2) - 1.0 / beta2) * 2.0 * rough;
+        }
+    }
+    let d = tau_d / pi + tau_s * s;
+    [
+        d / 3.0,
+        d / 3.0,
+        d / 3.0,
+        grey * (-trans * (1.0 - tspec) / pi - trans * tspec * s),
+        grey * tau_s * ds,
+        grey * ((1.0 - rspec) * (1.0 - tspec) / pi + (1.0 - rspec) * tspec * s),
+        grey * (-tau / pi + tau * s),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -298,6 +357,38 @@ mod tests {
                 (a - b).abs() <= 1e-12 * b.abs().max(1.0),
                 "{ti} {to} {po}: {a} vs {b}"
             );
+        }
+    }
+
+    #[test]
+    fn trans_gradient_agrees_with_central_differences() {
+        let args = [0.9, 1.0, 1.1, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
+        for version in [TransVersion::Head, TransVersion::V40] {
+            for (ti, to, po) in [
+                (0.0, 170.0, 0.0),
+                (30.0, 150.0, 180.0),
+                (60.0, 110.0, 170.0),
+            ] {
+                let g = geometry(ti, to, po);
+                let grad = trans_btdf_gradient(&args, version, &g);
+                for j in 0..7 {
+                    let h = 1e-6 * args[j];
+                    let (mut up, mut dn) = (args, args);
+                    up[j] += h;
+                    dn[j] -= h;
+                    let f = |a: &[f64; 7]| {
+                        let v = trans_btdf(a, version, &g);
+                        (v[0] + v[1] + v[2]) / 3.0
+                    };
+                    let fd = (f(&up) - f(&dn)) / (2.0 * h);
+                    assert!(
+                        (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
+                        "{version:?} {ti} {to} {po} A{}: {} vs {fd}",
+                        j + 1,
+                        grad[j]
+                    );
+                }
+            }
         }
     }
 

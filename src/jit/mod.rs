@@ -294,6 +294,8 @@ pub struct Compiled {
     _module: JITModule,
     outputs: Vec<(i32, NativeFn)>,
     batch: Option<BatchFn>,
+    /// Whether batches write the error flag of each row into one more column.
+    errno_column: bool,
     generation: u64,
     fallbacks: Vec<String>,
 }
@@ -315,22 +317,30 @@ impl std::fmt::Debug for Compiled {
 impl Compiled {
     /// Compiles the output channels of `calc` and every variable they reach.
     pub fn outputs(calc: &Calc) -> Result<Compiled, JitError> {
-        Self::build(calc, false)
+        Self::build(calc, false, false)
     }
 
     /// Compiles the output channels to run over columns of inputs, row by row, with the loop
     /// in native code (see [`Compiled::run_batch`]): `$N` reads column N of the row.
     pub fn batch(calc: &Calc) -> Result<Compiled, JitError> {
-        Self::build(calc, true)
+        Self::build(calc, true, false)
     }
 
-    fn build(calc: &Calc, columns: bool) -> Result<Compiled, JitError> {
+    /// A batch as [`Compiled::batch`], where each row starts with the error flag cleared and
+    /// one more output column receives the flag as it stands after the first output (0, 1 for
+    /// a domain error, 2 for a range error): what a material tests after calling its function.
+    pub fn batch_with_errno(calc: &Calc) -> Result<Compiled, JitError> {
+        Self::build(calc, true, true)
+    }
+
+    fn build(calc: &Calc, columns: bool, errno_column: bool) -> Result<Compiled, JitError> {
         let mut module = new_module()?;
-        let built = translate::build(&mut module, calc, columns)?;
+        let built = translate::build(&mut module, calc, columns, errno_column)?;
         Ok(Compiled {
             _module: module,
             outputs: built.outputs,
             batch: built.batch,
+            errno_column,
             generation: calc.generation,
             fallbacks: built.fallbacks,
         })
@@ -355,11 +365,11 @@ impl Compiled {
                 "radcal: the definitions changed since this code was compiled",
             ));
         }
-        if outputs.len() != self.outputs.len() {
+        let want = self.outputs.len() + usize::from(self.errno_column);
+        if outputs.len() != want {
             return Err(Fatal::runtime(format!(
-                "radcal: {} output columns for {} outputs",
+                "radcal: {} output columns for {want} outputs",
                 outputs.len(),
-                self.outputs.len()
             )));
         }
         let rows = inputs.iter().map(|c| c.len()).max().unwrap_or(0);

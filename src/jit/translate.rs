@@ -134,7 +134,12 @@ fn reachable_vars(calc: &Calc) -> Vec<DefId> {
     defs
 }
 
-pub(crate) fn build(module: &mut JITModule, calc: &Calc, columns: bool) -> Result<Built, JitError> {
+pub(crate) fn build(
+    module: &mut JITModule,
+    calc: &Calc,
+    columns: bool,
+    errno_column: bool,
+) -> Result<Built, JitError> {
     let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
@@ -212,7 +217,7 @@ pub(crate) fn build(module: &mut JITModule, calc: &Calc, columns: bool) -> Resul
             .map_err(|e| jerr(&e))?;
         ctx.func.signature = bsig;
         let ids: Vec<FuncId> = outs.iter().map(|o| o.2).collect();
-        batch_loop(module, &mut ctx, &mut fctx, &ids);
+        batch_loop(module, &mut ctx, &mut fctx, &ids, errno_column);
         module
             .define_function(id, &mut ctx)
             .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
@@ -331,11 +336,15 @@ enum Kind {
 }
 
 /// The loop of a batch: per row, advance the tick, compute every output into its column.
+/// With `errno_column`, the error flag is cleared at the start of each row and its value after
+/// the first output (0, 1 domain, 2 range) goes into one more column, as a material's
+/// "compute error" test reads it after its one function call.
 fn batch_loop(
     module: &mut JITModule,
     ctx: &mut cranelift_codegen::Context,
     fctx: &mut FunctionBuilderContext,
     outs: &[FuncId],
+    errno_column: bool,
 ) {
     let p = module.target_config().pointer_type();
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
@@ -361,6 +370,10 @@ fn batch_loop(
     b.ins().store(flags, tick, rt, RT_TICK);
     let outp = b.ins().load(p, flags, rt, RT_OUTS);
     let byte = b.ins().imul_imm_s(row, 8);
+    if errno_column {
+        let z = b.ins().iconst(types::I64, 0);
+        b.ins().store(flags, z, rt, RT_ERRNO);
+    }
     for (k, &id) in outs.iter().enumerate() {
         let f = module.declare_func_in_func(id, b.func);
         let depth = b.ins().iconst(types::I64, 0);
@@ -375,6 +388,18 @@ fn batch_loop(
             .load(p, flags, outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
         let at = b.ins().iadd(col, byte);
         b.ins().store(flags, v, at, 0);
+        if errno_column && k == 0 {
+            let e = b.ins().load(types::I64, flags, rt, RT_ERRNO);
+            let e = b.ins().fcvt_from_uint(types::F64, e);
+            let col = b.ins().load(
+                p,
+                flags,
+                outp,
+                i32::try_from(outs.len() * 8).unwrap_or(i32::MAX),
+            );
+            let at = b.ins().iadd(col, byte);
+            b.ins().store(flags, e, at, 0);
+        }
     }
     let step = b.ins().iadd_imm_s(row, 1);
     b.ins().jump(head, &[BlockArg::Value(step)]);

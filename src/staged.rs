@@ -1,0 +1,206 @@
+//! A `transfunc` model compiled for fitting: the samples' geometry staged once into columns,
+//! the model's function and its exact derivatives in the real arguments compiled by the JIT
+//! into one batch over all samples.
+//!
+//! The program is the one [`crate::model::CalModel`] interprets, with the host's parts made
+//! columns so that one compiled batch serves every iteration of a fit:
+//! * `$1..$27`: the ray channels of each sample (rtrace's, as `CalModel` sets them);
+//! * `$28..$31`: the light direction and the source's solid angle, `brtd`'s arguments;
+//! * `$32..`: the material's real arguments, read through `arg(n)`;
+//! * `NxP NyP NzP RdotP CrP CgP CbP`, which the material sets in the file's context, are
+//!   those same channels.
+//!
+//! The outputs are `brtd(...)`, the error flag after it (a material drops a value computed
+//! with an error), and for each real argument asked for, the derivative of `brtd` with
+//! respect to it ([`crate::diff`]).
+
+use crate::calc::{Calc, Fatal, Host};
+use crate::diff::Differ;
+use crate::env::Channels;
+use crate::jit::Compiled;
+use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channels};
+
+/// First channel of the light direction.
+const LIGHT: i32 = 28;
+/// First channel of the real arguments.
+const REALS: i32 = 32;
+
+/// A compiled model over a fixed set of samples.
+pub struct Staged {
+    calc: Calc,
+    code: Compiled,
+    /// Input columns: 31 of geometry, then one per real argument.
+    cols: Vec<Vec<f64>>,
+    /// Output columns: the function, its derivatives, the error flag.
+    outs: Vec<Vec<f64>>,
+    /// The real arguments (0-based) whose derivatives are compiled, in output order.
+    derivs: Vec<usize>,
+    /// Per sample: the cosine between the light and the normal the viewer sees.
+    cos_light: Vec<f64>,
+    nreals: usize,
+}
+
+impl std::fmt::Debug for Staged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Staged")
+            .field("samples", &self.cos_light.len())
+            .field("derivs", &self.derivs)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Values and derivatives of the grey BTDF at every sample.
+#[derive(Debug, Clone, Default)]
+pub struct Evaluation {
+    pub values: Vec<f64>,
+    /// `jacobian[j][k]`: ∂BTDF_k / ∂A_(derivs[j]+1).
+    pub jacobian: Vec<Vec<f64>>,
+}
+
+impl Staged {
+    /// Compiles `func` of the file `name` (text `text`) for `nreals` real arguments over the
+    /// samples `geometry`, with the derivatives in the reals listed in `derivs` (0-based).
+    /// An error says why the model cannot be staged (the caller then interprets it).
+    pub fn new(
+        name: &str,
+        text: &str,
+        func: &str,
+        nreals: usize,
+        geometry: &[Geometry],
+        derivs: &[usize],
+    ) -> Result<Staged, String> {
+        let mut calc = Calc::new(Host::Rtrace);
+        calc.features.outchan = true;
+        calc.varset("PI", crate::ast::DefKind::Const, std::f64::consts::PI);
+        let mut env = Channels::default();
+        let reals: Vec<String> = (0..nreals)
+            .map(|k| format!("${}", REALS + i32::try_from(k).unwrap_or(0)))
+            .collect();
+        let arg = if reals.is_empty() {
+            "arg(n) = 0;".to_owned()
+        } else {
+            format!("arg(n) = select(n, {});", reals.join(", "))
+        };
+        let err = |e: Fatal| e.to_string();
+        calc.load(Some("arg"), &arg, &mut env).map_err(err)?;
+        calc.load(Some("prelude.cal"), PRELUDE, &mut env)
+            .map_err(err)?;
+        calc.optimize();
+        let context = context_of(name);
+        calc.context.clone_from(&context);
+        calc.load(Some(name), text, &mut env).map_err(err)?;
+        let real = |k: i32| reals.get(k as usize).cloned().unwrap_or_else(|| "0".into());
+        let host = format!(
+            "NxP = $4; NyP = $5; NzP = $6; RdotP = $11; CrP = {}; CgP = {}; CbP = {};",
+            real(0),
+            real(1),
+            real(2)
+        );
+        calc.load(Some("material"), &host, &mut env).map_err(err)?;
+        calc.context.clear();
+        let call = format!("$1 = {func}{context}($28, $29, $30, $31);");
+        calc.load(Some("call"), &call, &mut env).map_err(err)?;
+        let body = calc.module.outputs[0].body;
+        let mut made = Vec::new();
+        for (i, &j) in derivs.iter().enumerate() {
+            let chan = REALS + i32::try_from(j).map_err(|e| e.to_string())?;
+            let d = Differ::new(&mut calc, chan)
+                .derivative(body)
+                .map_err(|e| format!("{func}(): {e}"))?;
+            let d = d.unwrap_or_else(|| {
+                calc.module
+                    .add(crate::ir::Node::Num(0.0), crate::span::Span::UNDEFINED)
+            });
+            calc.set_output(2 + i32::try_from(i).map_err(|e| e.to_string())?, d);
+            made.push(j);
+        }
+        let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
+        let mut cols = vec![Vec::with_capacity(geometry.len()); 31 + nreals];
+        let mut cos_light = Vec::with_capacity(geometry.len());
+        for g in geometry {
+            let chans = ray_channels(g);
+            for (c, v) in cols.iter_mut().zip(chans) {
+                c.push(v);
+            }
+            for (k, v) in g.light.iter().chain([&g.omega]).enumerate() {
+                cols[usize::try_from(LIGHT - 1).unwrap_or(27) + k].push(*v);
+            }
+            let n = facing(g);
+            cos_light.push(n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]);
+        }
+        let outs = vec![Vec::new(); 2 + made.len()];
+        Ok(Staged {
+            calc,
+            code,
+            cols,
+            outs,
+            derivs: made,
+            cos_light,
+            nreals,
+        })
+    }
+
+    /// The real arguments whose derivatives are compiled (0-based).
+    pub fn derivs(&self) -> &[usize] {
+        &self.derivs
+    }
+
+    /// Runs the compiled function over every sample: `brtd`'s value, its error flag and its
+    /// derivatives.
+    fn run(&mut self, reals: &[f64]) -> Result<(), Fatal> {
+        let n = self.cos_light.len();
+        for k in 0..self.nreals {
+            let c = &mut self.cols[31 + k];
+            c.clear();
+            c.resize(n, reals.get(k).copied().unwrap_or(0.0));
+        }
+        let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
+        self.code.run_batch(&mut self.calc, &inputs, &mut self.outs)
+    }
+
+    /// The grey BTDF rtrace renders at each sample for the real arguments `reals` (m_brdf.c's
+    /// transfunc arithmetic, as [`crate::model::CalModel::btdf`]), and its derivatives in the
+    /// reals (`wanted`, 0-based): exact, through the compiled derivatives of the function.
+    pub fn evaluate(&mut self, reals: &[f64], wanted: &[usize]) -> Result<Evaluation, Fatal> {
+        self.run(reals)?;
+        let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
+        let grey = (real(0) + real(1) + real(2)) / 3.0;
+        let (rspec, trans, tspec) = (real(3), real(4), real(5));
+        let tau = trans * (1.0 - rspec);
+        let tau_s = tau * tspec;
+        let tau_d = tau - tau_s;
+        let n = self.cos_light.len();
+        let nd = self.derivs.len();
+        let (v, errno) = (&self.outs[0], &self.outs[nd + 1]);
+        let mut out = Evaluation {
+            values: vec![0.0; n],
+            jacobian: vec![vec![0.0; n]; wanted.len()],
+        };
+        let pi = std::f64::consts::PI;
+        for k in 0..n {
+            let c = self.cos_light[k];
+            if c.abs() <= FTINY || c > 0.0 || tau <= FTINY {
+                continue;
+            }
+            let active = tau_s > FTINY && errno[k] == 0.0 && v[k] > FTINY;
+            let vk = if active { v[k] } else { 0.0 };
+            let d = tau_d / pi + tau_s * vk;
+            // As CalModel::btdf: per channel, then their mean.
+            out.values[k] = (real(0) * d + real(1) * d + real(2) * d) / 3.0;
+            for (w, &j) in wanted.iter().enumerate() {
+                let mut g = match j {
+                    0..=2 => d / 3.0,
+                    3 => grey * (-trans * (1.0 - tspec) / pi - trans * tspec * vk),
+                    4 => grey * ((1.0 - rspec) * (1.0 - tspec) / pi + (1.0 - rspec) * tspec * vk),
+                    5 => grey * (-tau / pi + tau * vk),
+                    _ => 0.0,
+                };
+                if active && let Some(i) = self.derivs.iter().position(|&x| x == j) {
+                    g += grey * tau_s * self.outs[1 + i][k];
+                }
+                out.jacobian[w][k] = g;
+            }
+        }
+        Ok(out)
+    }
+}
