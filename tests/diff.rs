@@ -39,7 +39,8 @@ fn expr() -> impl Strategy<Value = String> {
     })
 }
 
-const DEFS: &str = "f(a) = a*a/4 + sin(a);\ng(a, b) = a*cos(b) - b/3;\nv = $1*0.5 + 1;\nw = f(v) + $2;\n";
+const DEFS: &str =
+    "f(a) = a*a/4 + sin(a);\ng(a, b) = a*cos(b) - b/3;\nv = $1*0.5 + 1;\nw = f(v) + $2;\n";
 
 /// The program with `$1 = e` and `$2` = its derivative in `$1`.
 fn program(e: &str) -> Calc {
