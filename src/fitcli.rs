@@ -171,7 +171,7 @@ pub fn run(r: &Request) -> ExitCode {
         Err(e) => return fail(e),
     };
     let seconds = started.elapsed().as_secs_f64();
-    if let Err(e) = write_outputs(r, &outcome, cal.as_ref(), seconds) {
+    if let Err(e) = write_outputs(r, (&outcome, &pts), cal.as_ref(), seconds) {
         return fail(e);
     }
     print!("{}", report_text(r, &outcome, seconds));
@@ -322,7 +322,7 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
 
 fn write_outputs(
     r: &Request,
-    o: &Outcome,
+    (o, pts): (&Outcome, &[fit::Point]),
     cal: Option<&(String, String)>,
     seconds: f64,
 ) -> Result<(), String> {
@@ -334,5 +334,16 @@ fn write_outputs(
     if let Some((file, text)) = cal {
         std::fs::write(r.out.join(file), text).map_err(err)?;
     }
+    let title = format!(
+        "{}: measured and fitted BTDF in the plane of incidence (RMS per point {:.4})",
+        r.model.rsplit('/').next().unwrap_or(&r.model),
+        o.rms_per_point
+    );
+    crate::plot::write(
+        &r.out.join("plot.png"),
+        &r.out.join("plot.svg"),
+        &title,
+        &crate::plot::panels(pts, &o.model),
+    )?;
     Ok(())
 }

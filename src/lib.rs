@@ -18,6 +18,7 @@ pub mod lint;
 pub mod model;
 mod optimize;
 pub mod parser;
+pub mod plot;
 pub mod rcalc;
 mod resolve;
 pub mod span;

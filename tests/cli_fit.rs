@@ -72,6 +72,14 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
         "{material}"
     );
     assert!(out.join("newTrans_brtd.cal").exists());
+    // The plots: a PNG, and an SVG with one panel per incidence.
+    let png = std::fs::read(out.join("plot.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let svg = std::fs::read_to_string(out.join("plot.svg")).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
+    for t in ["θi = 0°", "θi = 30°", "θi = 60°"] {
+        assert!(svg.contains(t), "no panel {t} in the SVG");
+    }
     insta::assert_snapshot!("new_model_material", material);
     assert!(
         std::fs::read_to_string(out.join("report.txt"))
