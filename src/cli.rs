@@ -68,6 +68,9 @@ enum Command {
         /// Solid angle of the source, sr.
         #[arg(long, default_value_t = 1e-5)]
         omega: f64,
+        /// Sample the reflection hemisphere too.
+        #[arg(long)]
+        reflection: bool,
         /// The folder to write into (created if need be).
         #[arg(short = 'o', long = "out")]
         out: std::path::PathBuf,
@@ -170,13 +173,14 @@ pub fn run() -> ExitCode {
             noise,
             seed,
             omega,
+            reflection,
             out,
         } => synth_main(
             &model,
             params,
             function,
             thetas,
-            (grid, noise, seed, omega),
+            (grid, noise, seed, omega, reflection),
             &out,
         ),
         Command::Data(DataCommand::Info { json, files }) => data_info_main(json, &files),
@@ -581,7 +585,7 @@ fn synth_main(
     params: Vec<f64>,
     function: String,
     thetas: Vec<f64>,
-    (grid, noise, seed, omega): (f64, f64, u64, f64),
+    (grid, noise, seed, omega, reflection): (f64, f64, u64, f64, bool),
     out: &std::path::Path,
 ) -> ExitCode {
     use crate::model::TransVersion;
@@ -626,6 +630,7 @@ fn synth_main(
         noise,
         seed,
         omega,
+        reflection,
     };
     let scans = match synth(&plan) {
         Ok(s) => s,

@@ -5,7 +5,7 @@
 
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
-use crate::model::{CalModel, Geometry, TransVersion, direction, trans_btdf, trans_btdf_gradient};
+use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient};
 use crate::staged::Staged;
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
@@ -13,7 +13,8 @@ use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use std::cell::{Cell, RefCell};
 
-/// One measured direction: incidence and outgoing angles in degrees, the BTDF (1/sr).
+/// One measured direction: incidence and outgoing angles in degrees, the BSDF (1/sr): the
+/// BTDF for a viewer beyond the sample, the BRDF for one on the light's side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
     pub theta_in: f64,
@@ -23,13 +24,17 @@ pub struct Point {
     pub btdf: f64,
 }
 
-/// The transmission samples of calibrated scans as BTDF points (samples at exactly 90° have
-/// no BTDF and are left out; raw scans are refused).
+/// The samples of calibrated scans as BSDF points, the transmission hemisphere first, then
+/// the reflection one (samples at exactly 90° have no BSDF and are left out; raw scans are
+/// refused).
 pub fn points(scans: &[Scan]) -> Result<Vec<Point>, Fatal> {
     let mut out = Vec::new();
     for s in scans {
         let dsf = s.to_dsf().map_err(|e| Fatal::runtime(e.to_string()))?;
-        for p in dsf.hemisphere(Side::Transmission) {
+        for p in dsf
+            .hemisphere(Side::Transmission)
+            .chain(dsf.hemisphere(Side::Reflection))
+        {
             out.push(Point {
                 theta_in: s.theta_in,
                 phi_in: s.phi_in,
@@ -239,10 +244,14 @@ pub struct Incidence {
     pub points: usize,
     /// sqrt of the mean of ((data − model)·cos θi)².
     pub rms: f64,
-    /// The direct-hemispherical transmittance Σ BTDF·|cos θo|·ω over the samples, of the data
-    /// and of the model (ω as in [`solid_angles`]; as complete as the scan is).
+    /// The direct-hemispherical transmittance Σ BTDF·|cos θo|·ω over the transmission
+    /// samples, of the data and of the model (ω as in [`solid_angles`]; as complete as the
+    /// scan is).
     pub tau_data: f64,
     pub tau_model: f64,
+    /// The same over the reflection samples (0 without any).
+    pub rho_data: f64,
+    pub rho_model: f64,
 }
 
 /// How a fit evaluates the model: values at every sample and their derivatives in the reals.
@@ -311,9 +320,9 @@ impl Problem<'_> {
                         Fatal::runtime(format!("trans takes 7 real arguments, not {}", a.len()))
                     })?;
                 for (k, g) in self.geometry.iter().enumerate() {
-                    let v = trans_btdf(&args, *version, g);
+                    let v = trans_bsdf(&args, *version, g);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;
-                    let grad = trans_btdf_gradient(&args, *version, g);
+                    let grad = trans_bsdf_gradient(&args, *version, g);
                     for (c, &i) in self.free.iter().enumerate() {
                         j[(k, c)] = grad[i];
                     }
@@ -323,7 +332,7 @@ impl Problem<'_> {
                 let mut eval = |a: &[f64], out: &mut DVector<f64>| -> Result<(), Fatal> {
                     m.reals_mut().clone_from(&a.to_vec());
                     for (k, g) in self.geometry.iter().enumerate() {
-                        let v = m.btdf(g)?;
+                        let v = m.bsdf(g)?;
                         out[k] = (v[0] + v[1] + v[2]) / 3.0;
                     }
                     Ok(())
@@ -575,7 +584,9 @@ pub fn fit(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Outcome, Fatal> {
     if pts.is_empty() {
-        return Err(Fatal::runtime("no transmission samples to fit"));
+        return Err(Fatal::runtime(
+            "no samples to fit (the files hold none off the 90° ring)",
+        ));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
     let geometry: Vec<Geometry> = pts.iter().map(|p| geometry(p, setup.omega)).collect();
@@ -664,6 +675,8 @@ pub fn fit(
                     rms: 0.0,
                     tau_data: 0.0,
                     tau_model: 0.0,
+                    rho_data: 0.0,
+                    rho_model: 0.0,
                 });
                 per_incidence.len() - 1
             }
@@ -672,8 +685,13 @@ pub fn fit(
         e.points += 1;
         e.rms += r[k] * r[k];
         let w = p.theta_out.to_radians().cos().abs() * omega[k];
-        e.tau_data += p.btdf * w;
-        e.tau_model += f[k] * w;
+        if is_reflection(p) {
+            e.rho_data += p.btdf * w;
+            e.rho_model += f[k] * w;
+        } else {
+            e.tau_data += p.btdf * w;
+            e.tau_model += f[k] * w;
+        }
     }
     for e in &mut per_incidence {
         #[allow(clippy::cast_precision_loss)]
@@ -694,6 +712,11 @@ pub fn fit(
         starts,
         model: f.iter().copied().collect(),
     })
+}
+
+/// Whether a point is on the light's side of the sample (a reflection sample).
+pub fn is_reflection(p: &Point) -> bool {
+    (p.theta_out < 90.0) == (p.theta_in < 90.0)
 }
 
 /// A sample's geometry: the light at (θi, φi), the viewer along (θo, φo).
@@ -782,6 +805,7 @@ mod tests {
             noise: 0.0,
             seed: 1,
             omega: 1e-5,
+            reflection: false,
         };
         let pts = points(&synth(&plan).unwrap()).unwrap();
         // rspec is fixed: from transmission alone only trans*(1-rspec) is determined.
@@ -820,6 +844,7 @@ mod tests {
             noise: 0.0,
             seed: 1,
             omega: 1e-5,
+            reflection: false,
         };
         let pts = points(&synth(&plan).unwrap()).unwrap();
         let setup = Setup {

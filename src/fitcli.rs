@@ -18,7 +18,8 @@ pub struct Request {
     /// Starting values of the real arguments A1,A2,... (trans: 1,1,1,0.05,0.1,0.8,0.5).
     #[arg(long, value_delimiter = ',')]
     pub params: Vec<f64>,
-    /// The free arguments (default: A5,A6,A7 and any beyond; A4 only with reflection data).
+    /// The free arguments (default: A5,A6,A7 and any beyond, and A4 when the data hold the
+    /// reflection hemisphere).
     #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
     /// Arguments held at a value, as A1=1,A2=1.
@@ -143,6 +144,14 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(e),
     };
+    // Reflection data separate rspec (A4) from the transmittance: free it by default then.
+    let a4_fixed = r
+        .fix
+        .iter()
+        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3));
+    if r.free.is_empty() && !a4_fixed && n > 3 && pts.iter().any(fit::is_reflection) {
+        free[3] = true;
+    }
     let setup = Setup {
         start,
         free,
@@ -245,12 +254,14 @@ fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
         .iter()
         .map(|e| {
             format!(
-                "    {{\"theta_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}}}",
+                "    {{\"theta_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}, \"rho_data\": {}, \"rho_model\": {}}}",
                 json_num(e.theta_in),
                 e.points,
                 json_num(e.rms),
                 json_num(e.tau_data),
-                json_num(e.tau_model)
+                json_num(e.tau_model),
+                json_num(e.rho_data),
+                json_num(e.rho_model)
             )
         })
         .collect();
@@ -310,8 +321,20 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
     for e in &o.per_incidence {
         let _ = writeln!(
             s,
-            "  theta_in {:>5}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}",
-            e.theta_in, e.points, e.rms, e.tau_data, e.tau_model
+            "  theta_in {:>5}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
+            e.theta_in,
+            e.points,
+            e.rms,
+            e.tau_data,
+            e.tau_model,
+            if e.rho_data > 0.0 || e.rho_model > 0.0 {
+                format!(
+                    ", reflectance data {:.4} model {:.4}",
+                    e.rho_data, e.rho_model
+                )
+            } else {
+                String::new()
+            }
         );
     }
     for u in &o.unidentified {

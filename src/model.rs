@@ -215,10 +215,12 @@ impl CalModel {
         Ok((v, self.calc.errno != Errno::None))
     }
 
-    /// The BTDF rtrace applies for this geometry (per colour channel), m_brdf.c's transfunc
-    /// arithmetic: C·(τd/π + τs·v), τ = A5(1−A4), τs = τ·A6, v dropped at or below 1e-7 and
-    /// after a compute error.
-    pub fn btdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
+    /// The BSDF rtrace applies for this geometry, per colour channel: the BTDF when the light
+    /// is on the far side of the viewer, the BRDF when it is on the viewer's side. m_brdf.c's
+    /// transfunc arithmetic: τ = A5(1−A4), τs = τ·A6; transmission C·(τd/π + τs·v),
+    /// reflection C·(1−τ−ρs)/π + ρs·v (the reflected lobe is not coloured); v dropped at or
+    /// below 1e-7 and after a compute error.
+    pub fn bsdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
         let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
         let color = [real(0), real(1), real(2)];
         let (rspec, trans, tspec) = (real(3), real(4), real(5));
@@ -226,7 +228,24 @@ impl CalModel {
         let tau_s = tau * tspec;
         let tau_d = tau - tau_s;
         let c = dot(facing(g), g.light);
-        if c.abs() <= FTINY || c > 0.0 || tau <= FTINY {
+        if c.abs() <= FTINY {
+            return Ok([0.0; 3]);
+        }
+        if c > 0.0 {
+            if tau >= 1.0 - FTINY {
+                return Ok([0.0; 3]);
+            }
+            let rho_d = 1.0 - tau - rspec;
+            let mut spec = 0.0;
+            if rspec > FTINY {
+                let (v, error) = self.value(g)?;
+                if !error && v > FTINY {
+                    spec = rspec * v;
+                }
+            }
+            return Ok(color.map(|k| k * rho_d / std::f64::consts::PI + spec));
+        }
+        if tau <= FTINY {
             return Ok([0.0; 3]);
         }
         let mut spec = 0.0;
@@ -249,9 +268,11 @@ pub enum TransVersion {
     V40,
 }
 
-/// The BTDF of Radiance's `trans` (real arguments r g b ρs roughness τ τs) for a rough
-/// surface, per colour channel: the diffuse part and the direct specular transmission lobe.
-pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 3] {
+/// The BSDF of Radiance's `trans` (real arguments r g b ρs roughness τ τs) for a rough
+/// surface, per colour channel (cal-language.md §6.4): with the light beyond the surface, the
+/// diffuse transmission and the direct specular transmission lobe; with the light on the
+/// viewer's side, the diffuse reflection and the specular reflection lobe (white).
+pub fn trans_bsdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 3] {
     let color = [args[0], args[1], args[2]];
     let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
     let alpha2 = rough * rough;
@@ -260,15 +281,28 @@ pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64;
     let tau_d = tau - tau_s;
     let n = facing(g);
     let c = dot(n, g.light);
+    let pi = std::f64::consts::PI;
+    let cos_v = (-dot(g.view, n)).max(0.001);
+    if c > FTINY {
+        if tau >= 1.0 - FTINY {
+            return [0.0; 3];
+        }
+        let rho_d = 1.0 - tau - rspec;
+        let diffuse = if rho_d > FTINY { rho_d / pi } else { 0.0 };
+        let spec = if alpha2 > FTINY && rspec > FTINY {
+            rspec * reflection_lobe(alpha2, version, g, n, c, cos_v).0
+        } else {
+            0.0
+        };
+        return color.map(|k| k * diffuse + spec);
+    }
     if c >= -FTINY {
         return [0.0; 3];
     }
-    let cos_v = (-dot(g.view, n)).max(0.001);
     let mut spec = 0.0;
     if alpha2 > FTINY && tau_s > FTINY {
-        let beta2 = alpha2 + g.omega / std::f64::consts::PI;
-        let lobe =
-            (-2.0 * (1.0 - dot(g.view, g.light)) / beta2).exp() / (std::f64::consts::PI * beta2);
+        let beta2 = alpha2 + g.omega / pi;
+        let lobe = (-2.0 * (1.0 - dot(g.view, g.light)) / beta2).exp() / (pi * beta2);
         if lobe > FTINY {
             spec = tau_s
                 * lobe
@@ -278,11 +312,46 @@ pub fn trans_btdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64;
                 };
         }
     }
-    color.map(|k| k * (tau_d / std::f64::consts::PI + spec))
+    color.map(|k| k * (tau_d / pi + spec))
 }
 
-/// The derivatives of the grey (channel mean) [`trans_btdf`] in its seven real arguments.
-pub fn trans_btdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 7] {
+/// `trans`'s specular reflection lobe as a BRDF (per unit ρs), for a flat untextured surface
+/// (α'² = α² + ω/4π, rtrace's `-dj 0`); h = l − v. A lobe at or below 1e-7 is dropped. With
+/// its derivative in α².
+fn reflection_lobe(
+    alpha2: f64,
+    version: TransVersion,
+    g: &Geometry,
+    n: [f64; 3],
+    c: f64,
+    cos_v: f64,
+) -> (f64, f64) {
+    let pi = std::f64::consts::PI;
+    let a2 = alpha2 + g.omega / (4.0 * pi);
+    let h = [
+        g.light[0] - g.view[0],
+        g.light[1] - g.view[1],
+        g.light[2] - g.view[2],
+    ];
+    let hn = dot(h, n);
+    let d2 = hn * hn;
+    let hh = dot(h, h);
+    let tan2 = (hh - d2) / d2;
+    let lobe = match version {
+        TransVersion::Head => {
+            let d = (-tan2 / a2).exp() * hh / (pi * d2 * d2 * a2);
+            if d > FTINY { d } else { 0.0 }
+        }
+        TransVersion::V40 => {
+            let d = (-tan2 / a2).exp() / (4.0 * pi * cos_v * a2);
+            if d <= FTINY { 0.0 } else { d / c }
+        }
+    };
+    (lobe, lobe * (tan2 / (a2 * a2) - 1.0 / a2))
+}
+
+/// The derivatives of the grey (channel mean) [`trans_bsdf`] in its seven real arguments.
+pub fn trans_bsdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 7] {
     let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
     let grey = (args[0] + args[1] + args[2]) / 3.0;
     let alpha2 = rough * rough;
@@ -291,11 +360,36 @@ pub fn trans_btdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry)
     let tau_d = tau - tau_s;
     let n = facing(g);
     let c = dot(n, g.light);
+    let cos_v = (-dot(g.view, n)).max(0.001);
+    let pi = std::f64::consts::PI;
+    if c > FTINY {
+        if tau >= 1.0 - FTINY {
+            return [0.0; 7];
+        }
+        let rho_d = 1.0 - tau - rspec;
+        let (diffuse, on) = if rho_d > FTINY {
+            (rho_d / pi, 1.0)
+        } else {
+            (0.0, 0.0)
+        };
+        let (lobe, dlobe) = if alpha2 > FTINY && rspec > FTINY {
+            reflection_lobe(alpha2, version, g, n, c, cos_v)
+        } else {
+            (0.0, 0.0)
+        };
+        return [
+            diffuse / 3.0,
+            diffuse / 3.0,
+            diffuse / 3.0,
+            grey * on * (trans - 1.0) / pi + lobe,
+            rspec * dlobe * 2.0 * rough,
+            -grey * on * (1.0 - rspec) / pi,
+            0.0,
+        ];
+    }
     if c >= -FTINY {
         return [0.0; 7];
     }
-    let cos_v = (-dot(g.view, n)).max(0.001);
-    let pi = std::f64::consts::PI;
     // The lobe times its normalisation, and its derivative in the roughness.
     let (mut s, mut ds) = (0.0, 0.0);
     if alpha2 > FTINY && tau_s > FTINY {
@@ -351,8 +445,8 @@ mod tests {
             (60.0, 100.0, 90.0),
         ] {
             let g = geometry(ti, to, po);
-            let a = m.btdf(&g).unwrap()[0];
-            let b = trans_btdf(&args, TransVersion::Head, &g)[0];
+            let a = m.bsdf(&g).unwrap()[0];
+            let b = trans_bsdf(&args, TransVersion::Head, &g)[0];
             assert!(
                 (a - b).abs() <= 1e-12 * b.abs().max(1.0),
                 "{ti} {to} {po}: {a} vs {b}"
@@ -370,14 +464,14 @@ mod tests {
                 (60.0, 110.0, 170.0),
             ] {
                 let g = geometry(ti, to, po);
-                let grad = trans_btdf_gradient(&args, version, &g);
+                let grad = trans_bsdf_gradient(&args, version, &g);
                 for j in 0..7 {
                     let h = 1e-6 * args[j];
                     let (mut up, mut dn) = (args, args);
                     up[j] += h;
                     dn[j] -= h;
                     let f = |a: &[f64; 7]| {
-                        let v = trans_btdf(a, version, &g);
+                        let v = trans_bsdf(a, version, &g);
                         (v[0] + v[1] + v[2]) / 3.0
                     };
                     let fd = (f(&up) - f(&dn)) / (2.0 * h);

@@ -158,8 +158,9 @@ impl Staged {
         self.code.run_batch(&mut self.calc, &inputs, &mut self.outs)
     }
 
-    /// The grey BTDF rtrace renders at each sample for the real arguments `reals` (m_brdf.c's
-    /// transfunc arithmetic, as [`crate::model::CalModel::btdf`]), and its derivatives in the
+    /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
+    /// the viewer's side) for the real arguments `reals` (m_brdf.c's
+    /// transfunc arithmetic, as [`crate::model::CalModel::bsdf`]), and its derivatives in the
     /// reals (`wanted`, 0-based): exact, through the compiled derivatives of the function.
     pub fn evaluate(&mut self, reals: &[f64], wanted: &[usize]) -> Result<Evaluation, Fatal> {
         self.run(reals)?;
@@ -179,13 +180,43 @@ impl Staged {
         let pi = std::f64::consts::PI;
         for k in 0..n {
             let c = self.cos_light[k];
-            if c.abs() <= FTINY || c > 0.0 || tau <= FTINY {
+            if c.abs() <= FTINY {
+                continue;
+            }
+            if c > 0.0 {
+                // Reflection: C·(1−τ−ρs)/π + ρs·v, the lobe not coloured.
+                if tau >= 1.0 - FTINY {
+                    continue;
+                }
+                let rho_d = 1.0 - tau - rspec;
+                let active = rspec > FTINY && errno[k] == 0.0 && v[k] > FTINY;
+                let spec = if active { rspec * v[k] } else { 0.0 };
+                let vk = if active { v[k] } else { 0.0 };
+                out.values[k] = ((real(0) * rho_d / pi + spec)
+                    + (real(1) * rho_d / pi + spec)
+                    + (real(2) * rho_d / pi + spec))
+                    / 3.0;
+                for (w, &j) in wanted.iter().enumerate() {
+                    let mut g = match j {
+                        0..=2 => rho_d / pi / 3.0,
+                        3 => grey * (trans - 1.0) / pi + vk,
+                        4 => -grey * (1.0 - rspec) / pi,
+                        _ => 0.0,
+                    };
+                    if active && let Some(i) = self.derivs.iter().position(|&x| x == j) {
+                        g += rspec * self.outs[1 + i][k];
+                    }
+                    out.jacobian[w][k] = g;
+                }
+                continue;
+            }
+            if tau <= FTINY {
                 continue;
             }
             let active = tau_s > FTINY && errno[k] == 0.0 && v[k] > FTINY;
             let vk = if active { v[k] } else { 0.0 };
             let d = tau_d / pi + tau_s * vk;
-            // As CalModel::btdf: per channel, then their mean.
+            // As CalModel::bsdf: per channel, then their mean.
             out.values[k] = (real(0) * d + real(1) * d + real(2) * d) / 3.0;
             for (w, &j) in wanted.iter().enumerate() {
                 let mut g = match j {

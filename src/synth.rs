@@ -2,7 +2,7 @@
 
 use crate::calc::Fatal;
 use crate::data::{Kind, Sample, Scan};
-use crate::model::{CalModel, Geometry, TransVersion, direction, trans_btdf};
+use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 
 /// The model to sample.
 pub enum Source {
@@ -30,6 +30,8 @@ pub struct Plan {
     pub seed: u64,
     /// Solid angle of the source, sr.
     pub omega: f64,
+    /// Whether to sample the reflection hemisphere too (after the transmission one).
+    pub reflection: bool,
 }
 
 /// splitmix64, for reproducible noise.
@@ -54,7 +56,8 @@ impl Rng {
     }
 }
 
-/// One DSF scan of the transmission hemisphere per angle of incidence.
+/// One DSF scan per angle of incidence: the transmission hemisphere, and with
+/// `plan.reflection` the reflection hemisphere after it.
 pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
     if !(plan.grid > 0.0 && plan.grid <= 90.0) {
         return Err(Fatal::runtime(format!(
@@ -86,8 +89,20 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
         }
         let light = direction(ti, 0.0);
         let mut samples = Vec::new();
+        let mut polar = Vec::new();
         let mut to = 90.0 + plan.grid / 2.0;
         while to <= 180.0 {
+            polar.push(to);
+            to += plan.grid;
+        }
+        if plan.reflection {
+            let mut to = plan.grid / 2.0;
+            while to < 90.0 {
+                polar.push(to);
+                to += plan.grid;
+            }
+        }
+        for to in polar {
             let mut po = 0.0;
             while po < 360.0 {
                 let out = direction(to, po);
@@ -100,9 +115,9 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                 let btdf = match (&plan.source, cal.as_mut()) {
                     (Source::Trans(v), _) => {
                         let args: [f64; 7] = plan.params[..7].try_into().unwrap_or([0.0; 7]);
-                        trans_btdf(&args, *v, &g)
+                        trans_bsdf(&args, *v, &g)
                     }
-                    (_, Some(m)) => m.btdf(&g)?,
+                    (_, Some(m)) => m.bsdf(&g)?,
                     (_, None) => [0.0; 3],
                 };
                 let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;
@@ -118,7 +133,6 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                 });
                 po += plan.grid;
             }
-            to += plan.grid;
         }
         let name = match &plan.source {
             Source::Cal { name, .. } => name.clone(),

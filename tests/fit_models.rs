@@ -107,3 +107,54 @@ fn on_new_model_data_the_seed_ranking_holds() {
         "RMS per point: new {new}, Phong {phong}, trans {trans}, trans-4.0 {trans40}"
     );
 }
+
+#[test]
+fn reflection_data_separate_rspec_from_the_transmittance() {
+    let truth = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("fit-models-reflection");
+    let _ = std::fs::remove_dir_all(&tmp);
+    let data = tmp.join("data");
+    let params: Vec<String> = truth.iter().map(f64::to_string).collect();
+    let (code, _, err) = radcal(&[
+        "synth",
+        "--model",
+        "trans",
+        "--params",
+        &params.join(","),
+        "--thetas",
+        "0,30,60",
+        "--grid",
+        "6",
+        "--noise",
+        "0.03",
+        "--reflection",
+        "-o",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let files = files_in(&data);
+    let out = tmp.join("out");
+    // No --free: with reflection data, A4 is free by default.
+    let mut args = vec![
+        "fit",
+        "--model",
+        "trans",
+        "--params",
+        "1,1,1,0.1,0.1,0.6,0.4",
+        "--data",
+    ];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, stdout, err) = radcal(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("reflectance data"), "{stdout}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for (k, want) in truth.iter().enumerate().skip(3) {
+        let key = format!("\"A{}\": {{\"value\": ", k + 1);
+        let at = json.find(&key).unwrap() + key.len();
+        let got: f64 = json[at..].split(',').next().unwrap().parse().unwrap();
+        let rel = (got - want).abs() / want;
+        assert!(rel < 0.01, "A{}: {got} vs {want} ({rel:.2e})", k + 1);
+    }
+    assert!(json.contains("\"unidentified\": []"), "{json}");
+}

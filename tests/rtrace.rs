@@ -4,12 +4,13 @@
 //! looking back at the sample's centre; BTDF = L / (L_source·ω·|cos θi|).
 //!
 //! * The materials radcal emits (`trans`, and `transfunc` with both shipped models), rendered
-//!   so, match radcal's own evaluation within 0.1 % at every direction.
+//!   so, match radcal's own evaluation within 0.1 % at every direction, in transmission and
+//!   (viewers on the light's side, BRDF = L / (L_source·ω·cos θi)) in reflection.
 //! * Data rendered from a `trans` material, fitted by radcal, give that material back.
 
 mod support;
 
-use radcal::model::{CalModel, Geometry, TransVersion, direction, trans_btdf};
+use radcal::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 use std::path::Path;
 use support::{files_in, radcal};
 
@@ -22,13 +23,15 @@ fn omega() -> f64 {
     2.0 * std::f64::consts::PI * (1.0 - (ANGLE.to_radians() / 2.0).cos())
 }
 
-/// The outgoing directions measured: θo on the far side, several azimuths.
+/// The outgoing directions measured: on the far side (θo > 90°, transmission) and on the
+/// light's side (reflection), several azimuths.
 fn directions() -> Vec<(f64, f64)> {
-    let mut out = vec![(180.0, 0.0)];
+    let mut out = vec![(180.0, 0.0), (0.0, 0.0)];
     for k in 1..=16 {
-        let to = 180.0 - 5.0 * f64::from(k);
-        for po in [0.0, 30.0, 90.0, 150.0, 175.0, 180.0, 185.0, 270.0] {
-            out.push((to, po));
+        for to in [180.0 - 5.0 * f64::from(k), 5.0 * f64::from(k)] {
+            for po in [0.0, 30.0, 90.0, 150.0, 175.0, 180.0, 185.0, 270.0] {
+                out.push((to, po));
+            }
         }
     }
     out
@@ -216,7 +219,7 @@ fn emitted_trans_material_renders_as_radcal_evaluates_it() {
         .try_into()
         .unwrap();
     compare(&dir, &mut |g| {
-        let v = trans_btdf(&a, TransVersion::Head, g);
+        let v = trans_bsdf(&a, TransVersion::Head, g);
         (v[0] + v[1] + v[2]) / 3.0
     });
 }
@@ -228,7 +231,7 @@ fn transfunc(name: &str, file: &str, truth: &str, start: &str) {
     let a = reals(&std::fs::read_to_string(dir.join("material.rad")).unwrap());
     let mut m = CalModel::new(file, &text, "brtd", a).unwrap();
     compare(&dir, &mut |g| {
-        let v = m.btdf(g).unwrap();
+        let v = m.bsdf(g).unwrap();
         (v[0] + v[1] + v[2]) / 3.0
     });
 }
@@ -261,10 +264,12 @@ fn data_rendered_from_trans_fit_back_to_that_trans() {
         "void trans sample\n0\n0\n7 {}\n",
         truth.map(|x| x.to_string()).join(" ")
     );
+    // Both hemispheres: the reflection one tells rspec (A4) from the transmittance.
     let mut dirs = Vec::new();
     for k in 0..=15 {
         for j in 0..12 {
             dirs.push((180.0 - 6.0 * f64::from(k), 30.0 * f64::from(j)));
+            dirs.push((6.0 * f64::from(k), 30.0 * f64::from(j)));
         }
     }
     let mut table = String::from("# theta_in phi_in theta_out phi_out BTDF, rendered by rtrace\n");

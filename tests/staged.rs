@@ -1,5 +1,5 @@
 //! The compiled fitting path against the interpreted one: for each shipped model, the staged
-//! (JIT) BTDF equals `CalModel::btdf` bit for bit at every sample, and its forward-mode
+//! (JIT) BTDF equals `CalModel::bsdf` bit for bit at every sample, and its forward-mode
 //! derivatives agree with central differences of the interpreted model.
 
 use radcal::model::{CalModel, Geometry, direction};
@@ -8,7 +8,8 @@ use radcal::staged::Staged;
 fn geometry() -> Vec<Geometry> {
     let mut out = Vec::new();
     for ti in [0.0, 20.0, 45.0, 70.0] {
-        for to in (0..=18).map(|k| 90.0 + 5.0 * f64::from(k)) {
+        // Both hemispheres: θo < 90° is reflection.
+        for to in (0..=36).map(|k| 5.0 * f64::from(k)) {
             for po in [0.0, 45.0, 170.0, 180.0, 300.0] {
                 out.push(Geometry {
                     normal: [0.0, 0.0, 1.0],
@@ -35,7 +36,7 @@ fn check(file: &str, reals: &[f64], free: &[usize]) {
     let ev = staged.evaluate(reals, free).unwrap();
     let mut interp = CalModel::new(file, &text, "brtd", reals.to_vec()).unwrap();
     let grey = |m: &mut CalModel, g: &Geometry| {
-        let v = m.btdf(g).unwrap();
+        let v = m.bsdf(g).unwrap();
         (v[0] + v[1] + v[2]) / 3.0
     };
     let mut lit = 0;

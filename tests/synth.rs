@@ -13,6 +13,7 @@ fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
         noise,
         seed,
         omega: 1e-5,
+        reflection: false,
     }
 }
 
@@ -65,6 +66,7 @@ fn a_cal_model_and_bad_plans() {
         noise: 0.0,
         seed: 1,
         omega: 1e-5,
+        reflection: false,
     };
     let s = synth(&plan).unwrap();
     // The peak is straight through: theta_out = 180 - theta_in.
