@@ -341,6 +341,12 @@ impl Calc {
         self.generation += 1;
     }
 
+    /// Drops every output channel.
+    pub fn clear_outputs(&mut self) {
+        self.generation += 1;
+        self.module.outputs.clear();
+    }
+
     /// Sets output channel `chan` to the expression at `body` (as `$chan = ...` would).
     pub fn set_output(&mut self, chan: i32, body: NodeId) {
         self.add_output(chan, body, Origin::default());

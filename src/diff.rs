@@ -43,6 +43,9 @@ pub struct Differ<'a> {
     vars: HashMap<VarId, Option<VarId>>,
     /// Tangent functions made so far.
     funcs: HashMap<VarId, VarId>,
+    /// Whether variables' bodies are expanded ([`crate::stage::inline`]) before they are
+    /// differentiated, so that constant `select()`s and calls fold away.
+    expand: bool,
 }
 
 impl<'a> Differ<'a> {
@@ -52,7 +55,14 @@ impl<'a> Differ<'a> {
             chan,
             vars: HashMap::new(),
             funcs: HashMap::new(),
+            expand: false,
         }
+    }
+
+    /// Expands each variable's body before differentiating it (see [`Differ::expand`]).
+    pub fn expanding(mut self) -> Differ<'a> {
+        self.expand = true;
+        self
     }
 
     /// The derivative of the expression at `id` (outside any function body), or `None` when
@@ -256,7 +266,12 @@ impl<'a> Differ<'a> {
         // A variable that reads itself (through others) sees its previous value: no
         // derivative flows around the cycle.
         self.vars.insert(v, None);
-        let t = self.tangent(def.body, 0)?;
+        let body = if self.expand {
+            crate::stage::inline(self.calc, def.body, &[], 0).unwrap_or(def.body)
+        } else {
+            def.body
+        };
+        let t = self.tangent(body, 0)?;
         let made = match t {
             Some(body) => {
                 let name = format!("{}'d{}", self.calc.module.slot(v).name, self.chan);

@@ -590,14 +590,17 @@ pub fn fit(
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
     let geometry: Vec<Geometry> = pts.iter().map(|p| geometry(p, setup.omega)).collect();
-    let (engine, derivatives) = match model {
+    let mut source = None;
+    let (engine, mut derivatives) = match model {
         Model::Trans(v) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
         Model::Cal(m) => {
             let (name, text, func) = m.source();
-            match Staged::new(name, text, func, setup.start.len(), &geometry, &free) {
+            source = Some((name.to_owned(), text.to_owned(), func.to_owned()));
+            match Staged::new(name, text, func, setup.start.len(), &geometry, &free, true) {
                 Ok(s) => (
                     Engine::Compiled(Box::new(s)),
-                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT)"
+                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
+                     what the parameters do not change computed once per sample)"
                         .to_owned(),
                 ),
                 Err(why) => (
@@ -625,6 +628,7 @@ pub fn fit(
     let x0: Vec<f64> = free.iter().map(|&i| problem.template[i]).collect();
     let (mut best, mut cost, mut iterations) = (x0.clone(), f64::INFINITY, 0);
     let mut starts = Vec::new();
+    let bounds = (&lower[..], &upper[..]);
     if free.is_empty() {
         cost = problem.evaluate(&x0)?.0.norm_squared();
     } else {
@@ -632,23 +636,39 @@ pub fn fit(
         let points = starting_points(&problem, &x0, (&lo, &hi), setup.starts.max(1))?;
         let n = points.len();
         for (k, x) in points.into_iter().enumerate() {
-            let solver = LevenbergMarquardt::new(lower.clone(), upper.clone());
-            let run = Executor::new(Ls(&problem), solver)
-                .configure(|s| s.param(x.clone()).max_iters(setup.max_iterations as u64))
-                .run()
-                .map_err(|e| Fatal::runtime(e.to_string()))?;
-            let state = run.state();
-            let c = state.get_best_cost();
-            if let Some(p) = state.get_best_param()
-                && c < cost
-            {
-                best = p.clone();
-                cost = c;
-                iterations = usize::try_from(state.get_iter()).unwrap_or(usize::MAX);
+            let (p, c, it) = descend(&problem, &x, bounds, setup.max_iterations)?;
+            if c < cost {
+                (best, cost, iterations) = (p, c, it);
             }
             starts.push((x, c));
             progress(k + 1, n);
         }
+    }
+    // Staging computes parts of the model where the program would not (the other side of an
+    // `if`); where that changes the result (an error flag), fit again without it.
+    let staged_ok = match &mut *problem.engine.borrow_mut() {
+        Engine::Compiled(s) => s.check(&problem.reals(&best))?,
+        _ => true,
+    };
+    if !staged_ok && let Some((name, text, func)) = &source {
+        let s = Staged::new(
+            name,
+            text,
+            func,
+            setup.start.len(),
+            &problem.geometry,
+            &free,
+            false,
+        )
+        .map_err(Fatal::runtime)?;
+        *problem.engine.borrow_mut() = Engine::Compiled(Box::new(s));
+        *problem.last.borrow_mut() = None;
+        let start = best.clone();
+        (best, cost, iterations) = descend(&problem, &start, bounds, setup.max_iterations)?;
+        derivatives = "exact (forward-mode derivatives of the .cal model, compiled by the JIT; \
+                       computing the geometry once per sample changed the model's error flags \
+                       here, so it runs whole at every evaluation)"
+            .to_owned();
     }
     let a = problem.reals(&best);
     let (_, j) = problem.evaluate(&best)?;
@@ -717,6 +737,30 @@ pub fn fit(
 /// Whether a point is on the light's side of the sample (a reflection sample).
 pub fn is_reflection(p: &Point) -> bool {
     (p.theta_out < 90.0) == (p.theta_in < 90.0)
+}
+
+/// One Levenberg–Marquardt run from `x` under argmin: the best point, its cost, iterations.
+fn descend(
+    problem: &Problem<'_>,
+    x: &[f64],
+    (lower, upper): (&[f64], &[f64]),
+    max_iterations: usize,
+) -> Result<(Vec<f64>, f64, usize), Fatal> {
+    let solver = LevenbergMarquardt::new(lower.to_vec(), upper.to_vec());
+    let run = Executor::new(Ls(problem), solver)
+        .configure(|s| s.param(x.to_vec()).max_iters(max_iterations as u64))
+        .run()
+        .map_err(|e| Fatal::runtime(e.to_string()))?;
+    let state = run.state();
+    let p = state
+        .get_best_param()
+        .cloned()
+        .unwrap_or_else(|| x.to_vec());
+    Ok((
+        p,
+        state.get_best_cost(),
+        usize::try_from(state.get_iter()).unwrap_or(usize::MAX),
+    ))
 }
 
 /// A sample's geometry: the light at (θi, φi), the viewer along (θo, φo).

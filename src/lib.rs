@@ -22,6 +22,7 @@ pub mod plot;
 pub mod rcalc;
 mod resolve;
 pub mod span;
+pub mod stage;
 pub mod staged;
 pub mod synth;
 

@@ -29,7 +29,10 @@ const REALS: i32 = 32;
 pub struct Staged {
     calc: Calc,
     code: Compiled,
-    /// Input columns: 31 of geometry, then one per real argument.
+    /// The model's program as it is (no staging), for [`Staged::check`].
+    exact_calc: Calc,
+    exact: Compiled,
+    /// Input columns: 31 of geometry, one per real argument, then the staged ones.
     cols: Vec<Vec<f64>>,
     /// Output columns: the function, its derivatives, the error flag.
     outs: Vec<Vec<f64>>,
@@ -38,6 +41,8 @@ pub struct Staged {
     /// Per sample: the cosine between the light and the normal the viewer sees.
     cos_light: Vec<f64>,
     nreals: usize,
+    /// How many columns the staging computed once.
+    staged: usize,
 }
 
 impl std::fmt::Debug for Staged {
@@ -57,10 +62,58 @@ pub struct Evaluation {
     pub jacobian: Vec<Vec<f64>>,
 }
 
+/// The model's program: the prelude, the file in its context, the material's variables,
+/// and `$1 = func(light, ω)`.
+fn program(name: &str, text: &str, func: &str, nreals: usize) -> Result<Calc, String> {
+    let mut calc = Calc::new(Host::Rtrace);
+    calc.features.outchan = true;
+    calc.varset("PI", crate::ast::DefKind::Const, std::f64::consts::PI);
+    let mut env = Channels::default();
+    let reals: Vec<String> = (0..nreals)
+        .map(|k| format!("${}", REALS + i32::try_from(k).unwrap_or(0)))
+        .collect();
+    let arg = if reals.is_empty() {
+        "arg(n) = 0;".to_owned()
+    } else {
+        format!("arg(n) = select(n, {});", reals.join(", "))
+    };
+    let err = |e: Fatal| e.to_string();
+    calc.load(Some("arg"), &arg, &mut env).map_err(err)?;
+    calc.load(Some("prelude.cal"), PRELUDE, &mut env)
+        .map_err(err)?;
+    calc.optimize();
+    let context = context_of(name);
+    calc.context.clone_from(&context);
+    calc.load(Some(name), text, &mut env).map_err(err)?;
+    let real = |k: usize| reals.get(k).cloned().unwrap_or_else(|| "0".into());
+    let host = format!(
+        "NxP = $4; NyP = $5; NzP = $6; RdotP = $11; CrP = {}; CgP = {}; CbP = {};",
+        real(0),
+        real(1),
+        real(2)
+    );
+    calc.load(Some("material"), &host, &mut env).map_err(err)?;
+    calc.context.clear();
+    let call = format!("$1 = {func}{context}($28, $29, $30, $31);");
+    calc.load(Some("call"), &call, &mut env).map_err(err)?;
+    Ok(calc)
+}
+
+fn zero(calc: &mut Calc) -> crate::ir::NodeId {
+    calc.module
+        .add(crate::ir::Node::Num(0.0), crate::span::Span::UNDEFINED)
+}
+
 impl Staged {
     /// Compiles `func` of the file `name` (text `text`) for `nreals` real arguments over the
-    /// samples `geometry`, with the derivatives in the reals listed in `derivs` (0-based).
-    /// An error says why the model cannot be staged (the caller then interprets it).
+    /// samples `geometry`, with the derivatives in the reals listed in `derivs` (0-based);
+    /// `stage`: whether to compute what the reals do not change once per sample.
+    /// An error says why the model cannot be compiled (the caller then interprets it).
+    ///
+    /// The function's calls are expanded and what does not depend on the reals is computed
+    /// here, once per sample ([`crate::stage`]); where the expansion is not possible (a
+    /// recursive function, a function passed as an argument), the whole function runs at every
+    /// evaluation, with derivatives through tangent functions.
     pub fn new(
         name: &str,
         text: &str,
@@ -68,53 +121,8 @@ impl Staged {
         nreals: usize,
         geometry: &[Geometry],
         derivs: &[usize],
+        stage: bool,
     ) -> Result<Staged, String> {
-        let mut calc = Calc::new(Host::Rtrace);
-        calc.features.outchan = true;
-        calc.varset("PI", crate::ast::DefKind::Const, std::f64::consts::PI);
-        let mut env = Channels::default();
-        let reals: Vec<String> = (0..nreals)
-            .map(|k| format!("${}", REALS + i32::try_from(k).unwrap_or(0)))
-            .collect();
-        let arg = if reals.is_empty() {
-            "arg(n) = 0;".to_owned()
-        } else {
-            format!("arg(n) = select(n, {});", reals.join(", "))
-        };
-        let err = |e: Fatal| e.to_string();
-        calc.load(Some("arg"), &arg, &mut env).map_err(err)?;
-        calc.load(Some("prelude.cal"), PRELUDE, &mut env)
-            .map_err(err)?;
-        calc.optimize();
-        let context = context_of(name);
-        calc.context.clone_from(&context);
-        calc.load(Some(name), text, &mut env).map_err(err)?;
-        let real = |k: i32| reals.get(k as usize).cloned().unwrap_or_else(|| "0".into());
-        let host = format!(
-            "NxP = $4; NyP = $5; NzP = $6; RdotP = $11; CrP = {}; CgP = {}; CbP = {};",
-            real(0),
-            real(1),
-            real(2)
-        );
-        calc.load(Some("material"), &host, &mut env).map_err(err)?;
-        calc.context.clear();
-        let call = format!("$1 = {func}{context}($28, $29, $30, $31);");
-        calc.load(Some("call"), &call, &mut env).map_err(err)?;
-        let body = calc.module.outputs[0].body;
-        let mut made = Vec::new();
-        for (i, &j) in derivs.iter().enumerate() {
-            let chan = REALS + i32::try_from(j).map_err(|e| e.to_string())?;
-            let d = Differ::new(&mut calc, chan)
-                .derivative(body)
-                .map_err(|e| format!("{func}(): {e}"))?;
-            let d = d.unwrap_or_else(|| {
-                calc.module
-                    .add(crate::ir::Node::Num(0.0), crate::span::Span::UNDEFINED)
-            });
-            calc.set_output(2 + i32::try_from(i).map_err(|e| e.to_string())?, d);
-            made.push(j);
-        }
-        let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
         let mut cols = vec![Vec::with_capacity(geometry.len()); 31 + nreals];
         let mut cos_light = Vec::with_capacity(geometry.len());
         for g in geometry {
@@ -128,16 +136,115 @@ impl Staged {
             let n = facing(g);
             cos_light.push(n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]);
         }
-        let outs = vec![Vec::new(); 2 + made.len()];
+        let mut exact_calc = program(name, text, func, nreals)?;
+        let exact = Compiled::batch_with_errno(&exact_calc).map_err(|e| e.to_string())?;
+        let mut calc = program(name, text, func, nreals)?;
+        let chan = |j: usize| REALS + i32::try_from(j).unwrap_or(0);
+        let params: Vec<i32> = (0..nreals).map(chan).collect();
+        let body = calc.module.outputs[0].body;
+        let inlined = if stage {
+            crate::stage::inline(&mut calc, body, &[], 0)
+        } else {
+            Err("staging off".to_owned())
+        };
+        let (code, staged) = match inlined {
+            Ok(primal) => {
+                let mut outputs = vec![primal];
+                for &j in derivs {
+                    let d = Differ::new(&mut calc, chan(j))
+                        .expanding()
+                        .derivative(primal)
+                        .map_err(|e| format!("{func}(): {e}"))?;
+                    outputs.push(d.unwrap_or_else(|| zero(&mut calc)));
+                }
+                let base = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
+                let mut stager = crate::stage::Stager::new(&mut calc, params, base);
+                let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
+                let shared = stager.share(&hoisted);
+                let columns = std::mem::take(&mut stager.columns);
+                // The first program: the hoisted subtrees, once per sample.
+                calc.clear_outputs();
+                for (k, &c) in columns.iter().enumerate() {
+                    calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, c);
+                }
+                if !columns.is_empty() {
+                    let first = Compiled::batch(&calc).map_err(|e| e.to_string())?;
+                    let mut out = vec![Vec::new(); columns.len()];
+                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                    let mut fixed = vec![1.0; geometry.len()];
+                    let mut with_reals = inputs.clone();
+                    // Reals read as 1 here: nothing hoisted reads them.
+                    for _ in 0..nreals {
+                        with_reals.push(&fixed);
+                    }
+                    first
+                        .run_batch(&mut calc, &with_reals, &mut out)
+                        .map_err(|e| e.to_string())?;
+                    fixed.clear();
+                    cols.extend(out);
+                }
+                calc.clear_outputs();
+                for (k, &o) in shared.iter().enumerate() {
+                    calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
+                }
+                let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
+                (code, columns.len())
+            }
+            Err(_) => {
+                // Not expandable: tangent functions on the program as it is.
+                for (i, &j) in derivs.iter().enumerate() {
+                    let d = Differ::new(&mut calc, chan(j))
+                        .derivative(body)
+                        .map_err(|e| format!("{func}(): {e}"))?;
+                    let d = d.unwrap_or_else(|| zero(&mut calc));
+                    calc.set_output(2 + i32::try_from(i).map_err(|e| e.to_string())?, d);
+                }
+                let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
+                (code, 0)
+            }
+        };
+        exact_calc.tick = 0;
+        let outs = vec![Vec::new(); 2 + derivs.len()];
         Ok(Staged {
             calc,
             code,
+            exact_calc,
+            exact,
             cols,
             outs,
-            derivs: made,
+            derivs: derivs.to_vec(),
             cos_light,
             nreals,
+            staged,
         })
+    }
+
+    /// The compiled program's outputs and the variables staging made, as `.cal`-like text.
+    pub fn show(&self) -> String {
+        let m = &self.calc.module;
+        let mut out = String::new();
+        for slot in &m.slots {
+            if slot.name.starts_with("stage'")
+                && let Some(&d) = slot.defs.last()
+            {
+                out.push_str(&format!("{} = {};\n", slot.name, m.show(m.def(d).body)));
+            }
+        }
+        for o in &m.outputs {
+            out.push_str(&format!("${} = {};\n", o.chan, m.show(o.body)));
+        }
+        out
+    }
+
+    /// How many per-sample columns the staging computed once (0: none, the whole function runs
+    /// at every evaluation).
+    pub fn staged_columns(&self) -> usize {
+        self.staged
+    }
+
+    /// What the JIT left to the interpreter, and why.
+    pub fn fallbacks(&self) -> &[String] {
+        self.code.fallbacks()
     }
 
     /// The real arguments whose derivatives are compiled (0-based).
@@ -164,22 +271,62 @@ impl Staged {
     /// reals (`wanted`, 0-based): exact, through the compiled derivatives of the function.
     pub fn evaluate(&mut self, reals: &[f64], wanted: &[usize]) -> Result<Evaluation, Fatal> {
         self.run(reals)?;
+        Ok(assemble(
+            reals,
+            &self.cos_light,
+            &self.outs,
+            &self.derivs,
+            wanted,
+        ))
+    }
+
+    /// Whether the staged program gives, for `reals`, the values the model's program as it is
+    /// gives (bit for bit, error flags included): staging computes parts of the function where
+    /// the program would not (see [`crate::stage`]).
+    pub fn check(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
+        let staged = self.evaluate(reals, &[])?.values;
+        let inputs: Vec<&[f64]> = self.cols[..31 + self.nreals]
+            .iter()
+            .map(Vec::as_slice)
+            .collect();
+        let mut outs = vec![Vec::new(); 2];
+        self.exact
+            .run_batch(&mut self.exact_calc, &inputs, &mut outs)?;
+        let exact = assemble(reals, &self.cos_light, &outs, &[], &[]).values;
+        Ok(staged
+            .iter()
+            .zip(&exact)
+            .all(|(a, b)| a.to_bits() == b.to_bits()))
+    }
+}
+
+/// m_brdf.c's transfunc arithmetic over the compiled outputs `outs` (the function's value,
+/// the derivatives in the reals `derivs`, the error flag): the grey BSDF at each sample and
+/// its derivatives in the reals `wanted`.
+fn assemble(
+    reals: &[f64],
+    cos_light: &[f64],
+    outs: &[Vec<f64>],
+    derivs: &[usize],
+    wanted: &[usize],
+) -> Evaluation {
+    {
         let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
         let grey = (real(0) + real(1) + real(2)) / 3.0;
         let (rspec, trans, tspec) = (real(3), real(4), real(5));
         let tau = trans * (1.0 - rspec);
         let tau_s = tau * tspec;
         let tau_d = tau - tau_s;
-        let n = self.cos_light.len();
-        let nd = self.derivs.len();
-        let (v, errno) = (&self.outs[0], &self.outs[nd + 1]);
+        let n = cos_light.len();
+        let nd = derivs.len();
+        let (v, errno) = (&outs[0], &outs[nd + 1]);
         let mut out = Evaluation {
             values: vec![0.0; n],
             jacobian: vec![vec![0.0; n]; wanted.len()],
         };
         let pi = std::f64::consts::PI;
         for k in 0..n {
-            let c = self.cos_light[k];
+            let c = cos_light[k];
             if c.abs() <= FTINY {
                 continue;
             }
@@ -203,8 +350,8 @@ impl Staged {
                         4 => -grey * (1.0 - rspec) / pi,
                         _ => 0.0,
                     };
-                    if active && let Some(i) = self.derivs.iter().position(|&x| x == j) {
-                        g += rspec * self.outs[1 + i][k];
+                    if active && let Some(i) = derivs.iter().position(|&x| x == j) {
+                        g += rspec * outs[1 + i][k];
                     }
                     out.jacobian[w][k] = g;
                 }
@@ -226,12 +373,12 @@ impl Staged {
                     5 => grey * (-tau / pi + tau * vk),
                     _ => 0.0,
                 };
-                if active && let Some(i) = self.derivs.iter().position(|&x| x == j) {
-                    g += grey * tau_s * self.outs[1 + i][k];
+                if active && let Some(i) = derivs.iter().position(|&x| x == j) {
+                    g += grey * tau_s * outs[1 + i][k];
                 }
                 out.jacobian[w][k] = g;
             }
         }
-        Ok(out)
+        out
     }
 }

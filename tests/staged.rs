@@ -31,7 +31,7 @@ fn model(file: &str) -> String {
 fn check(file: &str, reals: &[f64], free: &[usize]) {
     let text = model(file);
     let geo = geometry();
-    let mut staged = Staged::new(file, &text, "brtd", reals.len(), &geo, free)
+    let mut staged = Staged::new(file, &text, "brtd", reals.len(), &geo, free, true)
         .unwrap_or_else(|e| panic!("{file}: {e}"));
     let ev = staged.evaluate(reals, free).unwrap();
     let mut interp = CalModel::new(file, &text, "brtd", reals.to_vec()).unwrap();
@@ -98,4 +98,91 @@ fn trans_as_cal_compiled_matches_interpreted() {
     let reals = [1.0, 1.0, 1.0, 0.0348859, 0.8385432, 0.6247525, 0.2070709];
     check("trans_head.cal", &reals, &[4, 5, 6]);
     check("trans_40.cal", &reals, &[4, 5, 6]);
+}
+
+#[test]
+fn staging_that_would_change_an_error_flag_is_caught() {
+    // exp() overflows (a range error) for the ray along the normal: calcomp returns 0 and sets the flag,
+    // and rtrace drops the value; a staged exp() computed once per sample loses the flag.
+    let text = "brtd(x,y,z) = A7 + exp(1e7*(Dz*Dz - 0.9999));\n";
+    let geo = geometry();
+    let reals = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let mut staged = Staged::new("steep.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
+    assert!(staged.staged_columns() > 0);
+    assert!(
+        !staged.check(&reals).unwrap(),
+        "the staged values should differ"
+    );
+    let mut whole = Staged::new("steep.cal", text, "brtd", 7, &geo, &[6], false).unwrap();
+    assert_eq!(whole.staged_columns(), 0);
+    assert!(whole.check(&reals).unwrap());
+    // And the whole program renders as the interpreter does.
+    let ev = whole.evaluate(&reals, &[6]).unwrap();
+    let mut interp = CalModel::new("steep.cal", text, "brtd", reals.to_vec()).unwrap();
+    for (k, g) in geo.iter().enumerate() {
+        let v = interp.bsdf(g).unwrap();
+        let want = (v[0] + v[1] + v[2]) / 3.0;
+        assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
+    }
+}
+
+#[test]
+fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
+    use radcal::fit::{Model, Objective, Setup, fit, points};
+    use radcal::synth::{Plan, Source, synth};
+    let text = "brtd(x,y,z) = A7 + exp(1e7*(Dz*Dz - 0.9999));\n";
+    let truth = vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let plan = Plan {
+        source: Source::Cal {
+            name: "steep.cal".into(),
+            text: text.into(),
+            func: "brtd".into(),
+        },
+        params: truth.clone(),
+        thetas: vec![0.0, 30.0],
+        grid: 10.0,
+        noise: 0.0,
+        seed: 1,
+        omega: 1e-5,
+        reflection: false,
+    };
+    let mut pts = points(&synth(&plan).unwrap()).unwrap();
+    // The sample along the normal, where exp() overflows and rtrace drops the lobe.
+    let mut truth_model = CalModel::new("steep.cal", text, "brtd", truth.clone()).unwrap();
+    let g = Geometry {
+        normal: [0.0, 0.0, 1.0],
+        light: direction(0.0, 0.0),
+        view: direction(180.0, 0.0).map(|c| -c),
+        omega: 1e-5,
+    };
+    let v = truth_model.bsdf(&g).unwrap();
+    pts.push(radcal::fit::Point {
+        theta_in: 0.0,
+        phi_in: 0.0,
+        theta_out: 180.0,
+        phi_out: 0.0,
+        btdf: (v[0] + v[1] + v[2]) / 3.0,
+    });
+    let setup = Setup {
+        start: vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.2],
+        free: vec![false, false, false, false, false, false, true],
+        lower: vec![0.0; 7],
+        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e6],
+        omega: 1e-5,
+        max_iterations: 50,
+        objective: Objective::Seed,
+        starts: 1,
+    };
+    let m = CalModel::new("steep.cal", text, "brtd", setup.start.clone()).unwrap();
+    let out = fit(&mut Model::Cal(Box::new(m)), &pts, &setup, &mut |_, _| {}).unwrap();
+    assert!(
+        out.derivatives.contains("runs whole"),
+        "{}",
+        out.derivatives
+    );
+    assert!(
+        (out.params[6].value - 0.5).abs() < 1e-9,
+        "{:?}",
+        out.params[6]
+    );
 }

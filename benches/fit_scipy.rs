@@ -1,0 +1,174 @@
+//! `cargo bench --bench fit_scipy`: fitting the "new" model from its `.cal` file (radcal: the
+//! model compiled by the JIT with its exact derivatives, bounded Levenberg–Marquardt) against
+//! scipy's `least_squares` (method trf, bounds) on a hand-written numpy version of the same
+//! model (benches/fit_scipy.py), on the same data (8 incidences × 8,100 directions, 3 % noise)
+//! with the same objective, one after the other in this run. Prints the times (best of 3), the
+//! ratio, and the objective each reached.
+//!
+//! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first
+//! use (`python3 -m venv` and `pip install numpy scipy`).
+
+use radcal::fit::{self, Model, Objective, Setup};
+use radcal::model::CalModel;
+use radcal::synth::{Plan, Source, synth};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+use std::time::Instant;
+
+const MODEL: &str = include_str!("../calfiles/newTrans_brtd.cal");
+const TRUTH: [f64; 7] = [1.0, 1.0, 1.0, 0.0348859, 0.820341, 0.656167, 0.201073];
+const START: [f64; 3] = [0.6, 0.5, 0.3];
+
+fn target() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("target")
+}
+
+/// A Python with numpy and scipy, made on first use.
+fn python() -> Result<PathBuf, String> {
+    let venv = target().join("scipy-ref");
+    let py = venv.join("bin/python");
+    let ok = |py: &Path| {
+        Command::new(py)
+            .args(["-c", "import numpy, scipy"])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if ok(&py) {
+        return Ok(py);
+    }
+    let run = |cmd: &mut Command| -> Result<(), String> {
+        let out = cmd.output().map_err(|e| format!("{cmd:?}: {e}"))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(format!(
+                "{cmd:?} failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            ))
+        }
+    };
+    eprintln!("making {} (numpy, scipy) ...", venv.display());
+    run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
+    run(Command::new(&py).args(["-m", "pip", "install", "-q", "numpy", "scipy"]))?;
+    if ok(&py) {
+        Ok(py)
+    } else {
+        Err(format!("{} cannot import numpy and scipy", py.display()))
+    }
+}
+
+fn main() -> ExitCode {
+    let py = match python() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!(
+                "fit_scipy: {e}\nInstall Python 3 with venv and pip (network access to PyPI), then run the bench again."
+            );
+            return ExitCode::FAILURE;
+        }
+    };
+    let plan = Plan {
+        source: Source::Cal {
+            name: "newTrans_brtd.cal".into(),
+            text: MODEL.into(),
+            func: "brtd".into(),
+        },
+        params: TRUTH.to_vec(),
+        thetas: (0..8).map(|k| 10.0 * f64::from(k)).collect(),
+        grid: 2.0,
+        noise: 0.03,
+        seed: 2010,
+        omega: 1e-5,
+        reflection: false,
+    };
+    let pts = fit::points(&synth(&plan).expect("synthetic data")).expect("points");
+    let dir = target().join("fit-bench");
+    std::fs::create_dir_all(&dir).expect("target/fit-bench");
+    let table: String = pts
+        .iter()
+        .map(|p| {
+            format!(
+                "{} {} {} {} {:e}\n",
+                p.theta_in, p.phi_in, p.theta_out, p.phi_out, p.btdf
+            )
+        })
+        .collect();
+    let data = dir.join("data.txt");
+    std::fs::write(&data, table).expect("data.txt");
+
+    // radcal, through the library, as `radcal fit` runs it.
+    let mut start = TRUTH.to_vec();
+    start[4..7].copy_from_slice(&START);
+    let setup = Setup {
+        start,
+        free: vec![false, false, false, false, true, true, true],
+        lower: vec![0.0; 7],
+        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e6],
+        omega: 1e-5,
+        max_iterations: 200,
+        objective: Objective::Seed,
+        starts: 1,
+    };
+    let mut best = f64::INFINITY;
+    let mut outcome = None;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let mut model = Model::Cal(Box::new(
+            CalModel::new("newTrans_brtd.cal", MODEL, "brtd", setup.start.clone()).unwrap(),
+        ));
+        let o = fit::fit(&mut model, &pts, &setup, &mut |_, _| {}).expect("radcal fit");
+        best = best.min(t.elapsed().as_secs_f64());
+        outcome = Some(o);
+    }
+    let o = outcome.expect("three runs");
+
+    // scipy, on the same table.
+    let mut scipy = f64::INFINITY;
+    let mut line = String::new();
+    for _ in 0..3 {
+        let out = Command::new(&py)
+            .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/benches/fit_scipy.py"))
+            .arg(&data)
+            .args(START.map(|x| x.to_string()))
+            .output()
+            .expect("python");
+        if !out.status.success() {
+            eprintln!("fit_scipy.py: {}", String::from_utf8_lossy(&out.stderr));
+            return ExitCode::FAILURE;
+        }
+        line = String::from_utf8_lossy(&out.stdout).trim().to_owned();
+        let secs: f64 = field(&line, "seconds");
+        scipy = scipy.min(secs);
+    }
+    let scipy_cost = field(&line, "cost");
+    println!(
+        "fitting the new model, {} points ({} incidences x {} directions), seed objective",
+        pts.len(),
+        plan.thetas.len(),
+        pts.len() / plan.thetas.len()
+    );
+    println!(
+        "radcal (JIT, exact derivatives, LM): {best:.3} s, objective {:.6e}, {} evaluations, A5 {:.6} A6 {:.6} A7 {:.6}",
+        o.cost, o.evaluations, o.params[4].value, o.params[5].value, o.params[6].value
+    );
+    println!(
+        "scipy least_squares (trf, bounds, numpy model): {scipy:.3} s, objective {scipy_cost:.6e}; {line}"
+    );
+    println!(
+        "radcal is {:.1}x faster; objective radcal/scipy = {:.9}",
+        scipy / best,
+        o.cost / scipy_cost
+    );
+    ExitCode::SUCCESS
+}
+
+/// A number field of the one-line JSON the script prints.
+fn field(json: &str, key: &str) -> f64 {
+    let k = format!("\"{key}\": ");
+    let at = json.find(&k).map(|i| i + k.len()).unwrap_or(0);
+    json[at..]
+        .split([',', '}'])
+        .next()
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(f64::NAN)
+}

@@ -1,0 +1,439 @@
+//! Staging a model for a fit: what does not depend on the fitted parameters is computed once
+//! per sample, not at every iteration.
+//!
+//! The parameters are input channels (see [`crate::staged`]). On the resolved IR:
+//! 1. [`inline`]: user function calls are expanded in place (the arguments substituted for the
+//!    parameters), so that what a function computes from the sample's geometry alone becomes
+//!    visible at the call site;
+//! 2. [`Stager::hoist`]: every largest subtree that reads no parameter channel (through the
+//!    variables it uses, too) becomes a column of its own, computed once per sample by a
+//!    first program;
+//! 3. [`Stager::share`]: a subtree that still depends on the parameters and occurs more than
+//!    once across the outputs (the value and its derivatives repeat the same `exp(...)`)
+//!    becomes an `=` variable, computed once per sample and iteration through the memo.
+//!
+//! Each column holds the very value the subtree has in the full program, so the staged outputs
+//! are the same numbers. What staging can change is the error flag: a hoisted subtree is
+//! computed even where the full program would not reach it (the other branch of an `if`).
+//! The fitter therefore checks the staged values against the full program (see
+//! [`crate::staged::Staged::check`]).
+
+use crate::ast::DefKind;
+use crate::calc::Calc;
+use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
+use crate::span::Span;
+use std::collections::HashMap;
+
+/// How deep calls are expanded before giving up (a recursive function, say).
+const MAX_DEPTH: usize = 24;
+/// How many nodes an expansion may make before giving up.
+const MAX_NODES: usize = 200_000;
+
+fn add(calc: &mut Calc, n: Node) -> NodeId {
+    calc.module.add(n, Span::UNDEFINED)
+}
+
+fn link(calc: &mut Calc, v: VarId) {
+    calc.module.slots[v.0 as usize].links += 1;
+}
+
+/// The tree at `id` with every call of a user function expanded; `args` are the (expanded)
+/// arguments of the call whose body `id` is in. An error says why it cannot be done.
+pub fn inline(
+    calc: &mut Calc,
+    id: NodeId,
+    args: &[NodeId],
+    depth: usize,
+) -> Result<NodeId, String> {
+    if depth > MAX_DEPTH {
+        return Err("calls nest too deep to expand (recursion?)".into());
+    }
+    if calc.module.nodes.len() > MAX_NODES {
+        return Err("the expansion grows too large".into());
+    }
+    let node = calc.module.node(id);
+    let kids = |calc: &mut Calc, l: List| -> Result<Vec<NodeId>, String> {
+        let items = calc.module.items(l).to_vec();
+        items
+            .into_iter()
+            .map(|k| inline(calc, k, args, depth))
+            .collect()
+    };
+    let made = match node {
+        Node::Num(_) | Node::Chan(_) => node,
+        Node::Var(v) => {
+            link(calc, v);
+            node
+        }
+        Node::Arg(k) => {
+            return args
+                .get(k as usize - 1)
+                .copied()
+                .ok_or_else(|| format!("argument {k} is read but not passed"));
+        }
+        Node::Call {
+            func: Callee::Arg(_),
+            ..
+        } => return Err("a function passed as an argument is called".into()),
+        Node::Call {
+            func: Callee::Var(v),
+            args: l,
+        } => {
+            let expanded = kids(calc, l)?;
+            match calc.module.top(v) {
+                Some(d) => {
+                    let def = calc.module.def(d).clone();
+                    if !matches!(def.lhs, Lhs::Func { .. }) {
+                        return Err(format!("{}: a variable called as a function", def.name));
+                    }
+                    return inline(calc, def.body, &expanded, depth + 1);
+                }
+                None => {
+                    // select() with a constant index evaluates only the item it picks.
+                    let lib = calc
+                        .module
+                        .slot(v)
+                        .lib
+                        .map(|i| calc.library[i].name.as_str());
+                    if lib == Some("select")
+                        && let Some(&n) = expanded.first()
+                        && let Node::Num(x) = calc.module.node(n)
+                    {
+                        let k = crate::library::c_int(x + 0.5);
+                        if let Some(&item) = usize::try_from(k)
+                            .ok()
+                            .filter(|&k| k >= 1)
+                            .and_then(|k| expanded.get(k))
+                        {
+                            return Ok(item);
+                        }
+                    }
+                    link(calc, v);
+                    let l2 = calc.module.list(&expanded);
+                    Node::Call {
+                        func: Callee::Var(v),
+                        args: l2,
+                    }
+                }
+            }
+        }
+        Node::Neg(a) => Node::Neg(inline(calc, a, args, depth)?),
+        Node::Sum(l) => {
+            let k = kids(calc, l)?;
+            Node::Sum(calc.module.list(&k))
+        }
+        Node::Prod(l) => {
+            let k = kids(calc, l)?;
+            Node::Prod(calc.module.list(&k))
+        }
+        Node::Sub(a, b) => Node::Sub(inline(calc, a, args, depth)?, inline(calc, b, args, depth)?),
+        Node::Div(a, b) => Node::Div(inline(calc, a, args, depth)?, inline(calc, b, args, depth)?),
+        Node::Pow(a, b) => Node::Pow(inline(calc, a, args, depth)?, inline(calc, b, args, depth)?),
+    };
+    Ok(add(calc, made))
+}
+
+/// A structural key of a tree: equal keys, equal values (numbers by their bits).
+fn key(calc: &Calc, id: NodeId, out: &mut String) {
+    use std::fmt::Write as _;
+    let m = &calc.module;
+    match m.node(id) {
+        Node::Num(x) => {
+            let _ = write!(out, "n{:x}", x.to_bits());
+        }
+        Node::Chan(k) => {
+            let _ = write!(out, "c{k}");
+        }
+        Node::Var(v) => {
+            let _ = write!(out, "v{}", v.0);
+        }
+        Node::Arg(k) => {
+            let _ = write!(out, "a{k}");
+        }
+        Node::Call { func, args } => {
+            match func {
+                Callee::Var(v) => {
+                    let _ = write!(out, "f{}(", v.0);
+                }
+                Callee::Arg(k) => {
+                    let _ = write!(out, "F{k}(");
+                }
+            }
+            for &a in m.items(args) {
+                key(calc, a, out);
+                out.push(',');
+            }
+            out.push(')');
+        }
+        Node::Neg(a) => {
+            out.push_str("-(");
+            key(calc, a, out);
+            out.push(')');
+        }
+        Node::Sum(l) | Node::Prod(l) => {
+            out.push_str(if matches!(m.node(id), Node::Sum(_)) {
+                "+("
+            } else {
+                "*("
+            });
+            for &a in m.items(l) {
+                key(calc, a, out);
+                out.push(',');
+            }
+            out.push(')');
+        }
+        Node::Sub(a, b) | Node::Div(a, b) | Node::Pow(a, b) => {
+            out.push_str(match m.node(id) {
+                Node::Sub(..) => "s(",
+                Node::Div(..) => "d(",
+                _ => "p(",
+            });
+            key(calc, a, out);
+            out.push(',');
+            key(calc, b, out);
+            out.push(')');
+        }
+    }
+}
+
+/// Splits outputs into what the samples alone determine and what the parameters change.
+pub struct Stager<'a> {
+    calc: &'a mut Calc,
+    /// The parameter channels.
+    params: Vec<i32>,
+    /// Whether a variable's value depends on a parameter (`None` while being decided).
+    var_dep: HashMap<VarId, Option<bool>>,
+    /// The hoisted subtrees, by key: their column (0-based) and node.
+    hoisted: HashMap<String, usize>,
+    /// The hoisted subtrees in column order.
+    pub columns: Vec<NodeId>,
+    /// The first channel of the hoisted columns in the staged program.
+    base: i32,
+}
+
+impl<'a> Stager<'a> {
+    pub fn new(calc: &'a mut Calc, params: Vec<i32>, base: i32) -> Stager<'a> {
+        Stager {
+            calc,
+            params,
+            var_dep: HashMap::new(),
+            hoisted: HashMap::new(),
+            columns: Vec::new(),
+            base,
+        }
+    }
+
+    /// Whether the tree at `id` reads a parameter channel (through variables too).
+    pub fn depends(&mut self, id: NodeId) -> bool {
+        match self.calc.module.node(id) {
+            Node::Chan(k) => self.params.contains(&k),
+            Node::Var(v) => self.var_depends(v),
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } => {
+                // A user function left unexpanded may read anything.
+                if self.calc.module.top(v).is_some() {
+                    return true;
+                }
+                let items = self.calc.module.items(args).to_vec();
+                items.into_iter().any(|k| self.depends(k))
+            }
+            Node::Call { .. } => true,
+            _ => {
+                let kids = self.calc.module.kids(id);
+                kids.into_iter().any(|k| self.depends(k))
+            }
+        }
+    }
+
+    fn var_depends(&mut self, v: VarId) -> bool {
+        match self.var_dep.get(&v) {
+            Some(Some(d)) => return *d,
+            // A cycle reads the previous value: it depends on whatever the rest does.
+            Some(None) => return false,
+            None => {}
+        }
+        self.var_dep.insert(v, None);
+        let d = match self.calc.module.top(v) {
+            Some(def) => {
+                let def = self.calc.module.def(def).clone();
+                def.is_func() || self.depends(def.body)
+            }
+            None => false,
+        };
+        self.var_dep.insert(v, Some(d));
+        d
+    }
+
+    /// The tree at `id` with each largest parameter-free subtree (other than numbers and
+    /// channels) replaced by a channel of the hoisted columns.
+    pub fn hoist(&mut self, id: NodeId) -> NodeId {
+        let node = self.calc.module.node(id);
+        if matches!(node, Node::Num(_) | Node::Chan(_)) {
+            return id;
+        }
+        if !self.depends(id) {
+            let mut k = String::new();
+            key(self.calc, id, &mut k);
+            let col = match self.hoisted.get(&k) {
+                Some(&c) => c,
+                None => {
+                    self.columns.push(id);
+                    self.hoisted.insert(k, self.columns.len() - 1);
+                    self.columns.len() - 1
+                }
+            };
+            let chan = self.base + i32::try_from(col).unwrap_or(i32::MAX - self.base);
+            return add(self.calc, Node::Chan(chan));
+        }
+        let rebuilt = match node {
+            Node::Var(v) => {
+                link(self.calc, v);
+                node
+            }
+            Node::Call { func, args } => {
+                let items = self.calc.module.items(args).to_vec();
+                let k: Vec<NodeId> = items.into_iter().map(|a| self.hoist(a)).collect();
+                if let Callee::Var(v) = func {
+                    link(self.calc, v);
+                }
+                Node::Call {
+                    func,
+                    args: self.calc.module.list(&k),
+                }
+            }
+            Node::Neg(a) => Node::Neg(self.hoist(a)),
+            Node::Sum(l) | Node::Prod(l) => {
+                let items = self.calc.module.items(l).to_vec();
+                let k: Vec<NodeId> = items.into_iter().map(|a| self.hoist(a)).collect();
+                let l2 = self.calc.module.list(&k);
+                if matches!(node, Node::Sum(_)) {
+                    Node::Sum(l2)
+                } else {
+                    Node::Prod(l2)
+                }
+            }
+            Node::Sub(a, b) => Node::Sub(self.hoist(a), self.hoist(b)),
+            Node::Div(a, b) => Node::Div(self.hoist(a), self.hoist(b)),
+            Node::Pow(a, b) => Node::Pow(self.hoist(a), self.hoist(b)),
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
+        };
+        add(self.calc, rebuilt)
+    }
+
+    /// Gives each costly subtree that occurs more than once in `outputs` an `=` variable of
+    /// its own (computed once per evaluation), and returns the outputs that use them.
+    pub fn share(&mut self, outputs: &[NodeId]) -> Vec<NodeId> {
+        let mut count: HashMap<String, usize> = HashMap::new();
+        for &o in outputs {
+            self.count(o, &mut count);
+        }
+        let mut vars: HashMap<String, VarId> = HashMap::new();
+        outputs
+            .iter()
+            .map(|&o| self.replace(o, &count, &mut vars))
+            .collect()
+    }
+
+    fn costly(&self, id: NodeId) -> bool {
+        matches!(
+            self.calc.module.node(id),
+            Node::Call { .. } | Node::Pow(..) | Node::Div(..)
+        )
+    }
+
+    fn count(&self, id: NodeId, count: &mut HashMap<String, usize>) {
+        if self.costly(id) {
+            let mut k = String::new();
+            key(self.calc, id, &mut k);
+            *count.entry(k).or_default() += 1;
+        }
+        for c in self.calc.module.kids(id) {
+            self.count(c, count);
+        }
+    }
+
+    fn replace(
+        &mut self,
+        id: NodeId,
+        count: &HashMap<String, usize>,
+        vars: &mut HashMap<String, VarId>,
+    ) -> NodeId {
+        if self.costly(id) {
+            let mut k = String::new();
+            key(self.calc, id, &mut k);
+            if count.get(&k).copied().unwrap_or(0) > 1 {
+                let v = match vars.get(&k) {
+                    Some(&v) => v,
+                    None => {
+                        let name = format!("stage'{}", vars.len());
+                        let def = Def {
+                            name: name.clone(),
+                            kind: DefKind::Var,
+                            lhs: Lhs::Var,
+                            body: id,
+                            origin: Origin::default(),
+                        };
+                        self.calc.push_def(&name, def);
+                        let v = self
+                            .calc
+                            .module
+                            .lookup_exact(&name)
+                            .expect("the slot was just made");
+                        vars.insert(k, v);
+                        v
+                    }
+                };
+                link(self.calc, v);
+                return add(self.calc, Node::Var(v));
+            }
+        }
+        let node = self.calc.module.node(id);
+        let rebuilt = match node {
+            Node::Call { func, args } => {
+                let items = self.calc.module.items(args).to_vec();
+                let k: Vec<NodeId> = items
+                    .into_iter()
+                    .map(|a| self.replace(a, count, vars))
+                    .collect();
+                if let Callee::Var(v) = func {
+                    link(self.calc, v);
+                }
+                Node::Call {
+                    func,
+                    args: self.calc.module.list(&k),
+                }
+            }
+            Node::Neg(a) => Node::Neg(self.replace(a, count, vars)),
+            Node::Sum(l) | Node::Prod(l) => {
+                let items = self.calc.module.items(l).to_vec();
+                let k: Vec<NodeId> = items
+                    .into_iter()
+                    .map(|a| self.replace(a, count, vars))
+                    .collect();
+                let l2 = self.calc.module.list(&k);
+                if matches!(node, Node::Sum(_)) {
+                    Node::Sum(l2)
+                } else {
+                    Node::Prod(l2)
+                }
+            }
+            Node::Sub(a, b) => {
+                Node::Sub(self.replace(a, count, vars), self.replace(b, count, vars))
+            }
+            Node::Div(a, b) => {
+                Node::Div(self.replace(a, count, vars), self.replace(b, count, vars))
+            }
+            Node::Pow(a, b) => {
+                Node::Pow(self.replace(a, count, vars), self.replace(b, count, vars))
+            }
+            Node::Var(v) => {
+                link(self.calc, v);
+                node
+            }
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
+        };
+        add(self.calc, rebuilt)
+    }
+}
