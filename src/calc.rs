@@ -341,6 +341,31 @@ impl Calc {
         self.generation += 1;
     }
 
+    /// A calculator with the same definitions and state, for another thread (warnings of the
+    /// copy go nowhere). Code compiled for this one runs with the copy too.
+    pub fn fork(&self) -> Calc {
+        Calc {
+            module: self.module.clone(),
+            library: self.library.clone(),
+            features: self.features,
+            mode: self.mode,
+            context: self.context.clone(),
+            optimized: self.optimized,
+            tick: self.tick,
+            errno: self.errno,
+            memo: self.memo.clone(),
+            acts: self.acts.clone(),
+            cur: self.cur,
+            depth: self.depth,
+            next_dreport: self.next_dreport,
+            nowarn: self.nowarn,
+            generation: self.generation,
+            stack_budget: self.stack_budget,
+            stack_base: self.stack_base,
+            sink: Box::new(|_| {}),
+        }
+    }
+
     /// Drops every output channel.
     pub fn clear_outputs(&mut self) {
         self.generation += 1;

@@ -146,40 +146,43 @@ fn median_gap(mut v: Vec<f64>) -> Option<f64> {
 /// the median gap between the outgoing polar angles and Δφ the ring's share of its azimuths
 /// (a cap of radius Δθ/2 at the pole).
 pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
+    use std::collections::HashMap;
     let mut out = vec![0.0; pts.len()];
-    let mut incidences: Vec<(f64, f64)> = Vec::new();
-    for p in pts {
-        if !incidences.contains(&(p.theta_in, p.phi_in)) {
-            incidences.push((p.theta_in, p.phi_in));
-        }
+    // Per incidence, the points of each ring of equal θo.
+    let mut incidences: HashMap<(u64, u64), HashMap<u64, Vec<usize>>> = HashMap::new();
+    for (k, p) in pts.iter().enumerate() {
+        incidences
+            .entry((p.theta_in.to_bits(), p.phi_in.to_bits()))
+            .or_default()
+            .entry(p.theta_out.to_bits())
+            .or_default()
+            .push(k);
     }
-    for inc in incidences {
-        let idx: Vec<usize> = (0..pts.len())
-            .filter(|&k| (pts[k].theta_in, pts[k].phi_in) == inc)
-            .collect();
-        let dtheta = median_gap(idx.iter().map(|&k| pts[k].theta_out).collect())
+    for rings in incidences.values() {
+        let dtheta = median_gap(rings.keys().map(|&t| f64::from_bits(t)).collect())
             .unwrap_or(1.0)
             .to_radians();
-        for &k in &idx {
-            let t = pts[k].theta_out;
-            let ring: Vec<f64> = idx
-                .iter()
-                .filter(|&&j| pts[j].theta_out == t)
-                .map(|&j| pts[j].phi_out)
-                .collect();
+        for (&t, ring) in rings {
+            let t = f64::from_bits(t);
+            let phis: Vec<f64> = ring.iter().map(|&j| pts[j].phi_out).collect();
             let sin = t.to_radians().sin().abs();
-            out[k] = if sin < 1e-9 {
-                std::f64::consts::PI * (dtheta / 2.0).powi(2) / ring.len() as f64
+            #[allow(clippy::cast_precision_loss)]
+            let n = ring.len() as f64;
+            let w = if sin < 1e-9 {
+                std::f64::consts::PI * (dtheta / 2.0).powi(2) / n
             } else {
-                let span = ring.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                    - ring.iter().copied().fold(f64::INFINITY, f64::min);
+                let span = phis.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                    - phis.iter().copied().fold(f64::INFINITY, f64::min);
                 let dphi = if span > 300.0 || ring.len() < 2 {
-                    std::f64::consts::TAU / ring.len() as f64
+                    std::f64::consts::TAU / n
                 } else {
-                    median_gap(ring).unwrap_or(1.0).to_radians()
+                    median_gap(phis).unwrap_or(1.0).to_radians()
                 };
                 sin * dtheta * dphi
             };
+            for &j in ring {
+                out[j] = w;
+            }
         }
     }
     out
@@ -364,17 +367,47 @@ impl Problem<'_> {
     fn evaluate(&self, x: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
         if let Some((at, r, j)) = &*self.last.borrow()
             && at == x
+            && j.nrows() > 0
         {
             return Ok((r.clone(), j.clone()));
         }
-        let (f, mut j) = self.model(&self.reals(x))?;
-        let r = (&self.data - f).component_mul(&self.weights);
-        for k in 0..j.nrows() {
-            let mut row = j.row_mut(k);
-            row *= -self.weights[k];
-        }
+        let (r, j) = self.compute(x)?;
         *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j.clone()));
         Ok((r, j))
+    }
+
+    /// Residuals and Jacobian at `x`, uncached.
+    fn compute(&self, x: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+        let (f, mut j) = self.model(&self.reals(x))?;
+        let r = (&self.data - f).component_mul(&self.weights);
+        let minus_w = -&self.weights;
+        for mut col in j.column_iter_mut() {
+            col.component_mul_assign(&minus_w);
+        }
+        Ok((r, j))
+    }
+
+    /// The residuals at `x`; their Jacobian is kept for [`Problem::take_jacobian`].
+    fn residuals(&self, x: &[f64]) -> Result<DVector<f64>, Fatal> {
+        if let Some((at, r, _)) = &*self.last.borrow()
+            && at == x
+        {
+            return Ok(r.clone());
+        }
+        let (r, j) = self.compute(x)?;
+        *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j));
+        Ok(r)
+    }
+
+    /// The Jacobian at `x`, taken from the last evaluation when it was at `x`.
+    fn take_jacobian(&self, x: &[f64]) -> Result<DMatrix<f64>, Fatal> {
+        if let Some((at, _, j)) = &mut *self.last.borrow_mut()
+            && at == x
+            && j.nrows() > 0
+        {
+            return Ok(std::mem::replace(j, DMatrix::zeros(0, 0)));
+        }
+        self.compute(x).map(|e| e.1)
     }
 }
 
@@ -386,7 +419,7 @@ impl argmin::core::Operator for Ls<'_, '_> {
     type Output = DVector<f64>;
 
     fn apply(&self, x: &Vec<f64>) -> Result<DVector<f64>, argmin::core::Error> {
-        self.0.evaluate(x).map(|e| e.0).map_err(error)
+        self.0.residuals(x).map_err(error)
     }
 }
 
@@ -395,7 +428,7 @@ impl argmin::core::Jacobian for Ls<'_, '_> {
     type Jacobian = DMatrix<f64>;
 
     fn jacobian(&self, x: &Vec<f64>) -> Result<DMatrix<f64>, argmin::core::Error> {
-        self.0.evaluate(x).map(|e| e.1).map_err(error)
+        self.0.take_jacobian(x).map_err(error)
     }
 }
 

@@ -24,6 +24,8 @@ use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channels};
 const LIGHT: i32 = 28;
 /// First channel of the real arguments.
 const REALS: i32 = 32;
+/// Samples from which an evaluation is split over the machine's threads.
+const PARALLEL_ROWS: usize = 8192;
 
 /// A compiled model over a fixed set of samples.
 pub struct Staged {
@@ -43,6 +45,8 @@ pub struct Staged {
     nreals: usize,
     /// How many columns the staging computed once.
     staged: usize,
+    /// Copies of `calc` for the other threads of an evaluation.
+    forks: Vec<Calc>,
 }
 
 impl std::fmt::Debug for Staged {
@@ -170,15 +174,16 @@ impl Staged {
                 if !columns.is_empty() {
                     let first = Compiled::batch(&calc).map_err(|e| e.to_string())?;
                     let mut out = vec![Vec::new(); columns.len()];
-                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                    let inputs: Vec<&[f64]> = cols[..31].iter().map(Vec::as_slice).collect();
                     let mut fixed = vec![1.0; geometry.len()];
                     let mut with_reals = inputs.clone();
                     // Reals read as 1 here: nothing hoisted reads them.
                     for _ in 0..nreals {
                         with_reals.push(&fixed);
                     }
-                    first
-                        .run_batch(&mut calc, &with_reals, &mut out)
+                    let mut forks: Vec<Calc> = (1..threads()).map(|_| calc.fork()).collect();
+                    let calcs = std::iter::once(&mut calc).chain(forks.iter_mut()).collect();
+                    run_parallel(&first, calcs, &with_reals, &mut out)
                         .map_err(|e| e.to_string())?;
                     fixed.clear();
                     cols.extend(out);
@@ -205,6 +210,11 @@ impl Staged {
         };
         exact_calc.tick = 0;
         let outs = vec![Vec::new(); 2 + derivs.len()];
+        let forks = if geometry.len() >= PARALLEL_ROWS {
+            (1..threads()).map(|_| calc.fork()).collect()
+        } else {
+            Vec::new()
+        };
         Ok(Staged {
             calc,
             code,
@@ -216,6 +226,7 @@ impl Staged {
             cos_light,
             nreals,
             staged,
+            forks,
         })
     }
 
@@ -262,7 +273,10 @@ impl Staged {
             c.resize(n, reals.get(k).copied().unwrap_or(0.0));
         }
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
-        self.code.run_batch(&mut self.calc, &inputs, &mut self.outs)
+        let calcs = std::iter::once(&mut self.calc)
+            .chain(self.forks.iter_mut())
+            .collect();
+        run_parallel(&self.code, calcs, &inputs, &mut self.outs)
     }
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
@@ -290,14 +304,76 @@ impl Staged {
             .map(Vec::as_slice)
             .collect();
         let mut outs = vec![Vec::new(); 2];
-        self.exact
-            .run_batch(&mut self.exact_calc, &inputs, &mut outs)?;
+        let mut forks: Vec<Calc> = if inputs.first().map_or(0, |c| c.len()) >= PARALLEL_ROWS {
+            (1..threads()).map(|_| self.exact_calc.fork()).collect()
+        } else {
+            Vec::new()
+        };
+        let calcs = std::iter::once(&mut self.exact_calc)
+            .chain(forks.iter_mut())
+            .collect();
+        run_parallel(&self.exact, calcs, &inputs, &mut outs)?;
         let exact = assemble(reals, &self.cos_light, &outs, &[], &[]).values;
         Ok(staged
             .iter()
             .zip(&exact)
             .all(|(a, b)| a.to_bits() == b.to_bits()))
     }
+}
+
+/// Runs a batch over `inputs` into `outs`, the rows split into one chunk per calculator in
+/// `calcs` (copies of one, see [`Calc::fork`]), each chunk on a thread of its own.
+fn run_parallel(
+    code: &Compiled,
+    mut calcs: Vec<&mut Calc>,
+    inputs: &[&[f64]],
+    outs: &mut [Vec<f64>],
+) -> Result<(), Fatal> {
+    let n = inputs.first().map_or(0, |c| c.len());
+    if calcs.len() < 2 || n < PARALLEL_ROWS || inputs.iter().any(|c| c.len() != n) {
+        let Some(calc) = calcs.pop() else {
+            return Ok(());
+        };
+        return code.run_batch(calc, inputs, outs);
+    }
+    let workers = calcs.len();
+    let chunk = n.div_ceil(workers).max(1);
+    for o in outs.iter_mut() {
+        o.clear();
+        o.resize(n, 0.0);
+    }
+    let mut parts: Vec<Vec<&mut [f64]>> = (0..workers).map(|_| Vec::new()).collect();
+    for o in outs.iter_mut() {
+        for (w, piece) in o.chunks_mut(chunk).enumerate() {
+            parts[w].push(piece);
+        }
+    }
+    let results: Vec<Result<(), Fatal>> = std::thread::scope(|s| {
+        let handles: Vec<_> = calcs
+            .into_iter()
+            .zip(parts)
+            .enumerate()
+            .filter(|(_, (_, o))| !o.is_empty())
+            .map(|(w, (calc, mut o))| {
+                let range = (w * chunk).min(n)..((w + 1) * chunk).min(n);
+                let ins: Vec<&[f64]> = inputs.iter().map(|c| &c[range.clone()]).collect();
+                s.spawn(move || code.run_batch_into(calc, &ins, &mut o))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(Fatal::runtime("radcal: an evaluation thread failed")))
+            })
+            .collect()
+    });
+    results.into_iter().collect()
+}
+
+/// How many threads an evaluation uses.
+fn threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
 }
 
 /// m_brdf.c's transfunc arithmetic over the compiled outputs `outs` (the function's value,

@@ -355,16 +355,6 @@ impl Compiled {
         inputs: &[&[f64]],
         outputs: &mut [Vec<f64>],
     ) -> Result<(), Fatal> {
-        let Some(f) = self.batch else {
-            return Err(Fatal::runtime(
-                "radcal: this code was not compiled for batches",
-            ));
-        };
-        if !self.is_current(calc) {
-            return Err(Fatal::runtime(
-                "radcal: the definitions changed since this code was compiled",
-            ));
-        }
         let want = self.outputs.len() + usize::from(self.errno_column);
         if outputs.len() != want {
             return Err(Fatal::runtime(format!(
@@ -386,11 +376,46 @@ impl Compiled {
                 }
             })
             .collect();
-        let cols: Vec<*const f64> = padded.iter().map(|c| c.as_ptr()).collect();
         for o in outputs.iter_mut() {
             o.clear();
             o.resize(rows, 0.0);
         }
+        let inputs: Vec<&[f64]> = padded.iter().map(|c| &c[..]).collect();
+        let mut slices: Vec<&mut [f64]> = outputs.iter_mut().map(|o| &mut o[..]).collect();
+        self.run_batch_into(calc, &inputs, &mut slices)
+    }
+
+    /// [`Compiled::run_batch`] into output slices the caller owns, every input and output
+    /// exactly as long as the first input (no allocation per call, so that threads can each
+    /// fill their part of the same columns).
+    pub fn run_batch_into(
+        &self,
+        calc: &mut Calc,
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), Fatal> {
+        let Some(f) = self.batch else {
+            return Err(Fatal::runtime(
+                "radcal: this code was not compiled for batches",
+            ));
+        };
+        if !self.is_current(calc) {
+            return Err(Fatal::runtime(
+                "radcal: the definitions changed since this code was compiled",
+            ));
+        }
+        let want = self.outputs.len() + usize::from(self.errno_column);
+        let rows = inputs.first().map_or(0, |c| c.len());
+        if outputs.len() != want
+            || outputs.iter().any(|o| o.len() != rows)
+            || inputs.iter().any(|c| c.len() != rows)
+        {
+            return Err(Fatal::runtime(format!(
+                "radcal: {} output columns for {want} outputs, or columns of unequal lengths",
+                outputs.len(),
+            )));
+        }
+        let cols: Vec<*const f64> = inputs.iter().map(|c| c.as_ptr()).collect();
         let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
         let mut env = ColumnsEnv {
             rt: std::ptr::null(),
