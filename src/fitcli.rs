@@ -25,6 +25,14 @@ pub struct Request {
     /// Arguments held at a value, as A1=1,A2=1.
     #[arg(long, value_delimiter = ',')]
     pub fix: Vec<String>,
+    /// Bounds of arguments, as A7=0.01:1 (defaults: colours and fractions in [0, 1], trans's
+    /// roughness in [0.001, 1], a .cal model's own arguments in [0, 1e6]).
+    #[arg(long, value_delimiter = ',')]
+    pub bounds: Vec<String>,
+    /// A fit file: one argument per line, `An value [free|fixed] [lower upper]`, `#` comments;
+    /// --params, --free, --fix and --bounds apply on top of it.
+    #[arg(long, value_name = "FILE")]
+    pub fit_file: Option<std::path::PathBuf>,
     /// The objective: seed (Σ((data − model)·cos θi)²), ngan (the same, each sample weighted
     /// by the solid angle it stands for) or relative (Σ((data − model)/data)²).
     #[arg(long, default_value = "seed")]
@@ -59,6 +67,94 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::FAILURE
 }
 
+/// One line of a fit file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitLine {
+    /// 0-based.
+    pub index: usize,
+    pub value: f64,
+    pub free: Option<bool>,
+    pub bounds: Option<(f64, f64)>,
+}
+
+/// Reads a fit file: `An value [free|fixed] [lower upper]` per line (an `=` after `An` is
+/// allowed), `#` to the end of a line is a comment. Errors name the file, line and column.
+pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
+    let mut out: Vec<FitLine> = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = raw.split('#').next().unwrap_or("");
+        let mut words: Vec<(usize, &str)> = Vec::new();
+        let mut at = 0;
+        for w in line.split_whitespace() {
+            let pos = line[at..].find(w).map_or(at, |p| p + at);
+            words.push((pos + 1, w));
+            at = pos + w.len();
+        }
+        words.retain(|w| w.1 != "=");
+        if words.is_empty() {
+            continue;
+        }
+        let err = |col: usize, msg: String| format!("{file}:{}:{col}: {msg}", k + 1);
+        let (c0, name) = words[0];
+        let name = name.trim_end_matches('=');
+        let Some(index) = index(name) else {
+            return Err(err(
+                c0,
+                format!("`{name}` is not a real argument (A1, A2, ...)"),
+            ));
+        };
+        let number = |i: usize| -> Result<f64, String> {
+            let (c, w) = words
+                .get(i)
+                .copied()
+                .ok_or_else(|| err(line.len() + 1, "expected a number".into()))?;
+            w.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| err(c, format!("`{w}` is not a number")))
+        };
+        let value = number(1)?;
+        let mut next = 2;
+        let free = match words.get(2).map(|w| w.1) {
+            Some("free") => {
+                next = 3;
+                Some(true)
+            }
+            Some("fixed") => {
+                next = 3;
+                Some(false)
+            }
+            _ => None,
+        };
+        let bounds = if words.len() > next {
+            let (lo, hi) = (number(next)?, number(next + 1)?);
+            if lo > hi {
+                return Err(err(
+                    words[next].0,
+                    format!("lower bound {lo} above upper {hi}"),
+                ));
+            }
+            if words.len() > next + 2 {
+                let (c, w) = words[next + 2];
+                return Err(err(c, format!("unexpected `{w}`")));
+            }
+            Some((lo, hi))
+        } else {
+            None
+        };
+        if out.iter().any(|l| l.index == index) {
+            return Err(err(c0, format!("{name} is set twice")));
+        }
+        out.push(FitLine {
+            index,
+            value,
+            free,
+            bounds,
+        });
+    }
+    Ok(out)
+}
+
 pub fn run(r: &Request) -> ExitCode {
     let Some(objective) = fit::Objective::parse(&r.objective) else {
         return fail(format!(
@@ -66,6 +162,45 @@ pub fn run(r: &Request) -> ExitCode {
             r.objective
         ));
     };
+    let lines = match &r.fit_file {
+        Some(f) => {
+            let name = f.display().to_string();
+            let text = match std::fs::read_to_string(f) {
+                Ok(t) => t,
+                Err(e) => return fail(format!("{name}: {e}")),
+            };
+            match parse_fit_file(&text, &name) {
+                Ok(l) => l,
+                Err(e) => return fail(e),
+            }
+        }
+        None => Vec::new(),
+    };
+    let mut start = r.params.clone();
+    if start.is_empty() && !lines.is_empty() {
+        let n = lines.iter().map(|l| l.index + 1).max().unwrap_or(0);
+        start = vec![f64::NAN; n];
+        for l in &lines {
+            start[l.index] = l.value;
+        }
+        if let Some(k) = start.iter().position(|x| x.is_nan()) {
+            return fail(format!("the fit file gives no value for A{}", k + 1));
+        }
+    } else {
+        for l in &lines {
+            match start.get_mut(l.index) {
+                Some(x) if r.params.is_empty() => *x = l.value,
+                Some(_) => {}
+                None => {
+                    return fail(format!(
+                        "the fit file sets A{} but --params has {} values",
+                        l.index + 1,
+                        start.len()
+                    ));
+                }
+            }
+        }
+    }
     let (mut model, cal) = match r.model.as_str() {
         "trans" => (Model::Trans(TransVersion::Head), None),
         "trans-4.0" => (Model::Trans(TransVersion::V40), None),
@@ -81,13 +216,12 @@ pub fn run(r: &Request) -> ExitCode {
             let name = path
                 .file_name()
                 .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
-            match CalModel::new(&name, &text, &r.function, r.params.clone()) {
+            match CalModel::new(&name, &text, &r.function, start.clone()) {
                 Ok(m) => (Model::Cal(Box::new(m)), Some((name, text))),
                 Err(e) => return fail(e),
             }
         }
     };
-    let mut start = r.params.clone();
     if start.is_empty() {
         if cal.is_some() {
             return fail("a .cal model needs --params with the starting real arguments A1,A2,...");
@@ -96,6 +230,11 @@ pub fn run(r: &Request) -> ExitCode {
     }
     let n = start.len();
     let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
+    for l in &lines {
+        if let (Some(f), true) = (l.free, l.index < n) {
+            free[l.index] = f;
+        }
+    }
     if !r.free.is_empty() {
         free = vec![false; n];
         for f in &r.free {
@@ -121,7 +260,8 @@ pub fn run(r: &Request) -> ExitCode {
     let lower: Vec<f64> = (0..n)
         .map(|i| if trans_like && i == 4 { 1e-3 } else { 0.0 })
         .collect();
-    let upper: Vec<f64> = (0..n)
+    let mut lower = lower;
+    let mut upper: Vec<f64> = (0..n)
         .map(|i| {
             if i < 6 || (trans_like && i == 6) {
                 1.0
@@ -130,6 +270,44 @@ pub fn run(r: &Request) -> ExitCode {
             }
         })
         .collect();
+    for l in &lines {
+        if let (Some((lo, hi)), true) = (l.bounds, l.index < n) {
+            lower[l.index] = lo;
+            upper[l.index] = hi;
+        }
+    }
+    for b in &r.bounds {
+        let parsed = b.split_once('=').and_then(|(k, v)| {
+            let (lo, hi) = v.split_once(':')?;
+            Some((
+                index(k)?,
+                lo.trim().parse::<f64>().ok()?,
+                hi.trim().parse::<f64>().ok()?,
+            ))
+        });
+        match parsed {
+            Some((i, lo, hi)) if i < n && lo <= hi => {
+                lower[i] = lo;
+                upper[i] = hi;
+            }
+            _ => {
+                return fail(format!(
+                    "--bounds {b}: expected An=lower:upper with n in 1..{n} and lower <= upper"
+                ));
+            }
+        }
+    }
+    for i in 0..n {
+        if free[i] && !(lower[i]..=upper[i]).contains(&start[i]) {
+            return fail(format!(
+                "A{} starts at {}, outside its bounds [{}, {}]",
+                i + 1,
+                start[i],
+                lower[i],
+                upper[i]
+            ));
+        }
+    }
     let mut scans = Vec::new();
     for f in &r.data {
         match crate::data::read_any(f) {

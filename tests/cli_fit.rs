@@ -163,3 +163,93 @@ fn fit_writes_a_trans_material() {
         material.lines().skip(1).collect::<Vec<_>>()[..3].join("\n")
     );
 }
+
+#[test]
+fn a_fit_file_sets_values_freedom_and_bounds() {
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit-file");
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (data, out) = (tmp.join("data"), tmp.join("out"));
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/phong.cal");
+    let (code, _, err) = radcal(&[
+        "synth",
+        "--model",
+        model,
+        "--params",
+        "1,1,1,0.04,0.85,0.6,30",
+        "--thetas",
+        "0,40",
+        "--grid",
+        "6",
+        "-o",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let fit_file = tmp.join("phong.fit");
+    std::fs::write(
+        &fit_file,
+        "# Phong, transfunc's layout\nA1 1\nA2 1\nA3 1\nA4 = 0.04 fixed\nA5 0.5 free 0 1\nA6 0.5 free\nA7 10 free 1 200   # the exponent\n",
+    )
+    .unwrap();
+    let files = files_in(&data);
+    let mut args = vec![
+        "fit",
+        "--model",
+        model,
+        "--fit-file",
+        fit_file.to_str().unwrap(),
+    ];
+    args.extend(["--data"]);
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, _, err) = radcal(&args);
+    assert_eq!(code, 0, "{err}");
+    let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    let reals: Vec<f64> = material
+        .lines()
+        .last()
+        .unwrap()
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    for (got, want) in reals.iter().zip([1.0, 1.0, 1.0, 0.04, 0.85, 0.6, 30.0]) {
+        assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
+    }
+    // A bound that excludes the start, and a broken line, are refused with their place.
+    std::fs::write(&fit_file, "A5 0.5 free 0 1\nA6 0.5 fee\n").unwrap();
+    let (code, _, err) = radcal(&[
+        "fit",
+        "--model",
+        model,
+        "--fit-file",
+        fit_file.to_str().unwrap(),
+        "--data",
+        &files[0],
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("phong.fit:2:8: `fee` is not a number"),
+        "{err}"
+    );
+    let (code, _, err) = radcal(&[
+        "fit",
+        "--model",
+        model,
+        "--params",
+        "1,1,1,0.04,0.5,0.5,10",
+        "--bounds",
+        "A7=20:100",
+        "--data",
+        &files[0],
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("A7 starts at 10, outside its bounds [20, 100]"),
+        "{err}"
+    );
+}
