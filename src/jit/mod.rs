@@ -63,7 +63,6 @@ pub(crate) const RT_TICK: i32 = 16;
 pub(crate) const RT_MEMO: i32 = 24;
 pub(crate) const RT_DREPORT: i32 = 32;
 pub(crate) const RT_COLS: i32 = 40;
-pub(crate) const RT_NCOLS: i32 = 48;
 pub(crate) const RT_ROW: i32 = 56;
 pub(crate) const RT_OUTS: i32 = 64;
 
@@ -296,6 +295,8 @@ pub struct Compiled {
     batch: Option<BatchFn>,
     /// Whether batches write the error flag of each row into one more column.
     errno_column: bool,
+    /// How many input columns the code reads (shorter inputs are padded with zeros).
+    min_columns: usize,
     generation: u64,
     fallbacks: Vec<String>,
 }
@@ -341,6 +342,7 @@ impl Compiled {
             outputs: built.outputs,
             batch: built.batch,
             errno_column,
+            min_columns: usize::try_from(built.max_chan).unwrap_or(0),
             generation: calc.generation,
             fallbacks: built.fallbacks,
         })
@@ -415,7 +417,21 @@ impl Compiled {
                 outputs.len(),
             )));
         }
-        let cols: Vec<*const f64> = inputs.iter().map(|c| c.as_ptr()).collect();
+        // Columns past the last given read 0, as rcalc's binary input does.
+        let zeros = vec![
+            0.0;
+            if inputs.len() < self.min_columns {
+                rows
+            } else {
+                0
+            }
+        ];
+        let cols: Vec<*const f64> = inputs
+            .iter()
+            .map(|c| c.as_ptr())
+            .chain(std::iter::repeat(zeros.as_ptr()))
+            .take(inputs.len().max(self.min_columns))
+            .collect();
         let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
         let mut env = ColumnsEnv {
             rt: std::ptr::null(),

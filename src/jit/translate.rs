@@ -1,8 +1,8 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
 use super::{
-    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_NCOLS,
-    RT_OUTS, RT_ROW, RT_TICK, Warn,
+    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTS,
+    RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -24,6 +24,8 @@ pub(crate) struct Built {
     pub outputs: Vec<(i32, NativeFn)>,
     pub batch: Option<BatchFn>,
     pub fallbacks: Vec<String>,
+    /// The highest channel the code reads: a batch needs at least this many columns.
+    pub max_chan: i32,
 }
 
 /// Imported functions, by name.
@@ -90,9 +92,10 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
 }
 
 /// The variable definitions the outputs reach, through variables and function bodies.
-fn reachable_vars(calc: &Calc) -> Vec<DefId> {
+fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32) {
     let m = &calc.module;
     let mut defs = Vec::new();
+    let mut max_chan = 0;
     let mut seen_defs = std::collections::HashSet::new();
     let mut seen_nodes = std::collections::HashSet::new();
     let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
@@ -129,9 +132,12 @@ fn reachable_vars(calc: &Calc) -> Vec<DefId> {
                 }
             }
         }
+        if let Node::Chan(k) = m.node(n) {
+            max_chan = max_chan.max(k);
+        }
         work.extend(m.kids(n));
     }
-    defs
+    (defs, max_chan)
 }
 
 pub(crate) fn build(
@@ -144,7 +150,7 @@ pub(crate) fn build(
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
     let native = sig(module, &[p, types::I64], Some(types::F64));
-    let defs = reachable_vars(calc);
+    let (defs, max_chan) = reachable_vars(calc);
     let mut vars = HashMap::new();
     for &d in &defs {
         let id = module
@@ -245,6 +251,7 @@ pub(crate) fn build(
         outputs,
         batch,
         fallbacks,
+        max_chan,
     })
 }
 
@@ -481,6 +488,7 @@ fn define(
         known: vec![HashMap::new()],
         ieee: calc.mode == ErrorMode::Ieee,
         columns,
+        colbase: None,
     };
     // The entry checks, before anything else, whether a "depth level" warning could fall due
     // inside; then the interpreter does it all, so the warnings come out as they should. How
@@ -505,6 +513,13 @@ fn define(
     let v = t.b.inst_results(call)[0];
     t.b.ins().return_(&[v]);
     t.b.switch_to_block(fast);
+    if columns {
+        let p = t.module.target_config().pointer_type();
+        let cols = t.load(p, RT_COLS);
+        let row = t.load(types::I64, RT_ROW);
+        let byte = t.b.ins().imul_imm_s(row, 8);
+        t.colbase = Some((cols, byte));
+    }
     let value = match kind {
         Kind::Var(d) => t.var_body(d, body)?,
         Kind::Output => t.expr(body)?,
@@ -555,6 +570,8 @@ struct T<'a, 'f> {
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
+    /// In a batch: the column table and the byte offset of the row, loaded once.
+    colbase: Option<(Value, Value)>,
 }
 
 impl T<'_, '_> {
@@ -706,12 +723,12 @@ impl T<'_, '_> {
         let m = self.b.ins().iadd_imm_s(memo, i64::from(d.0) * 16);
         let t = self.b.ins().load(types::I64, MemFlagsData::trusted(), m, 0);
         let tick = self.load(types::I64, RT_TICK);
-        #[allow(clippy::cast_possible_wrap)]
-        let frozen = self.b.ins().icmp_imm_s(IntCC::Equal, t, FROZEN as i64);
-        let fresh = self.b.ins().icmp(IntCC::Equal, t, tick);
-        let nonzero = self.b.ins().icmp_imm_s(IntCC::NotEqual, t, 0);
-        let cached = self.b.ins().band(fresh, nonzero);
-        let reuse = self.b.ins().bor(frozen, cached);
+        // Generated code runs with a tick of 1 or more, and memo ticks never run ahead of the
+        // clock: `t >= tick` is "computed this tick" or FROZEN (a `:` constant).
+        let reuse = self
+            .b
+            .ins()
+            .icmp(IntCC::UnsignedGreaterThanOrEqual, t, tick);
         self.branch(
             reuse,
             |t| Ok(t.b.ins().load(types::F64, MemFlagsData::trusted(), m, 8)),
@@ -750,26 +767,38 @@ impl T<'_, '_> {
             }
             Node::Sum(l) | Node::Prod(l) => {
                 let sum = matches!(m.node(id), Node::Sum(_));
-                let mut acc = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
-                for (i, &k) in m.items(l).iter().enumerate() {
+                let mut acc = None;
+                for &k in m.items(l) {
                     let v = self.expr(k)?;
-                    let r = if sum {
-                        self.b.ins().fadd(acc, v)
-                    } else {
-                        self.b.ins().fmul(acc, v)
-                    };
-                    // When both are NaN, calcomp's loop keeps the accumulator's (the first
-                    // accumulator is a number, so the first step needs no care).
-                    acc = if i == 0 {
-                        r
-                    } else {
-                        let zero = self.b.ins().f64const(0.0);
-                        let quiet = self.b.ins().fadd(acc, zero);
-                        let nan = self.b.ins().fcmp(FloatCC::Unordered, acc, acc);
-                        self.b.ins().select(nan, quiet, r)
-                    };
+                    acc = Some(match acc {
+                        // The first step: 0 + v (−0 becomes +0); 1·v is v, bit for bit.
+                        None if sum => {
+                            let zero = self.b.ins().f64const(0.0);
+                            self.b.ins().fadd(zero, v)
+                        }
+                        None => v,
+                        Some(a) => {
+                            let r = if sum {
+                                self.b.ins().fadd(a, v)
+                            } else {
+                                self.b.ins().fmul(a, v)
+                            };
+                            // When both are NaN, calcomp's loop keeps the accumulator's. On
+                            // x86-64 the instruction does (SSE and AVX return the first
+                            // source's NaN, and Cranelift keeps the accumulator first; the
+                            // differential tests hold it to that); elsewhere, say so.
+                            if cfg!(target_arch = "x86_64") {
+                                r
+                            } else {
+                                let zero = self.b.ins().f64const(0.0);
+                                let quiet = self.b.ins().fadd(a, zero);
+                                let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+                                self.b.ins().select(nan, quiet, r)
+                            }
+                        }
+                    });
                 }
-                Ok(acc)
+                Ok(acc.unwrap_or_else(|| self.b.ins().f64const(if sum { 0.0 } else { 1.0 })))
             }
             Node::Sub(a, b) => {
                 let x = self.expr(a)?;
@@ -818,27 +847,19 @@ impl T<'_, '_> {
             self.check_fatal();
             return v;
         }
+        // A batch has at least as many columns as the highest channel read (run_batch pads).
         let p = self.module.target_config().pointer_type();
-        let ncols = self.load(types::I64, RT_NCOLS);
-        let have = self
+        let Some((cols, byte)) = self.colbase else {
+            return self.b.ins().f64const(0.0);
+        };
+        let col = self
             .b
             .ins()
-            .icmp_imm_s(IntCC::UnsignedGreaterThan, ncols, i64::from(n - 1));
-        self.branch(
-            have,
-            |t| {
-                let cols = t.load(p, RT_COLS);
-                let col =
-                    t.b.ins()
-                        .load(p, MemFlagsData::trusted(), cols, (n - 1) * 8);
-                let row = t.load(types::I64, RT_ROW);
-                let byte = t.b.ins().imul_imm_s(row, 8);
-                let at = t.b.ins().iadd(col, byte);
-                Ok(t.b.ins().load(types::F64, MemFlagsData::trusted(), at, 0))
-            },
-            |t| Ok(t.b.ins().f64const(0.0)),
-        )
-        .unwrap_or_else(|_| self.b.ins().f64const(0.0))
+            .load(p, MemFlagsData::trusted(), cols, (n - 1) * 8);
+        let at = self.b.ins().iadd(col, byte);
+        self.b
+            .ins()
+            .load(types::F64, MemFlagsData::trusted(), at, 0)
     }
 
     fn variable(&mut self, v: VarId) -> Result<Value, Unsupported> {
