@@ -52,6 +52,8 @@ pub(crate) struct Rt {
     pub row: u64,
     /// Offset 64: output columns of a batch, one per output channel.
     pub outs: *const *mut f64,
+    /// Offset 72: the output of the batch row being computed (its index).
+    pub output: u64,
     calc: *mut Calc,
     env: *mut dyn Env,
     error: Option<Fatal>,
@@ -65,6 +67,7 @@ pub(crate) const RT_DREPORT: i32 = 32;
 pub(crate) const RT_COLS: i32 = 40;
 pub(crate) const RT_ROW: i32 = 56;
 pub(crate) const RT_OUTS: i32 = 64;
+pub(crate) const RT_OUTPUT: i32 = 72;
 
 fn errno_code(e: Errno) -> u64 {
     match e {
@@ -287,6 +290,16 @@ fn column(rt: &Rt, n: i32) -> Result<f64, Fatal> {
     Ok(unsafe { *(*rt.cols.add(k as usize)).add(rt.row as usize) })
 }
 
+/// A fatal error in a batch, with the row it stopped at (the rows before it are complete;
+/// of that row, the outputs before the failing one).
+#[derive(Debug, Clone)]
+pub struct BatchError {
+    pub row: usize,
+    /// How many outputs of that row were complete.
+    pub outputs: usize,
+    pub error: Fatal,
+}
+
 /// Compiled output channels of a calculator.
 pub struct Compiled {
     /// Keeps the code alive; never used again once finalised.
@@ -396,23 +409,41 @@ impl Compiled {
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), Fatal> {
+        self.run_batch_rows(calc, inputs, outputs)
+            .map_err(|e| e.error)
+    }
+
+    /// [`Compiled::run_batch_into`], saying on a fatal error at which row it stopped.
+    pub fn run_batch_rows(
+        &self,
+        calc: &mut Calc,
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), BatchError> {
+        let usage = |m: &str| BatchError {
+            row: 0,
+            outputs: 0,
+            error: Fatal::runtime(m),
+        };
         let Some(f) = self.batch else {
-            return Err(Fatal::runtime(
-                "radcal: this code was not compiled for batches",
-            ));
+            return Err(usage("radcal: this code was not compiled for batches"));
         };
         if !self.is_current(calc) {
-            return Err(Fatal::runtime(
+            return Err(usage(
                 "radcal: the definitions changed since this code was compiled",
             ));
         }
         let want = self.outputs.len() + usize::from(self.errno_column);
-        let rows = inputs.first().map_or(0, |c| c.len());
+        let rows = inputs
+            .first()
+            .map(|c| c.len())
+            .or(outputs.first().map(|o| o.len()))
+            .unwrap_or(0);
         if outputs.len() != want
             || outputs.iter().any(|o| o.len() != rows)
             || inputs.iter().any(|c| c.len() != rows)
         {
-            return Err(Fatal::runtime(format!(
+            return Err(usage(&format!(
                 "radcal: {} output columns for {want} outputs, or columns of unequal lengths",
                 outputs.len(),
             )));
@@ -446,6 +477,7 @@ impl Compiled {
             ncols: cols.len() as u64,
             row: 0,
             outs: outs.as_ptr(),
+            output: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::null_mut::<ColumnsEnv>(),
             error: None,
@@ -457,17 +489,31 @@ impl Compiled {
         let n = i64::try_from(rows).unwrap_or(i64::MAX);
         // SAFETY: `f` was generated for this calculator's definitions (checked above), with
         // `rows` rows of valid input and output columns behind `rt`.
-        let _done = unsafe { f(rtp, n) };
+        let done = unsafe { f(rtp, n) };
         calc.errno = errno_from(rt.errno);
         calc.next_dreport = rt.next_dreport;
         calc.tick = rt.tick;
         match rt.error.take() {
             Some(e) => {
                 calc.reset_after_fatal();
-                Err(e)
+                Err(BatchError {
+                    row: usize::try_from(done).unwrap_or(0),
+                    outputs: usize::try_from(rt.output).unwrap_or(0),
+                    error: e,
+                })
             }
             None => Ok(()),
         }
+    }
+
+    /// The output channels, in the order a batch fills its columns.
+    pub fn channels(&self) -> Vec<i32> {
+        self.outputs.iter().map(|o| o.0).collect()
+    }
+
+    /// How many input columns the code reads (the highest channel in it).
+    pub fn columns_read(&self) -> usize {
+        self.min_columns
     }
 
     /// What is left to the interpreter, and why (one line per definition).
@@ -508,6 +554,7 @@ impl Compiled {
             ncols: 0,
             row: 0,
             outs: std::ptr::null(),
+            output: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::from_mut(env),
             error: None,

@@ -1,8 +1,8 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
 use super::{
-    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTS,
-    RT_ROW, RT_TICK, Warn,
+    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTPUT,
+    RT_OUTS, RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -382,6 +382,8 @@ fn batch_loop(
         b.ins().store(flags, z, rt, RT_ERRNO);
     }
     for (k, &id) in outs.iter().enumerate() {
+        let kv = b.ins().iconst(types::I64, i64::try_from(k).unwrap_or(0));
+        b.ins().store(flags, kv, rt, RT_OUTPUT);
         let f = module.declare_func_in_func(id, b.func);
         let depth = b.ins().iconst(types::I64, 0);
         let c = b.ins().call(f, &[rt, depth]);
@@ -804,6 +806,12 @@ impl T<'_, '_> {
                 let x = self.expr(a)?;
                 let y = self.expr(b)?;
                 Ok(self.b.ins().fsub(x, y))
+            }
+            Node::Div(a, b) if matches!(m.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) => {
+                // A number other than zero: no test, no branch.
+                let den = self.expr(b)?;
+                let num = self.expr(a)?;
+                Ok(self.b.ins().fdiv(num, den))
             }
             Node::Div(a, b) => {
                 let den = self.expr(b)?;

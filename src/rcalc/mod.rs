@@ -80,6 +80,9 @@ pub(crate) struct Rcalc {
     pub ipb: Lookahead,
     /// The outputs in native code, once compiled.
     pub compiled: Option<crate::jit::Compiled>,
+    /// The outputs compiled as a batch over blocks of records, where nothing needs them one
+    /// at a time (see [`Rcalc::batchable`]).
+    pub batch: Option<crate::jit::Compiled>,
 }
 
 /// Runs rcalc with `args` (without the program name); returns the exit status.
@@ -162,6 +165,7 @@ impl Rcalc {
             svars: StrVars::default(),
             ipb: Lookahead::default(),
             compiled: None,
+            batch: None,
         }
     }
 
@@ -286,6 +290,9 @@ impl Rcalc {
                     .calc
                     .warn(&format!("radcal: {e}; using the interpreter")),
             }
+            if self.compiled.is_some() && self.batchable() {
+                self.batch = crate::jit::Compiled::batch(&self.calc).ok();
+            }
         }
         if i == args.len() {
             self.execute(Input::new(stdin), out)?;
@@ -320,8 +327,139 @@ impl Rcalc {
         }
     }
 
+    /// Whether records can be computed a block at a time: nothing reads the record number or
+    /// the count of outputs, selects records (`cond`), reads fields by number at run time
+    /// (`in()`), or needs a format, passive mode or unbuffered output.
+    fn batchable(&self) -> bool {
+        self.inpfmt.is_none()
+            && self.outfmt.is_none()
+            && self.passive == 0
+            && !self.unbuff
+            && self.calc.vardefined("cond").is_none()
+            && !self.calc.referenced("recno")
+            && !self.calc.referenced("outno")
+            && !self.calc.referenced("in")
+            && !self.calc.referenced("cond")
+    }
+
+    /// `execute` a block of records at a time through the batch code: the fields the outputs
+    /// read go into columns, the batch computes every output of every record, and the records
+    /// are written in order. A fatal error stops after the records before it and the outputs
+    /// of its own record before it, as rcalc stops.
+    fn execute_batch(&mut self, inp: &mut Input<'_>, out: &mut dyn Write) -> Result<(), Stop> {
+        const BLOCK: usize = 4096;
+        let Some(code) = self.batch.take() else {
+            return Ok(());
+        };
+        let ncols = code.columns_read();
+        let chans = code.channels();
+        let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(BLOCK); ncols];
+        let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
+        let (mut nrecs, mut nout) = (0i64, 0i64);
+        let result = (|| -> Result<(), Stop> {
+            loop {
+                for c in &mut cols {
+                    c.clear();
+                }
+                let mut rows = 0;
+                while rows < BLOCK {
+                    if self.incnt != 0 && nrecs >= self.incnt {
+                        break;
+                    }
+                    if !self.env.read_record(inp)? {
+                        break;
+                    }
+                    self.env.new_record();
+                    for (k, c) in cols.iter_mut().enumerate() {
+                        let v = self
+                            .env
+                            .channel(i32::try_from(k + 1).unwrap_or(i32::MAX))
+                            .map_err(|f| self.fatal(f))?;
+                        c.push(v);
+                    }
+                    rows += 1;
+                    nrecs += 1;
+                }
+                if rows == 0 {
+                    return Ok(());
+                }
+                for o in &mut outs {
+                    o.clear();
+                    o.resize(rows, 0.0);
+                }
+                let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
+                let stop = code
+                    .run_batch_rows(&mut self.calc, &inputs, &mut slices)
+                    .err();
+                let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+                for row in 0..done {
+                    if self.outcnt != 0 && nout >= self.outcnt {
+                        return Ok(());
+                    }
+                    self.put_row(out, &chans, &outs, row)?;
+                    nout += 1;
+                }
+                if let Some(e) = stop {
+                    // Of the failing record, the outputs before the error, as rcalc writes
+                    // them (no end of line).
+                    if done < rows && !(self.outcnt != 0 && nout >= self.outcnt) {
+                        let k = e.outputs.min(chans.len());
+                        self.put_part(out, &chans[..k], &outs[..k], done)?;
+                    }
+                    return Err(self.fatal(e.error));
+                }
+                if self.outcnt != 0 && nout >= self.outcnt {
+                    return Ok(());
+                }
+            }
+        })();
+        self.batch = Some(code);
+        result
+    }
+
+    /// One record of a batch's outputs.
+    fn put_row(
+        &mut self,
+        out: &mut dyn Write,
+        chans: &[i32],
+        outs: &[Vec<f64>],
+        row: usize,
+    ) -> Result<(), Stop> {
+        let colpos = self.put_part(out, chans, outs, row)?;
+        if colpos != 0 && self.otype == b'a' {
+            out.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+
+    /// The outputs `chans` of one record of a batch, as `putout` writes them; the column
+    /// reached.
+    fn put_part(
+        &mut self,
+        out: &mut dyn Write,
+        chans: &[i32],
+        outs: &[Vec<f64>],
+        row: usize,
+    ) -> Result<i32, Stop> {
+        let mut colpos = 0i32;
+        let sep = self.env.sepchar;
+        for (&n, col) in chans.iter().zip(outs) {
+            let v = col[row];
+            if self.otype == b'a' {
+                put_text(out, &mut colpos, sep, n, v)?;
+            } else {
+                put_binary(out, &mut colpos, self.otype, n, v)?;
+            }
+        }
+        Ok(colpos)
+    }
+
     /// rcalc.c `execute`: processes one input.
     fn execute(&mut self, mut inp: Input<'_>, out: &mut dyn Write) -> Result<(), Stop> {
+        if self.batch.is_some() {
+            return self.execute_batch(&mut inp, out);
+        }
         let conditional = self.calc.vardefined("cond");
         let set_recno = self.calc.referenced("recno");
         let set_outno = self.calc.referenced("outno");
