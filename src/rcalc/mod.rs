@@ -355,6 +355,7 @@ impl Rcalc {
         let chans = code.channels();
         let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(BLOCK); ncols];
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
+        let mut bytes: Vec<u8> = Vec::new();
         let (mut nrecs, mut nout) = (0i64, 0i64);
         let result = (|| -> Result<(), Stop> {
             loop {
@@ -393,12 +394,20 @@ impl Rcalc {
                     .run_batch_rows(&mut self.calc, &inputs, &mut slices)
                     .err();
                 let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+                // The block's records into one buffer, written at once.
+                bytes.clear();
+                let mut full = false;
                 for row in 0..done {
                     if self.outcnt != 0 && nout >= self.outcnt {
-                        return Ok(());
+                        full = true;
+                        break;
                     }
-                    self.put_row(out, &chans, &outs, row)?;
+                    self.put_row(&mut bytes, &chans, &outs, row)?;
                     nout += 1;
+                }
+                out.write_all(&bytes)?;
+                if full {
+                    return Ok(());
                 }
                 if let Some(e) = stop {
                     // Of the failing record, the outputs before the error, as rcalc writes
