@@ -73,6 +73,20 @@ impl<'a> Input<'a> {
         Ok(true)
     }
 
+    /// Reads until `buf` is full or the stream ends; how many bytes it read.
+    pub fn read_upto(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut got = 0;
+        while got < buf.len() {
+            match self.r.read(&mut buf[got..]) {
+                Ok(0) => break,
+                Ok(n) => got += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(got)
+    }
+
     /// `getc`: the next byte, or -1 at the end.
     pub fn getc(&mut self) -> std::io::Result<i32> {
         loop {

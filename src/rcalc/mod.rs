@@ -356,6 +356,7 @@ impl Rcalc {
         let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(BLOCK); ncols];
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
+        let mut raw: Vec<u8> = Vec::new();
         let (mut nrecs, mut nout) = (0i64, 0i64);
         let result = (|| -> Result<(), Stop> {
             loop {
@@ -363,7 +364,17 @@ impl Rcalc {
                     c.clear();
                 }
                 let mut rows = 0;
-                while rows < BLOCK {
+                if self.env.nbicols > 0 {
+                    // Binary records: a block in one read, the columns decoded from it.
+                    let want = if self.incnt != 0 {
+                        usize::try_from(self.incnt - nrecs).unwrap_or(0).min(BLOCK)
+                    } else {
+                        BLOCK
+                    };
+                    rows = self.read_binary_block(inp, &mut raw, &mut cols, want)?;
+                    nrecs += i64::try_from(rows).unwrap_or(0);
+                }
+                while self.env.nbicols == 0 && rows < BLOCK {
                     if self.incnt != 0 && nrecs >= self.incnt {
                         break;
                     }
@@ -425,6 +436,44 @@ impl Rcalc {
         })();
         self.batch = Some(code);
         result
+    }
+
+    /// Up to `want` binary records into `cols` (`$k` past the record's columns reads 0); how
+    /// many. A partial record at the end is dropped, as `fread` of whole items drops it.
+    fn read_binary_block(
+        &mut self,
+        inp: &mut Input<'_>,
+        raw: &mut Vec<u8>,
+        cols: &mut [Vec<f64>],
+        want: usize,
+    ) -> Result<usize, Stop> {
+        let wide = matches!(self.env.itype, b'd' | b'D');
+        let swap = matches!(self.env.itype, b'D' | b'F');
+        let size = if wide { 8 } else { 4 };
+        let rec = size * self.env.nbicols;
+        raw.resize(rec * want, 0);
+        let got = inp.read_upto(raw)? / rec;
+        for (k, c) in cols.iter_mut().enumerate() {
+            if k >= self.env.nbicols {
+                c.resize(got, 0.0);
+                continue;
+            }
+            c.extend((0..got).map(|row| {
+                let at = row * rec + k * size;
+                let b = &raw[at..at + size];
+                match (wide, swap) {
+                    (true, false) => f64::from_ne_bytes(b.try_into().unwrap_or([0; 8])),
+                    (true, true) => f64::from_bits(
+                        u64::from_ne_bytes(b.try_into().unwrap_or([0; 8])).swap_bytes(),
+                    ),
+                    (false, false) => f64::from(f32::from_ne_bytes(b.try_into().unwrap_or([0; 4]))),
+                    (false, true) => f64::from(f32::from_bits(
+                        u32::from_ne_bytes(b.try_into().unwrap_or([0; 4])).swap_bytes(),
+                    )),
+                }
+            }));
+        }
+        Ok(got)
     }
 
     /// One record of a batch's outputs.
