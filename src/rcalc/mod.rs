@@ -405,19 +405,23 @@ impl Rcalc {
                     .run_batch_rows(&mut self.calc, &inputs, &mut slices)
                     .err();
                 let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
-                // The block's records into one buffer, written at once.
+                // The block's records, formatted into one buffer, written at once.
+                let limit = if self.outcnt != 0 {
+                    usize::try_from(self.outcnt - nout).unwrap_or(0).min(done)
+                } else {
+                    done
+                };
                 bytes.clear();
-                let mut full = false;
-                for row in 0..done {
-                    if self.outcnt != 0 && nout >= self.outcnt {
-                        full = true;
-                        break;
-                    }
-                    self.put_row(&mut bytes, &chans, &outs, row)?;
-                    nout += 1;
-                }
+                format_rows(
+                    &mut bytes,
+                    (self.otype, self.env.sepchar),
+                    &chans,
+                    &outs,
+                    0..limit,
+                )?;
                 out.write_all(&bytes)?;
-                if full {
+                nout += i64::try_from(limit).unwrap_or(0);
+                if limit < done {
                     return Ok(());
                 }
                 if let Some(e) = stop {
@@ -474,21 +478,6 @@ impl Rcalc {
             }));
         }
         Ok(got)
-    }
-
-    /// One record of a batch's outputs.
-    fn put_row(
-        &mut self,
-        out: &mut dyn Write,
-        chans: &[i32],
-        outs: &[Vec<f64>],
-        row: usize,
-    ) -> Result<(), Stop> {
-        let colpos = self.put_part(out, chans, outs, row)?;
-        if colpos != 0 && self.otype == b'a' {
-            out.write_all(b"\n")?;
-        }
-        Ok(())
     }
 
     /// The outputs `chans` of one record of a batch, as `putout` writes them; the column
@@ -625,6 +614,30 @@ fn put_text(out: &mut dyn Write, colpos: &mut i32, sep: u8, n: i32, v: f64) -> s
     }
     let mut buf = [0u8; 32];
     out.write_all(cfmt::g9_bytes(v, &mut buf))
+}
+
+/// The records `rows` of a batch's outputs, as `putout` writes them.
+fn format_rows(
+    out: &mut Vec<u8>,
+    (otype, sep): (u8, u8),
+    chans: &[i32],
+    outs: &[Vec<f64>],
+    rows: std::ops::Range<usize>,
+) -> std::io::Result<()> {
+    for row in rows {
+        let mut colpos = 0i32;
+        for (&n, col) in chans.iter().zip(outs) {
+            if otype == b'a' {
+                put_text(out, &mut colpos, sep, n, col[row])?;
+            } else {
+                put_binary(out, &mut colpos, otype, n, col[row])?;
+            }
+        }
+        if colpos != 0 && otype == b'a' {
+            out.push(b'\n');
+        }
+    }
+    Ok(())
 }
 
 /// rcalc.c `bchanset`.
