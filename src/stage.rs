@@ -134,7 +134,7 @@ pub fn inline(
 }
 
 /// A structural key of a tree: equal keys, equal values (numbers by their bits).
-fn key(calc: &Calc, id: NodeId, out: &mut String) {
+pub(crate) fn key(calc: &Calc, id: NodeId, out: &mut String) {
     use std::fmt::Write as _;
     let m = &calc.module;
     match m.node(id) {

@@ -488,6 +488,8 @@ fn define(
         inlining: Vec::new(),
         var_stack: Vec::new(),
         known: vec![HashMap::new()],
+        known_calls: vec![HashMap::new()],
+        pure_defs: HashMap::new(),
         ieee: calc.mode == ErrorMode::Ieee,
         columns,
         colbase: None,
@@ -569,6 +571,11 @@ struct T<'a, 'f> {
     var_stack: Vec<DefId>,
     /// Values of variables already computed on the path to here, one map per open branch.
     known: Vec<HashMap<DefId, Value>>,
+    /// Values of calls of pure functions (see [`T::pure`]) computed on the path to here, by
+    /// the callee, the scope and the arguments' shape.
+    known_calls: Vec<HashMap<String, Value>>,
+    /// Whether a function's body is pure, by definition.
+    pure_defs: HashMap<DefId, bool>,
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
@@ -662,13 +669,17 @@ impl T<'_, '_> {
         self.b.switch_to_block(bt);
         // What an arm computes is known only inside that arm.
         self.known.push(HashMap::new());
+        self.known_calls.push(HashMap::new());
         let v = then(self);
         self.known.pop();
+        self.known_calls.pop();
         self.b.ins().jump(join, &[BlockArg::Value(v?)]);
         self.b.switch_to_block(be);
         self.known.push(HashMap::new());
+        self.known_calls.push(HashMap::new());
         let w = other(self);
         self.known.pop();
+        self.known_calls.pop();
         self.b.ins().jump(join, &[BlockArg::Value(w?)]);
         self.b.switch_to_block(join);
         Ok(out)
@@ -1019,7 +1030,28 @@ impl T<'_, '_> {
                 return self.interpret(id, format!("{}() is recursive", m.slot(v).name));
             }
             let body = m.def(d).body;
-            return self.inline(v, args, body);
+            // A pure function called again with the same arguments in the same scope, where
+            // the first call dominates: its value (Radiance computes it again, to the same bits).
+            let key = self.pure_call(d, args).then(|| {
+                let mut k = format!("{}@{:?}(", v.0, self.cur);
+                for &a in self.calc.module.items(args) {
+                    crate::stage::key(self.calc, a, &mut k);
+                    k.push(',');
+                }
+                k
+            });
+            if let Some(k) = &key
+                && let Some(&val) = self.known_calls.iter().rev().find_map(|m| m.get(k))
+            {
+                return Ok(val);
+            }
+            let r = self.inline(v, args, body)?;
+            if let Some(k) = key
+                && let Some(top) = self.known_calls.last_mut()
+            {
+                top.insert(k, r);
+            }
+            return Ok(r);
         }
         let Some(lib) = m.slot(v).lib else {
             return Ok(self.die(Die::UndefinedFunction, v.0));
@@ -1030,6 +1062,55 @@ impl T<'_, '_> {
                 let name = self.calc.library[lib].name.clone();
                 self.interpret(id, format!("{name}() is a host function"))
             }
+        }
+    }
+
+    /// Whether a call of the function `d` with `args` has no effect but its value: its body
+    /// and the arguments only do arithmetic (no library call, which touches the error flag;
+    /// no division but by a number other than 0; no power, which calls `pow`), reading
+    /// numbers, channels, variables (memoised) and parameters, and calling pure functions.
+    fn pure_call(&mut self, d: DefId, args: List) -> bool {
+        let items = self.calc.module.items(args).to_vec();
+        self.pure_def(d, 0) && items.iter().all(|&a| self.pure(a, 0))
+    }
+
+    fn pure_def(&mut self, d: DefId, depth: u32) -> bool {
+        if let Some(&p) = self.pure_defs.get(&d) {
+            return p;
+        }
+        // Recursion is not pure here (it is not inlined anyway).
+        self.pure_defs.insert(d, false);
+        let body = self.calc.module.def(d).body;
+        let p = depth < 32 && self.pure(body, depth + 1);
+        self.pure_defs.insert(d, p);
+        p
+    }
+
+    fn pure(&mut self, id: NodeId, depth: u32) -> bool {
+        let m = &self.calc.module;
+        match m.node(id) {
+            Node::Num(_) | Node::Chan(_) | Node::Var(_) | Node::Arg(_) => true,
+            Node::Neg(a) => self.pure(a, depth),
+            Node::Sum(l) | Node::Prod(l) => {
+                let items = m.items(l).to_vec();
+                items.into_iter().all(|k| self.pure(k, depth))
+            }
+            Node::Sub(a, b) => self.pure(a, depth) && self.pure(b, depth),
+            Node::Div(a, b) => {
+                matches!(m.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) && self.pure(a, depth)
+            }
+            Node::Pow(..) => false,
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } => match m.top(v).filter(|&d| m.def(d).is_func()) {
+                Some(d) => {
+                    let items = m.items(args).to_vec();
+                    self.pure_def(d, depth) && items.into_iter().all(|k| self.pure(k, depth))
+                }
+                None => false,
+            },
+            Node::Call { .. } => false,
         }
     }
 
