@@ -229,6 +229,19 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
 }
 
 pub(crate) fn new_module() -> Result<JITModule, JitError> {
+    // The target (CPU detection, flags) is made once per process.
+    static ISA: std::sync::OnceLock<Result<cranelift_codegen::isa::OwnedTargetIsa, String>> =
+        std::sync::OnceLock::new();
+    let isa = ISA
+        .get_or_init(|| target_isa().map_err(|e| e.0))
+        .clone()
+        .map_err(JitError)?;
+    let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
+    jb.symbols(symbols());
+    Ok(JITModule::new(jb))
+}
+
+fn target_isa() -> Result<cranelift_codegen::isa::OwnedTargetIsa, JitError> {
     let err = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let mut flags = settings::builder();
     flags
@@ -244,13 +257,10 @@ pub(crate) fn new_module() -> Result<JITModule, JitError> {
         "false"
     };
     flags.set("enable_verifier", verify).map_err(|e| err(&e))?;
-    let isa = cranelift_native::builder()
+    cranelift_native::builder()
         .map_err(|e| err(&e))?
         .finish(settings::Flags::new(flags))
-        .map_err(|e| err(&e))?;
-    let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
-    jb.symbols(symbols());
-    Ok(JITModule::new(jb))
+        .map_err(|e| err(&e))
 }
 
 /// Native code of a native output or variable: `(rt, depth) -> value`.
