@@ -176,6 +176,13 @@ pub(crate) struct Act {
 
 type Sink = Box<dyn FnMut(&str) + Send>;
 
+/// The first generation of a new calculator: each one counts in a range of its own, so code
+/// compiled for one is never taken as current for another (a fork keeps its parent's).
+fn fresh_generation() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1 << 32, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// The calculator.
 pub struct Calc {
     pub module: Module,
@@ -233,7 +240,7 @@ impl Calc {
             depth: 0,
             next_dreport: 100,
             nowarn: false,
-            generation: 0,
+            generation: fresh_generation(),
             stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
             stack_base: 0,
             sink: Box::new(|_| {}),
@@ -363,6 +370,17 @@ impl Calc {
             stack_budget: self.stack_budget,
             stack_base: self.stack_base,
             sink: Box::new(|_| {}),
+        }
+    }
+
+    /// Lets the `:` definitions frozen at run time (computed at their first use) be computed
+    /// again. A fit needs it: the material's reals change between evaluations, and rtrace
+    /// freezes such a constant at the reals the material ends up with.
+    pub fn thaw(&mut self) {
+        for m in &mut self.memo {
+            if m.tick == FROZEN {
+                m.tick = 0;
+            }
         }
     }
 

@@ -84,7 +84,7 @@ enum Command {
     /// documents one). Exit status: 0 without errors (warnings allowed), 1 with errors, 2 when
     /// a file cannot be read.
     Lint {
-        /// The program that loads the files: rcalc, rtrace, pcomb, icalc, or gensurf (genrev and genworm alike).
+        /// The program that loads the files: rcalc, rtrace, pcomb, icalc, rcomb, or gensurf (genrev and genworm alike).
         #[arg(long, default_value = "rcalc")]
         host: String,
         /// text (code frames) or json.
@@ -288,7 +288,9 @@ fn lint_main(
         };
     }
     let Some(host) = lint::LintHost::parse(host) else {
-        eprintln!("radcal lint: unknown host {host} (rcalc, rtrace, pcomb, icalc or gensurf)");
+        eprintln!(
+            "radcal lint: unknown host {host} (rcalc, rtrace, pcomb, icalc, rcomb or gensurf)"
+        );
         return ExitCode::from(2);
     };
     let json = match format {

@@ -1,7 +1,9 @@
-//! Fitting a BTDF model to measured samples (issue 6, first version): the seed's objective
-//! Σ((data − model)·cos θi)², a bounded Levenberg–Marquardt on nalgebra with a central
-//! finite-difference Jacobian, standard errors and correlations from JᵀJ, and the warning the
-//! seed's data calls for: parameters the data cannot tell apart.
+//! Fitting a BTDF model to measured samples (both hemispheres): the objectives (the seed's
+//! Σ((data − model)·cos θi)², Ngan et al.'s solid-angle weights, relative error), the argmin
+//! problem with the model compiled and differentiated exactly ([`crate::staged`]; `trans` by
+//! its own formula; an interpreted model by central differences), bounded Levenberg–Marquardt
+//! as an argmin solver, several starts (argmin's particle swarm, a Halton sequence), standard
+//! errors and correlations, and the parameters the data cannot tell apart.
 
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
@@ -244,6 +246,7 @@ pub struct Outcome {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Incidence {
     pub theta_in: f64,
+    pub phi_in: f64,
     pub points: usize,
     /// sqrt of the mean of ((data − model)·cos θi)².
     pub rms: f64,
@@ -334,6 +337,7 @@ impl Problem<'_> {
             Engine::Interp(m) => {
                 let mut eval = |a: &[f64], out: &mut DVector<f64>| -> Result<(), Fatal> {
                     m.reals_mut().clone_from(&a.to_vec());
+                    m.thaw();
                     for (k, g) in self.geometry.iter().enumerate() {
                         let v = m.bsdf(g)?;
                         out[k] = (v[0] + v[1] + v[2]) / 3.0;
@@ -719,11 +723,15 @@ pub fn fit(
     let omega = solid_angles(pts);
     let mut per_incidence: Vec<Incidence> = Vec::new();
     for (k, p) in pts.iter().enumerate() {
-        let i = match per_incidence.iter().position(|e| e.theta_in == p.theta_in) {
+        let i = match per_incidence
+            .iter()
+            .position(|e| e.theta_in == p.theta_in && e.phi_in == p.phi_in)
+        {
             Some(i) => i,
             None => {
                 per_incidence.push(Incidence {
                     theta_in: p.theta_in,
+                    phi_in: p.phi_in,
                     points: 0,
                     rms: 0.0,
                     tau_data: 0.0,

@@ -189,8 +189,7 @@ pub fn run(r: &Request) -> ExitCode {
     } else {
         for l in &lines {
             match start.get_mut(l.index) {
-                Some(x) if r.params.is_empty() => *x = l.value,
-                Some(_) => {}
+                Some(x) => *x = l.value,
                 None => {
                     return fail(format!(
                         "the fit file sets A{} but --params has {} values",
@@ -298,6 +297,14 @@ pub fn run(r: &Request) -> ExitCode {
         }
     }
     for i in 0..n {
+        if free[i] && lower[i] == upper[i] {
+            return fail(format!(
+                "A{}: the bounds [{}, {}] leave it no room; fix it instead",
+                i + 1,
+                lower[i],
+                upper[i]
+            ));
+        }
         if free[i] && !(lower[i]..=upper[i]).contains(&start[i]) {
             return fail(format!(
                 "A{} starts at {}, outside its bounds [{}, {}]",
@@ -322,13 +329,21 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(e),
     };
-    // Reflection data separate rspec (A4) from the transmittance: free it by default then.
-    let a4_fixed = r
+    // Reflection data separate rspec (A4) from the transmittance: free it by default then
+    // (unless the command line or the fit file says what A4 is).
+    let a4_said = r
         .fix
         .iter()
-        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3));
-    if r.free.is_empty() && !a4_fixed && n > 3 && pts.iter().any(fit::is_reflection) {
+        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3))
+        || lines.iter().any(|l| l.index == 3 && l.free.is_some());
+    if r.free.is_empty() && !a4_said && n > 3 && pts.iter().any(fit::is_reflection) {
         free[3] = true;
+        if !(lower[3]..=upper[3]).contains(&start[3]) {
+            return fail(format!(
+                "A4 starts at {}, outside its bounds [{}, {}]",
+                start[3], lower[3], upper[3]
+            ));
+        }
     }
     let setup = Setup {
         start,
@@ -432,8 +447,9 @@ fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
         .iter()
         .map(|e| {
             format!(
-                "    {{\"theta_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}, \"rho_data\": {}, \"rho_model\": {}}}",
+                "    {{\"theta_in\": {}, \"phi_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}, \"rho_data\": {}, \"rho_model\": {}}}",
                 json_num(e.theta_in),
+                json_num(e.phi_in),
                 e.points,
                 json_num(e.rms),
                 json_num(e.tau_data),
@@ -499,8 +515,13 @@ fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
     for e in &o.per_incidence {
         let _ = writeln!(
             s,
-            "  theta_in {:>5}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
+            "  theta_in {:>5}{}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
             e.theta_in,
+            if e.phi_in == 0.0 {
+                String::new()
+            } else {
+                format!(" phi_in {}", e.phi_in)
+            },
             e.points,
             e.rms,
             e.tau_data,

@@ -177,6 +177,11 @@ impl CalModel {
         (&self.name, &self.text, &self.func)
     }
 
+    /// Lets `:` constants frozen at run time be computed again (see [`Calc::thaw`]).
+    pub fn thaw(&mut self) {
+        self.calc.thaw();
+    }
+
     /// The material's real arguments (A1...).
     pub fn reals_mut(&mut self) -> &mut Vec<f64> {
         &mut self.env.reals

@@ -13,10 +13,12 @@
 //!    becomes an `=` variable, computed once per sample and iteration through the memo.
 //!
 //! Each column holds the very value the subtree has in the full program, so the staged outputs
-//! are the same numbers. What staging can change is the error flag: a hoisted subtree is
-//! computed even where the full program would not reach it (the other branch of an `if`).
-//! The fitter therefore checks the staged values against the full program (see
-//! [`crate::staged::Staged::check`]).
+//! are the same numbers as long as no error flag is involved. Flags are what staging can
+//! change: a hoisted subtree's flag is not carried into the second program (so a range error
+//! there no longer drops the value), and a shared variable is not cleared and set again where
+//! the program would call the library a second time. The fitter therefore checks the staged
+//! values against the whole program at the result (see [`crate::staged::Staged::check`]) and
+//! fits again without staging where they differ.
 
 use crate::ast::DefKind;
 use crate::calc::Calc;
@@ -250,8 +252,8 @@ impl<'a> Stager<'a> {
     fn var_depends(&mut self, v: VarId) -> bool {
         match self.var_dep.get(&v) {
             Some(Some(d)) => return *d,
-            // A cycle reads the previous value: it depends on whatever the rest does.
-            Some(None) => return false,
+            // Decided while the cycle is open: say "depends", so nothing on it is hoisted.
+            Some(None) => return true,
             None => {}
         }
         self.var_dep.insert(v, None);

@@ -103,6 +103,50 @@ fn program(name: &str, text: &str, func: &str, nreals: usize) -> Result<Calc, St
     Ok(calc)
 }
 
+/// Whether the function reads only real arguments the material gives, by constant index:
+/// `arg(k)` past them is a fatal error in rtrace, which only the interpreter reports in its
+/// words, and a computed index cannot be checked here.
+fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
+    use crate::ir::{Callee, Node};
+    let m = &calc.module;
+    let arg = m.lookup_exact("arg");
+    let mut seen = std::collections::HashSet::new();
+    let mut work: Vec<crate::ir::NodeId> = m.outputs.iter().map(|o| o.body).collect();
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        match m.node(n) {
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } if Some(v) == arg => {
+                let k = match m.item(args, 0).map(|a| m.node(a)) {
+                    Some(Node::Num(x)) => crate::library::c_int(x + 0.5),
+                    _ => return Err("arg() with a computed index".into()),
+                };
+                if usize::try_from(k).map_or(true, |k| k > nreals) {
+                    return Err(format!(
+                        "the model reads real argument {k}, the material gives {nreals}"
+                    ));
+                }
+            }
+            Node::Var(v)
+            | Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => {
+                if let Some(d) = m.top(v) {
+                    work.push(m.def(d).body);
+                }
+            }
+            _ => {}
+        }
+        work.extend(m.kids(n));
+    }
+    Ok(())
+}
+
 fn zero(calc: &mut Calc) -> crate::ir::NodeId {
     calc.module
         .add(crate::ir::Node::Num(0.0), crate::span::Span::UNDEFINED)
@@ -140,7 +184,8 @@ impl Staged {
             let n = facing(g);
             cos_light.push(n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]);
         }
-        let mut exact_calc = program(name, text, func, nreals)?;
+        let exact_calc = program(name, text, func, nreals)?;
+        reals_in_range(&exact_calc, nreals)?;
         let exact = Compiled::batch_with_errno(&exact_calc).map_err(|e| e.to_string())?;
         let mut calc = program(name, text, func, nreals)?;
         let chan = |j: usize| REALS + i32::try_from(j).unwrap_or(0);
@@ -181,7 +226,11 @@ impl Staged {
                     for _ in 0..nreals {
                         with_reals.push(&fixed);
                     }
-                    let mut forks: Vec<Calc> = (1..threads()).map(|_| calc.fork()).collect();
+                    let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
+                        (1..threads()).map(|_| calc.fork()).collect()
+                    } else {
+                        Vec::new()
+                    };
                     let calcs = std::iter::once(&mut calc).chain(forks.iter_mut()).collect();
                     run_parallel(&first, calcs, &with_reals, &mut out)
                         .map_err(|e| e.to_string())?;
@@ -208,7 +257,6 @@ impl Staged {
                 (code, 0)
             }
         };
-        exact_calc.tick = 0;
         let outs = vec![Vec::new(); 2 + derivs.len()];
         let forks = if geometry.len() >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
@@ -266,6 +314,11 @@ impl Staged {
     /// Runs the compiled function over every sample: `brtd`'s value, its error flag and its
     /// derivatives.
     fn run(&mut self, reals: &[f64]) -> Result<(), Fatal> {
+        // `:` constants that read the reals are frozen per evaluation, not per fit.
+        self.calc.thaw();
+        for f in &mut self.forks {
+            f.thaw();
+        }
         let n = self.cos_light.len();
         for k in 0..self.nreals {
             let c = &mut self.cols[31 + k];
@@ -304,6 +357,7 @@ impl Staged {
             .map(Vec::as_slice)
             .collect();
         let mut outs = vec![Vec::new(); 2];
+        self.exact_calc.thaw();
         let mut forks: Vec<Calc> = if inputs.first().map_or(0, |c| c.len()) >= PARALLEL_ROWS {
             (1..threads()).map(|_| self.exact_calc.fork()).collect()
         } else {

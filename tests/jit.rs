@@ -143,10 +143,13 @@ fn one_compiled_batch_serves_several_threads() {
     let results: Vec<Vec<Vec<f64>>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..2)
             .map(|_| {
-                s.spawn(|| {
-                    let mut mine = calc(ErrorMode::Source, PROGRAM);
+                // Each thread with a copy of the calculator the code was compiled for (code
+                // compiled for one calculator is refused by any other, even one built alike).
+                let mut mine = template.fork();
+                let (code, column) = (&code, &column);
+                s.spawn(move || {
                     let mut outs = vec![Vec::new(); 5];
-                    code.run_batch(&mut mine, &[&column, &column, &column], &mut outs)
+                    code.run_batch(&mut mine, &[column, column, column], &mut outs)
                         .unwrap();
                     outs
                 })
@@ -155,6 +158,10 @@ fn one_compiled_batch_serves_several_threads() {
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     assert_eq!(results[0].len(), 5);
+    // A calculator built the same way is another calculator.
+    let mut other = calc(ErrorMode::Source, PROGRAM);
+    let mut outs = vec![Vec::new(); 5];
+    assert!(code.run_batch(&mut other, &[&column], &mut outs).is_err());
     for (a, b) in results[0].iter().zip(&results[1]) {
         assert!(a.iter().zip(b).all(|(x, y)| same(*x, *y)));
     }
@@ -169,4 +176,47 @@ fn stale_code_is_refused() {
         code.run_batch(&mut c, &[&[1.0]], &mut [Vec::new()])
             .is_err()
     );
+}
+
+/// Batches against the interpreter bit for bit, NaN signs and −0 included: products and sums
+/// whose factors are columns (loads) and negations, where the instruction's operand order
+/// decides which NaN comes out.
+#[test]
+fn batches_keep_the_interpreters_nans_and_zeros() {
+    let program = "$1 = -$1 * -$2; $2 = $1 * $2; $3 = $1 + $2; $4 = $2 * $1 * $3; \
+                   $5 = -$1 + -$2 + $3; $6 = $1 * 1 * $2; $7 = ($1 + $2) * ($2 + $3)";
+    let nans = [f64::NAN, -f64::NAN, 0.0, -0.0, 1.0, -2.5, f64::INFINITY];
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 3];
+    for &a in &nans {
+        for &b in &nans {
+            for &c in &nans {
+                cols[0].push(a);
+                cols[1].push(b);
+                cols[2].push(c);
+            }
+        }
+    }
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut interp = calc(mode, program);
+        let mut jitted = calc(mode, program);
+        let code = Compiled::batch(&jitted).unwrap();
+        let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+        let mut outs = vec![Vec::new(); 7];
+        code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
+        for row in 0..cols[0].len() {
+            let mut env = Channels(vec![cols[0][row], cols[1][row], cols[2][row]]);
+            interp.advance();
+            let mut want = Vec::new();
+            interp
+                .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
+                .unwrap();
+            let got: Vec<u64> = outs.iter().map(|o| o[row].to_bits()).collect();
+            assert_eq!(
+                got,
+                want,
+                "{mode:?}, row {row}: inputs {:?}",
+                [cols[0][row], cols[1][row], cols[2][row]]
+            );
+        }
+    }
 }

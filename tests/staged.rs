@@ -186,3 +186,54 @@ fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
         out.params[6]
     );
 }
+
+#[test]
+fn threaded_evaluations_give_the_same_bits() {
+    // Enough samples for the evaluation to be split over threads (8,192 and more).
+    let text = model("newTrans_brtd.cal");
+    let mut geo = Vec::new();
+    for ti in [0.0, 25.0, 50.0] {
+        for k in 0..3000 {
+            let to = 90.5 + 89.0 * f64::from(k) / 3000.0;
+            geo.push(Geometry {
+                normal: [0.0, 0.0, 1.0],
+                light: direction(ti, 0.0),
+                view: direction(to, f64::from(k % 360)).map(|c| -c),
+                omega: 1e-5,
+            });
+        }
+    }
+    let reals = [1.0, 1.0, 1.0, 0.03, 0.82, 0.656, 0.2];
+    let mut s = Staged::new("newTrans_brtd.cal", &text, "brtd", 7, &geo, &[6], true).unwrap();
+    let ev = s.evaluate(&reals, &[6]).unwrap();
+    assert!(s.check(&reals).unwrap());
+    let mut interp = CalModel::new("newTrans_brtd.cal", &text, "brtd", reals.to_vec()).unwrap();
+    for (k, g) in geo.iter().enumerate() {
+        let v = interp.bsdf(g).unwrap();
+        let want = (v[0] + v[1] + v[2]) / 3.0;
+        assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
+    }
+}
+
+#[test]
+fn reals_past_the_material_or_frozen_constants_are_handled() {
+    let geo = geometry();
+    // A8 with seven reals: rtrace stops with "missing real argument 8"; not compiled.
+    let err = Staged::new("a8.cal", "brtd(x,y,z) = A8;\n", "brtd", 7, &geo, &[6], true);
+    assert!(err.unwrap_err().contains("real argument 8"));
+    // A `:` constant of the reals (defined after its use, so computed at run time and then
+    // frozen) follows them from one evaluation to the next.
+    let text = "brtd(x,y,z) = k;\nk : A7 * 2;\n";
+    let mut s = Staged::new("k.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
+    let a = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let b = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.7];
+    let (va, vb) = (s.evaluate(&a, &[6]).unwrap(), s.evaluate(&b, &[6]).unwrap());
+    let k = geo.iter().position(|g| g.view[2] > 0.5).unwrap();
+    assert!(
+        va.values[k] > 0.0 && vb.values[k] > va.values[k],
+        "{} {}",
+        va.values[k],
+        vb.values[k]
+    );
+    assert!(s.check(&b).unwrap());
+}

@@ -132,7 +132,9 @@ fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32) {
                 }
             }
         }
-        if let Node::Chan(k) = m.node(n) {
+        if let Node::Chan(k) = m.node(n)
+            && k <= MAX_COLUMN
+        {
             max_chan = max_chan.max(k);
         }
         work.extend(m.kids(n));
@@ -254,6 +256,10 @@ pub(crate) fn build(
         max_chan,
     })
 }
+
+/// The highest channel a batch reads as a column in generated code; farther ones go through
+/// the interpreter's channel read.
+pub(crate) const MAX_COLUMN: i32 = 4096;
 
 /// Whether a variable is a leaf worth expanding where it is used: a small body of numbers,
 /// channels, arithmetic, core library calls and numbers kept in variables (`Dx = $4`,
@@ -784,12 +790,16 @@ impl T<'_, '_> {
                 for &k in m.items(l) {
                     let v = self.expr(k)?;
                     acc = Some(match acc {
-                        // The first step: 0 + v (−0 becomes +0); 1·v is v, bit for bit.
-                        None if sum => {
-                            let zero = self.b.ins().f64const(0.0);
-                            self.b.ins().fadd(zero, v)
+                        // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v
+                        // (which also keeps a loaded value out of the accumulator, see below).
+                        None => {
+                            let c = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
+                            if sum {
+                                self.b.ins().fadd(c, v)
+                            } else {
+                                self.b.ins().fmul(c, v)
+                            }
                         }
-                        None => v,
                         Some(a) => {
                             let r = if sum {
                                 self.b.ins().fadd(a, v)
@@ -861,6 +871,13 @@ impl T<'_, '_> {
     fn column(&mut self, n: i32) -> Value {
         if n < 1 {
             // The interpreter's channel read reports it, in its words.
+            let n = self.b.ins().iconst(types::I32, i64::from(n));
+            let v = self.call1("radcal_chan", &[self.rt, n]);
+            self.check_fatal();
+            return v;
+        }
+        if n > MAX_COLUMN {
+            // Far channels read through the interpreter (0 past the last column).
             let n = self.b.ins().iconst(types::I32, i64::from(n));
             let v = self.call1("radcal_chan", &[self.rt, n]);
             self.check_fatal();

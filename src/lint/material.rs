@@ -316,9 +316,21 @@ pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report
         match files.iter_mut().find(|f| f.path == path) {
             Some(f) => f.users.push(p),
             None => {
-                let text = path.as_ref().map_or(String::new(), |path| {
-                    String::from_utf8_lossy(&std::fs::read(path).unwrap_or_default()).into_owned()
-                });
+                let text = match path.as_ref().map(std::fs::read) {
+                    None => String::new(),
+                    Some(Ok(b)) => String::from_utf8_lossy(&b).into_owned(),
+                    Some(Err(e)) => {
+                        on_scene.push(Diagnostic::error(
+                            MATERIAL,
+                            format!(
+                                "{} \"{}\": cannot read function file \"{file}\": {e}",
+                                p.ptype, p.name
+                            ),
+                            p.sarg_spans[k],
+                        ));
+                        continue;
+                    }
+                };
                 files.push(Loaded {
                     path,
                     own,

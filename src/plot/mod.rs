@@ -60,6 +60,10 @@ pub fn panels(pts: &[Point], model: &[f64]) -> Vec<Panel> {
         let mut pole = false;
         for &k in &idx {
             let p = &pts[k];
+            if crate::fit::is_reflection(p) {
+                // The panels show the transmission side.
+                continue;
+            }
             let from_normal = 180.0 - p.theta_out;
             let x = if from_normal.abs() < 1e-9 {
                 if pole {

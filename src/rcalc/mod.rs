@@ -333,6 +333,8 @@ impl Rcalc {
     fn batchable(&self) -> bool {
         self.inpfmt.is_none()
             && self.outfmt.is_none()
+            && self.incnt >= 0
+            && self.outcnt >= 0
             && self.passive == 0
             && !self.unbuff
             && self.calc.vardefined("cond").is_none()
