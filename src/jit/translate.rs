@@ -178,6 +178,11 @@ pub(crate) fn build(
     let mut fallbacks = Vec::new();
     for &d in &defs {
         let def = calc.module.def(d);
+        if inlinable(calc, def.body) && !matches!(calc.module.node(def.body), Node::Num(_)) {
+            // Expanded wherever it is used (its body reads no other computed variable, so it
+            // never expands into itself): no function of its own is ever called.
+            continue;
+        }
         let kind = Kind::Var(d);
         ctx.func.signature = native.clone();
         let ok = if matches!(calc.module.node(def.body), Node::Num(_)) {
