@@ -314,11 +314,15 @@ impl Problem<'_> {
     }
 
     /// The model at every sample and its derivatives in the free reals (rows: samples).
-    fn model(&self, a: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+    /// `jacobian: false` asks for the values only: the interpreted engine then skips its
+    /// central differences (the others get derivatives at little cost and return them).
+    fn model(&self, a: &[f64], jacobian: bool) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
         self.evaluations.set(self.evaluations.get() + 1);
         let n = self.geometry.len();
         let mut f = DVector::zeros(n);
-        let mut j = DMatrix::zeros(n, self.free.len());
+        let interp = matches!(&*self.engine.borrow(), Engine::Interp(_));
+        let rows = if interp && !jacobian { 0 } else { n };
+        let mut j = DMatrix::zeros(rows, self.free.len());
         match &mut *self.engine.borrow_mut() {
             Engine::Trans(version) => {
                 let args: [f64; 7] =
@@ -346,7 +350,7 @@ impl Problem<'_> {
                 };
                 eval(a, &mut f)?;
                 let (mut fu, mut fd) = (DVector::zeros(n), DVector::zeros(n));
-                for (c, &i) in self.free.iter().enumerate() {
+                for (c, &i) in self.free.iter().enumerate().filter(|_| jacobian) {
                     let h = 1e-6 * a[i].abs().max(1e-3);
                     let (mut up, mut dn) = (a.to_vec(), a.to_vec());
                     up[i] = (a[i] + h).min(self.upper[i]);
@@ -375,18 +379,21 @@ impl Problem<'_> {
         {
             return Ok((r.clone(), j.clone()));
         }
-        let (r, j) = self.compute(x)?;
+        let (r, j) = self.compute(x, true)?;
         *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j.clone()));
         Ok((r, j))
     }
 
-    /// Residuals and Jacobian at `x`, uncached.
-    fn compute(&self, x: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
-        let (f, mut j) = self.model(&self.reals(x))?;
+    /// Residuals and Jacobian at `x`, uncached (an empty Jacobian if not asked for and not
+    /// free).
+    fn compute(&self, x: &[f64], jacobian: bool) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+        let (f, mut j) = self.model(&self.reals(x), jacobian)?;
         let r = (&self.data - f).component_mul(&self.weights);
-        let minus_w = -&self.weights;
-        for mut col in j.column_iter_mut() {
-            col.component_mul_assign(&minus_w);
+        if j.nrows() > 0 {
+            let minus_w = -&self.weights;
+            for mut col in j.column_iter_mut() {
+                col.component_mul_assign(&minus_w);
+            }
         }
         Ok((r, j))
     }
@@ -398,7 +405,7 @@ impl Problem<'_> {
         {
             return Ok(r.clone());
         }
-        let (r, j) = self.compute(x)?;
+        let (r, j) = self.compute(x, false)?;
         *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j));
         Ok(r)
     }
@@ -411,7 +418,7 @@ impl Problem<'_> {
         {
             return Ok(std::mem::replace(j, DMatrix::zeros(0, 0)));
         }
-        self.compute(x).map(|e| e.1)
+        self.compute(x, true).map(|e| e.1)
     }
 }
 
@@ -711,7 +718,7 @@ pub fn fit(
     let (_, j) = problem.evaluate(&best)?;
     let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &j);
     // The seed's error measure, whatever was minimised.
-    let (f, _) = problem.model(&a)?;
+    let (f, _) = problem.model(&a, false)?;
     let r = DVector::from_iterator(
         pts.len(),
         pts.iter()

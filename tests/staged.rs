@@ -237,3 +237,49 @@ fn reals_past_the_material_or_frozen_constants_are_handled() {
     );
     assert!(s.check(&b).unwrap());
 }
+
+#[test]
+fn a_model_the_jit_cannot_take_is_fitted_interpreted() {
+    use radcal::fit::{Model, Objective, Setup, fit, points};
+    use radcal::synth::{Plan, Source, synth};
+    // arg() with a computed index: not compiled, fitted by the interpreter.
+    let text = "n = arg(A1 * 7);\nbrtd(x,y,z) = if(x*NxP + y*NyP + z*NzP, 0, (n + 2)/(2*PI) * if(x*Dx + y*Dy + z*Dz, (x*Dx + y*Dy + z*Dz)^n, 0));\n";
+    let truth = vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 20.0];
+    let plan = Plan {
+        source: Source::Cal {
+            name: "computed.cal".into(),
+            text: text.into(),
+            func: "brtd".into(),
+        },
+        params: truth.clone(),
+        thetas: vec![0.0, 30.0],
+        grid: 10.0,
+        noise: 0.0,
+        seed: 1,
+        omega: 1e-5,
+        reflection: false,
+    };
+    let pts = points(&synth(&plan).unwrap()).unwrap();
+    let setup = Setup {
+        start: vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 12.0],
+        free: vec![false, false, false, false, false, false, true],
+        lower: vec![0.0; 7],
+        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e3],
+        omega: 1e-5,
+        max_iterations: 50,
+        objective: Objective::Seed,
+        starts: 2,
+    };
+    let m = CalModel::new("computed.cal", text, "brtd", setup.start.clone()).unwrap();
+    let out = fit(&mut Model::Cal(Box::new(m)), &pts, &setup, &mut |_, _| {}).unwrap();
+    assert!(
+        out.derivatives.contains("central differences"),
+        "{}",
+        out.derivatives
+    );
+    assert!(
+        (out.params[6].value - 20.0).abs() < 1e-4,
+        "{:?}",
+        out.params[6]
+    );
+}
