@@ -304,6 +304,25 @@ fn inlinable(calc: &Calc, body: NodeId) -> bool {
     true
 }
 
+/// Whether an expanded variable's body has no effect but its value (channels, numbers,
+/// number variables, `+ - *`, negation, division by a number other than 0: no library call,
+/// which touches the error flag or warns): then it can be computed again at each use instead
+/// of going through the memo, to the same bits.
+fn memo_free(calc: &Calc, body: NodeId) -> bool {
+    let m = &calc.module;
+    let mut work = vec![body];
+    while let Some(n) = work.pop() {
+        match m.node(n) {
+            Node::Num(_) | Node::Chan(_) | Node::Var(_) => {}
+            Node::Neg(_) | Node::Sum(_) | Node::Prod(_) | Node::Sub(..) => {}
+            Node::Div(_, b) if matches!(m.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) => {}
+            _ => return false,
+        }
+        work.extend(m.kids(n));
+    }
+    true
+}
+
 /// Whether the function in slot `v` can call itself (through calls by name, or functions
 /// passed by name as arguments).
 fn recursive(calc: &Calc, v: VarId) -> bool {
@@ -936,6 +955,12 @@ impl T<'_, '_> {
     fn variable_value(&mut self, d: DefId) -> Result<Value, Unsupported> {
         let m = &self.calc.module;
         let body = m.def(d).body;
+        if m.def(d).kind == DefKind::Var && inlinable(self.calc, body) && memo_free(self.calc, body)
+        {
+            // A small `=` variable of channels and arithmetic (whose variables are numbers, as
+            // `inlinable` checks): computed where it is used.
+            return self.expr(body);
+        }
         if !self.var_stack.contains(&d) && inlinable(self.calc, body) {
             // Small variables are expanded in place, memo and all: no call.
             self.var_stack.push(d);
