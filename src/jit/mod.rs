@@ -320,6 +320,8 @@ pub struct Compiled {
     errno_column: bool,
     /// How many input columns the code reads (shorter inputs are padded with zeros).
     min_columns: usize,
+    /// Whether it also reads channels past the columns it takes (through the host).
+    far_channels: bool,
     generation: u64,
     fallbacks: Vec<String>,
 }
@@ -366,6 +368,7 @@ impl Compiled {
             batch: built.batch,
             errno_column,
             min_columns: usize::try_from(built.max_chan).unwrap_or(0),
+            far_channels: built.far_channels,
             generation: calc.generation,
             fallbacks: built.fallbacks,
         })
@@ -521,9 +524,15 @@ impl Compiled {
         self.outputs.iter().map(|o| o.0).collect()
     }
 
-    /// How many input columns the code reads (the highest channel in it).
+    /// How many input columns the code reads (the highest channel in it, up to 4,096).
     pub fn columns_read(&self) -> usize {
         self.min_columns
+    }
+
+    /// Whether the code reads channels past 4,096, which a batch reads from its columns if
+    /// it has them and as 0 otherwise.
+    pub fn reads_far_channels(&self) -> bool {
+        self.far_channels
     }
 
     /// What is left to the interpreter, and why (one line per definition).

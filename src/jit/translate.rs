@@ -24,8 +24,10 @@ pub(crate) struct Built {
     pub outputs: Vec<(i32, NativeFn)>,
     pub batch: Option<BatchFn>,
     pub fallbacks: Vec<String>,
-    /// The highest channel the code reads: a batch needs at least this many columns.
+    /// The highest channel the code reads as a column: a batch needs at least this many.
     pub max_chan: i32,
+    /// Whether it reads channels past [`MAX_COLUMN`] too (through the host's channel read).
+    pub far_channels: bool,
 }
 
 /// Imported functions, by name.
@@ -92,10 +94,11 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
 }
 
 /// The variable definitions the outputs reach, through variables and function bodies.
-fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32) {
+fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32, bool) {
     let m = &calc.module;
     let mut defs = Vec::new();
     let mut max_chan = 0;
+    let mut far = false;
     let mut seen_defs = std::collections::HashSet::new();
     let mut seen_nodes = std::collections::HashSet::new();
     let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
@@ -132,14 +135,16 @@ fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32) {
                 }
             }
         }
-        if let Node::Chan(k) = m.node(n)
-            && k <= MAX_COLUMN
-        {
-            max_chan = max_chan.max(k);
+        if let Node::Chan(k) = m.node(n) {
+            if k <= MAX_COLUMN {
+                max_chan = max_chan.max(k);
+            } else {
+                far = true;
+            }
         }
         work.extend(m.kids(n));
     }
-    (defs, max_chan)
+    (defs, max_chan, far)
 }
 
 pub(crate) fn build(
@@ -152,7 +157,7 @@ pub(crate) fn build(
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
     let native = sig(module, &[p, types::I64], Some(types::F64));
-    let (defs, max_chan) = reachable_vars(calc);
+    let (defs, max_chan, far_channels) = reachable_vars(calc);
     let mut vars = HashMap::new();
     for &d in &defs {
         let id = module
@@ -259,6 +264,7 @@ pub(crate) fn build(
         batch,
         fallbacks,
         max_chan,
+        far_channels,
     })
 }
 

@@ -291,7 +291,10 @@ impl Rcalc {
                     .warn(&format!("radcal: {e}; using the interpreter")),
             }
             if self.compiled.is_some() && self.batchable() {
-                self.batch = crate::jit::Compiled::batch(&self.calc).ok();
+                // Fields past the 4,096th are read one record at a time.
+                self.batch = crate::jit::Compiled::batch(&self.calc)
+                    .ok()
+                    .filter(|b| !b.reads_far_channels());
             }
         }
         if i == args.len() {
