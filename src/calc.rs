@@ -384,6 +384,12 @@ impl Calc {
         }
     }
 
+    /// Gives a fork definitions of its own to change: code compiled for the calculator it was
+    /// forked from is no longer taken as current for it, nor its code for that one.
+    pub fn detach(&mut self) {
+        self.generation = fresh_generation();
+    }
+
     /// Drops every output channel.
     pub fn clear_outputs(&mut self) {
         self.generation += 1;

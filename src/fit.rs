@@ -410,6 +410,28 @@ impl Problem<'_> {
         Ok(r)
     }
 
+    /// The cost at `x` from the model's values alone (for searches that need no derivatives).
+    fn cost(&self, x: &[f64]) -> Result<f64, Fatal> {
+        if let Some((at, r, _)) = &*self.last.borrow()
+            && at == x
+        {
+            return Ok(r.norm_squared());
+        }
+        let a = self.reals(x);
+        let values = match &mut *self.engine.borrow_mut() {
+            Engine::Compiled(s) => {
+                self.evaluations.set(self.evaluations.get() + 1);
+                Some(s.values(&a)?)
+            }
+            _ => None,
+        };
+        let f = match values {
+            Some(v) => DVector::from_vec(v),
+            None => self.model(&a, false)?.0,
+        };
+        Ok((&self.data - f).component_mul(&self.weights).norm_squared())
+    }
+
     /// The Jacobian at `x`, taken from the last evaluation when it was at `x`.
     fn take_jacobian(&self, x: &[f64]) -> Result<DMatrix<f64>, Fatal> {
         if let Some((at, _, j)) = &mut *self.last.borrow_mut()
@@ -448,10 +470,7 @@ impl argmin::core::CostFunction for Ls<'_, '_> {
     type Output = f64;
 
     fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        self.0
-            .evaluate(x)
-            .map(|e| e.0.norm_squared())
-            .map_err(error)
+        self.0.cost(x).map_err(error)
     }
 }
 

@@ -47,6 +47,8 @@ pub struct Staged {
     staged: usize,
     /// Copies of `calc` for the other threads of an evaluation.
     forks: Vec<Calc>,
+    /// The function's value alone (no derivatives), made on first use, with its calculators.
+    values: Option<(Compiled, Vec<Calc>)>,
 }
 
 impl std::fmt::Debug for Staged {
@@ -275,6 +277,7 @@ impl Staged {
             nreals,
             staged,
             forks,
+            values: None,
         })
     }
 
@@ -345,6 +348,44 @@ impl Staged {
             &self.derivs,
             wanted,
         ))
+    }
+
+    /// The grey BSDF at each sample, without derivatives (the function's value alone, compiled
+    /// on first use): for a search that only compares costs.
+    pub fn values(&mut self, reals: &[f64]) -> Result<Vec<f64>, Fatal> {
+        if self.values.is_none() {
+            let mut calc = self.calc.fork();
+            calc.detach();
+            let primal = calc.module.outputs[0].body;
+            calc.clear_outputs();
+            calc.set_output(1, primal);
+            let code =
+                Compiled::batch_with_errno(&calc).map_err(|e| Fatal::runtime(e.to_string()))?;
+            let forks: Vec<Calc> = if self.cos_light.len() >= PARALLEL_ROWS {
+                (1..threads()).map(|_| calc.fork()).collect()
+            } else {
+                Vec::new()
+            };
+            let mut calcs = vec![calc];
+            calcs.extend(forks);
+            self.values = Some((code, calcs));
+        }
+        let n = self.cos_light.len();
+        for k in 0..self.nreals {
+            let c = &mut self.cols[31 + k];
+            c.clear();
+            c.resize(n, reals.get(k).copied().unwrap_or(0.0));
+        }
+        let Some((code, calcs)) = &mut self.values else {
+            return Ok(Vec::new());
+        };
+        for c in calcs.iter_mut() {
+            c.thaw();
+        }
+        let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
+        let mut outs = vec![Vec::new(); 2];
+        run_parallel(code, calcs.iter_mut().collect(), &inputs, &mut outs)?;
+        Ok(assemble(reals, &self.cos_light, &outs, &[], &[]).values)
     }
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is

@@ -283,3 +283,19 @@ fn a_model_the_jit_cannot_take_is_fitted_interpreted() {
         out.params[6]
     );
 }
+
+#[test]
+fn values_alone_are_the_values_with_derivatives() {
+    let text = model("phong.cal");
+    let geo = geometry();
+    let reals = [1.0, 1.0, 1.0, 0.04, 0.85, 0.6, 30.0];
+    let mut s = Staged::new("phong.cal", &text, "brtd", 7, &geo, &[4, 5, 6], true).unwrap();
+    let with = s.evaluate(&reals, &[4, 5, 6]).unwrap().values;
+    let alone = s.values(&reals).unwrap();
+    assert_eq!(with.len(), alone.len());
+    assert!(
+        with.iter()
+            .zip(&alone)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+}
