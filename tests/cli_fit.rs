@@ -3,7 +3,7 @@
 
 mod support;
 
-use support::{files_in, radcal};
+use support::radcal;
 
 #[test]
 fn fit_recovers_the_new_model_and_writes_a_material() {
@@ -13,25 +13,13 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/newTrans_brtd.cal");
     let truth = [0.82, 0.656, 0.2];
     let params = format!("1,1,1,0.03,{},{},{}", truth[0], truth[1], truth[2]);
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        model,
-        "--params",
-        &params,
-        "--thetas",
-        "0,30,60",
-        "--grid",
-        "6",
-        "--noise",
-        "0.03",
-        "--seed",
-        "5",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let files = files_in(&data);
+    let files = support::synth(
+        &data,
+        &[
+            "--model", model, "--params", &params, "--thetas", "0,30,60", "--grid", "6", "--noise",
+            "0.03", "--seed", "5",
+        ],
+    );
     let mut args = vec![
         "fit",
         "--model",
@@ -122,21 +110,12 @@ fn fit_writes_a_trans_material() {
     let _ = std::fs::remove_dir_all(&tmp);
     let (data, out) = (tmp.join("data"), tmp.join("out"));
     let params = "1,1,1,0.0348859,0.2070709,0.8385432,0.6247525";
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        "trans",
-        "--params",
-        params,
-        "--thetas",
-        "0,30",
-        "--grid",
-        "6",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let files = files_in(&data);
+    let files = support::synth(
+        &data,
+        &[
+            "--model", "trans", "--params", params, "--thetas", "0,30", "--grid", "6",
+        ],
+    );
     let mut args = vec!["fit", "--model", "trans", "--fix", "A4=0.0348859", "--data"];
     args.extend(files.iter().map(String::as_str));
     args.extend(["--out", out.to_str().unwrap()]);
@@ -170,20 +149,19 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
     let _ = std::fs::remove_dir_all(&tmp);
     let (data, out) = (tmp.join("data"), tmp.join("out"));
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/phong.cal");
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        model,
-        "--params",
-        "1,1,1,0.04,0.85,0.6,30",
-        "--thetas",
-        "0,40",
-        "--grid",
-        "6",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let files = support::synth(
+        &data,
+        &[
+            "--model",
+            model,
+            "--params",
+            "1,1,1,0.04,0.85,0.6,30",
+            "--thetas",
+            "0,40",
+            "--grid",
+            "6",
+        ],
+    );
     std::fs::create_dir_all(&tmp).unwrap();
     let fit_file = tmp.join("phong.fit");
     std::fs::write(
@@ -191,7 +169,7 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
         "# Phong, transfunc's layout\nA1 1\nA2 1\nA3 1\nA4 = 0.04 fixed\nA5 0.5 free 0 1\nA6 0.5 free\nA7 10 free 1 200   # the exponent\n",
     )
     .unwrap();
-    let files = files_in(&data);
+
     let mut args = vec![
         "fit",
         "--model",

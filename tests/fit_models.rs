@@ -5,7 +5,7 @@
 
 mod support;
 
-use support::{files_in, radcal};
+use support::radcal;
 
 const NEW: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/newTrans_brtd.cal");
 const PHONG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/phong.cal");
@@ -15,25 +15,24 @@ fn synth(tag: &str, model: &str, params: &str) -> (Vec<String>, std::path::PathB
     let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("fit-models-{tag}"));
     let _ = std::fs::remove_dir_all(&tmp);
     let data = tmp.join("data");
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        model,
-        "--params",
-        params,
-        "--thetas",
-        "0,20,40,60",
-        "--grid",
-        "6",
-        "--noise",
-        "0.03",
-        "--seed",
-        "7",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    (files_in(&data), tmp.join("out"))
+    let files = support::synth(
+        &data,
+        &[
+            "--model",
+            model,
+            "--params",
+            params,
+            "--thetas",
+            "0,20,40,60",
+            "--grid",
+            "6",
+            "--noise",
+            "0.03",
+            "--seed",
+            "7",
+        ],
+    );
+    (files, tmp.join("out"))
 }
 
 /// Fits `model` to `files` from `start` with A5..A7 free; the reals and the RMS per point.
@@ -115,24 +114,22 @@ fn reflection_data_separate_rspec_from_the_transmittance() {
     let _ = std::fs::remove_dir_all(&tmp);
     let data = tmp.join("data");
     let params: Vec<String> = truth.iter().map(f64::to_string).collect();
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        "trans",
-        "--params",
-        &params.join(","),
-        "--thetas",
-        "0,30,60",
-        "--grid",
-        "6",
-        "--noise",
-        "0.03",
-        "--reflection",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let files = files_in(&data);
+    let files = support::synth(
+        &data,
+        &[
+            "--model",
+            "trans",
+            "--params",
+            &params.join(","),
+            "--thetas",
+            "0,30,60",
+            "--grid",
+            "6",
+            "--noise",
+            "0.03",
+            "--reflection",
+        ],
+    );
     let out = tmp.join("out");
     // No --free: with reflection data, A4 is free by default.
     let mut args = vec![

@@ -12,7 +12,7 @@ mod support;
 
 use radcal::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 use std::path::Path;
-use support::{files_in, radcal};
+use support::radcal;
 
 /// The source's radiance and full angle (degrees).
 const SOURCE: f64 = 1e6;
@@ -153,23 +153,13 @@ fn reals(material: &str) -> Vec<f64> {
 fn emitted(name: &str, model: &str, truth: &str, start: &str) -> std::path::PathBuf {
     let d = tmp(name);
     let data = d.join("data");
-    let (code, _, err) = radcal(&[
-        "synth",
-        "--model",
-        model,
-        "--params",
-        truth,
-        "--thetas",
-        "0,30,60",
-        "--grid",
-        "6",
-        "--noise",
-        "0.02",
-        "-o",
-        data.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let files = files_in(&data);
+    let files = support::synth(
+        &data,
+        &[
+            "--model", model, "--params", truth, "--thetas", "0,30,60", "--grid", "6", "--noise",
+            "0.02",
+        ],
+    );
     let out = d.join("fit");
     let mut args = vec![
         "fit", "--model", model, "--params", start, "--free", "A5,A6,A7", "--data",

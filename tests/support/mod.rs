@@ -297,6 +297,16 @@ pub fn radcal(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// Runs `radcal synth ARGS -o DIR` (asserting it succeeds) and returns the files it wrote.
+pub fn synth(dir: &Path, args: &[&str]) -> Vec<String> {
+    let mut all = vec!["synth"];
+    all.extend_from_slice(args);
+    all.extend(["-o", dir.to_str().expect("a UTF-8 path")]);
+    let (code, _, err) = radcal(&all);
+    assert_eq!(code, 0, "radcal {}: {err}", all.join(" "));
+    files_in(dir)
+}
+
 /// The paths of the files in `dir`, sorted.
 pub fn files_in(dir: &Path) -> Vec<String> {
     let mut files: Vec<String> = std::fs::read_dir(dir)
