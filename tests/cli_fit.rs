@@ -123,14 +123,7 @@ fn fit_writes_a_trans_material() {
     assert_eq!(code, 0, "{err}");
     let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
     // Noise-free data: the fit lands on the values that made them.
-    let reals: Vec<f64> = material
-        .lines()
-        .last()
-        .unwrap()
-        .split_whitespace()
-        .skip(1)
-        .map(|x| x.parse().unwrap())
-        .collect();
+    let reals = support::material_reals(&material);
     for (got, want) in reals
         .iter()
         .zip([1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525])
@@ -183,14 +176,7 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
     let (code, _, err) = radcal(&args);
     assert_eq!(code, 0, "{err}");
     let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
-    let reals: Vec<f64> = material
-        .lines()
-        .last()
-        .unwrap()
-        .split_whitespace()
-        .skip(1)
-        .map(|x| x.parse().unwrap())
-        .collect();
+    let reals = support::material_reals(&material);
     for (got, want) in reals.iter().zip([1.0, 1.0, 1.0, 0.04, 0.85, 0.6, 30.0]) {
         assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
     }

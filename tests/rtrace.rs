@@ -12,7 +12,7 @@ mod support;
 
 use radcal::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 use std::path::Path;
-use support::radcal;
+use support::{material_reals as reals, radcal};
 
 /// The source's radiance and full angle (degrees).
 const SOURCE: f64 = 1e6;
@@ -135,18 +135,6 @@ fn tmp(name: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// The real arguments of the last primitive of a material file.
-fn reals(material: &str) -> Vec<f64> {
-    material
-        .lines()
-        .last()
-        .unwrap()
-        .split_whitespace()
-        .skip(1)
-        .map(|x| x.parse().unwrap())
-        .collect()
 }
 
 /// Fits `model` to synthetic data of itself; the folder of the emitted material.

@@ -297,6 +297,18 @@ pub fn radcal(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// The real arguments of the last primitive of a material file's text.
+pub fn material_reals(material: &str) -> Vec<f64> {
+    material
+        .lines()
+        .last()
+        .expect("a material")
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().expect("a number"))
+        .collect()
+}
+
 /// Runs `radcal synth ARGS -o DIR` (asserting it succeeds) and returns the files it wrote.
 pub fn synth(dir: &Path, args: &[&str]) -> Vec<String> {
     let mut all = vec!["synth"];
