@@ -557,7 +557,7 @@ fn write_outputs(
         std::fs::write(r.out.join(file), text).map_err(err)?;
     }
     let title = format!(
-        "{}: measured and fitted BTDF in the plane of incidence (RMS per point {:.4})",
+        "{}: measured and fitted BSDF in the plane of incidence (RMS per point {:.4})",
         r.model.rsplit('/').next().unwrap_or(&r.model),
         o.rms_per_point
     );

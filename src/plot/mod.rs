@@ -15,6 +15,8 @@ const FONT: &[u8] = include_bytes!("DejaVuSans-subset.ttf");
 pub struct Panel {
     pub theta_in: f64,
     pub phi_in: f64,
+    /// Whether it shows the reflection side (an incidence with no transmission samples).
+    pub reflection: bool,
     pub measured: Vec<(f64, f64)>,
     pub fitted: Vec<(f64, f64)>,
 }
@@ -25,9 +27,11 @@ fn azimuth_gap(a: f64, b: f64) -> f64 {
     d.min(360.0 - d)
 }
 
-/// The samples in the plane of incidence, per incidence. The abscissa is the angle from the
-/// exit side's normal, positive toward the straight-through direction (θo = 180° − θi on the
-/// azimuth φi + 180°); `model` is the fitted BTDF at each point.
+/// The samples in the plane of incidence, per incidence: the transmission side, or the
+/// reflection side for an incidence measured only there. The abscissa is the angle from that
+/// side's normal, positive toward the straight-through direction (θo = 180° − θi) or the
+/// mirror direction (θo = θi), both on the azimuth φi + 180°; `model` is the fitted BSDF at
+/// each point.
 pub fn panels(pts: &[Point], model: &[f64]) -> Vec<Panel> {
     let mut out: Vec<Panel> = Vec::new();
     for p in pts {
@@ -38,6 +42,7 @@ pub fn panels(pts: &[Point], model: &[f64]) -> Vec<Panel> {
             out.push(Panel {
                 theta_in: p.theta_in,
                 phi_in: p.phi_in,
+                reflection: false,
                 measured: Vec::new(),
                 fitted: Vec::new(),
             });
@@ -57,14 +62,20 @@ pub fn panels(pts: &[Point], model: &[f64]) -> Vec<Panel> {
             .filter(|g| *g > 1e-9)
             .fold(f64::INFINITY, f64::min);
         let tol = if step.is_finite() { step / 2.0 } else { 0.5 };
+        // The transmission side, or the reflection side where there is nothing else.
+        panel.reflection = idx.iter().all(|&k| crate::fit::is_reflection(&pts[k]));
         let mut pole = false;
         for &k in &idx {
             let p = &pts[k];
-            if crate::fit::is_reflection(p) {
-                // The panels show the transmission side.
+            if crate::fit::is_reflection(p) != panel.reflection {
                 continue;
             }
-            let from_normal = 180.0 - p.theta_out;
+            // From the normal of the side shown; + toward the through (or mirror) direction.
+            let from_normal = if panel.reflection {
+                p.theta_out
+            } else {
+                180.0 - p.theta_out
+            };
             let x = if from_normal.abs() < 1e-9 {
                 if pole {
                     continue;
@@ -97,7 +108,7 @@ pub fn write(png: &Path, svg: &Path, title: &str, panels: &[Panel]) -> Result<()
     let cols = panels.len().clamp(1, 3);
     let rows = panels.len().div_ceil(cols).max(1);
     let size = (
-        u32::try_from(420 * cols).unwrap_or(1260),
+        u32::try_from((420 * cols).max(760)).unwrap_or(1260),
         u32::try_from(320 * rows + 40).unwrap_or(1000),
     );
     let err = |e: &dyn std::fmt::Display| e.to_string();
@@ -138,7 +149,12 @@ fn draw<DB: DrawingBackend>(
         };
         let mut chart = ChartBuilder::on(&area)
             .caption(
-                format!("θi = {}°, φi = {}°", panel.theta_in, panel.phi_in),
+                format!(
+                    "θi = {}°, φi = {}°{}",
+                    panel.theta_in,
+                    panel.phi_in,
+                    if panel.reflection { ", reflection" } else { "" }
+                ),
                 ("sans-serif", 16),
             )
             .margin(8)
@@ -147,8 +163,16 @@ fn draw<DB: DrawingBackend>(
             .build_cartesian_2d(-90.0..90.0, (lo..hi).log_scale())?;
         chart
             .configure_mesh()
-            .x_desc("angle from the exit normal (°), + toward the through direction")
-            .y_desc("BTDF (1/sr)")
+            .x_desc(if panel.reflection {
+                "angle from the normal (°), + toward the mirror direction"
+            } else {
+                "angle from the exit normal (°), + toward the through direction"
+            })
+            .y_desc(if panel.reflection {
+                "BRDF (1/sr)"
+            } else {
+                "BTDF (1/sr)"
+            })
             .x_label_formatter(&|x| format!("{x:.0}"))
             .label_style(("sans-serif", 12))
             .draw()?;
@@ -210,5 +234,17 @@ mod tests {
         assert_eq!(p[0].measured, vec![(-30.0, 0.5), (0.0, 1.0), (30.0, 5.0)]);
         assert_eq!(p[0].fitted, vec![(-30.0, 0.4), (0.0, 1.1), (30.0, 4.9)]);
         assert_eq!(p[1].measured, vec![(10.0, 2.0)]);
+        assert!(!p[0].reflection);
+        // An incidence measured on the light's side only: its reflection, + toward the mirror.
+        let refl = vec![
+            Point {
+                phi_in: 0.0,
+                ..point(40.0, 40.0, 180.0, 3.0)
+            },
+            point(40.0, 20.0, 0.0, 0.2),
+        ];
+        let q = panels(&refl, &[2.9, 0.25]);
+        assert!(q[0].reflection);
+        assert_eq!(q[0].measured, vec![(-20.0, 0.2), (40.0, 3.0)]);
     }
 }
