@@ -34,6 +34,9 @@ pub(crate) struct Built {
 struct Imports {
     ids: HashMap<&'static str, FuncId>,
     vars: HashMap<DefId, FuncId>,
+    /// Variables read at one place only, outside any cycle: expanded there (memo and all)
+    /// instead of called.
+    once: std::collections::HashSet<DefId>,
 }
 
 /// A construct this translator leaves to the interpreter.
@@ -94,6 +97,93 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
 }
 
 /// The variable definitions the outputs reach, through variables and function bodies.
+/// The variables the outputs reach that are read at one place only and not part of a cycle.
+fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
+    let m = &calc.module;
+    let mut count: HashMap<DefId, usize> = HashMap::new();
+    let mut seen = std::collections::HashSet::new();
+    let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
+    for &d in defs {
+        work.push(m.def(d).body);
+    }
+    let mut bodies = std::collections::HashSet::new();
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        match m.node(n) {
+            Node::Var(v) => {
+                if let Some(d) = m.top(v).filter(|&d| !m.def(d).is_func()) {
+                    *count.entry(d).or_default() += 1;
+                }
+            }
+            Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => {
+                if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func())
+                    && bodies.insert(d)
+                {
+                    work.push(m.def(d).body);
+                }
+            }
+            _ => {}
+        }
+        work.extend(m.kids(n));
+    }
+    // A variable that reaches itself through the variables it reads is called, not expanded.
+    let reaches_itself = |d: DefId| {
+        let mut stack = vec![m.def(d).body];
+        let mut visited = std::collections::HashSet::new();
+        while let Some(n) = stack.pop() {
+            if !visited.insert(n) {
+                continue;
+            }
+            if let Node::Var(v) = m.node(n)
+                && let Some(e) = m.top(v)
+            {
+                if e == d {
+                    return true;
+                }
+                stack.push(m.def(e).body);
+            }
+            if let Node::Call {
+                func: Callee::Var(v),
+                ..
+            } = m.node(n)
+                && let Some(e) = m.top(v)
+            {
+                stack.push(m.def(e).body);
+            }
+            stack.extend(m.kids(n));
+        }
+        false
+    };
+    // Only bodies that call nothing but the core library: what cannot be compiled (a host
+    // function, recursion) then stays in a function of its own, left to the interpreter alone.
+    let core_only = |d: DefId| {
+        let mut stack = vec![m.def(d).body];
+        while let Some(n) = stack.pop() {
+            if let Node::Call { func, .. } = m.node(n) {
+                let Callee::Var(v) = func else { return false };
+                let core = m.top(v).is_none()
+                    && m.slot(v)
+                        .lib
+                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)));
+                if !core {
+                    return false;
+                }
+            }
+            stack.extend(m.kids(n));
+        }
+        true
+    };
+    defs.iter()
+        .copied()
+        .filter(|d| count.get(d) == Some(&1) && core_only(*d) && !reaches_itself(*d))
+        .collect()
+}
+
 fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32, bool) {
     let m = &calc.module;
     let mut defs = Vec::new();
@@ -165,7 +255,8 @@ pub(crate) fn build(
             .map_err(|e| jerr(&e))?;
         vars.insert(d, id);
     }
-    let imports = Imports { ids, vars };
+    let once = read_once(calc, &defs);
+    let imports = Imports { ids, vars, once };
     let unit = Unit {
         calc,
         imports: &imports,
@@ -183,7 +274,9 @@ pub(crate) fn build(
     let mut fallbacks = Vec::new();
     for &d in &defs {
         let def = calc.module.def(d);
-        if inlinable(calc, def.body) && !matches!(calc.module.node(def.body), Node::Num(_)) {
+        if (inlinable(calc, def.body) || imports.once.contains(&d))
+            && !matches!(calc.module.node(def.body), Node::Num(_))
+        {
             // Expanded wherever it is used (its body reads no other computed variable, so it
             // never expands into itself): no function of its own is ever called.
             continue;
@@ -967,8 +1060,11 @@ impl T<'_, '_> {
             // `inlinable` checks): computed where it is used.
             return self.expr(body);
         }
-        if !self.var_stack.contains(&d) && inlinable(self.calc, body) {
-            // Small variables are expanded in place, memo and all: no call.
+        if !self.var_stack.contains(&d)
+            && (inlinable(self.calc, body) || self.imports.once.contains(&d))
+        {
+            // Small variables, and those read at one place, are expanded there, memo and
+            // all: no call.
             self.var_stack.push(d);
             let r = self.var_body(d, body);
             self.var_stack.pop();
