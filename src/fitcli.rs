@@ -156,6 +156,15 @@ pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
 }
 
 pub fn run(r: &Request) -> ExitCode {
+    if !(r.omega > 0.0 && r.omega <= std::f64::consts::TAU) {
+        return fail(format!(
+            "--omega {}: a source's solid angle is in (0, 2 pi] sr",
+            r.omega
+        ));
+    }
+    if !(1..=1000).contains(&r.starts) {
+        return fail(format!("--starts {}: between 1 and 1000", r.starts));
+    }
     let Some(objective) = fit::Objective::parse(&r.objective) else {
         return fail(format!(
             "--objective {}: not one of seed, ngan, relative",

@@ -59,6 +59,18 @@ impl Rng {
 /// One DSF scan per angle of incidence: the transmission hemisphere, and with
 /// `plan.reflection` the reflection hemisphere after it.
 pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
+    if !(plan.noise >= 0.0 && plan.noise.is_finite()) {
+        return Err(Fatal::runtime(format!(
+            "--noise {}: a relative deviation, 0 or more",
+            plan.noise
+        )));
+    }
+    if !(plan.omega > 0.0 && plan.omega <= std::f64::consts::TAU) {
+        return Err(Fatal::runtime(format!(
+            "--omega {}: a source's solid angle is in (0, 2 pi] sr",
+            plan.omega
+        )));
+    }
     if !(plan.grid > 0.0 && plan.grid <= 90.0) {
         return Err(Fatal::runtime(format!(
             "--grid {}: it must be in (0, 90] degrees",

@@ -102,6 +102,26 @@ fn fit_refuses_bad_requests_with_a_message() {
     ]);
     assert_eq!(code, 1);
     assert!(err.contains("--free A9"), "{err}");
+    for (flag, says) in [
+        (
+            "--omega=-1",
+            "--omega -1: a source's solid angle is in (0, 2 pi] sr",
+        ),
+        ("--starts=0", "--starts 0: between 1 and 1000"),
+    ] {
+        let (code, _, err) = radcal(&[
+            "fit",
+            "--model",
+            "trans",
+            "--data",
+            "x.dsf",
+            flag,
+            "--out",
+            "/tmp/never",
+        ]);
+        assert_eq!(code, 1);
+        assert!(err.contains(says), "{err}");
+    }
 }
 
 #[test]
