@@ -209,6 +209,13 @@ pub fn run(r: &Request) -> ExitCode {
             }
         }
     }
+    if let Some(k) = start.iter().position(|x| !x.is_finite()) {
+        return fail(format!(
+            "A{} = {}: not a number a material can hold",
+            k + 1,
+            start[k]
+        ));
+    }
     let (mut model, cal) = match r.model.as_str() {
         "trans" => (Model::Trans(TransVersion::Head), None),
         "trans-4.0" => (Model::Trans(TransVersion::V40), None),
@@ -256,8 +263,13 @@ pub fn run(r: &Request) -> ExitCode {
         let Some((k, v)) = f.split_once('=') else {
             return fail(format!("--fix {f}: expected An=value"));
         };
-        let (Some(i), Ok(v)) = (index(k).filter(|&i| i < n), v.trim().parse::<f64>()) else {
-            return fail(format!("--fix {f}: expected An=value with n in 1..{n}"));
+        let (Some(i), Some(v)) = (
+            index(k).filter(|&i| i < n),
+            v.trim().parse::<f64>().ok().filter(|v| v.is_finite()),
+        ) else {
+            return fail(format!(
+                "--fix {f}: expected An=value with n in 1..{n} and a finite value"
+            ));
         };
         start[i] = v;
         free[i] = false;
