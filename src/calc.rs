@@ -138,6 +138,24 @@ impl std::fmt::Display for Fatal {
 
 impl std::error::Error for Fatal {}
 
+impl Fatal {
+    /// The message, with `file:line:column:` in front when the error has a place in `text`
+    /// (the source it was read from), and Radiance's caret rendering under it.
+    pub fn located(&self, file: &str, text: &str) -> String {
+        match self.at {
+            Some((_, offset)) if offset <= text.len() => {
+                let (l, c) = crate::span::LineIndex::new(text).line_col(offset);
+                format!(
+                    "{file}:{l}:{c}: {}\n{}",
+                    self.message,
+                    crate::diag::radiance_syntax(None, text, offset, &self.message).trim_end()
+                )
+            }
+            _ => self.message.clone(),
+        }
+    }
+}
+
 /// The per-definition cache of a `=` variable (and the freeze of a `:` one).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C)]

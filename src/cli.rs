@@ -637,7 +637,11 @@ fn synth_main(
     let scans = match synth(&plan) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("radcal synth: {e}");
+            let shown = match &plan.source {
+                Source::Cal { name, text, .. } => e.located(name, text),
+                Source::Trans(_) => e.to_string(),
+            };
+            eprintln!("radcal synth: {shown}");
             return ExitCode::FAILURE;
         }
     };

@@ -233,7 +233,7 @@ pub fn run(r: &Request) -> ExitCode {
                 .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
             match CalModel::new(&name, &text, &r.function, start.clone()) {
                 Ok(m) => (Model::Cal(Box::new(m)), Some((name, text))),
-                Err(e) => return fail(e),
+                Err(e) => return fail(e.located(&path.display().to_string(), &text)),
             }
         }
     };
