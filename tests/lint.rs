@@ -181,3 +181,14 @@ fn pattern_data_and_texture_materials() {
     pat.cal: warning: unused: defined but never used by the materials of scene.rad
     "#);
 }
+
+#[test]
+fn constants_of_per_record_data_in_each_host() {
+    let flags = |host, src: &str| findings("CAL005", host, src);
+    assert!(!flags(LintHost::Pcomb, "k : ri(1) * 2;\n").is_empty());
+    assert!(!flags(LintHost::Pcomb, "k : x / xmax;\n").is_empty());
+    assert!(!flags(Rcalc, "k : recno + 1;\n").is_empty());
+    assert!(!flags(LintHost::Rcomb, "k : ci(1, 2);\n").is_empty());
+    // Exposures and sizes are fixed per picture: pcomb declares them with `:`.
+    assert!(flags(LintHost::Pcomb, "e : WE / le(1);\nw : xmax * 2;\n").is_empty());
+}

@@ -73,6 +73,33 @@ impl LintHost {
         }
     }
 
+    /// Variables the host sets anew for each record, ray or pixel: a `:` constant reading
+    /// them is frozen at the first one.
+    pub fn data_variables(self) -> &'static [&'static str] {
+        match self {
+            LintHost::Rtrace => RAY_DATA,
+            LintHost::Rcalc => &["recno", "outno"],
+            LintHost::Pcomb => &["x", "y"],
+            LintHost::Rcomb => &["r", "c"],
+            LintHost::Icalc | LintHost::Gensurf => &[],
+        }
+    }
+
+    /// Functions whose values change from record to record (ray, pixel) in this host.
+    pub fn data_functions(self) -> &'static [&'static str] {
+        match self {
+            LintHost::Rtrace => &["arg"],
+            LintHost::Rcalc => &["in"],
+            // (not the exposures re() ge() be() le() nor the aspect pa(): pcomb declares those
+            // with `:`, fixed per picture)
+            LintHost::Pcomb => &[
+                "ri", "gi", "bi", "li", "Ox", "Oy", "Oz", "Dx", "Dy", "Dz", "T", "S",
+            ],
+            LintHost::Rcomb => &["ci"],
+            LintHost::Icalc | LintHost::Gensurf => &[],
+        }
+    }
+
     /// Whether `$N` reads data in this host.
     pub fn has_channels(self) -> bool {
         !matches!(self, LintHost::Pcomb | LintHost::Gensurf | LintHost::Rcomb)

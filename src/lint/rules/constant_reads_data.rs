@@ -1,14 +1,15 @@
 use crate::ast::ExprKind;
 use crate::diag::Diagnostic;
-use crate::lint::{Context, RAY_DATA, Rule, key};
+use crate::lint::{Context, Rule, key};
 use std::collections::HashSet;
 
 pub const RULE: Rule = Rule {
     code: "CAL005",
     name: "constant-reads-data",
     doc: "
-What: a `:` constant whose value depends on `$N`, on ray data (rtrace's Dx, Nx, Rdot, A1...),
-or on arg() -- directly or through the variables it reads.
+What: a `:` constant whose value depends on `$N`, or on what the host sets anew for each
+record, ray or pixel (rtrace's Dx, Nx, Rdot, A1..., arg(); rcalc's recno, outno, in();
+pcomb's x, y, ri()...; rcomb's r, c, ci()) -- directly or through the variables it reads.
 
 Why: a constant is computed once, at its first use, and frozen for the rest of the run: every
 record or ray after the first sees the first one's value (rtrace stops with `ray parameter used
@@ -34,16 +35,15 @@ fn reads_data(cx: &Context<'_>, name: &str, seen: &mut HashSet<String>) -> Optio
         match &e.kind {
             ExprKind::Chan(n) if cx.host.has_channels() => found = Some(format!("${n}")),
             ExprKind::Call { func, .. }
-                if func.name == "arg"
-                    || (func.name == "in" && cx.host == crate::lint::LintHost::Rcalc) =>
+                if cx.last(&func.name).is_none()
+                    && cx.host.data_functions().contains(&func.name.as_str()) =>
             {
                 found = Some(format!("{}()", func.name));
             }
             ExprKind::Name(n)
                 if !params.iter().any(|p| &p.name == n)
                     && cx.last(n).is_none()
-                    && cx.host == crate::lint::LintHost::Rtrace
-                    && RAY_DATA.contains(&n.as_str()) =>
+                    && cx.host.data_variables().contains(&n.as_str()) =>
             {
                 found = Some(n.clone());
             }
@@ -82,10 +82,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
         }
         if found.is_none() {
             for r in crate::lint::references(&d.body, params) {
-                if cx.last(r).is_none()
-                    && cx.host == crate::lint::LintHost::Rtrace
-                    && RAY_DATA.contains(&r)
-                {
+                if cx.last(r).is_none() && cx.host.data_variables().contains(&r) {
                     found = Some(r.to_owned());
                     break;
                 }
