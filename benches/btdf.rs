@@ -141,41 +141,43 @@ fn jit_batch(b: divan::Bencher, model: &str) {
     });
 }
 
+/// How a row's outputs are computed: the calculator, the row's channels, where they go.
+type Chanout<'a> = dyn FnMut(&mut Calc, &mut Channels, &mut dyn FnMut(i32, f64)) + 'a;
+
+/// One evaluation per row, the row's columns as channels, as rcalc does it record by record;
+/// `chanout` computes the outputs (compiled or interpreted). The sum of the outputs.
+fn per_row(c: &mut Calc, chanout: &mut Chanout<'_>) -> f64 {
+    let cols = columns();
+    let mut env = Channels(vec![0.0; 6]);
+    let mut sum = 0.0;
+    for k in 0..ROWS {
+        for (j, col) in cols.iter().enumerate() {
+            env.0[j] = col[k];
+        }
+        c.advance();
+        chanout(c, &mut env, &mut |_, v| sum += v);
+    }
+    sum
+}
+
 #[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
 fn jit_per_call(b: divan::Bencher, model: &str) {
-    let cols = columns();
     let mut c = calc(model);
     let code = Compiled::outputs(&c).expect("compiles");
-    let mut env = Channels(vec![0.0; 6]);
     b.bench_local(|| {
-        let mut sum = 0.0;
-        for k in 0..ROWS {
-            for (j, col) in cols.iter().enumerate() {
-                env.0[j] = col[k];
-            }
-            c.advance();
-            code.chanout(&mut c, &mut env, &mut |_, v| sum += v)
-                .expect("runs");
-        }
-        black_box(sum)
+        black_box(per_row(&mut c, &mut |c, env, out| {
+            code.chanout(c, env, out).expect("runs");
+        }))
     });
 }
 
 #[divan::bench(args = MODELS, sample_count = 3, sample_size = 1)]
 fn interpreter(b: divan::Bencher, model: &str) {
-    let cols = columns();
     let mut c = calc(model);
-    let mut env = Channels(vec![0.0; 6]);
     b.bench_local(|| {
-        let mut sum = 0.0;
-        for k in 0..ROWS {
-            for (j, col) in cols.iter().enumerate() {
-                env.0[j] = col[k];
-            }
-            c.advance();
-            c.chanout(&mut env, &mut |_, v| sum += v).expect("runs");
-        }
-        black_box(sum)
+        black_box(per_row(&mut c, &mut |c, env, out| {
+            c.chanout(env, out).expect("runs");
+        }))
     });
 }
 

@@ -340,8 +340,7 @@ impl Problem<'_> {
             }
             Engine::Interp(m) => {
                 let mut eval = |a: &[f64], out: &mut DVector<f64>| -> Result<(), Fatal> {
-                    m.reals_mut().clone_from(&a.to_vec());
-                    m.thaw();
+                    m.set_reals(a);
                     for (k, g) in self.geometry.iter().enumerate() {
                         let v = m.bsdf(g)?;
                         out[k] = (v[0] + v[1] + v[2]) / 3.0;

@@ -177,14 +177,12 @@ impl CalModel {
         (&self.name, &self.text, &self.func)
     }
 
-    /// Lets `:` constants frozen at run time be computed again (see [`Calc::thaw`]).
-    pub fn thaw(&mut self) {
+    /// Sets the material's real arguments (A1...); `:` constants computed at run time from
+    /// the old ones are computed again (see [`Calc::thaw`]).
+    pub fn set_reals(&mut self, reals: &[f64]) {
+        self.env.reals.clear();
+        self.env.reals.extend_from_slice(reals);
         self.calc.thaw();
-    }
-
-    /// The material's real arguments (A1...).
-    pub fn reals_mut(&mut self) -> &mut Vec<f64> {
-        &mut self.env.reals
     }
 
     /// Sets the ray state of a hit seen by a viewer on the far side (transfunc flips the

@@ -317,22 +317,22 @@ impl Staged {
     /// Runs the compiled function over every sample: `brtd`'s value, its error flag and its
     /// derivatives.
     fn run(&mut self, reals: &[f64]) -> Result<(), Fatal> {
-        // `:` constants that read the reals are frozen per evaluation, not per fit.
-        self.calc.thaw();
-        for f in &mut self.forks {
-            f.thaw();
-        }
+        self.set_reals(reals);
+        let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
+        let calcs = std::iter::once(&mut self.calc)
+            .chain(self.forks.iter_mut())
+            .collect();
+        run_parallel(&self.code, calcs, &inputs, &mut self.outs)
+    }
+
+    /// The real arguments' columns: `reals` on every row.
+    fn set_reals(&mut self, reals: &[f64]) {
         let n = self.cos_light.len();
         for k in 0..self.nreals {
             let c = &mut self.cols[31 + k];
             c.clear();
             c.resize(n, reals.get(k).copied().unwrap_or(0.0));
         }
-        let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
-        let calcs = std::iter::once(&mut self.calc)
-            .chain(self.forks.iter_mut())
-            .collect();
-        run_parallel(&self.code, calcs, &inputs, &mut self.outs)
     }
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
@@ -370,18 +370,10 @@ impl Staged {
             calcs.extend(forks);
             self.values = Some((code, calcs));
         }
-        let n = self.cos_light.len();
-        for k in 0..self.nreals {
-            let c = &mut self.cols[31 + k];
-            c.clear();
-            c.resize(n, reals.get(k).copied().unwrap_or(0.0));
-        }
+        self.set_reals(reals);
         let Some((code, calcs)) = &mut self.values else {
             return Ok(Vec::new());
         };
-        for c in calcs.iter_mut() {
-            c.thaw();
-        }
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let mut outs = vec![Vec::new(); 2];
         run_parallel(code, calcs.iter_mut().collect(), &inputs, &mut outs)?;
@@ -398,7 +390,6 @@ impl Staged {
             .map(Vec::as_slice)
             .collect();
         let mut outs = vec![Vec::new(); 2];
-        self.exact_calc.thaw();
         let mut forks: Vec<Calc> = if inputs.first().map_or(0, |c| c.len()) >= PARALLEL_ROWS {
             (1..threads()).map(|_| self.exact_calc.fork()).collect()
         } else {
@@ -417,13 +408,18 @@ impl Staged {
 }
 
 /// Runs a batch over `inputs` into `outs`, the rows split into one chunk per calculator in
-/// `calcs` (copies of one, see [`Calc::fork`]), each chunk on a thread of its own.
+/// `calcs` (copies of one, see [`Calc::fork`]), each chunk on a thread of its own. Each run is
+/// an evaluation of its own: `:` constants computed at run time (from the reals, which change
+/// between runs) are thawed first.
 fn run_parallel(
     code: &Compiled,
     mut calcs: Vec<&mut Calc>,
     inputs: &[&[f64]],
     outs: &mut [Vec<f64>],
 ) -> Result<(), Fatal> {
+    for c in calcs.iter_mut() {
+        c.thaw();
+    }
     let n = inputs.first().map_or(0, |c| c.len());
     if calcs.len() < 2 || n < PARALLEL_ROWS || inputs.iter().any(|c| c.len() != n) {
         let Some(calc) = calcs.pop() else {

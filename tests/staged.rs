@@ -28,6 +28,48 @@ fn model(file: &str) -> String {
     std::fs::read_to_string(path).unwrap()
 }
 
+/// Noise-free transmission samples of the `.cal` model `text` (at 0° and 30°, a 10° grid).
+fn samples(name: &str, text: &str, truth: &[f64]) -> Vec<radcal::fit::Point> {
+    use radcal::synth::{Plan, Source, synth};
+    let plan = Plan {
+        source: Source::Cal {
+            name: name.into(),
+            text: text.into(),
+            func: "brtd".into(),
+        },
+        params: truth.to_vec(),
+        thetas: vec![0.0, 30.0],
+        grid: 10.0,
+        noise: 0.0,
+        seed: 1,
+        omega: 1e-5,
+        reflection: false,
+    };
+    radcal::fit::points(&synth(&plan).unwrap()).unwrap()
+}
+
+/// Fits A7 alone (below `upper`) of the `.cal` model `text`, from `start`.
+fn fit_a7(
+    name: &str,
+    text: &str,
+    pts: &[radcal::fit::Point],
+    (start, upper, starts): (&[f64], f64, usize),
+) -> radcal::fit::Outcome {
+    use radcal::fit::{Model, Objective, Setup, fit};
+    let setup = Setup {
+        start: start.to_vec(),
+        free: vec![false, false, false, false, false, false, true],
+        lower: vec![0.0; 7],
+        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, upper],
+        omega: 1e-5,
+        max_iterations: 50,
+        objective: Objective::Seed,
+        starts,
+    };
+    let m = CalModel::new(name, text, "brtd", setup.start.clone()).unwrap();
+    fit(&mut Model::Cal(Box::new(m)), pts, &setup, &mut |_, _| {}).unwrap()
+}
+
 fn check(file: &str, reals: &[f64], free: &[usize]) {
     let text = model(file);
     let geo = geometry();
@@ -128,25 +170,9 @@ fn staging_that_would_change_an_error_flag_is_caught() {
 
 #[test]
 fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
-    use radcal::fit::{Model, Objective, Setup, fit, points};
-    use radcal::synth::{Plan, Source, synth};
     let text = "brtd(x,y,z) = A7 + exp(1e7*(Dz*Dz - 0.9999));\n";
     let truth = vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
-    let plan = Plan {
-        source: Source::Cal {
-            name: "steep.cal".into(),
-            text: text.into(),
-            func: "brtd".into(),
-        },
-        params: truth.clone(),
-        thetas: vec![0.0, 30.0],
-        grid: 10.0,
-        noise: 0.0,
-        seed: 1,
-        omega: 1e-5,
-        reflection: false,
-    };
-    let mut pts = points(&synth(&plan).unwrap()).unwrap();
+    let mut pts = samples("steep.cal", text, &truth);
     // The sample along the normal, where exp() overflows and rtrace drops the lobe.
     let mut truth_model = CalModel::new("steep.cal", text, "brtd", truth.clone()).unwrap();
     let g = Geometry {
@@ -163,18 +189,12 @@ fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
         phi_out: 0.0,
         btdf: (v[0] + v[1] + v[2]) / 3.0,
     });
-    let setup = Setup {
-        start: vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.2],
-        free: vec![false, false, false, false, false, false, true],
-        lower: vec![0.0; 7],
-        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e6],
-        omega: 1e-5,
-        max_iterations: 50,
-        objective: Objective::Seed,
-        starts: 1,
-    };
-    let m = CalModel::new("steep.cal", text, "brtd", setup.start.clone()).unwrap();
-    let out = fit(&mut Model::Cal(Box::new(m)), &pts, &setup, &mut |_, _| {}).unwrap();
+    let out = fit_a7(
+        "steep.cal",
+        text,
+        &pts,
+        (&[1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.2], 1e6, 1),
+    );
     assert!(
         out.derivatives.contains("runs whole"),
         "{}",
@@ -240,38 +260,16 @@ fn reals_past_the_material_or_frozen_constants_are_handled() {
 
 #[test]
 fn a_model_the_jit_cannot_take_is_fitted_interpreted() {
-    use radcal::fit::{Model, Objective, Setup, fit, points};
-    use radcal::synth::{Plan, Source, synth};
     // arg() with a computed index: not compiled, fitted by the interpreter.
     let text = "n = arg(A1 * 7);\nbrtd(x,y,z) = if(x*NxP + y*NyP + z*NzP, 0, (n + 2)/(2*PI) * if(x*Dx + y*Dy + z*Dz, (x*Dx + y*Dy + z*Dz)^n, 0));\n";
     let truth = vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 20.0];
-    let plan = Plan {
-        source: Source::Cal {
-            name: "computed.cal".into(),
-            text: text.into(),
-            func: "brtd".into(),
-        },
-        params: truth.clone(),
-        thetas: vec![0.0, 30.0],
-        grid: 10.0,
-        noise: 0.0,
-        seed: 1,
-        omega: 1e-5,
-        reflection: false,
-    };
-    let pts = points(&synth(&plan).unwrap()).unwrap();
-    let setup = Setup {
-        start: vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 12.0],
-        free: vec![false, false, false, false, false, false, true],
-        lower: vec![0.0; 7],
-        upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e3],
-        omega: 1e-5,
-        max_iterations: 50,
-        objective: Objective::Seed,
-        starts: 2,
-    };
-    let m = CalModel::new("computed.cal", text, "brtd", setup.start.clone()).unwrap();
-    let out = fit(&mut Model::Cal(Box::new(m)), &pts, &setup, &mut |_, _| {}).unwrap();
+    let pts = samples("computed.cal", text, &truth);
+    let out = fit_a7(
+        "computed.cal",
+        text,
+        &pts,
+        (&[1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 12.0], 1e3, 2),
+    );
     assert!(
         out.derivatives.contains("central differences"),
         "{}",

@@ -97,6 +97,16 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
 }
 
 /// The variable definitions the outputs reach, through variables and function bodies.
+/// Whether a call goes to the core library (a name no user definition takes over).
+fn calls_core(calc: &Calc, func: Callee) -> bool {
+    let m = &calc.module;
+    let Callee::Var(v) = func else { return false };
+    m.top(v).is_none()
+        && m.slot(v)
+            .lib
+            .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)))
+}
+
 /// The variables the outputs reach that are read at one place only and not part of a cycle.
 fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
     let m = &calc.module;
@@ -164,15 +174,10 @@ fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
     let core_only = |d: DefId| {
         let mut stack = vec![m.def(d).body];
         while let Some(n) = stack.pop() {
-            if let Node::Call { func, .. } = m.node(n) {
-                let Callee::Var(v) = func else { return false };
-                let core = m.top(v).is_none()
-                    && m.slot(v)
-                        .lib
-                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)));
-                if !core {
-                    return false;
-                }
+            if let Node::Call { func, .. } = m.node(n)
+                && !calls_core(calc, func)
+            {
+                return false;
             }
             stack.extend(m.kids(n));
         }
@@ -386,16 +391,7 @@ fn inlinable(calc: &Calc, body: NodeId) -> bool {
                     return false;
                 }
             }
-            Node::Call { func, .. } => {
-                let Callee::Var(v) = func else { return false };
-                let core = m.top(v).is_none()
-                    && m.slot(v)
-                        .lib
-                        .is_some_and(|l| matches!(calc.library[l].imp, Imp::Core(_)));
-                if !core {
-                    return false;
-                }
-            }
+            Node::Call { func, .. } if !calls_core(calc, func) => return false,
             _ => {}
         }
         work.extend(m.kids(n));

@@ -434,7 +434,11 @@ impl Rcalc {
                     // them (no end of line).
                     if done < rows && !(self.outcnt != 0 && nout >= self.outcnt) {
                         let k = e.outputs.min(chans.len());
-                        self.put_part(out, &chans[..k], &outs[..k], done)?;
+                        let mut colpos = 0;
+                        let format = (self.otype, self.env.sepchar);
+                        for (&n, col) in chans[..k].iter().zip(&outs[..k]) {
+                            put_value(out, &mut colpos, format, n, col[done])?;
+                        }
                     }
                     return Err(self.fatal(e.error));
                 }
@@ -483,28 +487,6 @@ impl Rcalc {
             }));
         }
         Ok(got)
-    }
-
-    /// The outputs `chans` of one record of a batch, as `putout` writes them; the column
-    /// reached.
-    fn put_part(
-        &mut self,
-        out: &mut dyn Write,
-        chans: &[i32],
-        outs: &[Vec<f64>],
-        row: usize,
-    ) -> Result<i32, Stop> {
-        let mut colpos = 0i32;
-        let sep = self.env.sepchar;
-        for (&n, col) in chans.iter().zip(outs) {
-            let v = col[row];
-            if self.otype == b'a' {
-                put_text(out, &mut colpos, sep, n, v)?;
-            } else {
-                put_binary(out, &mut colpos, self.otype, n, v)?;
-            }
-        }
-        Ok(colpos)
     }
 
     /// rcalc.c `execute`: processes one input.
@@ -580,12 +562,7 @@ impl Rcalc {
                 if err.is_some() {
                     return;
                 }
-                let res = if otype == b'a' {
-                    put_text(out, &mut colpos, sep, n, v)
-                } else {
-                    put_binary(out, &mut colpos, otype, n, v)
-                };
-                if let Err(e) = res {
+                if let Err(e) = put_value(out, &mut colpos, (otype, sep), n, v) {
                     err = Some(e);
                 }
             };
@@ -609,6 +586,21 @@ impl Rcalc {
 }
 
 /// rcalc.c `chanset`.
+/// Output channel `n` of a record: as text (`otype` `a`, fields separated by `sep`) or binary.
+fn put_value(
+    out: &mut dyn Write,
+    colpos: &mut i32,
+    (otype, sep): (u8, u8),
+    n: i32,
+    v: f64,
+) -> std::io::Result<()> {
+    if otype == b'a' {
+        put_text(out, colpos, sep, n, v)
+    } else {
+        put_binary(out, colpos, otype, n, v)
+    }
+}
+
 fn put_text(out: &mut dyn Write, colpos: &mut i32, sep: u8, n: i32, v: f64) -> std::io::Result<()> {
     if *colpos == 0 {
         *colpos = 1;
@@ -632,11 +624,7 @@ fn format_rows(
     for row in rows {
         let mut colpos = 0i32;
         for (&n, col) in chans.iter().zip(outs) {
-            if otype == b'a' {
-                put_text(out, &mut colpos, sep, n, col[row])?;
-            } else {
-                put_binary(out, &mut colpos, otype, n, col[row])?;
-            }
+            put_value(out, &mut colpos, (otype, sep), n, col[row])?;
         }
         if colpos != 0 && otype == b'a' {
             out.push(b'\n');
