@@ -227,7 +227,8 @@ pub struct Calc {
     /// Bytes of stack one evaluation may use before it stops with a "recursion too deep" error.
     pub stack_budget: usize,
     pub(crate) stack_base: usize,
-    sink: Sink,
+    /// Where warnings go (none: nowhere, and they are not even worded).
+    sink: Option<Sink>,
 }
 
 impl std::fmt::Debug for Calc {
@@ -261,19 +262,26 @@ impl Calc {
             generation: fresh_generation(),
             stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
             stack_base: 0,
-            sink: Box::new(|_| {}),
+            sink: None,
         }
     }
 
     /// Where warnings go (each one a line without its newline, in Radiance's words).
     pub fn on_warning(&mut self, sink: impl FnMut(&str) + Send + 'static) {
-        self.sink = Box::new(sink);
+        self.sink = Some(Box::new(sink));
     }
 
     pub(crate) fn warn(&mut self, msg: &str) {
-        if !self.nowarn {
-            (self.sink)(msg);
+        if !self.nowarn
+            && let Some(sink) = &mut self.sink
+        {
+            sink(msg);
         }
+    }
+
+    /// Whether a warning would go anywhere (so that it is worth wording).
+    pub(crate) fn warns(&self) -> bool {
+        !self.nowarn && self.sink.is_some()
     }
 
     /// Adds or replaces a library function (calfunc.c `funset`).
@@ -387,7 +395,7 @@ impl Calc {
             generation: self.generation,
             stack_budget: self.stack_budget,
             stack_base: self.stack_base,
-            sink: Box::new(|_| {}),
+            sink: None,
         }
     }
 

@@ -207,7 +207,7 @@ impl Calc {
         if let Node::Num(x) = self.module.node(body) {
             return Ok(x);
         }
-        if self.features.rconst && kind == DefKind::Const {
+        if self.features.rconst && kind == DefKind::Const && self.warns() {
             let msg = format!(
                 "{}: assigned non-constant value",
                 self.module.defs[d.0 as usize].name
@@ -310,8 +310,10 @@ impl Calc {
             Errno::Domain => "domain error",
             Errno::Range => "range error",
         };
-        let msg = format!("{}(): {what}", self.act_name(name));
-        self.warn(&msg);
+        if self.warns() {
+            let msg = format!("{}(): {what}", self.act_name(name));
+            self.warn(&msg);
+        }
         Ok(0.0)
     }
 
@@ -450,6 +452,9 @@ impl Calc {
 
     /// A warning raised by compiled code, in the interpreter's words.
     pub(crate) fn jit_warn(&mut self, what: u32, id: u32, errno: Errno) {
+        if !self.warns() {
+            return;
+        }
         let msg = match what {
             0 => "Division by zero".to_owned(),
             1 => "Illegal power".to_owned(),

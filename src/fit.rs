@@ -8,7 +8,7 @@
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
 use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient};
-use crate::staged::Staged;
+use crate::staged::{BLOCK, Staged};
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
@@ -100,14 +100,15 @@ impl Objective {
 
     /// The weight of each point.
     pub fn weights(self, pts: &[Point]) -> Vec<f64> {
-        let cos_in = |p: &Point| p.theta_in.to_radians().cos();
+        let cos_in = cosines(pts.iter().map(|p| p.theta_in));
         match self {
-            Objective::Seed => pts.iter().map(cos_in).collect(),
+            Objective::Seed => cos_in,
             Objective::Ngan => {
                 let omega = solid_angles(pts);
-                pts.iter()
+                cos_in
+                    .iter()
                     .zip(omega)
-                    .map(|(p, w)| cos_in(p) * w.sqrt())
+                    .map(|(c, w)| c * w.sqrt())
                     .collect()
             }
             Objective::Relative => {
@@ -270,11 +271,110 @@ enum Engine<'m> {
     Compiled(Box<Staged>),
 }
 
-/// A point, its residuals and their Jacobian.
-type Evaluated = (Vec<f64>, DVector<f64>, DMatrix<f64>);
+/// The least-squares problem at a point, as the solver uses it: the cost Σ r_k² of the
+/// residuals r_k = w_k·(data_k − model_k), and the normal equations of its linearisation,
+/// JᵀJ and Jᵀr (J = ∂r/∂x in the free parameters; empty when not computed).
+#[derive(Debug, Clone)]
+pub struct Normal {
+    pub cost: f64,
+    pub jtj: DMatrix<f64>,
+    pub jtr: DVector<f64>,
+}
+
+impl Normal {
+    fn has_jacobian(&self) -> bool {
+        self.jtj.nrows() > 0
+    }
+
+    /// The sums over one block of samples: `data`, `weights`, the model's values `f` and its
+    /// derivatives in the free parameters `df` (one column each; none: no Jacobian).
+    fn block(data: &[f64], weights: &[f64], f: &[f64], df: &[&[f64]]) -> Normal {
+        let n = f.len();
+        let nf = df.len();
+        let r: Vec<f64> = (0..n).map(|k| weights[k] * (data[k] - f[k])).collect();
+        // The Jacobian's columns: ∂r/∂A = −w·∂f/∂A.
+        let j: Vec<Vec<f64>> = df
+            .iter()
+            .map(|d| (0..n).map(|k| -weights[k] * d[k]).collect())
+            .collect();
+        let mut jtj = DMatrix::zeros(nf, nf);
+        let mut jtr = DVector::zeros(nf);
+        for c1 in 0..nf {
+            jtr[c1] = dot(&j[c1], &r);
+            for c2 in 0..=c1 {
+                jtj[(c1, c2)] = dot(&j[c1], &j[c2]);
+            }
+        }
+        Normal {
+            cost: dot(&r, &r),
+            jtj,
+            jtr,
+        }
+    }
+
+    /// The sums of blocks, in their order (JᵀJ made symmetric).
+    fn sum(parts: impl IntoIterator<Item = Normal>, nf: usize) -> Normal {
+        let mut total = Normal {
+            cost: 0.0,
+            jtj: DMatrix::zeros(nf, nf),
+            jtr: DVector::zeros(nf),
+        };
+        for p in parts {
+            total.cost += p.cost;
+            if p.jtj.nrows() == nf {
+                total.jtj += p.jtj;
+                total.jtr += p.jtr;
+            }
+        }
+        for c1 in 0..nf {
+            for c2 in 0..c1 {
+                total.jtj[(c2, c1)] = total.jtj[(c1, c2)];
+            }
+        }
+        total
+    }
+
+    /// The sums over every sample, a [`BLOCK`] at a time (as the compiled engine takes them).
+    fn of(data: &[f64], weights: &[f64], f: &[f64], df: &DMatrix<f64>) -> Normal {
+        let n = f.len();
+        let nf = if df.nrows() == n { df.ncols() } else { 0 };
+        let cols: Vec<&[f64]> = (0..nf)
+            .map(|c| &df.as_slice()[c * n..(c + 1) * n])
+            .collect();
+        let parts = (0..n.div_ceil(BLOCK)).map(|b| {
+            let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+            let d: Vec<&[f64]> = cols.iter().map(|c| &c[r.clone()]).collect();
+            Normal::block(&data[r.clone()], &weights[r.clone()], &f[r.clone()], &d)
+        });
+        let mut total = Normal::sum(parts, nf);
+        if nf == 0 {
+            total.jtj = DMatrix::zeros(0, 0);
+            total.jtr = DVector::zeros(0);
+        }
+        total
+    }
+}
+
+/// Σ a_k·b_k, in four running sums (a fixed order, whatever the machine).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let rest: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            s[i] += x[i] * y[i];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + rest
+}
 
 /// The least-squares problem argmin sees, in the free parameters: the residuals
-/// w_k·(data_k − model_k) and their Jacobian.
+/// w_k·(data_k − model_k), through their cost and normal equations ([`Normal`]).
 pub struct Problem<'m> {
     engine: RefCell<Engine<'m>>,
     geometry: Vec<Geometry>,
@@ -285,8 +385,8 @@ pub struct Problem<'m> {
     free: Vec<usize>,
     lower: Vec<f64>,
     upper: Vec<f64>,
-    /// The last point evaluated, its residuals and Jacobian (the solver asks for both).
-    last: RefCell<Option<Evaluated>>,
+    /// The last point evaluated and its sums (the solver asks for the cost, then the rest).
+    last: RefCell<Option<(Vec<f64>, Normal)>>,
     evaluations: Cell<usize>,
 }
 
@@ -360,61 +460,54 @@ impl Problem<'_> {
                 }
             }
             Engine::Compiled(s) => {
-                let ev = s.evaluate(a, &self.free)?;
-                f = DVector::from_vec(ev.values);
-                for (c, col) in ev.jacobian.iter().enumerate() {
-                    j.set_column(c, &DVector::from_column_slice(col));
-                }
+                // The Jacobian's storage is column-major: one column per free real.
+                let mut cols: Vec<&mut [f64]> = j.as_mut_slice().chunks_mut(n.max(1)).collect();
+                s.evaluate_into(a, &self.free, f.as_mut_slice(), &mut cols)?;
             }
         }
         Ok((f, j))
     }
 
-    /// Residuals and their Jacobian at free values `x` (cached for the last `x`).
-    fn evaluate(&self, x: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
-        if let Some((at, r, j)) = &*self.last.borrow()
+    /// The cost and normal equations at `x` (cached for the last `x`); `jacobian: false`
+    /// lets the interpreted engine skip its derivatives (the others compute them anyway).
+    fn normal(&self, x: &[f64], jacobian: bool) -> Result<Normal, Fatal> {
+        if let Some((at, ne)) = &*self.last.borrow()
             && at == x
-            && j.nrows() > 0
+            && (ne.has_jacobian() || !jacobian || self.free.is_empty())
         {
-            return Ok((r.clone(), j.clone()));
+            return Ok(ne.clone());
         }
-        let (r, j) = self.compute(x, true)?;
-        *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j.clone()));
-        Ok((r, j))
-    }
-
-    /// Residuals and Jacobian at `x`, uncached (an empty Jacobian if not asked for and not
-    /// free).
-    fn compute(&self, x: &[f64], jacobian: bool) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
-        let (f, mut j) = self.model(&self.reals(x), jacobian)?;
-        let r = (&self.data - f).component_mul(&self.weights);
-        if j.nrows() > 0 {
-            let minus_w = -&self.weights;
-            for mut col in j.column_iter_mut() {
-                col.component_mul_assign(&minus_w);
+        let a = self.reals(x);
+        let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
+        let compiled = match &mut *self.engine.borrow_mut() {
+            Engine::Compiled(s) => {
+                self.evaluations.set(self.evaluations.get() + 1);
+                let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
+                    let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
+                    Normal::block(&data[r.clone()], &weights[r], f, &d)
+                })?;
+                Some(Normal::sum(parts, self.free.len()))
             }
-        }
-        Ok((r, j))
-    }
-
-    /// The residuals at `x`; their Jacobian is kept for [`Problem::take_jacobian`].
-    fn residuals(&self, x: &[f64]) -> Result<DVector<f64>, Fatal> {
-        if let Some((at, r, _)) = &*self.last.borrow()
-            && at == x
-        {
-            return Ok(r.clone());
-        }
-        let (r, j) = self.compute(x, false)?;
-        *self.last.borrow_mut() = Some((x.to_vec(), r.clone(), j));
-        Ok(r)
+            _ => None,
+        };
+        let ne = match compiled {
+            Some(ne) => ne,
+            // The other engines give whole columns.
+            None => {
+                let (f, j) = self.model(&a, jacobian)?;
+                Normal::of(data, weights, f.as_slice(), &j)
+            }
+        };
+        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone()));
+        Ok(ne)
     }
 
     /// The cost at `x` from the model's values alone (for searches that need no derivatives).
     fn cost(&self, x: &[f64]) -> Result<f64, Fatal> {
-        if let Some((at, r, _)) = &*self.last.borrow()
+        if let Some((at, ne)) = &*self.last.borrow()
             && at == x
         {
-            return Ok(r.norm_squared());
+            return Ok(ne.cost);
         }
         let a = self.reals(x);
         let values = match &mut *self.engine.borrow_mut() {
@@ -430,17 +523,6 @@ impl Problem<'_> {
         };
         Ok((&self.data - f).component_mul(&self.weights).norm_squared())
     }
-
-    /// The Jacobian at `x`, taken from the last evaluation when it was at `x`.
-    fn take_jacobian(&self, x: &[f64]) -> Result<DMatrix<f64>, Fatal> {
-        if let Some((at, _, j)) = &mut *self.last.borrow_mut()
-            && at == x
-            && j.nrows() > 0
-        {
-            return Ok(std::mem::replace(j, DMatrix::zeros(0, 0)));
-        }
-        self.compute(x, true).map(|e| e.1)
-    }
 }
 
 /// The problem as argmin's executors take it (they own what they run).
@@ -448,19 +530,19 @@ struct Ls<'p, 'm>(&'p Problem<'m>);
 
 impl argmin::core::Operator for Ls<'_, '_> {
     type Param = Vec<f64>;
-    type Output = DVector<f64>;
+    type Output = Normal;
 
-    fn apply(&self, x: &Vec<f64>) -> Result<DVector<f64>, argmin::core::Error> {
-        self.0.residuals(x).map_err(error)
+    fn apply(&self, x: &Vec<f64>) -> Result<Normal, argmin::core::Error> {
+        self.0.normal(x, false).map_err(error)
     }
 }
 
 impl argmin::core::Jacobian for Ls<'_, '_> {
     type Param = Vec<f64>;
-    type Jacobian = DMatrix<f64>;
+    type Jacobian = Normal;
 
-    fn jacobian(&self, x: &Vec<f64>) -> Result<DMatrix<f64>, argmin::core::Error> {
-        self.0.take_jacobian(x).map_err(error)
+    fn jacobian(&self, x: &Vec<f64>) -> Result<Normal, argmin::core::Error> {
+        self.0.normal(x, true).map_err(error)
     }
 }
 
@@ -473,17 +555,20 @@ impl argmin::core::CostFunction for Ls<'_, '_> {
     }
 }
 
-/// argmin's state for least squares: parameters, the Jacobian, the residuals.
-type LsState = IterState<Vec<f64>, (), DMatrix<f64>, (), DVector<f64>, f64>;
+/// argmin's state for least squares: parameters, and the cost and normal equations (in
+/// place of the residuals).
+type LsState = IterState<Vec<f64>, (), (), (), Normal, f64>;
 
 /// Bounded Levenberg–Marquardt as an argmin solver: a damped Gauss–Newton step on JᵀJ
-/// (Marquardt's diagonal scaling), trial points clamped into the bounds, the damping lowered
-/// after a step that reduces the cost and raised until one does.
+/// (Marquardt's diagonal scaling), trial points clamped into the bounds, the damping
+/// lowered after a step that reduces the cost (by Nielsen's rule) and raised until one does.
 #[derive(Debug, Clone)]
 pub struct LevenbergMarquardt {
     lower: Vec<f64>,
     upper: Vec<f64>,
     lambda: f64,
+    /// How much the damping grows at the next rejected step (Nielsen's ν).
+    nu: f64,
     /// Relative decrease of the cost below which a step counts as no progress.
     tolerance: f64,
     converged: bool,
@@ -495,6 +580,7 @@ impl LevenbergMarquardt {
             lower,
             upper,
             lambda: 1e-3,
+            nu: 2.0,
             tolerance: 1e-12,
             converged: false,
         }
@@ -503,8 +589,8 @@ impl LevenbergMarquardt {
 
 impl<O> Solver<O, LsState> for LevenbergMarquardt
 where
-    O: argmin::core::Operator<Param = Vec<f64>, Output = DVector<f64>>
-        + argmin::core::Jacobian<Param = Vec<f64>, Jacobian = DMatrix<f64>>,
+    O: argmin::core::Operator<Param = Vec<f64>, Output = Normal>
+        + argmin::core::Jacobian<Param = Vec<f64>, Jacobian = Normal>,
 {
     fn name(&self) -> &str {
         "Levenberg-Marquardt (bounded)"
@@ -519,9 +605,9 @@ where
             .take_param()
             .ok_or_else(|| error("Levenberg-Marquardt needs a starting point"))?;
         let x = clamp(&x, &self.lower, &self.upper);
-        let r = problem.apply(&x)?;
-        let cost = r.norm_squared();
-        Ok((state.param(x).residuals(r).cost(cost), None))
+        let ne = problem.apply(&x)?;
+        let cost = ne.cost;
+        Ok((state.param(x).residuals(ne).cost(cost), None))
     }
 
     fn next_iter(
@@ -530,34 +616,48 @@ where
         mut state: LsState,
     ) -> Result<(LsState, Option<KV>), argmin::core::Error> {
         let x = state.take_param().ok_or_else(|| error("no parameters"))?;
-        let r = state
+        let mut ne = state
             .take_residuals()
             .ok_or_else(|| error("no residuals"))?;
-        let cost = state.get_cost();
-        let j = problem.jacobian(&x)?;
-        let jtj = j.transpose() * &j;
-        let g = j.transpose() * &r;
+        if !ne.has_jacobian() {
+            ne = problem.jacobian(&x)?;
+        }
+        let cost = ne.cost;
+        let (jtj, g) = (&ne.jtj, &ne.jtr);
         for _ in 0..16 {
             let mut m = jtj.clone();
             for d in 0..x.len() {
                 m[(d, d)] += self.lambda * jtj[(d, d)].max(1e-12);
             }
-            let Some(step) = m.lu().solve(&g) else { break };
+            let Some(step) = m.lu().solve(g) else { break };
             // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr.
             let trial: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
             let trial = clamp(&trial, &self.lower, &self.upper);
-            let rt = problem.apply(&trial)?;
-            let ct = rt.norm_squared();
+            // The cost the linear model predicts for the step taken (clamped into the bounds).
+            let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
+            let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
+            let nt = problem.apply(&trial)?;
+            let ct = nt.cost;
             if ct < cost {
                 let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
-                self.lambda = (self.lambda / 3.0).max(1e-12);
+                // Nielsen's rule: the better the linear model predicted the decrease, the
+                // less damping.
+                let rho = if predicted > 0.0 {
+                    (cost - ct) / predicted
+                } else {
+                    0.0
+                };
+                let shrink = (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                self.lambda = (self.lambda * shrink).max(1e-12);
+                self.nu = 2.0;
                 self.converged = gain <= self.tolerance;
-                return Ok((state.param(trial).residuals(rt).cost(ct).jacobian(j), None));
+                return Ok((state.param(trial).residuals(nt).cost(ct), None));
             }
-            self.lambda *= 4.0;
+            self.lambda *= self.nu;
+            self.nu *= 2.0;
         }
         self.converged = true;
-        Ok((state.param(x).residuals(r).cost(cost).jacobian(j), None))
+        Ok((state.param(x).residuals(ne).cost(cost), None))
     }
 
     fn terminate(&mut self, _state: &LsState) -> TerminationStatus {
@@ -651,7 +751,7 @@ pub fn fit(
         ));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
-    let geometry: Vec<Geometry> = pts.iter().map(|p| geometry(p, setup.omega)).collect();
+    let geometry = geometries(pts, setup.omega);
     let mut source = None;
     let (engine, mut derivatives) = match model {
         Model::Trans(v) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
@@ -692,7 +792,7 @@ pub fn fit(
     let mut starts = Vec::new();
     let bounds = (&lower[..], &upper[..]);
     if free.is_empty() {
-        cost = problem.evaluate(&x0)?.0.norm_squared();
+        cost = problem.normal(&x0, false)?.cost;
     } else {
         let (lo, hi) = search_box(&x0, &lower, &upper);
         let points = starting_points(&problem, &x0, (&lo, &hi), setup.starts.max(1))?;
@@ -706,10 +806,13 @@ pub fn fit(
             progress(k + 1, n);
         }
     }
+    // The model and its derivatives at the result, in one evaluation.
+    let mut a = problem.reals(&best);
+    let (mut f, mut j) = problem.model(&a, true)?;
     // Staging computes parts of the model where the program would not (the other side of an
     // `if`); where that changes the result (an error flag), fit again without it.
     let staged_ok = match &mut *problem.engine.borrow_mut() {
-        Engine::Compiled(s) => s.check(&problem.reals(&best))?,
+        Engine::Compiled(s) => s.check_values(&a, f.as_slice(), &problem.geometry)?,
         _ => true,
     };
     if !staged_ok && let Some((name, text, func)) = &source {
@@ -731,21 +834,28 @@ pub fn fit(
                        computing the geometry once per sample changed the model's error flags \
                        here, so it runs whole at every evaluation)"
             .to_owned();
+        a = problem.reals(&best);
+        (f, j) = problem.model(&a, true)?;
     }
-    let a = problem.reals(&best);
-    let (_, j) = problem.evaluate(&best)?;
-    let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &j);
+    let ne = Normal::of(
+        problem.data.as_slice(),
+        problem.weights.as_slice(),
+        f.as_slice(),
+        &j,
+    );
+    let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
     // The seed's error measure, whatever was minimised.
-    let (f, _) = problem.model(&a, false)?;
     let r = DVector::from_iterator(
         pts.len(),
         pts.iter()
             .enumerate()
-            .map(|(k, p)| (p.btdf - f[k]) * p.theta_in.to_radians().cos()),
+            .zip(cosines(pts.iter().map(|p| p.theta_in)))
+            .map(|((k, p), c)| (p.btdf - f[k]) * c),
     );
     #[allow(clippy::cast_precision_loss)]
     let rms = (r.norm_squared() / pts.len() as f64).sqrt();
     let omega = solid_angles(pts);
+    let cos_out = cosines(pts.iter().map(|p| p.theta_out));
     let mut per_incidence: Vec<Incidence> = Vec::new();
     for (k, p) in pts.iter().enumerate() {
         let i = match per_incidence
@@ -770,7 +880,7 @@ pub fn fit(
         let e = &mut per_incidence[i];
         e.points += 1;
         e.rms += r[k] * r[k];
-        let w = p.theta_out.to_radians().cos().abs() * omega[k];
+        let w = cos_out[k].abs() * omega[k];
         if is_reflection(p) {
             e.rho_data += p.btdf * w;
             e.rho_model += f[k] * w;
@@ -829,8 +939,56 @@ fn descend(
     ))
 }
 
+/// cos of each angle (degrees), computed once for a run of equal angles (samples come
+/// grouped by incidence and ring).
+fn cosines(angles: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut last = (u64::MAX, 0.0);
+    angles
+        .map(|a| {
+            if a.to_bits() != last.0 {
+                last = (a.to_bits(), a.to_radians().cos());
+            }
+            last.1
+        })
+        .collect()
+}
+
+/// The samples' geometries, as [`geometry`] makes them, reusing the sines and cosines of
+/// the angles a sample shares with the one before (the same incidence, the same ring).
+fn geometries(pts: &[Point], omega: f64) -> Vec<Geometry> {
+    let mut last: [(u64, (f64, f64)); 2] = [(u64::MAX, (0.0, 0.0)); 2];
+    let mut trig = |i: usize, deg: f64| {
+        if last[i].0 != deg.to_bits() {
+            let r = deg.to_radians();
+            last[i] = (deg.to_bits(), (r.sin(), r.cos()));
+        }
+        last[i].1
+    };
+    let mut light = (u64::MAX, u64::MAX, [0.0; 3]);
+    pts.iter()
+        .map(|p| {
+            if (p.theta_in.to_bits(), p.phi_in.to_bits()) != (light.0, light.1) {
+                light = (
+                    p.theta_in.to_bits(),
+                    p.phi_in.to_bits(),
+                    direction(p.theta_in, p.phi_in),
+                );
+            }
+            // As `direction`: (sin θ cos φ, sin θ sin φ, cos θ).
+            let (st, ct) = trig(0, p.theta_out);
+            let (sp, cp) = trig(1, p.phi_out);
+            Geometry {
+                normal: [0.0, 0.0, 1.0],
+                light: light.2,
+                view: [-(st * cp), -(st * sp), -ct],
+                omega,
+            }
+        })
+        .collect()
+}
+
 /// A sample's geometry: the light at (θi, φi), the viewer along (θo, φo).
-fn geometry(p: &Point, omega: f64) -> Geometry {
+pub fn geometry(p: &Point, omega: f64) -> Geometry {
     Geometry {
         normal: [0.0, 0.0, 1.0],
         light: direction(p.theta_in, p.phi_in),
@@ -848,7 +1006,7 @@ fn statistics(
     setup: &Setup,
     free: &[usize],
     cost: f64,
-    j: &DMatrix<f64>,
+    jtj: &DMatrix<f64>,
 ) -> Stats {
     let mut params: Vec<Param> = a
         .iter()
@@ -864,14 +1022,17 @@ fn statistics(
     if free.is_empty() {
         return (params, correlations, unidentified);
     }
-    let jtj = j.transpose() * j;
     let dof = pts.len().saturating_sub(free.len()).max(1);
     #[allow(clippy::cast_precision_loss)]
     let s2 = cost / dof as f64;
     let svd = jtj.clone().svd(false, false);
     let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
     let singular = smin.is_nan() || smin <= smax * 1e-10;
-    let inverse = if singular { None } else { jtj.try_inverse() };
+    let inverse = if singular {
+        None
+    } else {
+        jtj.clone().try_inverse()
+    };
     match inverse {
         Some(inv) => {
             for (c, &i) in free.iter().enumerate() {
@@ -903,6 +1064,63 @@ fn statistics(
 mod tests {
     use super::*;
     use crate::synth::{Plan, Source, synth};
+
+    #[test]
+    fn normal_equations_are_those_of_the_residuals() {
+        // More samples than a block, and a last block that is not full.
+        let n = 2 * BLOCK + 37;
+        #[allow(clippy::cast_precision_loss)]
+        let x = |k: usize| k as f64 / n as f64;
+        let data: Vec<f64> = (0..n).map(|k| (3.0 * x(k)).sin()).collect();
+        let weights: Vec<f64> = (0..n).map(|k| 0.5 + x(k)).collect();
+        let f: Vec<f64> = (0..n).map(|k| x(k) * x(k)).collect();
+        let df = DMatrix::from_fn(n, 2, |k, c| if c == 0 { x(k) } else { (x(k)).exp() });
+        let ne = Normal::of(&data, &weights, &f, &df);
+        let w = DVector::from_vec(weights.clone());
+        let r = (DVector::from_vec(data) - DVector::from_vec(f)).component_mul(&w);
+        let mut j = df.clone();
+        for mut col in j.column_iter_mut() {
+            col.component_mul_assign(&(-&w));
+        }
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        assert!(close(ne.cost, r.norm_squared()));
+        let (jtj, jtr) = (j.transpose() * &j, j.transpose() * &r);
+        for c1 in 0..2 {
+            assert!(close(ne.jtr[c1], jtr[c1]));
+            for c2 in 0..2 {
+                assert!(close(ne.jtj[(c1, c2)], jtj[(c1, c2)]), "JᵀJ[{c1},{c2}]");
+            }
+        }
+        // Without derivatives: the cost alone.
+        let ne = Normal::of(&weights, &weights, &weights, &DMatrix::zeros(0, 0));
+        assert!(ne.cost == 0.0 && ne.jtj.is_empty() && !ne.has_jacobian());
+    }
+
+    #[test]
+    fn geometries_are_each_samples_geometry() {
+        let mut pts = Vec::new();
+        for (ti, pi) in [(0.0, 0.0), (30.0, 90.0), (30.0, 90.0), (60.0, 45.0)] {
+            for to in [0.0, 10.0, 10.0, 95.0, 170.0] {
+                for po in [0.0, 7.5, 7.5, 180.0, 359.0] {
+                    pts.push(Point {
+                        theta_in: ti,
+                        phi_in: pi,
+                        theta_out: to,
+                        phi_out: po,
+                        btdf: 1.0,
+                    });
+                }
+            }
+        }
+        let bits = |g: &Geometry| {
+            let mut v: Vec<u64> = g.light.iter().chain(&g.view).map(|x| x.to_bits()).collect();
+            v.push(g.omega.to_bits());
+            v
+        };
+        for (p, g) in pts.iter().zip(geometries(&pts, 1e-5)) {
+            assert_eq!(bits(&g), bits(&geometry(p, 1e-5)), "{p:?}");
+        }
+    }
 
     #[test]
     fn recovers_trans_parameters_from_clean_synthetic_data() {

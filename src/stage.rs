@@ -211,6 +211,12 @@ pub struct Stager<'a> {
     pub columns: Vec<NodeId>,
     /// The first channel of the hoisted columns in the staged program.
     base: i32,
+    /// Whether a variable's value depends on a sample channel (`None` while being decided).
+    sample_dep: HashMap<VarId, Option<bool>>,
+    /// The uniforms, by key: their index.
+    uniform_keys: HashMap<String, usize>,
+    /// The subtrees computed once per evaluation (see [`Stager::lift_uniforms`]), in order.
+    pub uniforms: Vec<NodeId>,
 }
 
 impl<'a> Stager<'a> {
@@ -222,6 +228,9 @@ impl<'a> Stager<'a> {
             hoisted: HashMap::new(),
             columns: Vec::new(),
             base,
+            sample_dep: HashMap::new(),
+            uniform_keys: HashMap::new(),
+            uniforms: Vec::new(),
         }
     }
 
@@ -324,6 +333,123 @@ impl<'a> Stager<'a> {
         add(self.calc, rebuilt)
     }
 
+    /// Whether the tree at `id` reads a sample's channel (any but the parameters'), through
+    /// variables too.
+    fn per_sample(&mut self, id: NodeId) -> bool {
+        match self.calc.module.node(id) {
+            Node::Chan(k) => !self.params.contains(&k),
+            Node::Num(_) => false,
+            Node::Var(v) => {
+                match self.sample_dep.get(&v) {
+                    Some(Some(d)) => return *d,
+                    Some(None) => return true,
+                    None => {}
+                }
+                self.sample_dep.insert(v, None);
+                let d = match self.calc.module.top(v) {
+                    Some(def) => {
+                        let def = self.calc.module.def(def).clone();
+                        def.is_func() || self.per_sample(def.body)
+                    }
+                    None => true,
+                };
+                self.sample_dep.insert(v, Some(d));
+                d
+            }
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } => {
+                if self.calc.module.top(v).is_some() {
+                    // A user function: what its expansion reads (a variable's body may call
+                    // one, `arg(7)` say).
+                    return inline(self.calc, id, &[], 0).map_or(true, |x| self.per_sample(x));
+                }
+                let items = self.calc.module.items(args).to_vec();
+                items.into_iter().any(|k| self.per_sample(k))
+            }
+            Node::Call { .. } | Node::Arg(_) => true,
+            _ => {
+                let kids = self.calc.module.kids(id);
+                kids.into_iter().any(|k| self.per_sample(k))
+            }
+        }
+    }
+
+    /// The channel of a uniform for the subtree `id`, made on first use.
+    fn uniform(&mut self, id: NodeId, ubase: i32) -> NodeId {
+        let mut k = String::new();
+        key(self.calc, id, &mut k);
+        let u = match self.uniform_keys.get(&k) {
+            Some(&u) => u,
+            None => {
+                self.uniforms.push(id);
+                self.uniform_keys.insert(k, self.uniforms.len() - 1);
+                self.uniforms.len() - 1
+            }
+        };
+        let chan = ubase + i32::try_from(u).unwrap_or(i32::MAX - ubase);
+        add(self.calc, Node::Chan(chan))
+    }
+
+    /// The tree at `id` (after [`Stager::hoist`]) with each largest subtree that reads no
+    /// sample channel, only the parameters (other than numbers and channels), replaced by a
+    /// channel from `ubase` on: a uniform, computed once per evaluation
+    /// ([`Stager::uniforms`] lists them). Of a sum or product that reads samples, the leading
+    /// terms that do not are grouped: the sum or product is taken in order, so the value is
+    /// the same.
+    pub fn lift_uniforms(&mut self, id: NodeId, ubase: i32) -> NodeId {
+        let node = self.calc.module.node(id);
+        if matches!(node, Node::Num(_) | Node::Chan(_)) {
+            return id;
+        }
+        if !self.per_sample(id) {
+            return self.uniform(id, ubase);
+        }
+        let lift = |s: &mut Self, a: NodeId| s.lift_uniforms(a, ubase);
+        let rebuilt = match node {
+            Node::Var(v) => {
+                link(self.calc, v);
+                node
+            }
+            Node::Call { func, args } => {
+                let items = self.calc.module.items(args).to_vec();
+                let k: Vec<NodeId> = items.into_iter().map(|a| lift(self, a)).collect();
+                if let Callee::Var(v) = func {
+                    link(self.calc, v);
+                }
+                Node::Call {
+                    func,
+                    args: self.calc.module.list(&k),
+                }
+            }
+            Node::Neg(a) => Node::Neg(lift(self, a)),
+            Node::Sum(l) | Node::Prod(l) => {
+                let sum = matches!(node, Node::Sum(_));
+                let make = |l| if sum { Node::Sum(l) } else { Node::Prod(l) };
+                let items = self.calc.module.items(l).to_vec();
+                let lead = items.iter().take_while(|&&a| !self.per_sample(a)).count();
+                let mut k = Vec::new();
+                let mut rest = &items[..];
+                if lead >= 2 {
+                    let group = self.calc.module.list(&items[..lead]);
+                    let group = add(self.calc, make(group));
+                    k.push(self.uniform(group, ubase));
+                    rest = &items[lead..];
+                }
+                for &a in rest {
+                    k.push(lift(self, a));
+                }
+                make(self.calc.module.list(&k))
+            }
+            Node::Sub(a, b) => Node::Sub(lift(self, a), lift(self, b)),
+            Node::Div(a, b) => Node::Div(lift(self, a), lift(self, b)),
+            Node::Pow(a, b) => Node::Pow(lift(self, a), lift(self, b)),
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
+        };
+        add(self.calc, rebuilt)
+    }
+
     /// Gives each costly subtree that occurs more than once in `outputs` an `=` variable of
     /// its own (computed once per evaluation), and returns the outputs that use them.
     pub fn share(&mut self, outputs: &[NodeId]) -> Vec<NodeId> {
@@ -369,7 +495,11 @@ impl<'a> Stager<'a> {
                 let v = match vars.get(&k) {
                     Some(&v) => v,
                     None => {
-                        let name = format!("stage'{}", vars.len());
+                        // A name no definition has yet (the program may be staged twice).
+                        let name = (vars.len()..)
+                            .map(|i| format!("stage'{i}"))
+                            .find(|n| self.calc.module.lookup_exact(n).is_none())
+                            .unwrap_or_default();
                         let def = Def {
                             name: name.clone(),
                             kind: DefKind::Var,

@@ -17,7 +17,7 @@
 use crate::calc::{Calc, Fatal, Host};
 use crate::diff::Differ;
 use crate::env::Channels;
-use crate::jit::Compiled;
+use crate::jit::{BatchOptions, Compiled};
 use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channels};
 
 /// First channel of the light direction.
@@ -26,19 +26,34 @@ const LIGHT: i32 = 28;
 const REALS: i32 = 32;
 /// Samples from which an evaluation is split over the machine's threads.
 const PARALLEL_ROWS: usize = 8192;
+/// Samples per block of [`Staged::fold_blocks`]: small enough for a block's columns to stay
+/// in the cache.
+pub const BLOCK: usize = 1024;
+
+/// What [`Staged::fold_blocks`] does with a block: its range of samples, the values, one
+/// column of derivatives per real.
+pub type BlockFn<'a, T> = dyn Fn(std::ops::Range<usize>, &[f64], &[&mut [f64]]) -> T + Sync + 'a;
+
+/// The model's program as it is, compiled for [`Staged::check`].
+enum Exact {
+    Compiling(std::thread::JoinHandle<(Calc, Result<Compiled, String>)>),
+    Ready(Box<(Calc, Compiled)>),
+    Failed(String),
+}
 
 /// A compiled model over a fixed set of samples.
 pub struct Staged {
     calc: Calc,
     code: Compiled,
     /// The model's program as it is (no staging), for [`Staged::check`].
-    exact_calc: Calc,
-    exact: Compiled,
+    /// Compiled on a thread of its own while the fit runs; taken at the first check.
+    exact: Exact,
     /// Input columns: 31 of geometry, one per real argument, then the staged ones.
     cols: Vec<Vec<f64>>,
     /// Output columns: the function, its derivatives, the error flag.
     outs: Vec<Vec<f64>>,
-    /// The real arguments (0-based) whose derivatives are compiled, in output order.
+    /// The real arguments (0-based) whose derivatives are compiled, in output order (those
+    /// asked for that are not zero everywhere).
     derivs: Vec<usize>,
     /// Per sample: the cosine between the light and the normal the viewer sees.
     cos_light: Vec<f64>,
@@ -49,6 +64,10 @@ pub struct Staged {
     forks: Vec<Calc>,
     /// The function's value alone (no derivatives), made on first use, with its calculators.
     values: Option<(Compiled, Vec<Calc>)>,
+    /// What the reals alone determine, as outputs: the last columns, once per evaluation.
+    uniform_calc: Option<Calc>,
+    /// The channels of `code` that are uniforms.
+    uniforms: Vec<std::ops::Range<i32>>,
 }
 
 impl std::fmt::Debug for Staged {
@@ -149,9 +168,32 @@ fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
     Ok(())
 }
 
-fn zero(calc: &mut Calc) -> crate::ir::NodeId {
-    calc.module
-        .add(crate::ir::Node::Num(0.0), crate::span::Span::UNDEFINED)
+/// Makes the geometry columns (`$1..$31`) that `code` reads and `cols` lacks.
+fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) {
+    let want: Vec<usize> = (0..31)
+        .filter(|&k| code.reads(k) && cols[k].len() != geometry.len())
+        .collect();
+    write_geometry(cols, geometry, &want);
+}
+
+/// Writes the geometry columns `want` (0-based, of `$1..$31`) of the samples `geometry`
+/// into `cols`.
+fn write_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], want: &[usize]) {
+    let light = usize::try_from(LIGHT - 1).unwrap_or(27);
+    for &k in want {
+        cols[k].clear();
+        cols[k].resize(geometry.len(), 0.0);
+    }
+    for (i, g) in geometry.iter().enumerate() {
+        let chans = ray_channels(g);
+        for &k in want {
+            cols[k][i] = match k.checked_sub(light) {
+                None => chans[k],
+                Some(3) => g.omega,
+                Some(i) => g.light[i],
+            };
+        }
+    }
 }
 
 impl Staged {
@@ -173,23 +215,36 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let mut cols = vec![Vec::with_capacity(geometry.len()); 31 + nreals];
-        let mut cos_light = Vec::with_capacity(geometry.len());
-        for g in geometry {
-            let chans = ray_channels(g);
-            for (c, v) in cols.iter_mut().zip(chans) {
-                c.push(v);
-            }
-            for (k, v) in g.light.iter().chain([&g.omega]).enumerate() {
-                cols[usize::try_from(LIGHT - 1).unwrap_or(27) + k].push(*v);
-            }
-            let n = facing(g);
-            cos_light.push(n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]);
-        }
+        let cos_light = geometry
+            .iter()
+            .map(|g| {
+                let n = facing(g);
+                n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
+            })
+            .collect();
+        let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
+        // The reals are uniforms: one value, which every sample reads.
+        let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
+            let opts = BatchOptions {
+                errno_column,
+                uniforms: std::iter::once(REALS..last_real).chain(more).collect(),
+            };
+            Compiled::batch_with(calc, opts).map_err(|e| e.to_string())
+        };
         let exact_calc = program(name, text, func, nreals)?;
         reals_in_range(&exact_calc, nreals)?;
-        let exact = Compiled::batch_with_errno(&exact_calc).map_err(|e| e.to_string())?;
-        let mut calc = program(name, text, func, nreals)?;
+        let mut calc = exact_calc.fork();
+        let exact_opts = BatchOptions {
+            errno_column: true,
+            uniforms: std::iter::once(REALS..last_real).collect(),
+        };
+        let exact = Exact::Compiling(std::thread::spawn(move || {
+            let code = Compiled::batch_with(&exact_calc, exact_opts).map_err(|e| e.to_string());
+            (exact_calc, code)
+        }));
+        // Geometry columns are made for the channels some program reads, the others left empty.
+        let mut cols = vec![Vec::new(); 31];
+        cols.extend((0..nreals).map(|_| vec![0.0]));
         let chan = |j: usize| REALS + i32::try_from(j).unwrap_or(0);
         let params: Vec<i32> = (0..nreals).map(chan).collect();
         let body = calc.module.outputs[0].body;
@@ -198,6 +253,10 @@ impl Staged {
         } else {
             Err("staging off".to_owned())
         };
+        let mut uniform_calc = None;
+        // The reals whose derivative is not zero everywhere: only those are compiled.
+        let mut compiled = Vec::new();
+        let mut uniforms: Vec<_> = std::iter::once(REALS..last_real).collect();
         let (code, staged) = match inlined {
             Ok(primal) => {
                 let mut outputs = vec![primal];
@@ -206,60 +265,78 @@ impl Staged {
                         .expanding()
                         .derivative(primal)
                         .map_err(|e| format!("{func}(): {e}"))?;
-                    outputs.push(d.unwrap_or_else(|| zero(&mut calc)));
+                    if let Some(d) = d {
+                        outputs.push(d);
+                        compiled.push(j);
+                    }
                 }
-                let base = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
-                let mut stager = crate::stage::Stager::new(&mut calc, params, base);
+                let mut stager = crate::stage::Stager::new(&mut calc, params, last_real);
                 let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
-                let shared = stager.share(&hoisted);
+                let ubase = last_real + i32::try_from(stager.columns.len()).unwrap_or(0);
+                let lifted: Vec<_> = hoisted
+                    .iter()
+                    .map(|&o| stager.lift_uniforms(o, ubase))
+                    .collect();
+                let shared = stager.share(&lifted);
                 let columns = std::mem::take(&mut stager.columns);
-                // The first program: the hoisted subtrees, once per sample.
+                let lifted_uniforms = std::mem::take(&mut stager.uniforms);
+                // The first program: the hoisted subtrees, once per sample (what they repeat,
+                // once per sample too).
+                let columns = crate::stage::Stager::new(&mut calc, Vec::new(), 0).share(&columns);
                 calc.clear_outputs();
                 for (k, &c) in columns.iter().enumerate() {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, c);
                 }
                 if !columns.is_empty() {
-                    let first = Compiled::batch(&calc).map_err(|e| e.to_string())?;
+                    let first = jit(&calc, false, None)?;
                     let mut out = vec![Vec::new(); columns.len()];
-                    let inputs: Vec<&[f64]> = cols[..31].iter().map(Vec::as_slice).collect();
-                    let mut fixed = vec![1.0; geometry.len()];
-                    let mut with_reals = inputs.clone();
-                    // Reals read as 1 here: nothing hoisted reads them.
-                    for _ in 0..nreals {
-                        with_reals.push(&fixed);
-                    }
                     let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
                         (1..threads()).map(|_| calc.fork()).collect()
                     } else {
                         Vec::new()
                     };
+                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
                     let calcs = std::iter::once(&mut calc).chain(forks.iter_mut()).collect();
-                    run_parallel(&first, calcs, &with_reals, &mut out)
+                    let n = geometry.len();
+                    run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
                         .map_err(|e| e.to_string())?;
-                    fixed.clear();
                     cols.extend(out);
+                }
+                // The uniforms, once per evaluation (the interpreter: a handful of values).
+                let nu = i32::try_from(lifted_uniforms.len()).map_err(|e| e.to_string())?;
+                if !lifted_uniforms.is_empty() {
+                    let mut u = calc.fork();
+                    u.clear_outputs();
+                    for (k, &o) in lifted_uniforms.iter().enumerate() {
+                        u.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
+                    }
+                    uniform_calc = Some(u);
+                    cols.extend(lifted_uniforms.iter().map(|_| vec![0.0]));
                 }
                 calc.clear_outputs();
                 for (k, &o) in shared.iter().enumerate() {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                 }
-                let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
-                (code, columns.len())
+                uniforms.push(ubase..ubase + nu);
+                (jit(&calc, true, Some(ubase..ubase + nu))?, columns.len())
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
-                for (i, &j) in derivs.iter().enumerate() {
+                for &j in derivs {
                     let d = Differ::new(&mut calc, chan(j))
                         .derivative(body)
                         .map_err(|e| format!("{func}(): {e}"))?;
-                    let d = d.unwrap_or_else(|| zero(&mut calc));
-                    calc.set_output(2 + i32::try_from(i).map_err(|e| e.to_string())?, d);
+                    if let Some(d) = d {
+                        let chan = 2 + i32::try_from(compiled.len()).map_err(|e| e.to_string())?;
+                        calc.set_output(chan, d);
+                        compiled.push(j);
+                    }
                 }
-                let code = Compiled::batch_with_errno(&calc).map_err(|e| e.to_string())?;
-                (code, 0)
+                (jit(&calc, true, None)?, 0)
             }
         };
-        let outs = vec![Vec::new(); 2 + derivs.len()];
+        fill_geometry(&mut cols, geometry, &code);
+        let outs = vec![vec![0.0; geometry.len()]; 2 + compiled.len()];
         let forks = if geometry.len() >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
         } else {
@@ -268,16 +345,17 @@ impl Staged {
         Ok(Staged {
             calc,
             code,
-            exact_calc,
             exact,
             cols,
             outs,
-            derivs: derivs.to_vec(),
+            derivs: compiled,
             cos_light,
             nreals,
             staged,
             forks,
             values: None,
+            uniform_calc,
+            uniforms,
         })
     }
 
@@ -317,22 +395,35 @@ impl Staged {
     /// Runs the compiled function over every sample: `brtd`'s value, its error flag and its
     /// derivatives.
     fn run(&mut self, reals: &[f64]) -> Result<(), Fatal> {
-        self.set_reals(reals);
+        self.set_reals(reals)?;
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let calcs = std::iter::once(&mut self.calc)
             .chain(self.forks.iter_mut())
             .collect();
-        run_parallel(&self.code, calcs, &inputs, &mut self.outs)
+        let n = self.cos_light.len();
+        run_parallel(&self.code, calcs, &inputs, &mut self.outs, n, None)
     }
 
-    /// The real arguments' columns: `reals` on every row.
-    fn set_reals(&mut self, reals: &[f64]) {
-        let n = self.cos_light.len();
+    /// The real arguments' columns (uniforms): `reals`; and the uniforms computed from them.
+    fn set_reals(&mut self, reals: &[f64]) -> Result<(), Fatal> {
         for k in 0..self.nreals {
-            let c = &mut self.cols[31 + k];
-            c.clear();
-            c.resize(n, reals.get(k).copied().unwrap_or(0.0));
+            self.cols[31 + k][0] = reals.get(k).copied().unwrap_or(0.0);
         }
+        if let Some(u) = &mut self.uniform_calc {
+            let mut chans = vec![0.0; 31];
+            chans.extend((0..self.nreals).map(|k| reals.get(k).copied().unwrap_or(0.0)));
+            let mut env = Channels(chans);
+            u.thaw();
+            u.advance();
+            let first = self.cols.len() - u.module.outputs.len();
+            let cols = &mut self.cols[first..];
+            u.chanout(&mut env, &mut |chan, v| {
+                if let Some(c) = usize::try_from(chan - 1).ok().and_then(|i| cols.get_mut(i)) {
+                    c[0] = v;
+                }
+            })?;
+        }
+        Ok(())
     }
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
@@ -340,14 +431,125 @@ impl Staged {
     /// transfunc arithmetic, as [`crate::model::CalModel::bsdf`]), and its derivatives in the
     /// reals (`wanted`, 0-based): exact, through the compiled derivatives of the function.
     pub fn evaluate(&mut self, reals: &[f64], wanted: &[usize]) -> Result<Evaluation, Fatal> {
+        let n = self.cos_light.len();
+        let mut out = Evaluation {
+            values: vec![0.0; n],
+            jacobian: vec![vec![0.0; n]; wanted.len()],
+        };
+        let mut jacobian: Vec<&mut [f64]> = out.jacobian.iter_mut().map(|c| &mut c[..]).collect();
+        self.evaluate_into(reals, wanted, &mut out.values, &mut jacobian)?;
+        Ok(out)
+    }
+
+    /// [`Staged::evaluate`] into the caller's columns: `values` (one per sample) and
+    /// `jacobian` (one column per real in `wanted`, each one per sample).
+    pub fn evaluate_into(
+        &mut self,
+        reals: &[f64],
+        wanted: &[usize],
+        values: &mut [f64],
+        jacobian: &mut [&mut [f64]],
+    ) -> Result<(), Fatal> {
         self.run(reals)?;
-        Ok(assemble(
+        assemble(
             reals,
             &self.cos_light,
-            &self.outs,
+            &self.outs.iter().map(Vec::as_slice).collect::<Vec<_>>(),
             &self.derivs,
             wanted,
-        ))
+            values,
+            jacobian,
+        );
+        Ok(())
+    }
+
+    /// The grey BSDF and its derivatives in the reals `wanted` (as [`Staged::evaluate`]),
+    /// a block of [`BLOCK`] samples at a time, each block handed to `f` (its range of
+    /// samples, the values, one column of derivatives per real) while it is still in the
+    /// cache: what `f` returns, in block order. The blocks are shared among the threads, and
+    /// their order is kept, so that sums over the results do not depend on how many ran.
+    pub fn fold_blocks<T: Send>(
+        &mut self,
+        reals: &[f64],
+        wanted: &[usize],
+        f: &BlockFn<'_, T>,
+    ) -> Result<Vec<T>, Fatal> {
+        self.set_reals(reals)?;
+        let n = self.cos_light.len();
+        let nblocks = n.div_ceil(BLOCK);
+        let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
+        let mut calcs: Vec<&mut Calc> = std::iter::once(&mut self.calc)
+            .chain(self.forks.iter_mut())
+            .collect();
+        for c in calcs.iter_mut() {
+            c.thaw();
+        }
+        if n < PARALLEL_ROWS {
+            calcs.truncate(1);
+        }
+        let per = nblocks.div_ceil(calcs.len().max(1)).max(1);
+        let (code, cos_light, derivs) = (&self.code, &self.cos_light, &self.derivs[..]);
+        let nout = 2 + derivs.len();
+        let work = |calc: &mut Calc, blocks: std::ops::Range<usize>| -> Result<Vec<T>, Fatal> {
+            let mut outs = vec![vec![0.0; BLOCK]; nout];
+            let mut values = vec![0.0; BLOCK];
+            let mut jac = vec![vec![0.0; BLOCK]; wanted.len()];
+            let mut res = Vec::with_capacity(blocks.len());
+            for b in blocks {
+                let range = b * BLOCK..((b + 1) * BLOCK).min(n);
+                let m = range.len();
+                // Uniforms and the columns the code does not read go whole.
+                let ins: Vec<&[f64]> = inputs
+                    .iter()
+                    .map(|c| if c.len() == n { &c[range.clone()] } else { c })
+                    .collect();
+                let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
+                code.run_batch_into(calc, &ins, &mut o)?;
+                let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
+                let mut j: Vec<&mut [f64]> = jac.iter_mut().map(|c| &mut c[..m]).collect();
+                assemble(
+                    reals,
+                    &cos_light[range.clone()],
+                    &o,
+                    derivs,
+                    wanted,
+                    &mut values[..m],
+                    &mut j,
+                );
+                res.push(f(range, &values[..m], &j));
+            }
+            Ok(res)
+        };
+        if calcs.len() < 2 {
+            let Some(calc) = calcs.pop() else {
+                return Ok(Vec::new());
+            };
+            return work(calc, 0..nblocks);
+        }
+        let parts: Vec<Result<Vec<T>, Fatal>> = std::thread::scope(|s| {
+            let handles: Vec<_> = calcs
+                .into_iter()
+                .enumerate()
+                .map(|(w, calc)| {
+                    let blocks = (w * per).min(nblocks)..((w + 1) * per).min(nblocks);
+                    let work = &work;
+                    s.spawn(move || work(calc, blocks))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(Fatal::runtime("radcal: an evaluation thread failed"))
+                    })
+                })
+                .collect()
+        });
+        let mut out = Vec::with_capacity(nblocks);
+        for p in parts {
+            out.extend(p?);
+        }
+        Ok(out)
     }
 
     /// The grey BSDF at each sample, without derivatives (the function's value alone, compiled
@@ -359,8 +561,12 @@ impl Staged {
             let primal = calc.module.outputs[0].body;
             calc.clear_outputs();
             calc.set_output(1, primal);
+            let opts = BatchOptions {
+                errno_column: true,
+                uniforms: self.uniforms.clone(),
+            };
             let code =
-                Compiled::batch_with_errno(&calc).map_err(|e| Fatal::runtime(e.to_string()))?;
+                Compiled::batch_with(&calc, opts).map_err(|e| Fatal::runtime(e.to_string()))?;
             let forks: Vec<Calc> = if self.cos_light.len() >= PARALLEL_ROWS {
                 (1..threads()).map(|_| calc.fork()).collect()
             } else {
@@ -370,36 +576,84 @@ impl Staged {
             calcs.extend(forks);
             self.values = Some((code, calcs));
         }
-        self.set_reals(reals);
+        self.set_reals(reals)?;
         let Some((code, calcs)) = &mut self.values else {
             return Ok(Vec::new());
         };
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let mut outs = vec![Vec::new(); 2];
-        run_parallel(code, calcs.iter_mut().collect(), &inputs, &mut outs)?;
-        Ok(assemble(reals, &self.cos_light, &outs, &[], &[]).values)
+        let n = self.cos_light.len();
+        run_parallel(
+            code,
+            calcs.iter_mut().collect(),
+            &inputs,
+            &mut outs,
+            n,
+            None,
+        )?;
+        let mut values = vec![0.0; self.cos_light.len()];
+        let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
+        assemble(
+            reals,
+            &self.cos_light,
+            &outs,
+            &[],
+            &[],
+            &mut values,
+            &mut [],
+        );
+        Ok(values)
     }
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is
     /// gives (bit for bit, error flags included): staging computes parts of the function where
     /// the program would not (see [`crate::stage`]).
-    pub fn check(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
+    /// `geometry`: the samples the model was staged over.
+    pub fn check(&mut self, reals: &[f64], geometry: &[Geometry]) -> Result<bool, Fatal> {
         let staged = self.evaluate(reals, &[])?.values;
+        self.check_values(reals, &staged, geometry)
+    }
+
+    /// [`Staged::check`] with the staged values at `reals` already computed (`staged`).
+    pub fn check_values(
+        &mut self,
+        reals: &[f64],
+        staged: &[f64],
+        geometry: &[Geometry],
+    ) -> Result<bool, Fatal> {
+        if let Exact::Compiling(_) = self.exact {
+            let Exact::Compiling(h) =
+                std::mem::replace(&mut self.exact, Exact::Failed(String::new()))
+            else {
+                unreachable!("matched just above")
+            };
+            self.exact = match h.join() {
+                Ok((calc, Ok(code))) => Exact::Ready(Box::new((calc, code))),
+                Ok((_, Err(e))) => Exact::Failed(e),
+                Err(_) => Exact::Failed("the compiling thread failed".into()),
+            };
+        }
+        let (calc, code) = match &mut self.exact {
+            Exact::Ready(b) => (&mut b.0, &b.1),
+            Exact::Failed(e) => return Err(Fatal::runtime(format!("radcal: {e}"))),
+            Exact::Compiling(_) => return Err(Fatal::runtime("radcal: still compiling")),
+        };
         let inputs: Vec<&[f64]> = self.cols[..31 + self.nreals]
             .iter()
             .map(Vec::as_slice)
             .collect();
         let mut outs = vec![Vec::new(); 2];
-        let mut forks: Vec<Calc> = if inputs.first().map_or(0, |c| c.len()) >= PARALLEL_ROWS {
-            (1..threads()).map(|_| self.exact_calc.fork()).collect()
+        let mut forks: Vec<Calc> = if self.cos_light.len() >= PARALLEL_ROWS {
+            (1..threads()).map(|_| calc.fork()).collect()
         } else {
             Vec::new()
         };
-        let calcs = std::iter::once(&mut self.exact_calc)
-            .chain(forks.iter_mut())
-            .collect();
-        run_parallel(&self.exact, calcs, &inputs, &mut outs)?;
-        let exact = assemble(reals, &self.cos_light, &outs, &[], &[]).values;
+        let calcs = std::iter::once(calc).chain(forks.iter_mut()).collect();
+        let n = geometry.len();
+        run_parallel(code, calcs, &inputs, &mut outs, n, Some(geometry))?;
+        let mut exact = vec![0.0; self.cos_light.len()];
+        let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
+        assemble(reals, &self.cos_light, &outs, &[], &[], &mut exact, &mut []);
         Ok(staged
             .iter()
             .zip(&exact)
@@ -416,23 +670,55 @@ fn run_parallel(
     mut calcs: Vec<&mut Calc>,
     inputs: &[&[f64]],
     outs: &mut [Vec<f64>],
+    n: usize,
+    geometry: Option<&[Geometry]>,
 ) -> Result<(), Fatal> {
     for c in calcs.iter_mut() {
         c.thaw();
     }
-    let n = inputs.first().map_or(0, |c| c.len());
-    if calcs.len() < 2 || n < PARALLEL_ROWS || inputs.iter().any(|c| c.len() != n) {
+    for o in outs.iter_mut() {
+        o.resize(n, 0.0);
+    }
+    // The rows `range` into `o`; with `geometry`, its columns made a block at a time (they
+    // are not kept: the first columns of `inputs` are not read).
+    let run = |calc: &mut Calc, range: std::ops::Range<usize>, o: &mut [&mut [f64]]| {
+        let cut = |r: &std::ops::Range<usize>| -> Vec<&[f64]> {
+            inputs
+                .iter()
+                .map(|c| if c.len() == n { &c[r.clone()] } else { *c })
+                .collect()
+        };
+        let Some(geo) = geometry else {
+            return code.run_batch_into(calc, &cut(&range), o);
+        };
+        let want: Vec<usize> = (0..31).filter(|&k| code.reads(k)).collect();
+        let mut cols = vec![Vec::new(); 31];
+        let mut start = range.start;
+        while start < range.end {
+            let r = start..(start + BLOCK).min(range.end);
+            write_geometry(&mut cols, &geo[r.clone()], &want);
+            let mut ins = cut(&r);
+            for (k, c) in cols.iter().enumerate() {
+                if let Some(slot) = ins.get_mut(k) {
+                    *slot = c;
+                }
+            }
+            let (a, b) = (r.start - range.start, r.end - range.start);
+            let mut ob: Vec<&mut [f64]> = o.iter_mut().map(|c| &mut c[a..b]).collect();
+            code.run_batch_into(calc, &ins, &mut ob)?;
+            start = r.end;
+        }
+        Ok(())
+    };
+    if calcs.len() < 2 || n < PARALLEL_ROWS {
         let Some(calc) = calcs.pop() else {
             return Ok(());
         };
-        return code.run_batch(calc, inputs, outs);
+        let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
+        return run(calc, 0..n, &mut o);
     }
     let workers = calcs.len();
     let chunk = n.div_ceil(workers).max(1);
-    for o in outs.iter_mut() {
-        o.clear();
-        o.resize(n, 0.0);
-    }
     let mut parts: Vec<Vec<&mut [f64]>> = (0..workers).map(|_| Vec::new()).collect();
     for o in outs.iter_mut() {
         for (w, piece) in o.chunks_mut(chunk).enumerate() {
@@ -447,8 +733,8 @@ fn run_parallel(
             .filter(|(_, (_, o))| !o.is_empty())
             .map(|(w, (calc, mut o))| {
                 let range = (w * chunk).min(n)..((w + 1) * chunk).min(n);
-                let ins: Vec<&[f64]> = inputs.iter().map(|c| &c[range.clone()]).collect();
-                s.spawn(move || code.run_batch_into(calc, &ins, &mut o))
+                let run = &run;
+                s.spawn(move || run(calc, range, &mut o))
             })
             .collect();
         handles
@@ -464,88 +750,116 @@ fn run_parallel(
 
 /// How many threads an evaluation uses.
 fn threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
+    // Asking the system reads its files each time: once is enough.
+    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(8)))
 }
 
 /// m_brdf.c's transfunc arithmetic over the compiled outputs `outs` (the function's value,
 /// the derivatives in the reals `derivs`, the error flag): the grey BSDF at each sample and
 /// its derivatives in the reals `wanted`.
+/// ∂BSDF/∂A of one real: a + b·v in transmission, a + b·v in reflection (v the lobe),
+/// and the derivative of the function, when compiled.
+type Coef<'a> = (f64, f64, f64, f64, Option<&'a [f64]>);
+
 fn assemble(
     reals: &[f64],
     cos_light: &[f64],
-    outs: &[Vec<f64>],
+    outs: &[&[f64]],
     derivs: &[usize],
     wanted: &[usize],
-) -> Evaluation {
-    {
-        let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
-        let grey = (real(0) + real(1) + real(2)) / 3.0;
-        let (rspec, trans, tspec) = (real(3), real(4), real(5));
-        let tau = trans * (1.0 - rspec);
-        let tau_s = tau * tspec;
-        let tau_d = tau - tau_s;
-        let n = cos_light.len();
-        let nd = derivs.len();
-        let (v, errno) = (&outs[0], &outs[nd + 1]);
-        let mut out = Evaluation {
-            values: vec![0.0; n],
-            jacobian: vec![vec![0.0; n]; wanted.len()],
-        };
-        let pi = std::f64::consts::PI;
-        for k in 0..n {
-            let c = cos_light[k];
-            if c.abs() <= FTINY {
-                continue;
-            }
-            if c > 0.0 {
-                // Reflection: C·(1−τ−ρs)/π + ρs·v, the lobe not coloured.
-                if tau >= 1.0 - FTINY {
-                    continue;
-                }
-                let rho_d = 1.0 - tau - rspec;
+    values: &mut [f64],
+    jacobian: &mut [&mut [f64]],
+) {
+    let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
+    let grey = (real(0) + real(1) + real(2)) / 3.0;
+    let (rspec, trans, tspec) = (real(3), real(4), real(5));
+    let tau = trans * (1.0 - rspec);
+    let tau_s = tau * tspec;
+    let tau_d = tau - tau_s;
+    let rho_d = 1.0 - tau - rspec;
+    let pi = std::f64::consts::PI;
+    let n = cos_light.len();
+    let (v, errno) = (&outs[0][..n], &outs[derivs.len() + 1][..n]);
+    // Per wanted real, ∂BSDF/∂A = a + b·v + c·∂v/∂A on either side (v and ∂v as 0 where the
+    // lobe is off): (a, b) in transmission, (a, b) in reflection, and ∂v's column.
+    let coef: Vec<Coef<'_>> = wanted
+        .iter()
+        .map(|&j| {
+            let (ta, tb) = match j {
+                0..=2 => (tau_d / pi / 3.0, tau_s / 3.0),
+                3 => (-grey * trans * (1.0 - tspec) / pi, -grey * trans * tspec),
+                4 => (
+                    grey * (1.0 - rspec) * (1.0 - tspec) / pi,
+                    grey * (1.0 - rspec) * tspec,
+                ),
+                5 => (-grey * tau / pi, grey * tau),
+                _ => (0.0, 0.0),
+            };
+            let (ra, rb) = match j {
+                0..=2 => (rho_d / pi / 3.0, 0.0),
+                3 => (grey * (trans - 1.0) / pi, 1.0),
+                4 => (-grey * (1.0 - rspec) / pi, 0.0),
+                _ => (0.0, 0.0),
+            };
+            let dv = derivs
+                .iter()
+                .position(|&x| x == j)
+                .map(|i| &outs[1 + i][..n]);
+            (ta, tb, ra, rb, dv)
+        })
+        .collect();
+    // Each sample's case: none of the two sides (NONE), or the side (REFLECTED or not) and
+    // whether the lobe is on (ACTIVE); and the lobe's value where it is.
+    const ACTIVE: u8 = 1;
+    const REFLECTED: u8 = 2;
+    const NONE: u8 = 4;
+    let mut case = vec![NONE; n];
+    let mut lobe = vec![0.0; n];
+    for k in 0..n {
+        let c = cos_light[k];
+        values[k] = if c.abs() <= FTINY {
+            0.0
+        } else if c > 0.0 {
+            // Reflection: C·(1−τ−ρs)/π + ρs·v, the lobe not coloured.
+            if tau >= 1.0 - FTINY {
+                0.0
+            } else {
                 let active = rspec > FTINY && errno[k] == 0.0 && v[k] > FTINY;
                 let spec = if active { rspec * v[k] } else { 0.0 };
-                let vk = if active { v[k] } else { 0.0 };
-                out.values[k] = ((real(0) * rho_d / pi + spec)
+                case[k] = REFLECTED | u8::from(active);
+                lobe[k] = if active { v[k] } else { 0.0 };
+                ((real(0) * rho_d / pi + spec)
                     + (real(1) * rho_d / pi + spec)
                     + (real(2) * rho_d / pi + spec))
-                    / 3.0;
-                for (w, &j) in wanted.iter().enumerate() {
-                    let mut g = match j {
-                        0..=2 => rho_d / pi / 3.0,
-                        3 => grey * (trans - 1.0) / pi + vk,
-                        4 => -grey * (1.0 - rspec) / pi,
-                        _ => 0.0,
-                    };
-                    if active && let Some(i) = derivs.iter().position(|&x| x == j) {
-                        g += rspec * outs[1 + i][k];
-                    }
-                    out.jacobian[w][k] = g;
-                }
-                continue;
+                    / 3.0
             }
-            if tau <= FTINY {
-                continue;
-            }
+        } else if tau <= FTINY {
+            0.0
+        } else {
             let active = tau_s > FTINY && errno[k] == 0.0 && v[k] > FTINY;
             let vk = if active { v[k] } else { 0.0 };
+            case[k] = u8::from(active);
+            lobe[k] = vk;
             let d = tau_d / pi + tau_s * vk;
             // As CalModel::bsdf: per channel, then their mean.
-            out.values[k] = (real(0) * d + real(1) * d + real(2) * d) / 3.0;
-            for (w, &j) in wanted.iter().enumerate() {
-                let mut g = match j {
-                    0..=2 => d / 3.0,
-                    3 => grey * (-trans * (1.0 - tspec) / pi - trans * tspec * vk),
-                    4 => grey * ((1.0 - rspec) * (1.0 - tspec) / pi + (1.0 - rspec) * tspec * vk),
-                    5 => grey * (-tau / pi + tau * vk),
-                    _ => 0.0,
-                };
-                if active && let Some(i) = derivs.iter().position(|&x| x == j) {
-                    g += grey * tau_s * outs[1 + i][k];
-                }
-                out.jacobian[w][k] = g;
-            }
+            (real(0) * d + real(1) * d + real(2) * d) / 3.0
+        };
+    }
+    for (col, &(ta, tb, ra, rb, dv)) in jacobian.iter_mut().zip(&coef) {
+        // By case: a, b and the lobe's multiplier (0 where it is off).
+        let mut table = [(0.0, 0.0, 0.0); 5];
+        table[0] = (ta, tb, 0.0);
+        table[usize::from(ACTIVE)] = (ta, tb, grey * tau_s);
+        table[usize::from(REFLECTED)] = (ra, rb, 0.0);
+        table[usize::from(REFLECTED | ACTIVE)] = (ra, rb, rspec);
+        for k in 0..n {
+            let (a, b, m) = table[usize::from(case[k])];
+            let d = match dv {
+                Some(d) if case[k] & ACTIVE != 0 => m * d[k],
+                _ => 0.0,
+            };
+            col[k] = a + b * lobe[k] + d;
         }
-        out
     }
 }

@@ -220,3 +220,61 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
         }
     }
 }
+
+#[test]
+fn uniforms_read_their_one_value_on_every_row() {
+    use radcal::jit::BatchOptions;
+    // $2 and $3 are uniforms; $4 is never read, so it may be left empty.
+    let program = "$1 = $1 * $2 + exp($3); $2 = if($1, $3, -$2);";
+    let mut whole = calc(ErrorMode::Source, program);
+    let mut uni = calc(ErrorMode::Source, program);
+    let full = Compiled::batch(&whole).unwrap();
+    let opts = BatchOptions {
+        errno_column: false,
+        uniforms: std::iter::once(2..4).collect(),
+    };
+    let code = Compiled::batch_with(&uni, opts).unwrap();
+    assert!(code.is_uniform(1) && code.is_uniform(2) && !code.is_uniform(0));
+    assert!(!code.reads(3));
+    let xs: Vec<f64> = rows().iter().map(|r| r[0]).collect();
+    let n = xs.len();
+    let (b, c) = (0.75, -2.5);
+    let mut want = vec![Vec::new(); 2];
+    full.run_batch(&mut whole, &[&xs, &vec![b; n], &vec![c; n]], &mut want)
+        .unwrap();
+    let mut got = vec![vec![0.0; n]; 2];
+    let mut slices: Vec<&mut [f64]> = got.iter_mut().map(|o| &mut o[..]).collect();
+    code.run_batch_into(&mut uni, &[&xs, &[b], &[c], &[]], &mut slices)
+        .unwrap();
+    for k in 0..n {
+        for o in 0..2 {
+            assert!(same(got[o][k], want[o][k]), "row {k}, ${}", o + 1);
+        }
+    }
+    // A column that is read must have a value per row; a uniform at least one.
+    let mut slices: Vec<&mut [f64]> = got.iter_mut().map(|o| &mut o[..]).collect();
+    assert!(
+        code.run_batch_into(&mut uni, &[&xs[1..], &[b], &[c]], &mut slices)
+            .is_err()
+    );
+    let mut slices: Vec<&mut [f64]> = got.iter_mut().map(|o| &mut o[..]).collect();
+    assert!(
+        code.run_batch_into(&mut uni, &[&xs, &[], &[c]], &mut slices)
+            .is_err()
+    );
+}
+
+#[test]
+fn a_batch_of_uniforms_alone_has_as_many_rows_as_its_outputs() {
+    use radcal::jit::BatchOptions;
+    let mut c = calc(ErrorMode::Source, "$1 = $2 * 3;");
+    let opts = BatchOptions {
+        errno_column: false,
+        uniforms: std::iter::once(1..3).collect(),
+    };
+    let code = Compiled::batch_with(&c, opts).unwrap();
+    let mut out = vec![0.0; 5];
+    code.run_batch_into(&mut c, &[&[], &[2.0]], &mut [&mut out[..]])
+        .unwrap();
+    assert_eq!(out, vec![6.0; 5]);
+}

@@ -152,12 +152,12 @@ fn staging_that_would_change_an_error_flag_is_caught() {
     let mut staged = Staged::new("steep.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
     assert!(staged.staged_columns() > 0);
     assert!(
-        !staged.check(&reals).unwrap(),
+        !staged.check(&reals, &geo).unwrap(),
         "the staged values should differ"
     );
     let mut whole = Staged::new("steep.cal", text, "brtd", 7, &geo, &[6], false).unwrap();
     assert_eq!(whole.staged_columns(), 0);
-    assert!(whole.check(&reals).unwrap());
+    assert!(whole.check(&reals, &geo).unwrap());
     // And the whole program renders as the interpreter does.
     let ev = whole.evaluate(&reals, &[6]).unwrap();
     let mut interp = CalModel::new("steep.cal", text, "brtd", reals.to_vec()).unwrap();
@@ -226,7 +226,7 @@ fn threaded_evaluations_give_the_same_bits() {
     let reals = [1.0, 1.0, 1.0, 0.03, 0.82, 0.656, 0.2];
     let mut s = Staged::new("newTrans_brtd.cal", &text, "brtd", 7, &geo, &[6], true).unwrap();
     let ev = s.evaluate(&reals, &[6]).unwrap();
-    assert!(s.check(&reals).unwrap());
+    assert!(s.check(&reals, &geo).unwrap());
     let mut interp = CalModel::new("newTrans_brtd.cal", &text, "brtd", reals.to_vec()).unwrap();
     for (k, g) in geo.iter().enumerate() {
         let v = interp.bsdf(g).unwrap();
@@ -255,7 +255,7 @@ fn reals_past_the_material_or_frozen_constants_are_handled() {
         va.values[k],
         vb.values[k]
     );
-    assert!(s.check(&b).unwrap());
+    assert!(s.check(&b, &geo).unwrap());
 }
 
 #[test]
@@ -295,5 +295,33 @@ fn values_alone_are_the_values_with_derivatives() {
         with.iter()
             .zip(&alone)
             .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+}
+
+#[test]
+fn what_the_reals_alone_determine_is_computed_once_per_evaluation() {
+    // newTrans_brtd.cal's alpha2 = A7*A7 (and its derivative) depend on no sample: they are
+    // uniforms of the staged program, not variables computed at every sample.
+    let text = model("newTrans_brtd.cal");
+    let geo = geometry();
+    let s = Staged::new(
+        "newTrans_brtd.cal",
+        &text,
+        "brtd",
+        7,
+        &geo,
+        &[4, 5, 6],
+        true,
+    )
+    .unwrap();
+    let shown = s.show();
+    assert!(!shown.contains("alpha2"), "{shown}");
+    // A5 and A6 do not enter brtd: only A7's derivative is compiled.
+    assert_eq!(s.derivs(), &[6]);
+    // And the values are still the interpreter's (see `check` above for the other models).
+    check(
+        "newTrans_brtd.cal",
+        &[1.0, 1.0, 1.0, 0.03, 0.8, 0.6, 0.2],
+        &[4, 5, 6],
     );
 }

@@ -263,6 +263,17 @@ fn target_isa() -> Result<cranelift_codegen::isa::OwnedTargetIsa, JitError> {
         .map_err(|e| err(&e))
 }
 
+/// How a batch is compiled (see [`Compiled::batch_with`]).
+#[derive(Debug, Clone, Default)]
+pub struct BatchOptions {
+    /// One more output column receives each row's error flag (see
+    /// [`Compiled::batch_with_errno`]).
+    pub errno_column: bool,
+    /// Channels in these ranges (up to 4,096) are uniforms: their input columns hold one value
+    /// (at least), which every row reads; the others hold a value per row.
+    pub uniforms: Vec<std::ops::Range<i32>>,
+}
+
 /// Native code of a native output or variable: `(rt, depth) -> value`.
 pub(crate) type NativeFn = unsafe extern "C" fn(*mut Rt, i64) -> f64;
 
@@ -272,13 +283,15 @@ pub(crate) type BatchFn = unsafe extern "C" fn(*mut Rt, i64) -> i64;
 /// The channels of a batch row, for what the interpreter computes inside a batch.
 struct ColumnsEnv {
     rt: *const Rt,
+    /// The uniform channels (read from the first row).
+    uniforms: Vec<std::ops::Range<i32>>,
 }
 
 impl Env for ColumnsEnv {
     fn channel(&mut self, n: i32) -> Result<f64, Fatal> {
         // SAFETY: the batch runner keeps the `Rt` alive and unmoved while this is in use.
         let rt = unsafe { &*self.rt };
-        column(rt, n)
+        column(rt, n, &self.uniforms)
     }
 
     fn as_any(&mut self) -> &mut dyn std::any::Any {
@@ -287,7 +300,7 @@ impl Env for ColumnsEnv {
 }
 
 /// `$n` of the current batch row: columns past the last read 0, as rcalc's binary input does.
-fn column(rt: &Rt, n: i32) -> Result<f64, Fatal> {
+fn column(rt: &Rt, n: i32, uniforms: &[std::ops::Range<i32>]) -> Result<f64, Fatal> {
     if n < 1 {
         return Err(Fatal::runtime("illegal channel number"));
     }
@@ -295,9 +308,15 @@ fn column(rt: &Rt, n: i32) -> Result<f64, Fatal> {
     if k >= rt.ncols {
         return Ok(0.0);
     }
+    let row = if uniforms.iter().any(|u| u.contains(&n)) {
+        0
+    } else {
+        rt.row
+    };
     #[allow(clippy::cast_possible_truncation)]
-    // SAFETY: `cols` holds `ncols` column pointers, each valid for the batch's rows.
-    Ok(unsafe { *(*rt.cols.add(k as usize)).add(rt.row as usize) })
+    // SAFETY: `cols` holds `ncols` column pointers, each valid for the batch's rows (a
+    // uniform's for its first).
+    Ok(unsafe { *(*rt.cols.add(k as usize)).add(row as usize) })
 }
 
 /// A fatal error in a batch, with the row it stopped at (the rows before it are complete;
@@ -320,6 +339,10 @@ pub struct Compiled {
     errno_column: bool,
     /// How many input columns the code reads (shorter inputs are padded with zeros).
     min_columns: usize,
+    /// Which of those channels the code reads (index: channel − 1).
+    reads: Vec<bool>,
+    /// Channels that are uniforms (one value for every row).
+    uniforms: Vec<std::ops::Range<i32>>,
     /// Whether it also reads channels past the columns it takes (through the host).
     far_channels: bool,
     generation: u64,
@@ -343,31 +366,47 @@ impl std::fmt::Debug for Compiled {
 impl Compiled {
     /// Compiles the output channels of `calc` and every variable they reach.
     pub fn outputs(calc: &Calc) -> Result<Compiled, JitError> {
-        Self::build(calc, false, false)
+        Self::build(calc, false, BatchOptions::default())
     }
 
     /// Compiles the output channels to run over columns of inputs, row by row, with the loop
     /// in native code (see [`Compiled::run_batch`]): `$N` reads column N of the row.
     pub fn batch(calc: &Calc) -> Result<Compiled, JitError> {
-        Self::build(calc, true, false)
+        Self::build(calc, true, BatchOptions::default())
     }
 
     /// A batch as [`Compiled::batch`], where each row starts with the error flag cleared and
     /// one more output column receives the flag as it stands after the first output (0, 1 for
     /// a domain error, 2 for a range error): what a material tests after calling its function.
     pub fn batch_with_errno(calc: &Calc) -> Result<Compiled, JitError> {
-        Self::build(calc, true, true)
+        Self::build(
+            calc,
+            true,
+            BatchOptions {
+                errno_column: true,
+                ..BatchOptions::default()
+            },
+        )
     }
 
-    fn build(calc: &Calc, columns: bool, errno_column: bool) -> Result<Compiled, JitError> {
+    /// A batch with the options `opts` (see [`BatchOptions`]).
+    pub fn batch_with(calc: &Calc, opts: BatchOptions) -> Result<Compiled, JitError> {
+        Self::build(calc, true, opts)
+    }
+
+    fn build(calc: &Calc, columns: bool, opts: BatchOptions) -> Result<Compiled, JitError> {
         let mut module = new_module()?;
-        let built = translate::build(&mut module, calc, columns, errno_column)?;
+        let uniforms = opts.uniforms;
+        let errno_column = opts.errno_column;
+        let built = translate::build(&mut module, calc, columns, errno_column, uniforms.clone())?;
         Ok(Compiled {
             _module: module,
             outputs: built.outputs,
             batch: built.batch,
             errno_column,
             min_columns: usize::try_from(built.max_chan).unwrap_or(0),
+            reads: built.reads,
+            uniforms,
             far_channels: built.far_channels,
             generation: calc.generation,
             fallbacks: built.fallbacks,
@@ -376,7 +415,8 @@ impl Compiled {
 
     /// Runs a batch: for each row, the tick advances (as rcalc's does per record) and every
     /// output channel is computed, in channel order, into `outputs` (one column per output).
-    /// Inputs shorter than the row count read as 0.
+    /// Inputs shorter than the row count read as 0; a uniform's one value is read by every
+    /// row (see [`BatchOptions`]).
     pub fn run_batch(
         &self,
         calc: &mut Calc,
@@ -390,12 +430,14 @@ impl Compiled {
                 outputs.len(),
             )));
         }
-        let rows = inputs.iter().map(|c| c.len()).max().unwrap_or(0);
-        // Short inputs are padded, so that every column has a value for every row.
+        let rows = self.rows(inputs).unwrap_or(0);
+        // Short inputs are padded, so that every column has a value for every row (uniforms
+        // and the columns the code does not read are taken as they are).
         let padded: Vec<std::borrow::Cow<'_, [f64]>> = inputs
             .iter()
-            .map(|c| {
-                if c.len() == rows {
+            .enumerate()
+            .map(|(k, c)| {
+                if c.len() == rows || self.is_uniform(k) || !self.reads(k) {
                     std::borrow::Cow::Borrowed(*c)
                 } else {
                     let mut v = c.to_vec();
@@ -447,24 +489,42 @@ impl Compiled {
             ));
         }
         let want = self.outputs.len() + usize::from(self.errno_column);
-        let rows = inputs
+        // The outputs say how many rows (the inputs may all be uniforms).
+        let rows = outputs
             .first()
-            .map(|c| c.len())
-            .or(outputs.first().map(|o| o.len()))
+            .map(|o| o.len())
+            .or(self.rows(inputs))
             .unwrap_or(0);
+        let bad = |(k, c): (usize, &&[f64])| {
+            if self.is_uniform(k) {
+                rows > 0 && c.is_empty() && self.reads(k)
+            } else {
+                c.len() != rows && self.reads(k)
+            }
+        };
         if outputs.len() != want
             || outputs.iter().any(|o| o.len() != rows)
-            || inputs.iter().any(|c| c.len() != rows)
+            || inputs.iter().enumerate().any(bad)
         {
             return Err(usage(&format!(
                 "radcal: {} output columns for {want} outputs, or columns of unequal lengths",
                 outputs.len(),
             )));
         }
-        // Columns past the last given read 0, as rcalc's binary input does.
+        // Columns past the last given read 0, as rcalc's binary input does; so do the short
+        // ones the code does not read (its interpreted parts never read them either).
+        let short = |k: usize, c: &[f64]| {
+            if self.is_uniform(k) {
+                c.is_empty()
+            } else {
+                c.len() < rows
+            }
+        };
         let zeros = vec![
             0.0;
-            if inputs.len() < self.min_columns {
+            if inputs.len() < self.min_columns
+                || inputs.iter().enumerate().any(|(k, c)| short(k, c))
+            {
                 rows
             } else {
                 0
@@ -472,13 +532,21 @@ impl Compiled {
         ];
         let cols: Vec<*const f64> = inputs
             .iter()
-            .map(|c| c.as_ptr())
+            .enumerate()
+            .map(|(k, c)| {
+                if short(k, c) {
+                    zeros.as_ptr()
+                } else {
+                    c.as_ptr()
+                }
+            })
             .chain(std::iter::repeat(zeros.as_ptr()))
             .take(inputs.len().max(self.min_columns))
             .collect();
         let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
         let mut env = ColumnsEnv {
             rt: std::ptr::null(),
+            uniforms: self.uniforms.clone(),
         };
         let mut rt = Rt {
             errno: errno_code(calc.errno),
@@ -517,6 +585,27 @@ impl Compiled {
             }
             None => Ok(()),
         }
+    }
+
+    /// How many rows a batch over `inputs` has: the length of its longest input that is not
+    /// a uniform (none when all are).
+    pub fn rows(&self, inputs: &[&[f64]]) -> Option<usize> {
+        inputs
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !self.is_uniform(*k))
+            .map(|(_, c)| c.len())
+            .max()
+    }
+
+    /// Whether input column `k` (0-based, channel k + 1) is a uniform.
+    pub fn is_uniform(&self, k: usize) -> bool {
+        i32::try_from(k + 1).is_ok_and(|n| self.uniforms.iter().any(|u| u.contains(&n)))
+    }
+
+    /// Whether the code reads input column `k` (0-based, channel k + 1).
+    pub fn reads(&self, k: usize) -> bool {
+        self.reads.get(k).copied().unwrap_or(false)
     }
 
     /// The output channels, in the order a batch fills its columns.

@@ -28,6 +28,8 @@ pub(crate) struct Built {
     pub max_chan: i32,
     /// Whether it reads channels past [`MAX_COLUMN`] too (through the host's channel read).
     pub far_channels: bool,
+    /// Which of the channels up to `max_chan` the code reads (index: channel − 1).
+    pub reads: Vec<bool>,
 }
 
 /// Imported functions, by name.
@@ -189,10 +191,12 @@ fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
         .collect()
 }
 
-fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32, bool) {
+/// The variables the outputs reach, the channels they read as columns, whether they read
+/// channels past [`MAX_COLUMN`].
+fn reachable_vars(calc: &Calc) -> (Vec<DefId>, Vec<bool>, bool) {
     let m = &calc.module;
     let mut defs = Vec::new();
-    let mut max_chan = 0;
+    let mut reads = Vec::new();
     let mut far = false;
     let mut seen_defs = std::collections::HashSet::new();
     let mut seen_nodes = std::collections::HashSet::new();
@@ -232,14 +236,19 @@ fn reachable_vars(calc: &Calc) -> (Vec<DefId>, i32, bool) {
         }
         if let Node::Chan(k) = m.node(n) {
             if k <= MAX_COLUMN {
-                max_chan = max_chan.max(k);
+                if let Ok(i) = usize::try_from(k - 1) {
+                    if reads.len() <= i {
+                        reads.resize(i + 1, false);
+                    }
+                    reads[i] = true;
+                }
             } else {
                 far = true;
             }
         }
         work.extend(m.kids(n));
     }
-    (defs, max_chan, far)
+    (defs, reads, far)
 }
 
 pub(crate) fn build(
@@ -247,12 +256,13 @@ pub(crate) fn build(
     calc: &Calc,
     columns: bool,
     errno_column: bool,
+    uniforms: Vec<std::ops::Range<i32>>,
 ) -> Result<Built, JitError> {
     let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
     let native = sig(module, &[p, types::I64], Some(types::F64));
-    let (defs, max_chan, far_channels) = reachable_vars(calc);
+    let (defs, reads, far_channels) = reachable_vars(calc);
     let mut vars = HashMap::new();
     for &d in &defs {
         let id = module
@@ -266,6 +276,7 @@ pub(crate) fn build(
         calc,
         imports: &imports,
         columns,
+        uniforms,
     };
     let mut outs = Vec::new();
     for (k, o) in calc.module.outputs.iter().enumerate() {
@@ -361,8 +372,9 @@ pub(crate) fn build(
         outputs,
         batch,
         fallbacks,
-        max_chan,
+        max_chan: i32::try_from(reads.len()).unwrap_or(MAX_COLUMN),
         far_channels,
+        reads,
     })
 }
 
@@ -580,6 +592,8 @@ struct Unit<'a> {
     imports: &'a Imports,
     /// Channels are columns of a batch.
     columns: bool,
+    /// Channels that are uniforms: one value that every row reads.
+    uniforms: Vec<std::ops::Range<i32>>,
 }
 
 fn define(
@@ -591,6 +605,7 @@ fn define(
     body: NodeId,
 ) -> Result<(), Unsupported> {
     let (calc, imports, columns) = (unit.calc, unit.imports, unit.columns);
+    let uniforms = unit.uniforms.clone();
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
@@ -617,6 +632,7 @@ fn define(
         pure_defs: HashMap::new(),
         ieee: calc.mode == ErrorMode::Ieee,
         columns,
+        uniforms,
         colbase: None,
     };
     // The entry checks, before anything else, whether a "depth level" warning could fall due
@@ -704,6 +720,8 @@ struct T<'a, 'f> {
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
+    /// Channels that are uniforms, read from the first row.
+    uniforms: Vec<std::ops::Range<i32>>,
     /// In a batch: the column table and the byte offset of the row, loaded once.
     colbase: Option<(Value, Value)>,
 }
@@ -1011,7 +1029,11 @@ impl T<'_, '_> {
             .b
             .ins()
             .load(p, MemFlagsData::trusted(), cols, (n - 1) * 8);
-        let at = self.b.ins().iadd(col, byte);
+        let at = if self.uniforms.iter().any(|u| u.contains(&n)) {
+            col
+        } else {
+            self.b.ins().iadd(col, byte)
+        };
         self.b
             .ins()
             .load(types::F64, MemFlagsData::trusted(), at, 0)
