@@ -180,19 +180,28 @@ fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) 
 /// into `cols`.
 fn write_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], want: &[usize]) {
     let light = usize::try_from(LIGHT - 1).unwrap_or(27);
-    for &k in want {
-        cols[k].clear();
-        cols[k].resize(geometry.len(), 0.0);
-    }
+    let n = geometry.len();
+    let mut taken: Vec<(usize, Vec<f64>)> = want
+        .iter()
+        .filter(|&&k| k < 31)
+        .map(|&k| {
+            let mut c = std::mem::take(&mut cols[k]);
+            c.resize(n, 0.0);
+            (k, c)
+        })
+        .collect();
     for (i, g) in geometry.iter().enumerate() {
-        let chans = ray_channels(g);
-        for &k in want {
-            cols[k][i] = match k.checked_sub(light) {
-                None => chans[k],
-                Some(3) => g.omega,
-                Some(i) => g.light[i],
-            };
+        // The sample's channels: rtrace's ray (`ray_channels`), then brtd's arguments.
+        let mut row = [0.0; 31];
+        row[..light].copy_from_slice(&ray_channels(g));
+        row[light..light + 3].copy_from_slice(&g.light);
+        row[light + 3] = g.omega;
+        for (k, c) in &mut taken {
+            c[i] = row[*k];
         }
+    }
+    for (k, c) in taken {
+        cols[k] = c;
     }
 }
 
@@ -781,6 +790,7 @@ fn assemble(
     let pi = std::f64::consts::PI;
     let n = cos_light.len();
     let (v, errno) = (&outs[0][..n], &outs[derivs.len() + 1][..n]);
+    let values = &mut values[..n];
     // Per wanted real, ∂BSDF/∂A = a + b·v + c·∂v/∂A on either side (v and ∂v as 0 where the
     // lobe is off): (a, b) in transmission, (a, b) in reflection, and ∂v's column.
     let coef: Vec<Coef<'_>> = wanted
@@ -816,6 +826,8 @@ fn assemble(
     const NONE: u8 = 4;
     let mut case = vec![NONE; n];
     let mut lobe = vec![0.0; n];
+    let (r0, r1, r2) = (real(0), real(1), real(2));
+    let td_pi = tau_d / pi;
     for k in 0..n {
         let c = cos_light[k];
         values[k] = if c.abs() <= FTINY {
@@ -829,9 +841,7 @@ fn assemble(
                 let spec = if active { rspec * v[k] } else { 0.0 };
                 case[k] = REFLECTED | u8::from(active);
                 lobe[k] = if active { v[k] } else { 0.0 };
-                ((real(0) * rho_d / pi + spec)
-                    + (real(1) * rho_d / pi + spec)
-                    + (real(2) * rho_d / pi + spec))
+                ((r0 * rho_d / pi + spec) + (r1 * rho_d / pi + spec) + (r2 * rho_d / pi + spec))
                     / 3.0
             }
         } else if tau <= FTINY {
@@ -841,9 +851,9 @@ fn assemble(
             let vk = if active { v[k] } else { 0.0 };
             case[k] = u8::from(active);
             lobe[k] = vk;
-            let d = tau_d / pi + tau_s * vk;
+            let d = td_pi + tau_s * vk;
             // As CalModel::bsdf: per channel, then their mean.
-            (real(0) * d + real(1) * d + real(2) * d) / 3.0
+            (r0 * d + r1 * d + r2 * d) / 3.0
         };
     }
     for (col, &(ta, tb, ra, rb, dv)) in jacobian.iter_mut().zip(&coef) {
@@ -853,13 +863,21 @@ fn assemble(
         table[usize::from(ACTIVE)] = (ta, tb, grey * tau_s);
         table[usize::from(REFLECTED)] = (ra, rb, 0.0);
         table[usize::from(REFLECTED | ACTIVE)] = (ra, rb, rspec);
-        for k in 0..n {
-            let (a, b, m) = table[usize::from(case[k])];
-            let d = match dv {
-                Some(d) if case[k] & ACTIVE != 0 => m * d[k],
-                _ => 0.0,
-            };
-            col[k] = a + b * lobe[k] + d;
+        let col = &mut col[..n];
+        match dv {
+            Some(dv) => {
+                for (((o, &c), &l), &d) in col.iter_mut().zip(&case).zip(&lobe).zip(&dv[..n]) {
+                    let (a, b, m) = table[usize::from(c & 7).min(4)];
+                    let d = if c & ACTIVE != 0 { m * d } else { 0.0 };
+                    *o = a + b * l + d;
+                }
+            }
+            None => {
+                for ((o, &c), &l) in col.iter_mut().zip(&case).zip(&lobe) {
+                    let (a, b, _) = table[usize::from(c & 7).min(4)];
+                    *o = a + b * l;
+                }
+            }
         }
     }
 }

@@ -2,7 +2,11 @@
 //!
 //! Every `=`/`:` variable the outputs reach becomes one native function (its per-tick memo
 //! lives in the calculator's memo table, so compiled and interpreted code share it), and every
-//! output channel another. User functions are inlined at their call sites, with lazy,
+//! output channel another; a batch has no function per output: the loop over its rows holds
+//! every output's code inline (no call per output, one row's shared values computed once),
+//! and its inputs may be uniforms, one value for every row ([`BatchOptions`]). Memory that
+//! does not change during a call (the inputs, the numbers hosts set) is loaded as movable,
+//! so that repeated loads merge. User functions are inlined at their call sites, with lazy,
 //! cached arguments: each argument is computed at its first use, in the caller's context.
 //! Library calls clear and check the error flag as calfunc.c does; `^`, `if` and `select` are
 //! real branches. What cannot be compiled (a recursive function, a host library function
@@ -333,7 +337,9 @@ pub struct BatchError {
 pub struct Compiled {
     /// Keeps the code alive; never used again once finalised.
     _module: JITModule,
-    outputs: Vec<(i32, NativeFn)>,
+    /// The output channels and their native functions (none in a batch, which computes them
+    /// inline).
+    outputs: Vec<(i32, Option<NativeFn>)>,
     batch: Option<BatchFn>,
     /// Whether batches write the error flag of each row into one more column.
     errno_column: bool,
@@ -645,7 +651,10 @@ impl Compiled {
             return calc.chanout(env, out);
         }
         for &(chan, f) in &self.outputs {
-            let v = Self::run_output(f, calc, env)?;
+            let v = match f {
+                Some(f) => Self::run_output(f, calc, env)?,
+                None => return Err(Fatal::runtime("radcal: batch code has no per-row entry")),
+            };
             out(chan, v);
         }
         Ok(())

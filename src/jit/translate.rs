@@ -21,7 +21,9 @@ mod library;
 
 /// What [`build`] made.
 pub(crate) struct Built {
-    pub outputs: Vec<(i32, NativeFn)>,
+    /// The output channels, with their native functions (none in a batch: it computes them
+    /// inline).
+    pub outputs: Vec<(i32, Option<NativeFn>)>,
     pub batch: Option<BatchFn>,
     pub fallbacks: Vec<String>,
     /// The highest channel the code reads as a column: a batch needs at least this many.
@@ -278,12 +280,16 @@ pub(crate) fn build(
         columns,
         uniforms,
     };
+    // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
+    // output is a function of its own.
     let mut outs = Vec::new();
-    for (k, o) in calc.module.outputs.iter().enumerate() {
-        let id = module
-            .declare_function(&format!("out{k}"), Linkage::Local, &native)
-            .map_err(|e| jerr(&e))?;
-        outs.push((o.chan, o.body, id));
+    if !columns {
+        for (k, o) in calc.module.outputs.iter().enumerate() {
+            let id = module
+                .declare_function(&format!("out{k}"), Linkage::Local, &native)
+                .map_err(|e| jerr(&e))?;
+            outs.push((o.chan, o.body, id));
+        }
     }
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
@@ -342,9 +348,34 @@ pub(crate) fn build(
         let id = module
             .declare_function("batch", Linkage::Local, &bsig)
             .map_err(|e| jerr(&e))?;
-        ctx.func.signature = bsig;
-        let ids: Vec<FuncId> = outs.iter().map(|o| o.2).collect();
-        batch_loop(module, &mut ctx, &mut fctx, &ids, errno_column);
+        let outputs: Vec<(i32, NodeId)> = calc
+            .module
+            .outputs
+            .iter()
+            .map(|o| (o.chan, o.body))
+            .collect();
+        let mut interp = std::collections::HashSet::new();
+        loop {
+            ctx.func.signature = bsig.clone();
+            match fused_batch(
+                module,
+                &mut ctx,
+                &mut fctx,
+                &unit,
+                &outputs,
+                &interp,
+                errno_column,
+            ) {
+                Ok(()) => break,
+                Err((k, Unsupported(why))) => {
+                    // That output goes to the interpreter; the others are compiled again.
+                    fallbacks.push(format!("${}: {why}", outputs[k].0));
+                    interp.insert(k);
+                    module.clear_context(&mut ctx);
+                    fctx = FunctionBuilderContext::new();
+                }
+            }
+        }
         module
             .define_function(id, &mut ctx)
             .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
@@ -358,16 +389,20 @@ pub(crate) fn build(
     let batch = batch_id.map(|id| unsafe {
         std::mem::transmute::<*const u8, BatchFn>(module.get_finalized_function(id))
     });
-    let outputs = outs
-        .iter()
-        .map(|&(chan, _, id)| {
-            let ptr = module.get_finalized_function(id);
-            // SAFETY: the function was defined with the `NativeFn` signature above.
-            (chan, unsafe {
-                std::mem::transmute::<*const u8, NativeFn>(ptr)
+    let outputs = if columns {
+        calc.module.outputs.iter().map(|o| (o.chan, None)).collect()
+    } else {
+        outs.iter()
+            .map(|&(chan, _, id)| {
+                let ptr = module.get_finalized_function(id);
+                // SAFETY: the function was defined with the `NativeFn` signature above.
+                (
+                    chan,
+                    Some(unsafe { std::mem::transmute::<*const u8, NativeFn>(ptr) }),
+                )
             })
-        })
-        .collect();
+            .collect()
+    };
     Ok(Built {
         outputs,
         batch,
@@ -479,83 +514,133 @@ enum Kind {
     Output,
 }
 
-/// The loop of a batch: per row, advance the tick, compute every output into its column.
-/// With `errno_column`, the error flag is cleared at the start of each row and its value after
-/// the first output (0, 1 domain, 2 range) goes into one more column, as a material's
-/// "compute error" test reads it after its one function call.
-fn batch_loop(
+/// The loop of a batch: per row, advance the tick, compute every output into its column
+/// (and the error flag after the first, with `errno_column`), the outputs' code inline, so
+/// that no output is a call and what they share is computed once (the variables of the row
+/// are its tick's, as in calcomp). Outputs in `interp` go to the interpreter. When a "depth
+/// level" warning could fall due, every output of every row goes to the interpreter, so that
+/// the warnings come out as they should. An output that cannot be compiled is the error,
+/// with its index.
+fn fused_batch(
     module: &mut JITModule,
     ctx: &mut cranelift_codegen::Context,
     fctx: &mut FunctionBuilderContext,
-    outs: &[FuncId],
+    unit: &Unit<'_>,
+    outputs: &[(i32, NodeId)],
+    interp: &std::collections::HashSet<usize>,
     errno_column: bool,
-) {
+) -> Result<(), (usize, Unsupported)> {
     let p = module.target_config().pointer_type();
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
     let (rt, n) = (b.block_params(entry)[0], b.block_params(entry)[1]);
-    let head = b.create_block();
-    let row = b.append_block_param(head, types::I64);
-    let body = b.create_block();
-    let done = b.create_block();
     let fail = b.create_block();
     b.switch_to_block(entry);
-    let zero = b.ins().iconst(types::I64, 0);
-    b.ins().jump(head, &[BlockArg::Value(zero)]);
-    b.switch_to_block(head);
-    let more = b.ins().icmp(IntCC::SignedLessThan, row, n);
-    b.ins().brif(more, body, &[], done, &[]);
-    b.switch_to_block(body);
-    let flags = MemFlagsData::trusted();
-    b.ins().store(flags, row, rt, RT_ROW);
-    let tick = b.ins().load(types::I64, flags, rt, RT_TICK);
-    let tick = b.ins().iadd_imm_s(tick, 1);
-    b.ins().store(flags, tick, rt, RT_TICK);
-    let outp = b.ins().load(p, flags, rt, RT_OUTS);
-    let byte = b.ins().imul_imm_s(row, 8);
-    if errno_column {
-        let z = b.ins().iconst(types::I64, 0);
-        b.ins().store(flags, z, rt, RT_ERRNO);
-    }
-    for (k, &id) in outs.iter().enumerate() {
-        let kv = b.ins().iconst(types::I64, i64::try_from(k).unwrap_or(0));
-        b.ins().store(flags, kv, rt, RT_OUTPUT);
-        let f = module.declare_func_in_func(id, b.func);
-        let depth = b.ins().iconst(types::I64, 0);
-        let c = b.ins().call(f, &[rt, depth]);
-        let v = b.inst_results(c)[0];
-        let fatal = b.ins().load(types::I64, flags, rt, RT_FATAL);
-        let next = b.create_block();
-        b.ins().brif(fatal, fail, &[], next, &[]);
-        b.switch_to_block(next);
-        let col = b
-            .ins()
-            .load(p, flags, outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
-        let at = b.ins().iadd(col, byte);
-        b.ins().store(flags, v, at, 0);
-        if errno_column && k == 0 {
-            let e = b.ins().load(types::I64, flags, rt, RT_ERRNO);
-            let e = b.ins().fcvt_from_uint(types::F64, e);
-            let col = b.ins().load(
-                p,
-                flags,
-                outp,
-                i32::try_from(outs.len() * 8).unwrap_or(i32::MAX),
-            );
-            let at = b.ins().iadd(col, byte);
-            b.ins().store(flags, e, at, 0);
+    let depth = b.ins().iconst(types::I64, 0);
+    let mut t = T {
+        b,
+        module,
+        calc: unit.calc,
+        imports: unit.imports,
+        refs: HashMap::new(),
+        rt,
+        depth,
+        exit: fail,
+        scopes: Vec::new(),
+        cur: None,
+        offset: 0,
+        max_offset: 0,
+        inlining: Vec::new(),
+        var_stack: Vec::new(),
+        known: vec![HashMap::new()],
+        known_calls: vec![HashMap::new()],
+        pure_defs: HashMap::new(),
+        ieee: unit.calc.mode == ErrorMode::Ieee,
+        columns: true,
+        uniforms: unit.uniforms.clone(),
+        colbase: None,
+        in_loop: true,
+    };
+    let due = t.load(types::I64, RT_DREPORT);
+    let reach = t.b.ins().iconst(types::I64, 0);
+    let slow_needed = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, reach, due);
+    let (slow, fast) = (t.b.create_block(), t.b.create_block());
+    t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
+    for (block, all_interp) in [(fast, false), (slow, true)] {
+        t.b.switch_to_block(block);
+        let head = t.b.create_block();
+        let row = t.b.append_block_param(head, types::I64);
+        let (body, done) = (t.b.create_block(), t.b.create_block());
+        let zero = t.b.ins().iconst(types::I64, 0);
+        t.b.ins().jump(head, &[BlockArg::Value(zero)]);
+        t.b.switch_to_block(head);
+        let more = t.b.ins().icmp(IntCC::SignedLessThan, row, n);
+        t.b.ins().brif(more, body, &[], done, &[]);
+        t.b.switch_to_block(body);
+        let flags = MemFlagsData::trusted();
+        t.b.ins().store(flags, row, rt, RT_ROW);
+        let tick = t.b.ins().load(types::I64, flags, rt, RT_TICK);
+        let tick = t.b.ins().iadd_imm_s(tick, 1);
+        t.b.ins().store(flags, tick, rt, RT_TICK);
+        let byte = t.b.ins().imul_imm_s(row, 8);
+        let cols = t.load(p, RT_COLS);
+        t.colbase = Some((cols, byte));
+        if errno_column {
+            t.store_errno(0);
         }
+        // What the row's code knows starts empty at each row (the loop body is one path).
+        t.known = vec![HashMap::new()];
+        t.known_calls = vec![HashMap::new()];
+        for (k, &(_, out)) in outputs.iter().enumerate() {
+            let kv = t.b.ins().iconst(types::I64, i64::try_from(k).unwrap_or(0));
+            t.b.ins().store(flags, kv, rt, RT_OUTPUT);
+            let v = if all_interp || interp.contains(&k) {
+                let node = t.b.ins().iconst(types::I32, i64::from(out.0));
+                let v = t.call1("radcal_node", &[rt, node, depth]);
+                t.check_fatal();
+                v
+            } else {
+                let v = t.expr(out).map_err(|e| (k, e))?;
+                t.check_fatal();
+                v
+            };
+            let outp = t.load(p, RT_OUTS);
+            let col =
+                t.b.ins()
+                    .load(p, flags, outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
+            let at = t.b.ins().iadd(col, byte);
+            t.b.ins().store(flags, v, at, 0);
+            if errno_column && k == 0 {
+                let e = t.load(types::I64, RT_ERRNO);
+                let e = t.b.ins().fcvt_from_uint(types::F64, e);
+                let col = t.b.ins().load(
+                    p,
+                    flags,
+                    outp,
+                    i32::try_from(outputs.len() * 8).unwrap_or(i32::MAX),
+                );
+                let at = t.b.ins().iadd(col, byte);
+                t.b.ins().store(flags, e, at, 0);
+            }
+        }
+        let step = t.b.ins().iadd_imm_s(row, 1);
+        t.b.ins().jump(head, &[BlockArg::Value(step)]);
+        t.b.switch_to_block(done);
+        t.b.ins().return_(&[n]);
     }
-    let step = b.ins().iadd_imm_s(row, 1);
-    b.ins().jump(head, &[BlockArg::Value(step)]);
-    b.switch_to_block(done);
-    b.ins().return_(&[n]);
-    b.switch_to_block(fail);
-    let r = b.ins().load(types::I64, flags, rt, RT_ROW);
-    b.ins().return_(&[r]);
-    b.seal_all_blocks();
-    b.finalize(module.target_config());
+    if let Some(inst) = t.b.func.dfg.value_def(reach).inst() {
+        t.b.func.replace(inst).iconst(types::I64, t.max_offset);
+    }
+    t.b.switch_to_block(fail);
+    let r =
+        t.b.ins()
+            .load(types::I64, MemFlagsData::trusted(), rt, RT_ROW);
+    t.b.ins().return_(&[r]);
+    t.b.seal_all_blocks();
+    let cfg = t.module.target_config();
+    t.b.finalize(cfg);
+    Ok(())
 }
 
 /// A native function that hands the whole definition to the interpreter.
@@ -634,6 +719,7 @@ fn define(
         columns,
         uniforms,
         colbase: None,
+        in_loop: false,
     };
     // The entry checks, before anything else, whether a "depth level" warning could fall due
     // inside; then the interpreter does it all, so the warnings come out as they should. How
@@ -682,6 +768,12 @@ fn define(
     Ok(())
 }
 
+/// Memory that does not change while generated code runs (the inputs, the column table,
+/// the numbers hosts set between calls): its loads may be merged and moved out of loops.
+fn fixed() -> MemFlagsData {
+    MemFlagsData::trusted().with_readonly().with_can_move()
+}
+
 /// One inlined call of a user function.
 struct Scope {
     name: VarId,
@@ -724,6 +816,8 @@ struct T<'a, 'f> {
     uniforms: Vec<std::ops::Range<i32>>,
     /// In a batch: the column table and the byte offset of the row, loaded once.
     colbase: Option<(Value, Value)>,
+    /// Inside a batch's loop, where the tick and the row change from one row to the next.
+    in_loop: bool,
 }
 
 impl T<'_, '_> {
@@ -741,12 +835,16 @@ impl T<'_, '_> {
     }
 
     fn load(&mut self, ty: types::Type, offset: i32) -> Value {
-        // Only the error flag and the fatal flag change while generated code runs; the rest
-        // of `Rt` (tick, memo table, columns, row, depth bound) is fixed for a call.
-        let flags = if offset == RT_ERRNO || offset == RT_FATAL {
+        // Only the error flag and the fatal flag change while generated code runs (and in a
+        // batch's loop the tick and the row); the rest of `Rt` (memo table, columns, depth
+        // bound) is fixed for a call.
+        let changing = offset == RT_ERRNO
+            || offset == RT_FATAL
+            || (self.in_loop && (offset == RT_TICK || offset == RT_ROW));
+        let flags = if changing {
             MemFlagsData::trusted()
         } else {
-            MemFlagsData::trusted().with_readonly()
+            fixed()
         };
         self.b.ins().load(ty, flags, self.rt, offset)
     }
@@ -1025,18 +1123,13 @@ impl T<'_, '_> {
         let Some((cols, byte)) = self.colbase else {
             return self.b.ins().f64const(0.0);
         };
-        let col = self
-            .b
-            .ins()
-            .load(p, MemFlagsData::trusted(), cols, (n - 1) * 8);
+        let col = self.b.ins().load(p, fixed(), cols, (n - 1) * 8);
         let at = if self.uniforms.iter().any(|u| u.contains(&n)) {
             col
         } else {
             self.b.ins().iadd(col, byte)
         };
-        self.b
-            .ins()
-            .load(types::F64, MemFlagsData::trusted(), at, 0)
+        self.b.ins().load(types::F64, fixed(), at, 0)
     }
 
     fn variable(&mut self, v: VarId) -> Result<Value, Unsupported> {
@@ -1050,10 +1143,7 @@ impl T<'_, '_> {
             let memo = self.load(p, RT_MEMO);
             let off = i32::try_from(u64::from(d.0) * 16 + 8)
                 .map_err(|_| Unsupported("too many definitions".into()))?;
-            return Ok(self
-                .b
-                .ins()
-                .load(types::F64, MemFlagsData::trusted(), memo, off));
+            return Ok(self.b.ins().load(types::F64, fixed(), memo, off));
         }
         // Once a variable is computed, every use that code reaches afterwards has its value
         // (the memo would give it for the rest of the tick), except a `:` one that warns at
