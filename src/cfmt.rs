@@ -51,6 +51,10 @@ pub fn g9_bytes(v: f64, buf: &mut [u8; 32]) -> &[u8] {
         return spell(neg, b"nan", buf);
     } else if a.is_infinite() {
         return spell(neg, b"inf", buf);
+    } else if a < 1e9 && f64::from(a as u32) == a {
+        // An integer of up to 9 digits prints as itself (rcalc's counts, indices, angles).
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        return integer(neg, a as u32, buf);
     } else if let Some(de) = digits9_exact(a) {
         de
     } else if let Some(de) = digits9_rust(a) {
@@ -67,6 +71,25 @@ pub fn g9_bytes_libc(v: f64, buf: &mut [u8; 32]) -> &[u8] {
     let n = unsafe { snprintf(buf.as_mut_ptr().cast(), buf.len(), c"%.9g".as_ptr(), v) };
     let n = usize::try_from(n).unwrap_or(0).min(buf.len() - 1);
     &buf[..n]
+}
+
+/// `i` (below 10^9) in decimal, with a '-' in front if `neg`.
+fn integer(neg: bool, mut i: u32, buf: &mut [u8; 32]) -> &[u8] {
+    let mut digs = [0u8; 10];
+    let mut at = digs.len();
+    loop {
+        at -= 1;
+        digs[at] = b'0' + (i % 10) as u8;
+        i /= 10;
+        if i == 0 {
+            break;
+        }
+    }
+    let s = usize::from(neg);
+    buf[0] = b'-';
+    let n = digs.len() - at;
+    buf[s..s + n].copy_from_slice(&digs[at..]);
+    &buf[..s + n]
 }
 
 /// `word` with a '-' in front if `neg`: glibc's `inf`, `-inf`, `nan`, `-nan`.

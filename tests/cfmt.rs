@@ -409,3 +409,14 @@ proptest! {
         check_atof(&s);
     }
 }
+
+#[test]
+fn g9_negative_whole_numbers() {
+    // Whole numbers below 10^9 take a path of their own, with their sign.
+    let mut v: Vec<f64> = (0..2000).map(f64::from).collect();
+    v.extend((0..30).map(|k| f64::from(1u32 << k)));
+    v.extend([999_999_999.0, 100_000_000.0, 99_999_999.0, 1e9]);
+    for x in v {
+        check_g9(-x);
+    }
+}

@@ -42,11 +42,11 @@ impl<'a> Input<'a> {
                 return Ok((len > 0).then_some(len));
             }
             let room = INBSIZ - 1 - len;
-            let take = avail
+            let look = &avail[..avail.len().min(room)];
+            let take = look
                 .iter()
-                .take(room)
                 .position(|&b| b == b'\n')
-                .map_or(avail.len().min(room), |i| i + 1);
+                .map_or(look.len(), |i| i + 1);
             let done = len + take == INBSIZ - 1 || avail[take - 1] == b'\n';
             buf[len..len + take].copy_from_slice(&avail[..take]);
             len += take;
@@ -230,7 +230,22 @@ impl RecordEnv {
     /// Where rcalc.c's scan for column `idx + 1` stands after skipping `idx` fields, and
     /// where the record's text ends; the positions are kept for the rest of the record.
     fn field_start(&mut self, idx: usize) -> (usize, usize) {
-        let end = match self.text_len {
+        let end = self.text_end();
+        if self.starts.is_empty() {
+            self.starts.push(0);
+        }
+        let blanks = self.split_blanks();
+        while self.starts.len() <= idx {
+            let cp = self.starts[self.starts.len() - 1];
+            let next = next_field(&self.buf[..end], cp, blanks, self.sepchar);
+            self.starts.push(next);
+        }
+        (self.starts[idx], end)
+    }
+
+    /// Where the record's text ends (its NUL).
+    fn text_end(&mut self) -> usize {
+        match self.text_len {
             Some(e) => e,
             None => {
                 let e = self
@@ -241,32 +256,33 @@ impl RecordEnv {
                 self.text_len = Some(e);
                 e
             }
-        };
-        if self.starts.is_empty() {
-            self.starts.push(0);
         }
-        let blanks = self.split_blanks();
-        while self.starts.len() <= idx {
-            let b = &self.buf[..end];
-            let mut cp = self.starts[self.starts.len() - 1];
-            if blanks {
-                while cp < b.len() && isspace(b[cp]) {
-                    cp += 1;
-                }
-                while cp < b.len() && !isspace(b[cp]) {
-                    cp += 1;
-                }
-            } else {
-                while cp < b.len() {
-                    cp += 1;
-                    if b[cp - 1] == self.sepchar {
-                        break;
-                    }
-                }
+    }
+
+    /// Columns `$1..$n` of the record just read (`n` = `cols.len()`), each pushed onto its
+    /// column: the values [`RecordEnv::column`] gives one at a time, in one pass over a text
+    /// record.
+    pub fn push_columns(&mut self, cols: &mut [Vec<f64>]) -> Result<(), Fatal> {
+        if self.nbicols > 0 || self.noinput || self.has_inpfmt {
+            for (k, c) in cols.iter_mut().enumerate() {
+                c.push(self.column(i32::try_from(k + 1).unwrap_or(i32::MAX))?);
             }
-            self.starts.push(cp);
+            return Ok(());
         }
-        (self.starts[idx], end)
+        let end = self.text_end();
+        let blanks = self.split_blanks();
+        let mut start = 0;
+        for (k, c) in cols.iter_mut().enumerate() {
+            if k > 0 {
+                start = next_field(&self.buf[..end], start, blanks, self.sepchar);
+            }
+            let mut cp = start;
+            while cp < end && isspace(self.buf[cp]) {
+                cp += 1;
+            }
+            c.push(cfmt::atof_terminated(&self.buf[cp..]));
+        }
+        Ok(())
     }
 
     /// The value of column `n` (rcalc.c `chanvalue`).
@@ -312,6 +328,27 @@ impl RecordEnv {
         }
         Ok(v)
     }
+}
+
+/// Where the field after the one starting at `cp` starts (rcalc.c `getinputrec`'s split): past
+/// blanks and a word, or past the next separator.
+fn next_field(b: &[u8], mut cp: usize, blanks: bool, sepchar: u8) -> usize {
+    if blanks {
+        while cp < b.len() && isspace(b[cp]) {
+            cp += 1;
+        }
+        while cp < b.len() && !isspace(b[cp]) {
+            cp += 1;
+        }
+    } else {
+        while cp < b.len() {
+            cp += 1;
+            if b[cp - 1] == sepchar {
+                break;
+            }
+        }
+    }
+    cp
 }
 
 impl Env for RecordEnv {

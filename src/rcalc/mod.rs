@@ -358,7 +358,7 @@ impl Rcalc {
         };
         let ncols = code.columns_read();
         let chans = code.channels();
-        let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(BLOCK); ncols];
+        let mut cols: Vec<Vec<f64>> = (0..ncols).map(|_| Vec::with_capacity(BLOCK)).collect();
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
         let mut raw: Vec<u8> = Vec::new();
@@ -387,13 +387,9 @@ impl Rcalc {
                         break;
                     }
                     self.env.new_record();
-                    for (k, c) in cols.iter_mut().enumerate() {
-                        let v = self
-                            .env
-                            .channel(i32::try_from(k + 1).unwrap_or(i32::MAX))
-                            .map_err(|f| self.fatal(f))?;
-                        c.push(v);
-                    }
+                    self.env
+                        .push_columns(&mut cols)
+                        .map_err(|f| self.fatal(f))?;
                     rows += 1;
                     nrecs += 1;
                 }
@@ -621,6 +617,29 @@ fn format_rows(
     outs: &[Vec<f64>],
     rows: std::ops::Range<usize>,
 ) -> std::io::Result<()> {
+    if otype == b'a' {
+        // Text, as `put_text` writes it, straight into the buffer.
+        for row in rows {
+            let mut colpos = 0i32;
+            for (&n, col) in chans.iter().zip(outs) {
+                colpos = colpos.max(1);
+                while colpos < n {
+                    out.push(sep);
+                    colpos += 1;
+                }
+                let mut buf = [0u8; 32];
+                let len = cfmt::g9_bytes(col[row], &mut buf).len();
+                // The whole buffer, then cut: a copy of fixed size, no call per value.
+                let at = out.len();
+                out.extend_from_slice(&buf);
+                out.truncate(at + len);
+            }
+            if colpos != 0 {
+                out.push(b'\n');
+            }
+        }
+        return Ok(());
+    }
     for row in rows {
         let mut colpos = 0i32;
         for (&n, col) in chans.iter().zip(outs) {
