@@ -296,25 +296,23 @@ pub(crate) fn build(
     let mut fallbacks = Vec::new();
     for &d in &defs {
         let def = calc.module.def(d);
-        if (inlinable(calc, def.body) || imports.once.contains(&d))
-            && !matches!(calc.module.node(def.body), Node::Num(_))
-        {
+        if matches!(calc.module.node(def.body), Node::Num(_)) {
+            // A number hosts set between records (recno, -i fields): code reads it live from
+            // its memo slot, and never calls a function for it.
+            continue;
+        }
+        if inlinable(calc, def.body) || imports.once.contains(&d) {
             // Expanded wherever it is used (its body reads no other computed variable, so it
             // never expands into itself): no function of its own is ever called.
             continue;
         }
         let kind = Kind::Var(d);
         ctx.func.signature = native.clone();
-        let ok = if matches!(calc.module.node(def.body), Node::Num(_)) {
-            // Hosts set such variables between records (recno, -i fields): read them live.
-            false
-        } else {
-            match define(module, &mut ctx, &mut fctx, &unit, kind, def.body) {
-                Ok(()) => true,
-                Err(Unsupported(why)) => {
-                    fallbacks.push(format!("{}: {why}", def.name));
-                    false
-                }
+        let ok = match define(module, &mut ctx, &mut fctx, &unit, kind, def.body) {
+            Ok(()) => true,
+            Err(Unsupported(why)) => {
+                fallbacks.push(format!("{}: {why}", def.name));
+                false
             }
         };
         if !ok {
