@@ -155,9 +155,16 @@ fn main() -> ExitCode {
         "scipy least_squares (trf, bounds, numpy model): {scipy:.3} s, objective {scipy_cost:.6e}; {line}"
     );
     println!(
-        "radcal is {:.1}x faster; objective radcal/scipy = {:.9}",
+        "radcal is {:.1}x faster; objective radcal {:.15e}, scipy {:.15e} (radcal {} by {:.1e})",
         scipy / best,
-        o.cost / scipy_cost
+        o.cost,
+        scipy_cost,
+        if o.cost <= scipy_cost {
+            "lower or equal"
+        } else {
+            "HIGHER"
+        },
+        (o.cost - scipy_cost).abs()
     );
     ExitCode::SUCCESS
 }

@@ -365,6 +365,10 @@ impl<'a> Stager<'a> {
                     // one, `arg(7)` say).
                     return inline(self.calc, id, &[], 0).map_or(true, |x| self.per_sample(x));
                 }
+                if self.calc.module.slot(v).lib.is_none() {
+                    // Undefined: an error where the program reaches it, so only there.
+                    return true;
+                }
                 let items = self.calc.module.items(args).to_vec();
                 items.into_iter().any(|k| self.per_sample(k))
             }

@@ -34,20 +34,13 @@ pub const BLOCK: usize = 1024;
 /// column of derivatives per real.
 pub type BlockFn<'a, T> = dyn Fn(std::ops::Range<usize>, &[f64], &[&mut [f64]]) -> T + Sync + 'a;
 
-/// The model's program as it is, compiled for [`Staged::check`].
-enum Exact {
-    Compiling(std::thread::JoinHandle<(Calc, Result<Compiled, String>)>),
-    Ready(Box<(Calc, Compiled)>),
-    Failed(String),
-}
-
 /// A compiled model over a fixed set of samples.
 pub struct Staged {
     calc: Calc,
     code: Compiled,
-    /// The model's program as it is (no staging), for [`Staged::check`].
-    /// Compiled on a thread of its own while the fit runs; taken at the first check.
-    exact: Exact,
+    /// The model's program as it is (no staging), for [`Staged::check`], with its
+    /// calculator (compiled on a thread of its own while the staging runs).
+    exact: Box<(Calc, Compiled)>,
     /// Input columns: 31 of geometry, one per real argument, then the staged ones.
     cols: Vec<Vec<f64>>,
     /// Output columns: the function, its derivatives, the error flag.
@@ -247,10 +240,10 @@ impl Staged {
             errno_column: true,
             uniforms: std::iter::once(REALS..last_real).collect(),
         };
-        let exact = Exact::Compiling(std::thread::spawn(move || {
+        let exact = std::thread::spawn(move || {
             let code = Compiled::batch_with(&exact_calc, exact_opts).map_err(|e| e.to_string());
             (exact_calc, code)
-        }));
+        });
         // Geometry columns are made for the channels some program reads, the others left empty.
         let mut cols = vec![Vec::new(); 31];
         cols.extend((0..nreals).map(|_| vec![0.0]));
@@ -345,6 +338,13 @@ impl Staged {
             }
         };
         fill_geometry(&mut cols, geometry, &code);
+        // The whole program's code, from its thread (an error there is the model's: the
+        // caller then interprets it, as for the staged program's).
+        let exact = match exact.join() {
+            Ok((calc, Ok(code))) => Box::new((calc, code)),
+            Ok((_, Err(e))) => return Err(e),
+            Err(_) => return Err("radcal: the thread compiling the model failed".into()),
+        };
         let outs = vec![vec![0.0; geometry.len()]; 2 + compiled.len()];
         let forks = if geometry.len() >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
@@ -630,23 +630,16 @@ impl Staged {
         staged: &[f64],
         geometry: &[Geometry],
     ) -> Result<bool, Fatal> {
-        if let Exact::Compiling(_) = self.exact {
-            let Exact::Compiling(h) =
-                std::mem::replace(&mut self.exact, Exact::Failed(String::new()))
-            else {
-                unreachable!("matched just above")
-            };
-            self.exact = match h.join() {
-                Ok((calc, Ok(code))) => Exact::Ready(Box::new((calc, code))),
-                Ok((_, Err(e))) => Exact::Failed(e),
-                Err(_) => Exact::Failed("the compiling thread failed".into()),
-            };
+        if geometry.len() != self.cos_light.len() || staged.len() != self.cos_light.len() {
+            return Err(Fatal::runtime(format!(
+                "radcal: a check over {} samples and {} values of a model staged over {}",
+                geometry.len(),
+                staged.len(),
+                self.cos_light.len()
+            )));
         }
-        let (calc, code) = match &mut self.exact {
-            Exact::Ready(b) => (&mut b.0, &b.1),
-            Exact::Failed(e) => return Err(Fatal::runtime(format!("radcal: {e}"))),
-            Exact::Compiling(_) => return Err(Fatal::runtime("radcal: still compiling")),
-        };
+        self.set_reals(reals)?;
+        let (calc, code) = (&mut self.exact.0, &self.exact.1);
         let inputs: Vec<&[f64]> = self.cols[..31 + self.nreals]
             .iter()
             .map(Vec::as_slice)

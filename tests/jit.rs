@@ -277,4 +277,10 @@ fn a_batch_of_uniforms_alone_has_as_many_rows_as_its_outputs() {
     code.run_batch_into(&mut c, &[&[], &[2.0]], &mut [&mut out[..]])
         .unwrap();
     assert_eq!(out, vec![6.0; 5]);
+    // No rows: nothing is read, not even an empty uniform.
+    code.run_batch_into(&mut c, &[&[], &[]], &mut [&mut []])
+        .unwrap();
+    let mut outs = vec![Vec::new()];
+    code.run_batch(&mut c, &[], &mut outs).unwrap();
+    assert!(outs[0].is_empty());
 }

@@ -87,3 +87,29 @@ fn jit_matches_interpreter() {
         failures.join("\n")
     );
 }
+
+#[test]
+fn named_cases_match_the_interpreter() {
+    // A `:` constant that warns at each read (rcalc: "assigned non-constant value"), read
+    // through a pure function by two outputs of one record: every read warns.
+    let cases: &[(&str, &str)] = &[
+        ("c:$1;f(x)=x+c;$1=f(1);$2=f(1)", "1\n2\n"),
+        ("c:$1;f(x)=x*c;$1=f($1)+f($1);$2=f($1)", "3\n"),
+    ];
+    for &(program, stdin) in cases {
+        let args = vec!["-e".to_owned(), program.to_owned()];
+        for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+            let a = run(&args, stdin.as_bytes(), mode, Engine::Interp);
+            let b = run(&args, stdin.as_bytes(), mode, Engine::Jit);
+            assert_eq!(
+                a,
+                b,
+                "{program} ({mode:?}): interpreter {:?} {:?}, JIT {:?} {:?}",
+                String::from_utf8_lossy(&a.0),
+                String::from_utf8_lossy(&a.1),
+                String::from_utf8_lossy(&b.0),
+                String::from_utf8_lossy(&b.1)
+            );
+        }
+    }
+}

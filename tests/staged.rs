@@ -325,3 +325,25 @@ fn what_the_reals_alone_determine_is_computed_once_per_evaluation() {
         &[4, 5, 6],
     );
 }
+
+#[test]
+fn an_undefined_function_on_a_branch_never_taken_is_not_computed_ahead() {
+    // The `if` never takes its second arm (Dx + 2 > 0); rtrace never calls undef().
+    let text = "brtd(x,y,z) = if(Dx + 2, 0.1 * A7, undef(A6));\n";
+    let geo = geometry();
+    let reals = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let mut interp = CalModel::new("undef.cal", text, "brtd", reals.to_vec()).unwrap();
+    match Staged::new("undef.cal", text, "brtd", 7, &geo, &[6], true) {
+        // Compiled: it evaluates, as the interpreter does.
+        Ok(mut s) => {
+            let ev = s.evaluate(&reals, &[6]).unwrap();
+            for (k, g) in geo.iter().enumerate() {
+                let v = interp.bsdf(g).unwrap();
+                let want = (v[0] + v[1] + v[2]) / 3.0;
+                assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
+            }
+        }
+        // Or left to the interpreter, which says why.
+        Err(why) => assert!(!why.is_empty()),
+    }
+}

@@ -422,7 +422,9 @@ impl Compiled {
     /// Runs a batch: for each row, the tick advances (as rcalc's does per record) and every
     /// output channel is computed, in channel order, into `outputs` (one column per output).
     /// Inputs shorter than the row count read as 0; a uniform's one value is read by every
-    /// row (see [`BatchOptions`]).
+    /// row (see [`BatchOptions`]). The row count is the longest input's that is not a uniform
+    /// (none when every input is one: then use [`Compiled::run_batch_into`], whose outputs
+    /// say how many rows).
     pub fn run_batch(
         &self,
         calc: &mut Calc,
@@ -516,6 +518,10 @@ impl Compiled {
                 "radcal: {} output columns for {want} outputs, or columns of unequal lengths",
                 outputs.len(),
             )));
+        }
+        if rows == 0 {
+            // Nothing to compute (and a uniform, read before the loop, may have no value).
+            return Ok(());
         }
         // Columns past the last given read 0, as rcalc's binary input does; so do the short
         // ones the code does not read (its interpreted parts never read them either).

@@ -1344,7 +1344,12 @@ impl T<'_, '_> {
     fn pure(&mut self, id: NodeId, depth: u32) -> bool {
         let m = &self.calc.module;
         match m.node(id) {
-            Node::Num(_) | Node::Chan(_) | Node::Var(_) | Node::Arg(_) => true,
+            // A `:` constant warns at each read where the host says so: not pure there.
+            Node::Var(v) => {
+                !(self.calc.features.rconst
+                    && m.top(v).is_some_and(|d| m.def(d).kind == DefKind::Const))
+            }
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => true,
             Node::Neg(a) => self.pure(a, depth),
             Node::Sum(l) | Node::Prod(l) => {
                 let items = m.items(l).to_vec();
