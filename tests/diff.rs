@@ -75,10 +75,16 @@ proptest! {
         let mut calc = program(&e);
         let (f, d) = run(&mut calc, x, y);
         prop_assume!(f.is_finite() && f.abs() < 1e6);
-        let h = 1e-6;
-        let (fu, _) = run(&mut calc, x + h, y);
-        let (fd, _) = run(&mut calc, x - h, y);
-        let numeric = (fu - fd) / (2.0 * h);
+        let mut central = |h: f64| {
+            let (fu, _) = run(&mut calc, x + h, y);
+            let (fd, _) = run(&mut calc, x - h, y);
+            (fu - fd) / (2.0 * h)
+        };
+        let numeric = central(1e-6);
+        // Where the function turns faster than the step can follow (sin of a huge power, say),
+        // a central difference is no judge: it must agree with itself at a tenth of the step.
+        let finer = central(1e-7);
+        prop_assume!((numeric - finer).abs() <= 1e-4 * (1.0 + numeric.abs() + finer.abs() + f.abs()));
         prop_assert!(
             (d - numeric).abs() <= 1e-5 * (1.0 + d.abs() + numeric.abs() + f.abs()),
             "{e} at $1={x}, $2={y}: forward mode {d}, central difference {numeric}"
