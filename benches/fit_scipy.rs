@@ -2,7 +2,8 @@
 //! model compiled by the JIT with its exact derivatives, bounded Levenberg–Marquardt) against
 //! scipy's `least_squares` (method trf, bounds) on a hand-written numpy version of the same
 //! model (benches/fit_scipy.py), on the same data (8 incidences × 8,100 directions, 3 % noise)
-//! with the same objective, one after the other in this run. Prints the times (best of 3), the
+//! with the same objective, one after the other in this run. Prints the times (best of 10 for
+//! radcal, of 5 for scipy), the
 //! ratio, and the objective each reached.
 //!
 //! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first
@@ -111,7 +112,7 @@ fn main() -> ExitCode {
     };
     let mut best = f64::INFINITY;
     let mut outcome = None;
-    for _ in 0..3 {
+    for _ in 0..10 {
         let t = Instant::now();
         let mut model = Model::Cal(Box::new(
             CalModel::new("newTrans_brtd.cal", MODEL, "brtd", setup.start.clone()).unwrap(),
@@ -125,7 +126,7 @@ fn main() -> ExitCode {
     // scipy, on the same table.
     let mut scipy = f64::INFINITY;
     let mut line = String::new();
-    for _ in 0..3 {
+    for _ in 0..5 {
         let out = Command::new(&py)
             .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/benches/fit_scipy.py"))
             .arg(&data)

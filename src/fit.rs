@@ -575,6 +575,24 @@ pub struct LevenbergMarquardt {
 }
 
 impl LevenbergMarquardt {
+    /// For a step from `x` to `full` that leaves the bounds: the fraction of it that goes
+    /// half-way to the first bound it crosses (of those `x` is not on); none if it leaves
+    /// them nowhere, or only where `x` is on a bound already.
+    fn inside(&self, x: &[f64], full: &[f64]) -> Option<f64> {
+        let mut alpha: Option<f64> = None;
+        for ((&a, &t), (&lo, &hi)) in x.iter().zip(full).zip(self.lower.iter().zip(&self.upper)) {
+            let room = if t < lo && a > lo {
+                (a - lo) / (a - t)
+            } else if t > hi && a < hi {
+                (hi - a) / (t - a)
+            } else {
+                continue;
+            };
+            alpha = Some(alpha.map_or(room, |r: f64| r.min(room)));
+        }
+        alpha.map(|r| 0.5 * r).filter(|r| *r > 0.0 && *r < 1.0)
+    }
+
     pub fn new(lower: Vec<f64>, upper: Vec<f64>) -> LevenbergMarquardt {
         LevenbergMarquardt {
             lower,
@@ -630,15 +648,32 @@ where
                 m[(d, d)] += self.lambda * jtj[(d, d)].max(1e-12);
             }
             let Some(step) = m.lu().solve(g) else { break };
-            // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr.
-            let trial: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
-            let trial = clamp(&trial, &self.lower, &self.upper);
-            // The cost the linear model predicts for the step taken (clamped into the bounds).
-            let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
-            let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
-            let nt = problem.apply(&trial)?;
-            let ct = nt.cost;
-            if ct < cost {
+            // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr, clamped into
+            // the bounds; if that fails where the clamp cut the step short, the same step
+            // stopped half-way to the bound it crossed.
+            let full: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
+            let mut trials = vec![clamp(&full, &self.lower, &self.upper)];
+            if let Some(alpha) = self.inside(&x, &full) {
+                let part: Vec<f64> = x
+                    .iter()
+                    .zip(step.iter())
+                    .map(|(a, s)| a - alpha * s)
+                    .collect();
+                trials.push(clamp(&part, &self.lower, &self.upper));
+            }
+            let mut accepted = None;
+            for trial in trials {
+                // The cost the linear model predicts for the step taken.
+                let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
+                let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
+                let nt = problem.apply(&trial)?;
+                if nt.cost < cost {
+                    accepted = Some((trial, nt, predicted));
+                    break;
+                }
+            }
+            if let Some((trial, nt, predicted)) = accepted {
+                let ct = nt.cost;
                 let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
                 // Nielsen's rule: the better the linear model predicted the decrease, the
                 // less damping.

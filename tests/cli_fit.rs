@@ -68,12 +68,35 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
     for t in ["θi = 0°", "θi = 30°", "θi = 60°"] {
         assert!(svg.contains(t), "no panel {t} in the SVG");
     }
-    insta::assert_snapshot!("new_model_material", material);
+    // To 8 significant digits: the last ones move with the solver's path to the minimum.
+    insta::assert_snapshot!("new_model_material", significant(&material, 8));
     assert!(
         std::fs::read_to_string(out.join("report.txt"))
             .unwrap()
             .contains("theta_in")
     );
+}
+
+/// `text` with each decimal fraction (a number with a '.') written to `digits` significant
+/// digits.
+fn significant(text: &str, digits: usize) -> String {
+    let number = |c: char| c.is_ascii_digit() || matches!(c, '.' | 'e' | 'E' | '-' | '+');
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        out.push_str(&rest[..start]);
+        let len = rest[start..]
+            .find(|c: char| !number(c))
+            .unwrap_or(rest.len() - start);
+        let word = &rest[start..start + len];
+        match word.parse::<f64>() {
+            Ok(v) if word.contains('.') => out.push_str(&format!("{v:.*e}", digits - 1)),
+            _ => out.push_str(word),
+        }
+        rest = &rest[start + len..];
+    }
+    out.push_str(rest);
+    out
 }
 
 #[test]
