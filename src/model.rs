@@ -105,17 +105,21 @@ pub fn context_of(path: &str) -> String {
 /// D, the normal turned toward the viewer, P at the origin, T = 1, Rdot, S = 1, no
 /// texture, the identity frame, Ts = 1, no (Lu, Lv).
 pub(crate) fn ray_channels(g: &Geometry) -> [f64; 27] {
-    let n = facing(g);
-    let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
-    let mut c = [0.0; 27];
-    c[0..3].copy_from_slice(&g.view);
-    c[3..6].copy_from_slice(&n);
-    c[9] = 1.0;
-    c[10] = rdot;
-    c[11] = 1.0;
-    c[15..24].copy_from_slice(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-    c[24] = 1.0;
-    c
+    std::array::from_fn(|k| ray_channel(g, k))
+}
+
+/// Channel `k` (0-based) of [`ray_channels`]: the ray direction, the normal on the viewer's
+/// side, `Rdot`... as rtrace sets them for a viewer of a flat sample.
+pub(crate) fn ray_channel(g: &Geometry, k: usize) -> f64 {
+    match k {
+        0..=2 => g.view[k],
+        3..=5 => facing(g)[k - 3],
+        // RdotP: the cosine on the viewer's side.
+        10 => (-dot(g.view, facing(g))).clamp(-1.0, 1.0),
+        // The unit scale and the identity transform.
+        9 | 11 | 15 | 19 | 23 | 24 => 1.0,
+        _ => 0.0,
+    }
 }
 
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.

@@ -198,6 +198,49 @@ pub(crate) fn key(calc: &Calc, id: NodeId, out: &mut String) {
     }
 }
 
+/// Structural identities of trees, as [`key`] gives them but as numbers: equal ids, equal
+/// trees (numbers by their bits); each node's id is computed once, from its children's.
+#[derive(Default)]
+pub(crate) struct Shapes {
+    of: HashMap<NodeId, u32>,
+    ids: HashMap<(u8, u64, Vec<u32>), u32>,
+}
+
+impl Shapes {
+    pub(crate) fn id(&mut self, calc: &Calc, id: NodeId) -> u32 {
+        if let Some(&s) = self.of.get(&id) {
+            return s;
+        }
+        let m = &calc.module;
+        let wide = |k: i32| u64::from(k.cast_unsigned());
+        let (tag, x, kids): (u8, u64, Vec<NodeId>) = match m.node(id) {
+            Node::Num(x) => (0, x.to_bits(), Vec::new()),
+            Node::Chan(k) => (1, wide(k), Vec::new()),
+            Node::Var(v) => (2, u64::from(v.0), Vec::new()),
+            Node::Arg(k) => (3, u64::from(k), Vec::new()),
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } => (4, u64::from(v.0), m.items(args).to_vec()),
+            Node::Call {
+                func: Callee::Arg(k),
+                args,
+            } => (5, u64::from(k), m.items(args).to_vec()),
+            Node::Neg(a) => (6, 0, vec![a]),
+            Node::Sum(l) => (7, 0, m.items(l).to_vec()),
+            Node::Prod(l) => (8, 0, m.items(l).to_vec()),
+            Node::Sub(a, b) => (9, 0, vec![a, b]),
+            Node::Div(a, b) => (10, 0, vec![a, b]),
+            Node::Pow(a, b) => (11, 0, vec![a, b]),
+        };
+        let kids: Vec<u32> = kids.into_iter().map(|k| self.id(calc, k)).collect();
+        let fresh = u32::try_from(self.ids.len()).unwrap_or(u32::MAX);
+        let s = *self.ids.entry((tag, x, kids)).or_insert(fresh);
+        self.of.insert(id, s);
+        s
+    }
+}
+
 /// Splits outputs into what the samples alone determine and what the parameters change.
 pub struct Stager<'a> {
     calc: &'a mut Calc,
@@ -206,7 +249,7 @@ pub struct Stager<'a> {
     /// Whether a variable's value depends on a parameter (`None` while being decided).
     var_dep: HashMap<VarId, Option<bool>>,
     /// The hoisted subtrees, by key: their column (0-based) and node.
-    hoisted: HashMap<String, usize>,
+    hoisted: HashMap<u32, usize>,
     /// The hoisted subtrees in column order.
     pub columns: Vec<NodeId>,
     /// The first channel of the hoisted columns in the staged program.
@@ -214,7 +257,9 @@ pub struct Stager<'a> {
     /// Whether a variable's value depends on a sample channel (`None` while being decided).
     sample_dep: HashMap<VarId, Option<bool>>,
     /// The uniforms, by key: their index.
-    uniform_keys: HashMap<String, usize>,
+    uniform_keys: HashMap<u32, usize>,
+    /// The trees' structural identities.
+    shapes: Shapes,
     /// The subtrees computed once per evaluation (see [`Stager::lift_uniforms`]), in order.
     pub uniforms: Vec<NodeId>,
 }
@@ -230,6 +275,7 @@ impl<'a> Stager<'a> {
             base,
             sample_dep: HashMap::new(),
             uniform_keys: HashMap::new(),
+            shapes: Shapes::default(),
             uniforms: Vec::new(),
         }
     }
@@ -285,8 +331,7 @@ impl<'a> Stager<'a> {
             return id;
         }
         if !self.depends(id) {
-            let mut k = String::new();
-            key(self.calc, id, &mut k);
+            let k = self.shapes.id(self.calc, id);
             let col = match self.hoisted.get(&k) {
                 Some(&c) => c,
                 None => {
@@ -382,8 +427,7 @@ impl<'a> Stager<'a> {
 
     /// The channel of a uniform for the subtree `id`, made on first use.
     fn uniform(&mut self, id: NodeId, ubase: i32) -> NodeId {
-        let mut k = String::new();
-        key(self.calc, id, &mut k);
+        let k = self.shapes.id(self.calc, id);
         let u = match self.uniform_keys.get(&k) {
             Some(&u) => u,
             None => {
@@ -457,11 +501,11 @@ impl<'a> Stager<'a> {
     /// Gives each costly subtree that occurs more than once in `outputs` an `=` variable of
     /// its own (computed once per evaluation), and returns the outputs that use them.
     pub fn share(&mut self, outputs: &[NodeId]) -> Vec<NodeId> {
-        let mut count: HashMap<String, usize> = HashMap::new();
+        let mut count: HashMap<u32, usize> = HashMap::new();
         for &o in outputs {
             self.count(o, &mut count);
         }
-        let mut vars: HashMap<String, VarId> = HashMap::new();
+        let mut vars: HashMap<u32, VarId> = HashMap::new();
         outputs
             .iter()
             .map(|&o| self.replace(o, &count, &mut vars))
@@ -475,10 +519,9 @@ impl<'a> Stager<'a> {
         )
     }
 
-    fn count(&self, id: NodeId, count: &mut HashMap<String, usize>) {
+    fn count(&mut self, id: NodeId, count: &mut HashMap<u32, usize>) {
         if self.costly(id) {
-            let mut k = String::new();
-            key(self.calc, id, &mut k);
+            let k = self.shapes.id(self.calc, id);
             *count.entry(k).or_default() += 1;
         }
         for c in self.calc.module.kids(id) {
@@ -489,12 +532,11 @@ impl<'a> Stager<'a> {
     fn replace(
         &mut self,
         id: NodeId,
-        count: &HashMap<String, usize>,
-        vars: &mut HashMap<String, VarId>,
+        count: &HashMap<u32, usize>,
+        vars: &mut HashMap<u32, VarId>,
     ) -> NodeId {
         if self.costly(id) {
-            let mut k = String::new();
-            key(self.calc, id, &mut k);
+            let k = self.shapes.id(self.calc, id);
             if count.get(&k).copied().unwrap_or(0) > 1 {
                 let v = match vars.get(&k) {
                     Some(&v) => v,

@@ -18,7 +18,7 @@ use crate::calc::{Calc, Fatal, Host};
 use crate::diff::Differ;
 use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
-use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channels};
+use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channel};
 
 /// First channel of the light direction.
 const LIGHT: i32 = 28;
@@ -173,28 +173,16 @@ fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) 
 /// into `cols`.
 fn write_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], want: &[usize]) {
     let light = usize::try_from(LIGHT - 1).unwrap_or(27);
-    let n = geometry.len();
-    let mut taken: Vec<(usize, Vec<f64>)> = want
-        .iter()
-        .filter(|&&k| k < 31)
-        .map(|&k| {
-            let mut c = std::mem::take(&mut cols[k]);
-            c.resize(n, 0.0);
-            (k, c)
-        })
-        .collect();
-    for (i, g) in geometry.iter().enumerate() {
-        // The sample's channels: rtrace's ray (`ray_channels`), then brtd's arguments.
-        let mut row = [0.0; 31];
-        row[..light].copy_from_slice(&ray_channels(g));
-        row[light..light + 3].copy_from_slice(&g.light);
-        row[light + 3] = g.omega;
-        for (k, c) in &mut taken {
-            c[i] = row[*k];
+    for &k in want {
+        let c = &mut cols[k];
+        c.clear();
+        // A column at a time: rtrace's ray channels, then brtd's arguments.
+        match k.checked_sub(light) {
+            None => c.extend(geometry.iter().map(|g| ray_channel(g, k))),
+            Some(3) => c.extend(geometry.iter().map(|g| g.omega)),
+            Some(i) if i < 3 => c.extend(geometry.iter().map(|g| g.light[i])),
+            Some(_) => c.resize(geometry.len(), 0.0),
         }
-    }
-    for (k, c) in taken {
-        cols[k] = c;
     }
 }
 
