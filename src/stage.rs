@@ -241,6 +241,28 @@ impl Shapes {
     }
 }
 
+/// The index in `list` of the tree of shape `shape` (`id`, added if it is the first).
+fn intern(
+    list: &mut Vec<NodeId>,
+    index: &mut HashMap<u32, usize>,
+    shape: u32,
+    id: NodeId,
+) -> usize {
+    *index.entry(shape).or_insert_with(|| {
+        list.push(id);
+        list.len() - 1
+    })
+}
+
+/// What [`Stager::var_reads`] asks of a variable.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Reads {
+    /// A parameter channel (it cannot be hoisted).
+    Params,
+    /// A sample's channel (it cannot be lifted into a uniform).
+    Samples,
+}
+
 /// Splits outputs into what the samples alone determine and what the parameters change.
 pub struct Stager<'a> {
     calc: &'a mut Calc,
@@ -284,7 +306,7 @@ impl<'a> Stager<'a> {
     pub fn depends(&mut self, id: NodeId) -> bool {
         match self.calc.module.node(id) {
             Node::Chan(k) => self.params.contains(&k),
-            Node::Var(v) => self.var_depends(v),
+            Node::Var(v) => self.var_reads(v, Reads::Params),
             Node::Call {
                 func: Callee::Var(v),
                 args,
@@ -304,23 +326,67 @@ impl<'a> Stager<'a> {
         }
     }
 
-    fn var_depends(&mut self, v: VarId) -> bool {
-        match self.var_dep.get(&v) {
+    /// Whether variable `v` reads what `what` asks about (its definition's body, memoised);
+    /// a variable decided while its cycle is open says yes, so that nothing on it moves.
+    fn var_reads(&mut self, v: VarId, what: Reads) -> bool {
+        fn memo<'s>(s: &'s mut Stager<'_>, what: Reads) -> &'s mut HashMap<VarId, Option<bool>> {
+            match what {
+                Reads::Params => &mut s.var_dep,
+                Reads::Samples => &mut s.sample_dep,
+            }
+        }
+        match memo(self, what).get(&v) {
             Some(Some(d)) => return *d,
-            // Decided while the cycle is open: say "depends", so nothing on it is hoisted.
             Some(None) => return true,
             None => {}
         }
-        self.var_dep.insert(v, None);
+        memo(self, what).insert(v, None);
         let d = match self.calc.module.top(v) {
             Some(def) => {
                 let def = self.calc.module.def(def).clone();
-                def.is_func() || self.depends(def.body)
+                def.is_func()
+                    || match what {
+                        Reads::Params => self.depends(def.body),
+                        Reads::Samples => self.per_sample(def.body),
+                    }
             }
-            None => false,
+            // Undefined: a parameter it is not, a sample's value it may be (an error there).
+            None => what == Reads::Samples,
         };
-        self.var_dep.insert(v, Some(d));
+        memo(self, what).insert(v, Some(d));
         d
+    }
+
+    /// The node `id` made again over its children mapped by `f` (the slots it names linked
+    /// once more).
+    fn rebuild(&mut self, id: NodeId, f: &mut dyn FnMut(&mut Self, NodeId) -> NodeId) -> NodeId {
+        let node = self.calc.module.node(id);
+        let mut list = |s: &mut Self, l: List| -> List {
+            let items = s.calc.module.items(l).to_vec();
+            let k: Vec<NodeId> = items.into_iter().map(|a| f(s, a)).collect();
+            s.calc.module.list(&k)
+        };
+        let rebuilt = match node {
+            Node::Var(v) => {
+                link(self.calc, v);
+                node
+            }
+            Node::Call { func, args } => {
+                let args = list(self, args);
+                if let Callee::Var(v) = func {
+                    link(self.calc, v);
+                }
+                Node::Call { func, args }
+            }
+            Node::Sum(l) => Node::Sum(list(self, l)),
+            Node::Prod(l) => Node::Prod(list(self, l)),
+            Node::Neg(a) => Node::Neg(f(self, a)),
+            Node::Sub(a, b) => Node::Sub(f(self, a), f(self, b)),
+            Node::Div(a, b) => Node::Div(f(self, a), f(self, b)),
+            Node::Pow(a, b) => Node::Pow(f(self, a), f(self, b)),
+            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
+        };
+        add(self.calc, rebuilt)
     }
 
     /// The tree at `id` with each largest parameter-free subtree (other than numbers and
@@ -332,50 +398,11 @@ impl<'a> Stager<'a> {
         }
         if !self.depends(id) {
             let k = self.shapes.id(self.calc, id);
-            let col = match self.hoisted.get(&k) {
-                Some(&c) => c,
-                None => {
-                    self.columns.push(id);
-                    self.hoisted.insert(k, self.columns.len() - 1);
-                    self.columns.len() - 1
-                }
-            };
+            let col = intern(&mut self.columns, &mut self.hoisted, k, id);
             let chan = self.base + i32::try_from(col).unwrap_or(i32::MAX - self.base);
             return add(self.calc, Node::Chan(chan));
         }
-        let rebuilt = match node {
-            Node::Var(v) => {
-                link(self.calc, v);
-                node
-            }
-            Node::Call { func, args } => {
-                let items = self.calc.module.items(args).to_vec();
-                let k: Vec<NodeId> = items.into_iter().map(|a| self.hoist(a)).collect();
-                if let Callee::Var(v) = func {
-                    link(self.calc, v);
-                }
-                Node::Call {
-                    func,
-                    args: self.calc.module.list(&k),
-                }
-            }
-            Node::Neg(a) => Node::Neg(self.hoist(a)),
-            Node::Sum(l) | Node::Prod(l) => {
-                let items = self.calc.module.items(l).to_vec();
-                let k: Vec<NodeId> = items.into_iter().map(|a| self.hoist(a)).collect();
-                let l2 = self.calc.module.list(&k);
-                if matches!(node, Node::Sum(_)) {
-                    Node::Sum(l2)
-                } else {
-                    Node::Prod(l2)
-                }
-            }
-            Node::Sub(a, b) => Node::Sub(self.hoist(a), self.hoist(b)),
-            Node::Div(a, b) => Node::Div(self.hoist(a), self.hoist(b)),
-            Node::Pow(a, b) => Node::Pow(self.hoist(a), self.hoist(b)),
-            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
-        };
-        add(self.calc, rebuilt)
+        self.rebuild(id, &mut |s, a| s.hoist(a))
     }
 
     /// Whether the tree at `id` reads a sample's channel (any but the parameters'), through
@@ -384,23 +411,7 @@ impl<'a> Stager<'a> {
         match self.calc.module.node(id) {
             Node::Chan(k) => !self.params.contains(&k),
             Node::Num(_) => false,
-            Node::Var(v) => {
-                match self.sample_dep.get(&v) {
-                    Some(Some(d)) => return *d,
-                    Some(None) => return true,
-                    None => {}
-                }
-                self.sample_dep.insert(v, None);
-                let d = match self.calc.module.top(v) {
-                    Some(def) => {
-                        let def = self.calc.module.def(def).clone();
-                        def.is_func() || self.per_sample(def.body)
-                    }
-                    None => true,
-                };
-                self.sample_dep.insert(v, Some(d));
-                d
-            }
+            Node::Var(v) => self.var_reads(v, Reads::Samples),
             Node::Call {
                 func: Callee::Var(v),
                 args,
@@ -428,14 +439,7 @@ impl<'a> Stager<'a> {
     /// The channel of a uniform for the subtree `id`, made on first use.
     fn uniform(&mut self, id: NodeId, ubase: i32) -> NodeId {
         let k = self.shapes.id(self.calc, id);
-        let u = match self.uniform_keys.get(&k) {
-            Some(&u) => u,
-            None => {
-                self.uniforms.push(id);
-                self.uniform_keys.insert(k, self.uniforms.len() - 1);
-                self.uniforms.len() - 1
-            }
-        };
+        let u = intern(&mut self.uniforms, &mut self.uniform_keys, k, id);
         let chan = ubase + i32::try_from(u).unwrap_or(i32::MAX - ubase);
         add(self.calc, Node::Chan(chan))
     }
@@ -454,48 +458,31 @@ impl<'a> Stager<'a> {
         if !self.per_sample(id) {
             return self.uniform(id, ubase);
         }
-        let lift = |s: &mut Self, a: NodeId| s.lift_uniforms(a, ubase);
-        let rebuilt = match node {
-            Node::Var(v) => {
-                link(self.calc, v);
-                node
-            }
-            Node::Call { func, args } => {
-                let items = self.calc.module.items(args).to_vec();
-                let k: Vec<NodeId> = items.into_iter().map(|a| lift(self, a)).collect();
-                if let Callee::Var(v) = func {
-                    link(self.calc, v);
-                }
-                Node::Call {
-                    func,
-                    args: self.calc.module.list(&k),
-                }
-            }
-            Node::Neg(a) => Node::Neg(lift(self, a)),
-            Node::Sum(l) | Node::Prod(l) => {
-                let sum = matches!(node, Node::Sum(_));
-                let make = |l| if sum { Node::Sum(l) } else { Node::Prod(l) };
-                let items = self.calc.module.items(l).to_vec();
-                let lead = items.iter().take_while(|&&a| !self.per_sample(a)).count();
-                let mut k = Vec::new();
-                let mut rest = &items[..];
-                if lead >= 2 {
-                    let group = self.calc.module.list(&items[..lead]);
-                    let group = add(self.calc, make(group));
-                    k.push(self.uniform(group, ubase));
-                    rest = &items[lead..];
-                }
-                for &a in rest {
-                    k.push(lift(self, a));
-                }
-                make(self.calc.module.list(&k))
-            }
-            Node::Sub(a, b) => Node::Sub(lift(self, a), lift(self, b)),
-            Node::Div(a, b) => Node::Div(lift(self, a), lift(self, b)),
-            Node::Pow(a, b) => Node::Pow(lift(self, a), lift(self, b)),
-            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
+        let (Node::Sum(l) | Node::Prod(l)) = node else {
+            return self.rebuild(id, &mut |s, a| s.lift_uniforms(a, ubase));
         };
-        add(self.calc, rebuilt)
+        let make = |l| {
+            if matches!(node, Node::Sum(_)) {
+                Node::Sum(l)
+            } else {
+                Node::Prod(l)
+            }
+        };
+        let items = self.calc.module.items(l).to_vec();
+        let lead = items.iter().take_while(|&&a| !self.per_sample(a)).count();
+        let mut k = Vec::new();
+        let mut rest = &items[..];
+        if lead >= 2 {
+            let group = self.calc.module.list(&items[..lead]);
+            let group = add(self.calc, make(group));
+            k.push(self.uniform(group, ubase));
+            rest = &items[lead..];
+        }
+        for &a in rest {
+            k.push(self.lift_uniforms(a, ubase));
+        }
+        let l2 = self.calc.module.list(&k);
+        add(self.calc, make(l2))
     }
 
     /// Gives each costly subtree that occurs more than once in `outputs` an `=` variable of
@@ -567,51 +554,6 @@ impl<'a> Stager<'a> {
                 return add(self.calc, Node::Var(v));
             }
         }
-        let node = self.calc.module.node(id);
-        let rebuilt = match node {
-            Node::Call { func, args } => {
-                let items = self.calc.module.items(args).to_vec();
-                let k: Vec<NodeId> = items
-                    .into_iter()
-                    .map(|a| self.replace(a, count, vars))
-                    .collect();
-                if let Callee::Var(v) = func {
-                    link(self.calc, v);
-                }
-                Node::Call {
-                    func,
-                    args: self.calc.module.list(&k),
-                }
-            }
-            Node::Neg(a) => Node::Neg(self.replace(a, count, vars)),
-            Node::Sum(l) | Node::Prod(l) => {
-                let items = self.calc.module.items(l).to_vec();
-                let k: Vec<NodeId> = items
-                    .into_iter()
-                    .map(|a| self.replace(a, count, vars))
-                    .collect();
-                let l2 = self.calc.module.list(&k);
-                if matches!(node, Node::Sum(_)) {
-                    Node::Sum(l2)
-                } else {
-                    Node::Prod(l2)
-                }
-            }
-            Node::Sub(a, b) => {
-                Node::Sub(self.replace(a, count, vars), self.replace(b, count, vars))
-            }
-            Node::Div(a, b) => {
-                Node::Div(self.replace(a, count, vars), self.replace(b, count, vars))
-            }
-            Node::Pow(a, b) => {
-                Node::Pow(self.replace(a, count, vars), self.replace(b, count, vars))
-            }
-            Node::Var(v) => {
-                link(self.calc, v);
-                node
-            }
-            Node::Num(_) | Node::Chan(_) | Node::Arg(_) => node,
-        };
-        add(self.calc, rebuilt)
+        self.rebuild(id, &mut |s, a| s.replace(a, count, vars))
     }
 }

@@ -536,30 +536,7 @@ fn fused_batch(
     let fail = b.create_block();
     b.switch_to_block(entry);
     let depth = b.ins().iconst(types::I64, 0);
-    let mut t = T {
-        b,
-        module,
-        calc: unit.calc,
-        imports: unit.imports,
-        refs: HashMap::new(),
-        rt,
-        depth,
-        exit: fail,
-        scopes: Vec::new(),
-        cur: None,
-        offset: 0,
-        max_offset: 0,
-        inlining: Vec::new(),
-        var_stack: Vec::new(),
-        known: vec![HashMap::new()],
-        known_calls: vec![HashMap::new()],
-        pure_defs: HashMap::new(),
-        ieee: unit.calc.mode == ErrorMode::Ieee,
-        columns: true,
-        uniforms: unit.uniforms.clone(),
-        colbase: None,
-        in_loop: true,
-    };
+    let mut t = T::new(b, module, unit, (rt, depth, fail), true);
     let due = t.load(types::I64, RT_DREPORT);
     let reach = t.b.ins().iconst(types::I64, 0);
     let slow_needed = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, reach, due);
@@ -687,38 +664,14 @@ fn define(
     kind: Kind,
     body: NodeId,
 ) -> Result<(), Unsupported> {
-    let (calc, imports, columns) = (unit.calc, unit.imports, unit.columns);
-    let uniforms = unit.uniforms.clone();
+    let columns = unit.columns;
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
     let (rt, depth) = (b.block_params(entry)[0], b.block_params(entry)[1]);
     let exit = b.create_block();
     let fast = b.create_block();
-    let mut t = T {
-        b,
-        module,
-        calc,
-        imports,
-        refs: HashMap::new(),
-        rt,
-        depth,
-        exit,
-        scopes: Vec::new(),
-        cur: None,
-        offset: 0,
-        max_offset: 0,
-        inlining: Vec::new(),
-        var_stack: Vec::new(),
-        known: vec![HashMap::new()],
-        known_calls: vec![HashMap::new()],
-        pure_defs: HashMap::new(),
-        ieee: calc.mode == ErrorMode::Ieee,
-        columns,
-        uniforms,
-        colbase: None,
-        in_loop: false,
-    };
+    let mut t = T::new(b, module, unit, (rt, depth, exit), false);
     // The entry checks, before anything else, whether a "depth level" warning could fall due
     // inside; then the interpreter does it all, so the warnings come out as they should. How
     // deep the body goes is known only once it is translated: the constant is patched then.
@@ -816,6 +769,43 @@ struct T<'a, 'f> {
     colbase: Option<(Value, Value)>,
     /// Inside a batch's loop, where the tick and the row change from one row to the next.
     in_loop: bool,
+}
+
+impl<'a, 'f> T<'a, 'f> {
+    /// A translator of one function of `unit`: `rt` and `depth` its runtime and call depth,
+    /// `exit` the block a fatal error leaves by; `in_loop` inside a batch's row loop.
+    fn new(
+        b: FunctionBuilder<'f>,
+        module: &'a mut JITModule,
+        unit: &Unit<'a>,
+        (rt, depth, exit): (Value, Value, Block),
+        in_loop: bool,
+    ) -> Self {
+        T {
+            b,
+            module,
+            calc: unit.calc,
+            imports: unit.imports,
+            refs: HashMap::new(),
+            rt,
+            depth,
+            exit,
+            scopes: Vec::new(),
+            cur: None,
+            offset: 0,
+            max_offset: 0,
+            inlining: Vec::new(),
+            var_stack: Vec::new(),
+            known: vec![HashMap::new()],
+            known_calls: vec![HashMap::new()],
+            pure_defs: HashMap::new(),
+            ieee: unit.calc.mode == ErrorMode::Ieee,
+            columns: unit.columns,
+            uniforms: unit.uniforms.clone(),
+            colbase: None,
+            in_loop,
+        }
+    }
 }
 
 impl T<'_, '_> {
