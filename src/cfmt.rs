@@ -247,6 +247,19 @@ const PAIRS: [u8; 200] = {
 
 /// `%.9g`'s layout of `±d * 10^(x - 8)` (`d` = 0 for zero): `%f` when `-4 <= x < 9`, else
 /// `%e` with a signed exponent of at least two digits; trailing zeros and '.' dropped.
+/// The 8 decimal digits of `r` (below 10^8), one per byte, the first in the lowest byte
+/// (as in memory), as numbers 0-9 (add `0x30` to each byte for ASCII): two lanes of 4 digits,
+/// each split into 2 + 2, then 1 + 1, by multiplications that divide exactly in range.
+fn digits8(r: u32) -> u64 {
+    let x = u64::from(r / 10_000) | (u64::from(r % 10_000) << 32);
+    // Per 32-bit lane v < 10^4: v / 100 = (v * 10486) >> 20.
+    let h = ((x * 10_486) >> 20) & 0x0000_007f_0000_007f;
+    let x = h | ((x - h * 100) << 16);
+    // Per 16-bit lane v < 100: v / 10 = (v * 103) >> 10.
+    let t = ((x * 103) >> 10) & 0x000f_000f_000f_000f;
+    t | ((x - t * 10) << 8)
+}
+
 /// (Copies are of fixed sizes, into the slack of `buf`, and then cut to length.)
 fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
     let s = usize::from(neg);
@@ -255,40 +268,38 @@ fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
         buf[s] = b'0';
         return &buf[..s + 1];
     }
-    // The 9 digits, then zeros.
-    let mut digs = [b'0'; 24];
-    digs[0] = b'0' + (d / 100_000_000) as u8;
-    let mut r = d % 100_000_000;
-    for i in (0..4).rev() {
-        let pair = (r % 100) as usize;
-        r /= 100;
-        digs[1 + 2 * i..3 + 2 * i].copy_from_slice(&PAIRS[2 * pair..2 * pair + 2]);
-    }
-    // How many digits are left once trailing zeros go: digits 2 to 9 as the bytes of a
-    // little-endian word, minus '0', have the trailing zero digits as leading zero bytes.
-    let tail = u64::from_le_bytes(digs[1..9].try_into().expect("8 bytes")) - 0x3030_3030_3030_3030;
+    // Digits 2 to 9, one per byte of a word (the first in the lowest), computed in registers
+    // (bytes stored one by one and read back as a word would stall the load); trailing zero
+    // digits are its leading zero bytes.
+    let tail = digits8(d % 100_000_000);
     let n = 9 - (tail.leading_zeros() / 8) as usize;
+    // The 9 digits, then '0's, as 16 bytes.
+    let digs = u128::from(b'0' + (d / 100_000_000) as u8)
+        | (u128::from(tail | 0x3030_3030_3030_3030) << 8)
+        | (0x0030_3030_3030_3030_u128 << 72);
+    let bytes = digs.to_le_bytes();
     if (0..9).contains(&x) {
         let int = x as usize + 1;
-        buf[s..s + 16].copy_from_slice(&digs[..16]);
+        buf[s..s + 16].copy_from_slice(&bytes);
         if n <= int {
             return &buf[..s + int];
         }
         buf[s + int] = b'.';
-        buf[s + int + 1..s + int + 9].copy_from_slice(&digs[int..int + 8]);
+        let frac = (digs >> (8 * int)) as u64;
+        buf[s + int + 1..s + int + 9].copy_from_slice(&frac.to_le_bytes());
         &buf[..s + n + 1]
     } else if (-4..0).contains(&x) {
         // "0." and -x - 1 zeros.
         let z = (-x) as usize;
         buf[s..s + 8].copy_from_slice(b"0.000000");
-        buf[s + 1 + z..s + 17 + z].copy_from_slice(&digs[..16]);
+        buf[s + 1 + z..s + 17 + z].copy_from_slice(&bytes);
         &buf[..s + 1 + z + n]
     } else {
-        buf[s] = digs[0];
+        buf[s] = bytes[0];
         let mut len = s + 1;
         if n > 1 {
             buf[len] = b'.';
-            buf[len + 1..len + 9].copy_from_slice(&digs[1..9]);
+            buf[len + 1..len + 9].copy_from_slice(&(tail | 0x3030_3030_3030_3030).to_le_bytes());
             len += n;
         }
         buf[len] = b'e';

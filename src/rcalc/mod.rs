@@ -627,11 +627,14 @@ fn format_rows(
                     out.push(sep);
                     colpos += 1;
                 }
-                let mut buf = [0u8; 32];
-                let len = cfmt::g9_bytes(col[row], &mut buf).len();
-                // The whole buffer, then cut: a copy of fixed size, no call per value.
+                // Formatted in place at the end of the buffer (no copy, and no read of bytes
+                // just written in pieces), then cut to its length.
                 let at = out.len();
-                out.extend_from_slice(&buf);
+                out.resize(at + 32, 0);
+                let buf: &mut [u8; 32] = (&mut out[at..at + 32])
+                    .try_into()
+                    .expect("32 bytes were just added");
+                let len = cfmt::g9_bytes(col[row], buf).len();
                 out.truncate(at + len);
             }
             if colpos != 0 {
