@@ -419,6 +419,15 @@ pub(crate) const MAX_COLUMN: i32 = 4096;
 /// channels, arithmetic, core library calls and numbers kept in variables (`Dx = $4`,
 /// `a2 = A7*A7`). Anything that reaches further is called, so that expansions never nest.
 fn inlinable(calc: &Calc, body: NodeId) -> bool {
+    small(calc, body, true)
+}
+
+/// [`inlinable`]'s test: a small body of channels, numbers, arithmetic and core library
+/// calls, whose variables are numbers, or (with `leaves`) `=` variables whose own bodies are
+/// such without any variable but numbers, and free of effects ([`memo_free`]: computed again
+/// where they are read, as a channel alias like `Dx = $4` is). One level only: no cycle can
+/// expand into itself.
+fn small(calc: &Calc, body: NodeId, leaves: bool) -> bool {
     let m = &calc.module;
     let mut count = 0usize;
     let mut work = vec![body];
@@ -429,10 +438,16 @@ fn inlinable(calc: &Calc, body: NodeId) -> bool {
         }
         match m.node(n) {
             Node::Var(v) => {
-                let number = m.top(v).is_some_and(|d| {
-                    !m.def(d).is_func() && matches!(m.node(m.def(d).body), Node::Num(_))
-                });
-                if !number {
+                let Some(d) = m.top(v).filter(|&d| !m.def(d).is_func()) else {
+                    return false;
+                };
+                let b = m.def(d).body;
+                let number = matches!(m.node(b), Node::Num(_));
+                let leaf = leaves
+                    && m.def(d).kind == DefKind::Var
+                    && small(calc, b, false)
+                    && memo_free(calc, b);
+                if !number && !leaf {
                     return false;
                 }
             }
