@@ -8,15 +8,19 @@
 //! 2. [`Stager::hoist`]: every largest subtree that reads no parameter channel (through the
 //!    variables it uses, too) becomes a column of its own, computed once per sample by a
 //!    first program;
-//! 3. [`Stager::share`]: a subtree that still depends on the parameters and occurs more than
+//! 3. [`Stager::lift_uniforms`]: every largest subtree that reads no sample channel, only the
+//!    parameters (`alpha2 = A7*A7`, its derivative), becomes a uniform: one value, computed
+//!    once per evaluation (the leading terms of a sum or product are grouped; they are taken
+//!    in order, so the value is the same);
+//! 4. [`Stager::share`]: a subtree that still depends on the parameters and occurs more than
 //!    once across the outputs (the value and its derivatives repeat the same `exp(...)`)
 //!    becomes an `=` variable, computed once per sample and iteration through the memo.
 //!
-//! Each column holds the very value the subtree has in the full program, so the staged outputs
-//! are the same numbers as long as no error flag is involved. Flags are what staging can
-//! change: a hoisted subtree's flag is not carried into the second program (so a range error
-//! there no longer drops the value), and a shared variable is not cleared and set again where
-//! the program would call the library a second time. The fitter therefore checks the staged
+//! Each column and uniform holds the very value the subtree has in the full program, so the
+//! staged outputs are the same numbers as long as no error flag is involved. Flags are what
+//! staging can change: a hoisted or lifted subtree's flag is not carried into the program
+//! that reads it (so a range error there no longer drops the value), and a shared variable is
+//! not cleared and set again where the program would call the library a second time. The fitter therefore checks the staged
 //! values against the whole program at the result (see [`crate::staged::Staged::check`]) and
 //! fits again without staging where they differ.
 

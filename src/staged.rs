@@ -6,9 +6,15 @@
 //! columns so that one compiled batch serves every iteration of a fit:
 //! * `$1..$27`: the ray channels of each sample (rtrace's, as `CalModel` sets them);
 //! * `$28..$31`: the light direction and the source's solid angle, `brtd`'s arguments;
-//! * `$32..`: the material's real arguments, read through `arg(n)`;
+//! * `$32..`: the material's real arguments, read through `arg(n)`: uniforms of the batch
+//!   (one value each, see [`crate::jit::BatchOptions`]);
+//! * then the columns staging computes once per sample, then the uniforms it computes once
+//!   per evaluation from the reals ([`crate::stage`]);
 //! * `NxP NyP NzP RdotP CrP CgP CbP`, which the material sets in the file's context, are
 //!   those same channels.
+//!
+//! Geometry columns are made only for the channels a program reads. An evaluation runs a block
+//! of [`BLOCK`] samples at a time ([`Staged::fold_blocks`]).
 //!
 //! The outputs are `brtd(...)`, the error flag after it (a material drops a value computed
 //! with an error), and for each real argument asked for, the derivative of `brtd` with

@@ -99,32 +99,41 @@ fn significant(text: &str, digits: usize) -> String {
     out
 }
 
+/// `radcal ARGS` stops with exit status 1 and says `says`.
+fn refused(args: &[&str], says: &str) {
+    let (code, _, err) = radcal(args);
+    assert_eq!(code, 1, "{args:?}: {err}");
+    assert!(err.contains(says), "{args:?}: {err}");
+}
+
 #[test]
 fn fit_refuses_bad_requests_with_a_message() {
-    let (code, _, err) = radcal(&[
-        "fit",
-        "--model",
-        "nosuch.cal",
-        "--data",
-        "x.dsf",
-        "--out",
-        "/tmp/never",
-    ]);
-    assert_eq!(code, 1);
-    assert!(err.contains("cannot find file 'nosuch.cal'"), "{err}");
-    let (code, _, err) = radcal(&[
-        "fit",
-        "--model",
-        "trans",
-        "--data",
-        "x.dsf",
-        "--free",
-        "A9",
-        "--out",
-        "/tmp/never",
-    ]);
-    assert_eq!(code, 1);
-    assert!(err.contains("--free A9"), "{err}");
+    refused(
+        &[
+            "fit",
+            "--model",
+            "nosuch.cal",
+            "--data",
+            "x.dsf",
+            "--out",
+            "/tmp/never",
+        ],
+        "cannot find file 'nosuch.cal'",
+    );
+    refused(
+        &[
+            "fit",
+            "--model",
+            "trans",
+            "--data",
+            "x.dsf",
+            "--free",
+            "A9",
+            "--out",
+            "/tmp/never",
+        ],
+        "--free A9",
+    );
     for (flag, says) in [
         (
             "--omega=-1",
@@ -132,18 +141,19 @@ fn fit_refuses_bad_requests_with_a_message() {
         ),
         ("--starts=0", "--starts 0: between 1 and 1000"),
     ] {
-        let (code, _, err) = radcal(&[
-            "fit",
-            "--model",
-            "trans",
-            "--data",
-            "x.dsf",
-            flag,
-            "--out",
-            "/tmp/never",
-        ]);
-        assert_eq!(code, 1);
-        assert!(err.contains(says), "{err}");
+        refused(
+            &[
+                "fit",
+                "--model",
+                "trans",
+                "--data",
+                "x.dsf",
+                flag,
+                "--out",
+                "/tmp/never",
+            ],
+            says,
+        );
     }
 }
 
@@ -225,38 +235,34 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
     }
     // A bound that excludes the start, and a broken line, are refused with their place.
     std::fs::write(&fit_file, "A5 0.5 free 0 1\nA6 0.5 fee\n").unwrap();
-    let (code, _, err) = radcal(&[
-        "fit",
-        "--model",
-        model,
-        "--fit-file",
-        fit_file.to_str().unwrap(),
-        "--data",
-        &files[0],
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 1);
-    assert!(
-        err.contains("phong.fit:2:8: `fee` is not a number"),
-        "{err}"
+    refused(
+        &[
+            "fit",
+            "--model",
+            model,
+            "--fit-file",
+            fit_file.to_str().unwrap(),
+            "--data",
+            &files[0],
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "phong.fit:2:8: `fee` is not a number",
     );
-    let (code, _, err) = radcal(&[
-        "fit",
-        "--model",
-        model,
-        "--params",
-        "1,1,1,0.04,0.5,0.5,10",
-        "--bounds",
-        "A7=20:100",
-        "--data",
-        &files[0],
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 1);
-    assert!(
-        err.contains("A7 starts at 10, outside its bounds [20, 100]"),
-        "{err}"
+    refused(
+        &[
+            "fit",
+            "--model",
+            model,
+            "--params",
+            "1,1,1,0.04,0.5,0.5,10",
+            "--bounds",
+            "A7=20:100",
+            "--data",
+            &files[0],
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "A7 starts at 10, outside its bounds [20, 100]",
     );
 }

@@ -70,6 +70,17 @@ fn fit_a7(
     fit(&mut Model::Cal(Box::new(m)), pts, &setup, &mut |_, _| {}).unwrap()
 }
 
+/// `values` are, bit for bit, the grey BSDF the interpreted model `text` gives at `geo`.
+fn assert_interpreted(file: &str, text: &str, reals: &[f64], geo: &[Geometry], values: &[f64]) {
+    let mut interp = CalModel::new(file, text, "brtd", reals.to_vec()).unwrap();
+    assert_eq!(values.len(), geo.len());
+    for (k, g) in geo.iter().enumerate() {
+        let v = interp.bsdf(g).unwrap();
+        let want = (v[0] + v[1] + v[2]) / 3.0;
+        assert_eq!(values[k].to_bits(), want.to_bits(), "{file}: sample {k}");
+    }
+}
+
 fn check(file: &str, reals: &[f64], free: &[usize]) {
     let text = model(file);
     let geo = geometry();
@@ -160,12 +171,7 @@ fn staging_that_would_change_an_error_flag_is_caught() {
     assert!(whole.check(&reals, &geo).unwrap());
     // And the whole program renders as the interpreter does.
     let ev = whole.evaluate(&reals, &[6]).unwrap();
-    let mut interp = CalModel::new("steep.cal", text, "brtd", reals.to_vec()).unwrap();
-    for (k, g) in geo.iter().enumerate() {
-        let v = interp.bsdf(g).unwrap();
-        let want = (v[0] + v[1] + v[2]) / 3.0;
-        assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
-    }
+    assert_interpreted("steep.cal", text, &reals, &geo, &ev.values);
 }
 
 #[test]
@@ -227,12 +233,7 @@ fn threaded_evaluations_give_the_same_bits() {
     let mut s = Staged::new("newTrans_brtd.cal", &text, "brtd", 7, &geo, &[6], true).unwrap();
     let ev = s.evaluate(&reals, &[6]).unwrap();
     assert!(s.check(&reals, &geo).unwrap());
-    let mut interp = CalModel::new("newTrans_brtd.cal", &text, "brtd", reals.to_vec()).unwrap();
-    for (k, g) in geo.iter().enumerate() {
-        let v = interp.bsdf(g).unwrap();
-        let want = (v[0] + v[1] + v[2]) / 3.0;
-        assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
-    }
+    assert_interpreted("newTrans_brtd.cal", &text, &reals, &geo, &ev.values);
 }
 
 #[test]
@@ -332,16 +333,11 @@ fn an_undefined_function_on_a_branch_never_taken_is_not_computed_ahead() {
     let text = "brtd(x,y,z) = if(Dx + 2, 0.1 * A7, undef(A6));\n";
     let geo = geometry();
     let reals = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
-    let mut interp = CalModel::new("undef.cal", text, "brtd", reals.to_vec()).unwrap();
     match Staged::new("undef.cal", text, "brtd", 7, &geo, &[6], true) {
         // Compiled: it evaluates, as the interpreter does.
         Ok(mut s) => {
             let ev = s.evaluate(&reals, &[6]).unwrap();
-            for (k, g) in geo.iter().enumerate() {
-                let v = interp.bsdf(g).unwrap();
-                let want = (v[0] + v[1] + v[2]) / 3.0;
-                assert_eq!(ev.values[k].to_bits(), want.to_bits(), "sample {k}");
-            }
+            assert_interpreted("undef.cal", text, &reals, &geo, &ev.values);
         }
         // Or left to the interpreter, which says why.
         Err(why) => assert!(!why.is_empty()),

@@ -463,9 +463,10 @@ impl Compiled {
         self.run_batch_into(calc, &inputs, &mut slices)
     }
 
-    /// [`Compiled::run_batch`] into output slices the caller owns, every input and output
-    /// exactly as long as the first input (no allocation per call, so that threads can each
-    /// fill their part of the same columns).
+    /// [`Compiled::run_batch`] into output slices the caller owns (no allocation per call, so
+    /// that threads can each fill their part of the same columns): the outputs say how many
+    /// rows; every input the code reads has that many values, a uniform at least one, and
+    /// inputs it does not read may be shorter (they read as 0).
     pub fn run_batch_into(
         &self,
         calc: &mut Calc,
