@@ -229,6 +229,14 @@ pub struct Calc {
     pub(crate) stack_base: usize,
     /// Where warnings go (none: nowhere, and they are not even worded).
     sink: Option<Sink>,
+    /// How many error flags evaluation has raised (division by zero, an illegal power, a
+    /// library function's domain or range error), warned about or not: a host can tell
+    /// whether a computation raised any.
+    pub flags: u64,
+    /// With `Some`, the rows of compiled batches at which a flag was raised are pushed here
+    /// (relative to the batch's first row, once per row), for a host that must know which
+    /// rows an error touched.
+    pub flag_rows: Option<Vec<usize>>,
 }
 
 impl std::fmt::Debug for Calc {
@@ -263,6 +271,8 @@ impl Calc {
             stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
             stack_base: 0,
             sink: None,
+            flags: 0,
+            flag_rows: None,
         }
     }
 
@@ -396,6 +406,8 @@ impl Calc {
             stack_budget: self.stack_budget,
             stack_base: self.stack_base,
             sink: None,
+            flags: 0,
+            flag_rows: None,
         }
     }
 

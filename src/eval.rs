@@ -143,7 +143,7 @@ impl Calc {
                 // denominator itself (so -0 or NaN) where the source returns 0 (verified).
                 let ieee = self.mode == ErrorMode::Ieee;
                 if den == 0.0 || (ieee && den.is_nan()) {
-                    self.warn("Division by zero");
+                    self.raise(|_| "Division by zero".to_owned());
                     self.errno = Errno::Range;
                     return Ok(if ieee { den } else { 0.0 });
                 }
@@ -161,7 +161,7 @@ impl Calc {
         let d = library::pow(x, y, self.mode == ErrorMode::Ieee);
         self.check_result(d);
         if self.errno != Errno::None {
-            self.warn("Illegal power");
+            self.raise(|_| "Illegal power".to_owned());
             return Ok(0.0);
         }
         Ok(d)
@@ -175,6 +175,16 @@ impl Calc {
             } else if d.is_infinite() {
                 self.errno = Errno::Range;
             }
+        }
+    }
+
+    /// An error flag raised: counted ([`Calc::flags`]), and warned about as `msg` words it
+    /// (worded only where warnings go).
+    fn raise(&mut self, msg: impl FnOnce(&Self) -> String) {
+        self.flags += 1;
+        if self.warns() {
+            let m = msg(self);
+            self.warn(&m);
         }
     }
 
@@ -310,10 +320,7 @@ impl Calc {
             Errno::Domain => "domain error",
             Errno::Range => "range error",
         };
-        if self.warns() {
-            let msg = format!("{}(): {what}", self.act_name(name));
-            self.warn(&msg);
-        }
+        self.raise(|c| format!("{}(): {what}", c.act_name(name)));
         Ok(0.0)
     }
 
@@ -450,8 +457,19 @@ impl Calc {
         r
     }
 
+    /// Counts what compiled code reports (`what`, a [`crate::jit::Warn`]) if it is an error
+    /// flag (`NAME: assigned non-constant value` is none); whether it is.
+    pub(crate) fn jit_flag(&mut self, what: u32) -> bool {
+        let flag = what != crate::jit::Warn::NonConst as u32;
+        if flag {
+            self.flags += 1;
+        }
+        flag
+    }
+
     /// A warning raised by compiled code, in the interpreter's words.
     pub(crate) fn jit_warn(&mut self, what: u32, id: u32, errno: Errno) {
+        self.jit_flag(what);
         if !self.warns() {
             return;
         }

@@ -153,13 +153,28 @@ pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
     let mut out = vec![0.0; pts.len()];
     // Per incidence, the points of each ring of equal θo.
     let mut incidences: HashMap<(u64, u64), HashMap<u64, Vec<usize>>> = HashMap::new();
-    for (k, p) in pts.iter().enumerate() {
+    let key = |p: &Point| {
+        (
+            p.theta_in.to_bits(),
+            p.phi_in.to_bits(),
+            p.theta_out.to_bits(),
+        )
+    };
+    // A run of points of one ring at a time (files hold them so).
+    let mut k = 0;
+    while k < pts.len() {
+        let (ti, pi, to) = key(&pts[k]);
+        let end = pts[k..]
+            .iter()
+            .position(|p| key(p) != (ti, pi, to))
+            .map_or(pts.len(), |e| k + e);
         incidences
-            .entry((p.theta_in.to_bits(), p.phi_in.to_bits()))
+            .entry((ti, pi))
             .or_default()
-            .entry(p.theta_out.to_bits())
+            .entry(to)
             .or_default()
-            .push(k);
+            .extend(k..end);
+        k = end;
     }
     for rings in incidences.values() {
         let dtheta = median_gap(rings.keys().map(|&t| f64::from_bits(t)).collect())
@@ -287,29 +302,70 @@ impl Normal {
     }
 
     /// The sums over one block of samples: `data`, `weights`, the model's values `f` and its
-    /// derivatives in the free parameters `df` (one column each; none: no Jacobian).
+    /// derivatives in the free parameters `df` (one column each; none: no Jacobian). One
+    /// pass over the samples, each sum taken in sample order.
     fn block(data: &[f64], weights: &[f64], f: &[f64], df: &[&[f64]]) -> Normal {
+        match df.len() {
+            0 => Normal::block_of::<0>(data, weights, f, df),
+            1 => Normal::block_of::<1>(data, weights, f, df),
+            2 => Normal::block_of::<2>(data, weights, f, df),
+            3 => Normal::block_of::<3>(data, weights, f, df),
+            4 => Normal::block_of::<4>(data, weights, f, df),
+            _ => Normal::block_any(data, weights, f, df),
+        }
+    }
+
+    /// [`Normal::block`] for `K` free parameters (the loops over them unrolled).
+    fn block_of<const K: usize>(data: &[f64], weights: &[f64], f: &[f64], df: &[&[f64]]) -> Normal {
         let n = f.len();
-        let nf = df.len();
-        let r: Vec<f64> = (0..n).map(|k| weights[k] * (data[k] - f[k])).collect();
-        // The Jacobian's columns: ∂r/∂A = −w·∂f/∂A.
-        let j: Vec<Vec<f64>> = df
-            .iter()
-            .map(|d| (0..n).map(|k| -weights[k] * d[k]).collect())
-            .collect();
-        let mut jtj = DMatrix::zeros(nf, nf);
-        let mut jtr = DVector::zeros(nf);
-        for c1 in 0..nf {
-            jtr[c1] = dot(&j[c1], &r);
-            for c2 in 0..=c1 {
-                jtj[(c1, c2)] = dot(&j[c1], &j[c2]);
+        let (data, weights) = (&data[..n], &weights[..n]);
+        let cols: [&[f64]; K] = std::array::from_fn(|c| &df[c][..n]);
+        let mut cost = 0.0;
+        let mut jtr = [0.0; K];
+        let mut jtj = [[0.0; K]; K];
+        for k in 0..n {
+            let w = weights[k];
+            let r = w * (data[k] - f[k]);
+            cost += r * r;
+            // ∂r/∂A = −w·∂f/∂A.
+            let j: [f64; K] = std::array::from_fn(|c| -w * cols[c][k]);
+            for c1 in 0..K {
+                jtr[c1] += j[c1] * r;
+                for c2 in 0..=c1 {
+                    jtj[c1][c2] += j[c1] * j[c2];
+                }
             }
         }
         Normal {
-            cost: dot(&r, &r),
-            jtj,
-            jtr,
+            cost,
+            jtj: DMatrix::from_fn(K, K, |a, b| if b <= a { jtj[a][b] } else { 0.0 }),
+            jtr: DVector::from_row_slice(&jtr),
         }
+    }
+
+    /// [`Normal::block`] for any number of free parameters: the same sums, in the same order.
+    fn block_any(data: &[f64], weights: &[f64], f: &[f64], df: &[&[f64]]) -> Normal {
+        let n = f.len();
+        let nf = df.len();
+        let mut cost = 0.0;
+        let mut jtr = DVector::zeros(nf);
+        let mut jtj = DMatrix::zeros(nf, nf);
+        let mut j = vec![0.0; nf];
+        for k in 0..n {
+            let w = weights[k];
+            let r = w * (data[k] - f[k]);
+            cost += r * r;
+            for (c, d) in df.iter().enumerate() {
+                j[c] = -w * d[k];
+            }
+            for c1 in 0..nf {
+                jtr[c1] += j[c1] * r;
+                for c2 in 0..=c1 {
+                    jtj[(c1, c2)] += j[c1] * j[c2];
+                }
+            }
+        }
+        Normal { cost, jtj, jtr }
     }
 
     /// The sums of blocks, in their order (JᵀJ made symmetric).
@@ -355,23 +411,8 @@ impl Normal {
     }
 }
 
-/// Σ a_k·b_k, in four running sums (a fixed order, whatever the machine).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut s = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let rest: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for i in 0..4 {
-            s[i] += x[i] * y[i];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + rest
-}
+/// A point of the free parameters, the sums there and the model's values there.
+type Evaluated = (Vec<f64>, Normal, DVector<f64>);
 
 /// The least-squares problem argmin sees, in the free parameters: the residuals
 /// w_k·(data_k − model_k), through their cost and normal equations ([`Normal`]).
@@ -385,8 +426,9 @@ pub struct Problem<'m> {
     free: Vec<usize>,
     lower: Vec<f64>,
     upper: Vec<f64>,
-    /// The last point evaluated and its sums (the solver asks for the cost, then the rest).
-    last: RefCell<Option<(Vec<f64>, Normal)>>,
+    /// The last point evaluated, its sums and the model's values there (the solver asks for
+    /// the cost, then the rest; the fit ends where it last evaluated, as a rule).
+    last: RefCell<Option<Evaluated>>,
     evaluations: Cell<usize>,
 }
 
@@ -471,11 +513,16 @@ impl Problem<'_> {
     /// The cost and normal equations at `x` (cached for the last `x`); `jacobian: false`
     /// lets the interpreted engine skip its derivatives (the others compute them anyway).
     fn normal(&self, x: &[f64], jacobian: bool) -> Result<Normal, Fatal> {
-        if let Some((at, ne)) = &*self.last.borrow()
+        Ok(self.at(x, jacobian)?.0)
+    }
+
+    /// [`Problem::normal`] and the model's values at `x`.
+    fn at(&self, x: &[f64], jacobian: bool) -> Result<(Normal, DVector<f64>), Fatal> {
+        if let Some((at, ne, f)) = &*self.last.borrow()
             && at == x
             && (ne.has_jacobian() || !jacobian || self.free.is_empty())
         {
-            return Ok(ne.clone());
+            return Ok((ne.clone(), f.clone()));
         }
         let a = self.reals(x);
         let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
@@ -484,27 +531,39 @@ impl Problem<'_> {
                 self.evaluations.set(self.evaluations.get() + 1);
                 let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
                     let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
-                    Normal::block(&data[r.clone()], &weights[r], f, &d)
+                    (
+                        Normal::block(&data[r.clone()], &weights[r], f, &d),
+                        f.to_vec(),
+                    )
                 })?;
-                Some(Normal::sum(parts, self.free.len()))
+                let mut values = Vec::with_capacity(data.len());
+                let mut sums = Vec::with_capacity(parts.len());
+                for (ne, f) in parts {
+                    sums.push(ne);
+                    values.extend(f);
+                }
+                Some((
+                    Normal::sum(sums, self.free.len()),
+                    DVector::from_vec(values),
+                ))
             }
             _ => None,
         };
-        let ne = match compiled {
-            Some(ne) => ne,
+        let (ne, f) = match compiled {
+            Some(done) => done,
             // The other engines give whole columns.
             None => {
                 let (f, j) = self.model(&a, jacobian)?;
-                Normal::of(data, weights, f.as_slice(), &j)
+                (Normal::of(data, weights, f.as_slice(), &j), f)
             }
         };
-        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone()));
-        Ok(ne)
+        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone(), f.clone()));
+        Ok((ne, f))
     }
 
     /// The cost at `x` from the model's values alone (for searches that need no derivatives).
     fn cost(&self, x: &[f64]) -> Result<f64, Fatal> {
-        if let Some((at, ne)) = &*self.last.borrow()
+        if let Some((at, ne, _)) = &*self.last.borrow()
             && at == x
         {
             return Ok(ne.cost);
@@ -642,7 +701,7 @@ where
         }
         let cost = ne.cost;
         let (jtj, g) = (&ne.jtj, &ne.jtr);
-        for _ in 0..16 {
+        for attempt in 0..16 {
             let mut m = jtj.clone();
             for d in 0..x.len() {
                 m[(d, d)] += self.lambda * jtj[(d, d)].max(1e-12);
@@ -662,10 +721,16 @@ where
                 trials.push(clamp(&part, &self.lower, &self.upper));
             }
             let mut accepted = None;
-            for trial in trials {
+            for (k, trial) in trials.into_iter().enumerate() {
                 // The cost the linear model predicts for the step taken.
                 let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
                 let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
+                if attempt == 0 && k == 0 && (0.0..=self.tolerance * cost).contains(&predicted) {
+                    // Even the step from here that the linear model trusts most would gain
+                    // (next to) nothing: converged, without evaluating it.
+                    self.converged = true;
+                    return Ok((state.param(x).residuals(ne).cost(cost), None));
+                }
                 let nt = problem.apply(&trial)?;
                 if nt.cost < cost {
                     accepted = Some((trial, nt, predicted));
@@ -788,18 +853,23 @@ pub fn fit(
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
     let geometry = geometries(pts, setup.omega);
     let mut source = None;
+    // The model, to interpret it if the whole program cannot be compiled after all.
+    let mut spare = None;
     let (engine, mut derivatives) = match model {
         Model::Trans(v) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
         Model::Cal(m) => {
             let (name, text, func) = m.source();
             source = Some((name.to_owned(), text.to_owned(), func.to_owned()));
             match Staged::new(name, text, func, setup.start.len(), &geometry, &free, true) {
-                Ok(s) => (
-                    Engine::Compiled(Box::new(s)),
-                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
-                     what the parameters do not change computed once per sample)"
-                        .to_owned(),
-                ),
+                Ok(s) => {
+                    spare = Some(&mut **m);
+                    (
+                        Engine::Compiled(Box::new(s)),
+                        "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
+                         what the parameters do not change computed once per sample)"
+                            .to_owned(),
+                    )
+                }
                 Err(why) => (
                     Engine::Interp(m),
                     format!("central differences, interpreted ({why})"),
@@ -841,9 +911,9 @@ pub fn fit(
             progress(k + 1, n);
         }
     }
-    // The model and its derivatives at the result, in one evaluation.
+    // The model and its derivatives at the result (where the fit evaluated last, as a rule).
+    let (mut ne, mut f) = problem.at(&best, true)?;
     let mut a = problem.reals(&best);
-    let (mut f, mut j) = problem.model(&a, true)?;
     // Staging computes parts of the model where the program would not (the other side of an
     // `if`); where that changes the result (an error flag), fit again without it.
     let staged_ok = match &mut *problem.engine.borrow_mut() {
@@ -851,7 +921,7 @@ pub fn fit(
         _ => true,
     };
     if !staged_ok && let Some((name, text, func)) = &source {
-        let s = Staged::new(
+        let whole = Staged::new(
             name,
             text,
             func,
@@ -859,25 +929,27 @@ pub fn fit(
             &problem.geometry,
             &free,
             false,
-        )
-        .map_err(Fatal::runtime)?;
-        *problem.engine.borrow_mut() = Engine::Compiled(Box::new(s));
+        );
+        *problem.engine.borrow_mut() = match (whole, spare.take()) {
+            (Ok(s), _) => {
+                derivatives = "exact (forward-mode derivatives of the .cal model, compiled by \
+                               the JIT; computing the geometry once per sample changed the \
+                               model's error flags here, so it runs whole at every evaluation)"
+                    .to_owned();
+                Engine::Compiled(Box::new(s))
+            }
+            (Err(why), Some(m)) => {
+                derivatives = format!("central differences, interpreted ({why})");
+                Engine::Interp(m)
+            }
+            (Err(why), None) => return Err(Fatal::runtime(why)),
+        };
         *problem.last.borrow_mut() = None;
         let start = best.clone();
         (best, cost, iterations) = descend(&problem, &start, bounds, setup.max_iterations)?;
-        derivatives = "exact (forward-mode derivatives of the .cal model, compiled by the JIT; \
-                       computing the geometry once per sample changed the model's error flags \
-                       here, so it runs whole at every evaluation)"
-            .to_owned();
         a = problem.reals(&best);
-        (f, j) = problem.model(&a, true)?;
+        (ne, f) = problem.at(&best, true)?;
     }
-    let ne = Normal::of(
-        problem.data.as_slice(),
-        problem.weights.as_slice(),
-        f.as_slice(),
-        &j,
-    );
     let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
     // The seed's error measure, whatever was minimised.
     let r = DVector::from_iterator(
@@ -892,10 +964,15 @@ pub fn fit(
     let omega = solid_angles(pts);
     let cos_out = cosines(pts.iter().map(|p| p.theta_out));
     let mut per_incidence: Vec<Incidence> = Vec::new();
+    let mut i = 0;
     for (k, p) in pts.iter().enumerate() {
-        let i = match per_incidence
-            .iter()
-            .position(|e| e.theta_in == p.theta_in && e.phi_in == p.phi_in)
+        let same = |e: &Incidence| e.theta_in == p.theta_in && e.phi_in == p.phi_in;
+        // Points come grouped by incidence: the one before's is the first guess.
+        i = match per_incidence
+            .get(i)
+            .filter(|e| same(e))
+            .map(|_| i)
+            .or_else(|| per_incidence.iter().position(same))
         {
             Some(i) => i,
             None => {
@@ -989,16 +1066,17 @@ fn cosines(angles: impl Iterator<Item = f64>) -> Vec<f64> {
 }
 
 /// The samples' geometries, as [`geometry`] makes them, reusing the sines and cosines of
-/// the angles a sample shares with the one before (the same incidence, the same ring).
+/// the angles a sample shares with the one before (the same incidence, the same ring) and of
+/// the azimuths a ring shares with the ring before (a scan's grid repeats them).
 fn geometries(pts: &[Point], omega: f64) -> Vec<Geometry> {
-    let mut last: [(u64, (f64, f64)); 2] = [(u64::MAX, (0.0, 0.0)); 2];
-    let mut trig = |i: usize, deg: f64| {
-        if last[i].0 != deg.to_bits() {
-            let r = deg.to_radians();
-            last[i] = (deg.to_bits(), (r.sin(), r.cos()));
-        }
-        last[i].1
+    let trig = |deg: f64| {
+        let r = deg.to_radians();
+        (r.sin(), r.cos())
     };
+    let mut polar = (u64::MAX, (0.0, 0.0));
+    // The azimuths of the ring before and of this one, by position: (bits, (sin, cos)).
+    type Ring = Vec<(u64, (f64, f64))>;
+    let (mut before, mut ring): (Ring, Ring) = (Vec::new(), Vec::new());
     let mut light = (u64::MAX, u64::MAX, [0.0; 3]);
     pts.iter()
         .map(|p| {
@@ -1008,10 +1086,24 @@ fn geometries(pts: &[Point], omega: f64) -> Vec<Geometry> {
                     p.phi_in.to_bits(),
                     direction(p.theta_in, p.phi_in),
                 );
+                polar.0 = u64::MAX;
             }
+            if p.theta_out.to_bits() != polar.0 {
+                polar = (p.theta_out.to_bits(), trig(p.theta_out));
+                std::mem::swap(&mut before, &mut ring);
+                ring.clear();
+            }
+            let bits = p.phi_out.to_bits();
+            let same = |e: &&(u64, (f64, f64))| e.0 == bits;
+            let known = before
+                .get(ring.len())
+                .filter(same)
+                .or_else(|| ring.last().filter(same))
+                .map(|e| e.1);
+            let (sp, cp) = known.unwrap_or_else(|| trig(p.phi_out));
+            ring.push((bits, (sp, cp)));
             // As `direction`: (sin θ cos φ, sin θ sin φ, cos θ).
-            let (st, ct) = trig(0, p.theta_out);
-            let (sp, cp) = trig(1, p.phi_out);
+            let (st, ct) = polar.1;
             Geometry {
                 normal: [0.0, 0.0, 1.0],
                 light: light.2,
@@ -1112,7 +1204,7 @@ mod tests {
         let df = DMatrix::from_fn(n, 2, |k, c| if c == 0 { x(k) } else { (x(k)).exp() });
         let ne = Normal::of(&data, &weights, &f, &df);
         let w = DVector::from_vec(weights.clone());
-        let r = (DVector::from_vec(data) - DVector::from_vec(f)).component_mul(&w);
+        let r = (DVector::from_vec(data.clone()) - DVector::from_vec(f.clone())).component_mul(&w);
         let mut j = df.clone();
         for mut col in j.column_iter_mut() {
             col.component_mul_assign(&(-&w));
@@ -1126,6 +1218,18 @@ mod tests {
                 assert!(close(ne.jtj[(c1, c2)], jtj[(c1, c2)]), "JᵀJ[{c1},{c2}]");
             }
         }
+        // Five parameters (the loop for any number) give the bits of the unrolled loops.
+        let cols: Vec<Vec<f64>> = (0..5)
+            .map(|c| (0..n).map(|k| (x(k) * f64::from(c + 1)).cos()).collect())
+            .collect();
+        let d: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+        let any = Normal::block_any(&data, &weights, &f, &d[..4]);
+        let four = Normal::block(&data, &weights, &f, &d[..4]);
+        assert_eq!(any.cost.to_bits(), four.cost.to_bits());
+        assert_eq!(any.jtj, four.jtj);
+        assert_eq!(any.jtr, four.jtr);
+        let five = Normal::block(&data, &weights, &f, &d);
+        assert_eq!(five.jtj.view((0, 0), (4, 4)), four.jtj);
         // Without derivatives: the cost alone.
         let ne = Normal::of(&weights, &weights, &weights, &DMatrix::zeros(0, 0));
         assert!(ne.cost == 0.0 && ne.jtj.is_empty() && !ne.has_jacobian());
@@ -1135,8 +1239,14 @@ mod tests {
     fn geometries_are_each_samples_geometry() {
         let mut pts = Vec::new();
         for (ti, pi) in [(0.0, 0.0), (30.0, 90.0), (30.0, 90.0), (60.0, 45.0)] {
-            for to in [0.0, 10.0, 10.0, 95.0, 170.0] {
-                for po in [0.0, 7.5, 7.5, 180.0, 359.0] {
+            for to in [0.0, 10.0, 10.0, 95.0, 170.0, 175.0] {
+                // Rings whose azimuths repeat the ring before's, and some that do not.
+                let phis: &[f64] = match to {
+                    95.0 => &[359.0, 180.0, 7.5, 7.5, 0.0],
+                    175.0 => &[7.5, 30.0],
+                    _ => &[0.0, 7.5, 7.5, 180.0, 359.0],
+                };
+                for &po in phis {
                     pts.push(Point {
                         theta_in: ti,
                         phi_in: pi,

@@ -108,18 +108,46 @@ pub(crate) fn ray_channels(g: &Geometry) -> [f64; 27] {
     std::array::from_fn(|k| ray_channel(g, k))
 }
 
-/// Channel `k` (0-based) of [`ray_channels`]: the ray direction, the normal on the viewer's
-/// side, `Rdot`... as rtrace sets them for a viewer of a flat sample.
-pub(crate) fn ray_channel(g: &Geometry, k: usize) -> f64 {
+/// What channel `k` (0-based) of [`ray_channels`] holds.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum RayChannel {
+    /// A component of the ray direction.
+    View(usize),
+    /// A component of the normal on the viewer's side.
+    Normal(usize),
+    /// `RdotP`: the cosine on the viewer's side.
+    RdotP,
+    /// The same for every ray.
+    Fixed(f64),
+}
+
+/// The ray direction, the normal on the viewer's side, `Rdot`... as rtrace sets them for a
+/// viewer of a flat sample (the unit scale, the identity transform, the rest 0).
+pub(crate) fn ray_channel_kind(k: usize) -> RayChannel {
     match k {
-        0..=2 => g.view[k],
-        3..=5 => facing(g)[k - 3],
-        // RdotP: the cosine on the viewer's side.
-        10 => (-dot(g.view, facing(g))).clamp(-1.0, 1.0),
-        // The unit scale and the identity transform.
-        9 | 11 | 15 | 19 | 23 | 24 => 1.0,
-        _ => 0.0,
+        0..=2 => RayChannel::View(k),
+        3..=5 => RayChannel::Normal(k - 3),
+        10 => RayChannel::RdotP,
+        9 | 11 | 15 | 19 | 23 | 24 => RayChannel::Fixed(1.0),
+        _ => RayChannel::Fixed(0.0),
     }
+}
+
+/// The value of a channel of kind `c` for the ray of `g`, whose normal on the viewer's side
+/// is `n` (`facing(g)`).
+#[inline(always)]
+pub(crate) fn ray_channel_value(c: RayChannel, g: &Geometry, n: [f64; 3]) -> f64 {
+    match c {
+        RayChannel::View(i) => g.view[i],
+        RayChannel::Normal(i) => n[i],
+        RayChannel::RdotP => (-dot(g.view, n)).clamp(-1.0, 1.0),
+        RayChannel::Fixed(v) => v,
+    }
+}
+
+/// Channel `k` (0-based) of [`ray_channels`].
+pub(crate) fn ray_channel(g: &Geometry, k: usize) -> f64 {
+    ray_channel_value(ray_channel_kind(k), g, facing(g))
 }
 
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.

@@ -24,7 +24,9 @@ use crate::calc::{Calc, Fatal, Host};
 use crate::diff::Differ;
 use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
-use crate::model::{FTINY, Geometry, PRELUDE, context_of, facing, ray_channel};
+use crate::model::{
+    FTINY, Geometry, PRELUDE, RayChannel, context_of, facing, ray_channel_kind, ray_channel_value,
+};
 
 /// First channel of the light direction.
 const LIGHT: i32 = 28;
@@ -44,9 +46,15 @@ pub type BlockFn<'a, T> = dyn Fn(std::ops::Range<usize>, &[f64], &[&mut [f64]]) 
 pub struct Staged {
     calc: Calc,
     code: Compiled,
-    /// The model's program as it is (no staging), for [`Staged::check`], with its
-    /// calculator (compiled on a thread of its own while the staging runs).
-    exact: Box<(Calc, Compiled)>,
+    /// The model's program as it is (no staging), for [`Staged::check`], and its code,
+    /// compiled on first need (an error: it cannot be compiled).
+    exact_calc: Calc,
+    exact: Option<Result<Compiled, String>>,
+    /// The samples at which the first program (the columns computed once) raised an error
+    /// flag, in increasing order.
+    hoist_flags: Vec<usize>,
+    /// Where the last evaluation raised error flags.
+    flagged: Option<Flagged>,
     /// Input columns: 31 of geometry, one per real argument, then the staged ones.
     cols: Vec<Vec<f64>>,
     /// Output columns: the function, its derivatives, the error flag.
@@ -76,6 +84,19 @@ impl std::fmt::Debug for Staged {
             .field("derivs", &self.derivs)
             .finish_non_exhaustive()
     }
+}
+
+/// Where an evaluation raised error flags: at the reals `reals`, the samples `rows` (in
+/// increasing order), or, with `all`, anywhere (a uniform computed from the reals raised one).
+#[derive(Debug, Clone)]
+struct Flagged {
+    reals: Vec<u64>,
+    rows: Vec<usize>,
+    all: bool,
+}
+
+fn bits(reals: &[f64]) -> Vec<u64> {
+    reals.iter().map(|x| x.to_bits()).collect()
 }
 
 /// Values and derivatives of the grey BTDF at every sample.
@@ -179,15 +200,49 @@ fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) 
 /// into `cols`.
 fn write_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], want: &[usize]) {
     let light = usize::try_from(LIGHT - 1).unwrap_or(27);
+    // The normals on the viewer's side, if a channel needs them.
+    let normals: Vec<[f64; 3]> = if want.iter().any(|&k| {
+        k < light
+            && matches!(
+                ray_channel_kind(k),
+                RayChannel::Normal(_) | RayChannel::RdotP
+            )
+    }) {
+        geometry.iter().map(facing).collect()
+    } else {
+        Vec::new()
+    };
     for &k in want {
         let c = &mut cols[k];
         c.clear();
-        // A column at a time: rtrace's ray channels, then brtd's arguments.
-        match k.checked_sub(light) {
-            None => c.extend(geometry.iter().map(|g| ray_channel(g, k))),
-            Some(3) => c.extend(geometry.iter().map(|g| g.omega)),
-            Some(i) if i < 3 => c.extend(geometry.iter().map(|g| g.light[i])),
-            Some(_) => c.resize(geometry.len(), 0.0),
+        // A column at a time: rtrace's ray channels, then brtd's arguments; one loop per kind
+        // of channel, that kind's value inlined in it.
+        let kind = match k.checked_sub(light) {
+            None => ray_channel_kind(k),
+            Some(3) => {
+                c.extend(geometry.iter().map(|g| g.omega));
+                continue;
+            }
+            Some(i) if i < 3 => {
+                c.extend(geometry.iter().map(|g| g.light[i]));
+                continue;
+            }
+            Some(_) => RayChannel::Fixed(0.0),
+        };
+        let along = |c: &mut Vec<f64>, kind| {
+            let n = |j: usize| normals.get(j).copied().unwrap_or_default();
+            c.extend(
+                geometry
+                    .iter()
+                    .enumerate()
+                    .map(|(j, g)| ray_channel_value(kind, g, n(j))),
+            );
+        };
+        match kind {
+            RayChannel::Fixed(v) => c.resize(geometry.len(), v),
+            RayChannel::View(i) => c.extend(geometry.iter().map(|g| g.view[i])),
+            RayChannel::Normal(i) => along(c, RayChannel::Normal(i)),
+            RayChannel::RdotP => along(c, RayChannel::RdotP),
         }
     }
 }
@@ -230,14 +285,7 @@ impl Staged {
         let exact_calc = program(name, text, func, nreals)?;
         reals_in_range(&exact_calc, nreals)?;
         let mut calc = exact_calc.fork();
-        let exact_opts = BatchOptions {
-            errno_column: true,
-            uniforms: std::iter::once(REALS..last_real).collect(),
-        };
-        let exact = std::thread::spawn(move || {
-            let code = Compiled::batch_with(&exact_calc, exact_opts).map_err(|e| e.to_string());
-            (exact_calc, code)
-        });
+        let mut hoist_flags = Vec::new();
         // Geometry columns are made for the channels some program reads, the others left empty.
         let mut cols = vec![Vec::new(); 31];
         cols.extend((0..nreals).map(|_| vec![0.0]));
@@ -283,21 +331,7 @@ impl Staged {
                 for (k, &c) in columns.iter().enumerate() {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, c);
                 }
-                if !columns.is_empty() {
-                    let first = jit(&calc, false, None)?;
-                    let mut out = vec![Vec::new(); columns.len()];
-                    let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
-                        (1..threads()).map(|_| calc.fork()).collect()
-                    } else {
-                        Vec::new()
-                    };
-                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-                    let calcs = std::iter::once(&mut calc).chain(forks.iter_mut()).collect();
-                    let n = geometry.len();
-                    run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
-                        .map_err(|e| e.to_string())?;
-                    cols.extend(out);
-                }
+                let first_calc = (!columns.is_empty()).then(|| calc.fork());
                 // The uniforms, once per evaluation (the interpreter: a handful of values).
                 let nu = i32::try_from(lifted_uniforms.len()).map_err(|e| e.to_string())?;
                 if !lifted_uniforms.is_empty() {
@@ -307,14 +341,47 @@ impl Staged {
                         u.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                     }
                     uniform_calc = Some(u);
-                    cols.extend(lifted_uniforms.iter().map(|_| vec![0.0]));
                 }
                 calc.clear_outputs();
                 for (k, &o) in shared.iter().enumerate() {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                 }
                 uniforms.push(ubase..ubase + nu);
-                (jit(&calc, true, Some(ubase..ubase + nu))?, columns.len())
+                // The two programs compile at once, the first on a thread of its own.
+                let (first, code) = std::thread::scope(|s| {
+                    let first = first_calc.map(|fc| {
+                        let jit = &jit;
+                        s.spawn(move || {
+                            let code = jit(&fc, false, None);
+                            (fc, code)
+                        })
+                    });
+                    let code = jit(&calc, true, Some(ubase..ubase + nu));
+                    let first = first.map(|h| {
+                        h.join()
+                            .unwrap_or_else(|_| panic!("radcal: the compiling thread failed"))
+                    });
+                    (first, code)
+                });
+                let code = code?;
+                // The first program, once per sample.
+                if let Some((mut fc, first)) = first {
+                    let first = first?;
+                    let mut out = vec![Vec::new(); columns.len()];
+                    let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
+                        (1..threads()).map(|_| fc.fork()).collect()
+                    } else {
+                        Vec::new()
+                    };
+                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                    let calcs = std::iter::once(&mut fc).chain(forks.iter_mut()).collect();
+                    let n = geometry.len();
+                    hoist_flags = run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
+                        .map_err(|e| e.to_string())?;
+                    cols.extend(out);
+                }
+                cols.extend(lifted_uniforms.iter().map(|_| vec![0.0]));
+                (code, columns.len())
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
@@ -332,14 +399,8 @@ impl Staged {
             }
         };
         fill_geometry(&mut cols, geometry, &code);
-        // The whole program's code, from its thread (an error there is the model's: the
-        // caller then interprets it, as for the staged program's).
-        let exact = match exact.join() {
-            Ok((calc, Ok(code))) => Box::new((calc, code)),
-            Ok((_, Err(e))) => return Err(e),
-            Err(_) => return Err("radcal: the thread compiling the model failed".into()),
-        };
-        let outs = vec![vec![0.0; geometry.len()]; 2 + compiled.len()];
+        // Made by the first evaluation that needs whole columns.
+        let outs = vec![Vec::new(); 2 + compiled.len()];
         let forks = if geometry.len() >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
         } else {
@@ -348,7 +409,10 @@ impl Staged {
         Ok(Staged {
             calc,
             code,
-            exact,
+            exact_calc,
+            exact: None,
+            hoist_flags,
+            flagged: None,
             cols,
             outs,
             derivs: compiled,
@@ -398,17 +462,25 @@ impl Staged {
     /// Runs the compiled function over every sample: `brtd`'s value, its error flag and its
     /// derivatives.
     fn run(&mut self, reals: &[f64]) -> Result<(), Fatal> {
-        self.set_reals(reals)?;
+        self.flagged = None;
+        let all = self.set_reals(reals)?;
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let calcs = std::iter::once(&mut self.calc)
             .chain(self.forks.iter_mut())
             .collect();
         let n = self.cos_light.len();
-        run_parallel(&self.code, calcs, &inputs, &mut self.outs, n, None)
+        let rows = run_parallel(&self.code, calcs, &inputs, &mut self.outs, n, None)?;
+        self.flagged = Some(Flagged {
+            reals: bits(reals),
+            rows,
+            all,
+        });
+        Ok(())
     }
 
     /// The real arguments' columns (uniforms): `reals`; and the uniforms computed from them.
-    fn set_reals(&mut self, reals: &[f64]) -> Result<(), Fatal> {
+    /// Whether computing those raised an error flag.
+    fn set_reals(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
         for k in 0..self.nreals {
             self.cols[31 + k][0] = reals.get(k).copied().unwrap_or(0.0);
         }
@@ -420,13 +492,15 @@ impl Staged {
             u.advance();
             let first = self.cols.len() - u.module.outputs.len();
             let cols = &mut self.cols[first..];
+            let flags = u.flags;
             u.chanout(&mut env, &mut |chan, v| {
                 if let Some(c) = usize::try_from(chan - 1).ok().and_then(|i| cols.get_mut(i)) {
                     c[0] = v;
                 }
             })?;
+            return Ok(u.flags != flags);
         }
-        Ok(())
+        Ok(false)
     }
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
@@ -477,7 +551,8 @@ impl Staged {
         wanted: &[usize],
         f: &BlockFn<'_, T>,
     ) -> Result<Vec<T>, Fatal> {
-        self.set_reals(reals)?;
+        self.flagged = None;
+        let all = self.set_reals(reals)?;
         let n = self.cos_light.len();
         let nblocks = n.div_ceil(BLOCK);
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
@@ -493,7 +568,8 @@ impl Staged {
         let per = nblocks.div_ceil(calcs.len().max(1)).max(1);
         let (code, cos_light, derivs) = (&self.code, &self.cos_light, &self.derivs[..]);
         let nout = 2 + derivs.len();
-        let work = |calc: &mut Calc, blocks: std::ops::Range<usize>| -> Result<Vec<T>, Fatal> {
+        let work = |calc: &mut Calc, blocks: std::ops::Range<usize>| -> Worked<T> {
+            let mut flagged = Vec::new();
             let mut outs = vec![vec![0.0; BLOCK]; nout];
             let mut values = vec![0.0; BLOCK];
             let mut jac = vec![vec![0.0; BLOCK]; wanted.len()];
@@ -507,7 +583,7 @@ impl Staged {
                     .map(|c| if c.len() == n { &c[range.clone()] } else { c })
                     .collect();
                 let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
-                code.run_batch_into(calc, &ins, &mut o)?;
+                run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
                 let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
                 let mut j: Vec<&mut [f64]> = jac.iter_mut().map(|c| &mut c[..m]).collect();
                 assemble(
@@ -521,37 +597,46 @@ impl Staged {
                 );
                 res.push(f(range, &values[..m], &j));
             }
-            Ok(res)
+            Ok((res, flagged))
         };
-        if calcs.len() < 2 {
+        let parts: Vec<Worked<T>> = if calcs.len() < 2 {
             let Some(calc) = calcs.pop() else {
                 return Ok(Vec::new());
             };
-            return work(calc, 0..nblocks);
-        }
-        let parts: Vec<Result<Vec<T>, Fatal>> = std::thread::scope(|s| {
-            let handles: Vec<_> = calcs
-                .into_iter()
-                .enumerate()
-                .map(|(w, calc)| {
-                    let blocks = (w * per).min(nblocks)..((w + 1) * per).min(nblocks);
-                    let work = &work;
-                    s.spawn(move || work(calc, blocks))
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join().unwrap_or_else(|_| {
-                        Err(Fatal::runtime("radcal: an evaluation thread failed"))
+            vec![work(calc, 0..nblocks)]
+        } else {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = calcs
+                    .into_iter()
+                    .enumerate()
+                    .map(|(w, calc)| {
+                        let blocks = (w * per).min(nblocks)..((w + 1) * per).min(nblocks);
+                        let work = &work;
+                        s.spawn(move || work(calc, blocks))
                     })
-                })
-                .collect()
-        });
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| {
+                        h.join().unwrap_or_else(|_| {
+                            Err(Fatal::runtime("radcal: an evaluation thread failed"))
+                        })
+                    })
+                    .collect()
+            })
+        };
         let mut out = Vec::with_capacity(nblocks);
+        let mut rows = Vec::new();
         for p in parts {
-            out.extend(p?);
+            let (res, flagged) = p?;
+            out.extend(res);
+            rows.extend(flagged);
         }
+        self.flagged = Some(Flagged {
+            reals: bits(reals),
+            rows,
+            all,
+        });
         Ok(out)
     }
 
@@ -579,14 +664,15 @@ impl Staged {
             calcs.extend(forks);
             self.values = Some((code, calcs));
         }
-        self.set_reals(reals)?;
+        self.flagged = None;
+        let all = self.set_reals(reals)?;
         let Some((code, calcs)) = &mut self.values else {
             return Ok(Vec::new());
         };
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let mut outs = vec![Vec::new(); 2];
         let n = self.cos_light.len();
-        run_parallel(
+        let rows = run_parallel(
             code,
             calcs.iter_mut().collect(),
             &inputs,
@@ -594,6 +680,11 @@ impl Staged {
             n,
             None,
         )?;
+        self.flagged = Some(Flagged {
+            reals: bits(reals),
+            rows,
+            all,
+        });
         let mut values = vec![0.0; self.cos_light.len()];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
         assemble(
@@ -610,57 +701,117 @@ impl Staged {
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is
     /// gives (bit for bit, error flags included): staging computes parts of the function where
-    /// the program would not (see [`crate::stage`]).
-    /// `geometry`: the samples the model was staged over.
+    /// the program would not (see [`crate::stage`]). Also false when the whole program cannot
+    /// be compiled to compare with. `geometry`: the samples the model was staged over.
     pub fn check(&mut self, reals: &[f64], geometry: &[Geometry]) -> Result<bool, Fatal> {
         let staged = self.evaluate(reals, &[])?.values;
         self.check_values(reals, &staged, geometry)
     }
 
     /// [`Staged::check`] with the staged values at `reals` already computed (`staged`).
+    ///
+    /// Only the samples at which an error flag was raised need the whole program: where
+    /// neither the columns computed once nor the last evaluation (if it was at `reals`)
+    /// raised one, every operation the program performs is one the staged code performed on
+    /// the same operands, without a flag, so the values are the same.
     pub fn check_values(
         &mut self,
         reals: &[f64],
         staged: &[f64],
         geometry: &[Geometry],
     ) -> Result<bool, Fatal> {
-        if geometry.len() != self.cos_light.len() || staged.len() != self.cos_light.len() {
+        let n = self.cos_light.len();
+        if geometry.len() != n || staged.len() != n {
             return Err(Fatal::runtime(format!(
-                "radcal: a check over {} samples and {} values of a model staged over {}",
+                "radcal: a check over {} samples and {} values of a model staged over {n}",
                 geometry.len(),
                 staged.len(),
-                self.cos_light.len()
             )));
         }
+        let rows: Vec<usize> = match &self.flagged {
+            Some(f) if f.reals == bits(reals) && !f.all => {
+                let mut rows: Vec<usize> =
+                    self.hoist_flags.iter().chain(&f.rows).copied().collect();
+                rows.sort_unstable();
+                rows.dedup();
+                rows
+            }
+            _ => (0..n).collect(),
+        };
+        if rows.is_empty() {
+            return Ok(true);
+        }
         self.set_reals(reals)?;
-        let (calc, code) = (&mut self.exact.0, &self.exact.1);
+        if self.exact.is_none() {
+            let opts = BatchOptions {
+                errno_column: true,
+                uniforms: self.uniforms[..1].to_vec(),
+            };
+            let code = Compiled::batch_with(&self.exact_calc, opts).map_err(|e| e.to_string());
+            self.exact = Some(code);
+        }
+        let Some(Ok(code)) = &self.exact else {
+            return Ok(false);
+        };
+        let calc = &mut self.exact_calc;
         let inputs: Vec<&[f64]> = self.cols[..31 + self.nreals]
             .iter()
             .map(Vec::as_slice)
             .collect();
+        let m = rows.len();
+        let some: Vec<Geometry>;
+        let (geometry, cos_light) = if m == n {
+            (geometry, self.cos_light.clone())
+        } else {
+            some = rows.iter().map(|&k| geometry[k]).collect();
+            (&some[..], rows.iter().map(|&k| self.cos_light[k]).collect())
+        };
         let mut outs = vec![Vec::new(); 2];
-        let mut forks: Vec<Calc> = if self.cos_light.len() >= PARALLEL_ROWS {
+        let mut forks: Vec<Calc> = if m >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
         } else {
             Vec::new()
         };
         let calcs = std::iter::once(calc).chain(forks.iter_mut()).collect();
-        let n = geometry.len();
-        run_parallel(code, calcs, &inputs, &mut outs, n, Some(geometry))?;
-        let mut exact = vec![0.0; self.cos_light.len()];
+        run_parallel(code, calcs, &inputs, &mut outs, m, Some(geometry))?;
+        let mut exact = vec![0.0; m];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
-        assemble(reals, &self.cos_light, &outs, &[], &[], &mut exact, &mut []);
-        Ok(staged
+        assemble(reals, &cos_light, &outs, &[], &[], &mut exact, &mut []);
+        Ok(rows
             .iter()
             .zip(&exact)
-            .all(|(a, b)| a.to_bits() == b.to_bits()))
+            .all(|(&k, b)| staged[k].to_bits() == b.to_bits()))
     }
+}
+
+/// A block worker's results and the samples at which it raised error flags.
+type Worked<T> = Result<(Vec<T>, Vec<usize>), Fatal>;
+
+/// [`Compiled::run_batch_into`] for the rows from `first` on, adding the rows at which an
+/// error flag was raised to `flagged`.
+fn run_flagged(
+    code: &Compiled,
+    calc: &mut Calc,
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+    first: usize,
+    flagged: &mut Vec<usize>,
+) -> Result<(), Fatal> {
+    let mut rows = calc.flag_rows.take().unwrap_or_default();
+    rows.clear();
+    calc.flag_rows = Some(rows);
+    let r = code.run_batch_into(calc, inputs, outputs);
+    if let Some(rows) = &calc.flag_rows {
+        flagged.extend(rows.iter().map(|r| r + first));
+    }
+    r
 }
 
 /// Runs a batch over `inputs` into `outs`, the rows split into one chunk per calculator in
 /// `calcs` (copies of one, see [`Calc::fork`]), each chunk on a thread of its own. Each run is
 /// an evaluation of its own: `:` constants computed at run time (from the reals, which change
-/// between runs) are thawed first.
+/// between runs) are thawed first. Gives the rows at which an error flag was raised, in
+/// increasing order.
 fn run_parallel(
     code: &Compiled,
     mut calcs: Vec<&mut Calc>,
@@ -668,7 +819,7 @@ fn run_parallel(
     outs: &mut [Vec<f64>],
     n: usize,
     geometry: Option<&[Geometry]>,
-) -> Result<(), Fatal> {
+) -> Result<Vec<usize>, Fatal> {
     for c in calcs.iter_mut() {
         c.thaw();
     }
@@ -677,15 +828,20 @@ fn run_parallel(
     }
     // The rows `range` into `o`; with `geometry`, its columns made a block at a time (they
     // are not kept: the first columns of `inputs` are not read).
-    let run = |calc: &mut Calc, range: std::ops::Range<usize>, o: &mut [&mut [f64]]| {
+    let run = |calc: &mut Calc,
+               range: std::ops::Range<usize>,
+               o: &mut [&mut [f64]]|
+     -> Result<Vec<usize>, Fatal> {
         let cut = |r: &std::ops::Range<usize>| -> Vec<&[f64]> {
             inputs
                 .iter()
                 .map(|c| if c.len() == n { &c[r.clone()] } else { *c })
                 .collect()
         };
+        let mut flagged = Vec::new();
         let Some(geo) = geometry else {
-            return code.run_batch_into(calc, &cut(&range), o);
+            run_flagged(code, calc, &cut(&range), o, range.start, &mut flagged)?;
+            return Ok(flagged);
         };
         let want: Vec<usize> = (0..31).filter(|&k| code.reads(k)).collect();
         let mut cols = vec![Vec::new(); 31];
@@ -701,14 +857,14 @@ fn run_parallel(
             }
             let (a, b) = (r.start - range.start, r.end - range.start);
             let mut ob: Vec<&mut [f64]> = o.iter_mut().map(|c| &mut c[a..b]).collect();
-            code.run_batch_into(calc, &ins, &mut ob)?;
+            run_flagged(code, calc, &ins, &mut ob, r.start, &mut flagged)?;
             start = r.end;
         }
-        Ok(())
+        Ok(flagged)
     };
     if calcs.len() < 2 || n < PARALLEL_ROWS {
         let Some(calc) = calcs.pop() else {
-            return Ok(());
+            return Ok(Vec::new());
         };
         let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
         return run(calc, 0..n, &mut o);
@@ -721,7 +877,7 @@ fn run_parallel(
             parts[w].push(piece);
         }
     }
-    let results: Vec<Result<(), Fatal>> = std::thread::scope(|s| {
+    let results: Vec<Result<Vec<usize>, Fatal>> = std::thread::scope(|s| {
         let handles: Vec<_> = calcs
             .into_iter()
             .zip(parts)
@@ -741,7 +897,11 @@ fn run_parallel(
             })
             .collect()
     });
-    results.into_iter().collect()
+    let mut flagged = Vec::new();
+    for r in results {
+        flagged.extend(r?);
+    }
+    Ok(flagged)
 }
 
 /// How many threads an evaluation uses.
@@ -811,10 +971,41 @@ fn assemble(
     const ACTIVE: u8 = 1;
     const REFLECTED: u8 = 2;
     const NONE: u8 = 4;
-    let mut case = vec![NONE; n];
     let mut lobe = vec![0.0; n];
     let (r0, r1, r2) = (real(0), real(1), real(2));
     let td_pi = tau_d / pi;
+    if tau > FTINY && cos_light.iter().all(|&c| c < -FTINY) {
+        // Transmission only (BTDF data): the same arithmetic as below, without branches.
+        let spec = tau_s > FTINY;
+        let mut active = vec![false; n];
+        for k in 0..n {
+            let on = spec & (errno[k] == 0.0) & (v[k] > FTINY);
+            let vk = if on { v[k] } else { 0.0 };
+            let d = td_pi + tau_s * vk;
+            values[k] = (r0 * d + r1 * d + r2 * d) / 3.0;
+            lobe[k] = vk;
+            active[k] = on;
+        }
+        let m = grey * tau_s;
+        for (col, &(ta, tb, _, _, dv)) in jacobian.iter_mut().zip(&coef) {
+            let col = &mut col[..n];
+            match dv {
+                Some(dv) => {
+                    for (((o, &on), &l), &d) in col.iter_mut().zip(&active).zip(&lobe).zip(&dv[..n])
+                    {
+                        *o = ta + tb * l + if on { m * d } else { 0.0 };
+                    }
+                }
+                None => {
+                    for (o, &l) in col.iter_mut().zip(&lobe) {
+                        *o = ta + tb * l;
+                    }
+                }
+            }
+        }
+        return;
+    }
+    let mut case = vec![NONE; n];
     for k in 0..n {
         let c = cos_light[k];
         values[k] = if c.abs() <= FTINY {

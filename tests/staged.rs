@@ -106,6 +106,33 @@ fn check(file: &str, reals: &[f64], free: &[usize]) {
         }
     }
     assert!(lit > geo.len() / 4, "{file}: only {lit} samples lit");
+    // The transmission samples alone (a BTDF's data: the transfunc arithmetic takes a path
+    // without branches): the same bits, values and derivatives.
+    let through: Vec<usize> = (0..geo.len())
+        .filter(|&k| {
+            let g = &geo[k];
+            let flip = if g.view[2] > 0.0 { -1.0 } else { 1.0 };
+            flip * g.light[2] < -1e-7
+        })
+        .collect();
+    let sub: Vec<Geometry> = through.iter().map(|&k| geo[k]).collect();
+    let mut alone = Staged::new(file, &text, "brtd", reals.len(), &sub, free, true).unwrap();
+    let sev = alone.evaluate(reals, free).unwrap();
+    for (i, &k) in through.iter().enumerate() {
+        assert_eq!(
+            sev.values[i].to_bits(),
+            ev.values[k].to_bits(),
+            "{file}: {k}"
+        );
+        for (w, &j) in free.iter().enumerate() {
+            assert_eq!(
+                sev.jacobian[w][i].to_bits(),
+                ev.jacobian[w][k].to_bits(),
+                "{file}: d/dA{} at sample {k}",
+                j + 1
+            );
+        }
+    }
     // Central differences of the interpreted model.
     for (w, &j) in free.iter().enumerate() {
         let h = 1e-6 * reals[j].abs().max(1e-3);
@@ -172,6 +199,32 @@ fn staging_that_would_change_an_error_flag_is_caught() {
     // And the whole program renders as the interpreter does.
     let ev = whole.evaluate(&reals, &[6]).unwrap();
     assert_interpreted("steep.cal", text, &reals, &geo, &ev.values);
+}
+
+#[test]
+fn a_shared_value_that_changes_an_error_flag_is_caught() {
+    // exp() overflows where Dz*Dz > 0.14 (a range error, the value 0): in the program the
+    // second exp() raises the flag again after cos() cleared it, and rtrace drops the lobe;
+    // the staged code computes the exp() once (one variable for both, and the derivative),
+    // so cos() leaves the flag clear. The check must look at those samples.
+    let text = "brtd(x,y,z) = exp(A7*1e4*Dz*Dz) + cos(A7*Dz) + exp(A7*1e4*Dz*Dz);\n";
+    let geo = geometry();
+    let reals = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let mut staged = Staged::new("shared.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
+    assert!(
+        !staged.check(&reals, &geo).unwrap(),
+        "the staged values should differ"
+    );
+    // Where A7 keeps exp() in range, no flag is raised, and the check passes.
+    assert!(
+        staged
+            .check(&[1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.01], &geo)
+            .unwrap()
+    );
+    let mut whole = Staged::new("shared.cal", text, "brtd", 7, &geo, &[6], false).unwrap();
+    assert!(whole.check(&reals, &geo).unwrap());
+    let ev = whole.evaluate(&reals, &[6]).unwrap();
+    assert_interpreted("shared.cal", text, &reals, &geo, &ev.values);
 }
 
 #[test]

@@ -129,7 +129,11 @@ unsafe fn with_host(
     calc.errno = errno_from(rt.errno);
     calc.next_dreport = rt.next_dreport;
     calc.tick = rt.tick;
+    let flags = calc.flags;
     let r = f(calc, env);
+    if calc.flags != flags {
+        note_row(calc, rt.row);
+    }
     rt.errno = errno_code(calc.errno);
     rt.next_dreport = calc.next_dreport;
     match r {
@@ -167,7 +171,29 @@ extern "C" fn cb_node(rt: *mut Rt, node: u32, depth: i64) -> f64 {
     unsafe { with_host(rt, |calc, env| calc.jit_eval_node(NodeId(node), depth, env)) }
 }
 
+/// Notes that a flag was raised at batch row `row` (see [`Calc::flag_rows`]).
+fn note_row(calc: &mut Calc, row: u64) {
+    if let Some(rows) = &mut calc.flag_rows {
+        let row = usize::try_from(row).unwrap_or(usize::MAX);
+        if rows.last() != Some(&row) {
+            rows.push(row);
+        }
+    }
+}
+
 extern "C" fn cb_warn(rt: *mut Rt, what: u32, id: u32) {
+    {
+        // SAFETY: called by generated code with its own `rt`, whose calculator is borrowed
+        // for the whole run and not otherwise in use while generated code runs.
+        let (calc, row) = unsafe { (&mut *(*rt).calc, (*rt).row) };
+        if !calc.warns() {
+            // Nothing is worded: the flag is only counted, and its row noted.
+            if calc.jit_flag(what) {
+                note_row(calc, row);
+            }
+            return;
+        }
+    }
     // SAFETY: called by generated code with its own `rt`.
     unsafe {
         with_host(rt, |calc, _| {
@@ -332,6 +358,10 @@ pub struct BatchError {
     pub outputs: usize,
     pub error: Fatal,
 }
+
+/// The column that short inputs of a batch of up to 4,096 rows read (rcalc's blocks and a
+/// fit's are no longer).
+static ZEROS: [f64; 4096] = [0.0; 4096];
 
 /// Compiled output channels of a calculator.
 pub struct Compiled {
@@ -533,16 +563,17 @@ impl Compiled {
                 c.len() < rows
             }
         };
-        let zeros = vec![
-            0.0;
-            if inputs.len() < self.min_columns
-                || inputs.iter().enumerate().any(|(k, c)| short(k, c))
-            {
-                rows
-            } else {
-                0
-            }
-        ];
+        // Zeros for the short columns: up to [`ZEROS`] rows without allocating.
+        let owned: Vec<f64>;
+        let zeros: &[f64] = if rows > ZEROS.len()
+            && (inputs.len() < self.min_columns
+                || inputs.iter().enumerate().any(|(k, c)| short(k, c)))
+        {
+            owned = vec![0.0; rows];
+            &owned
+        } else {
+            &ZEROS
+        };
         let cols: Vec<*const f64> = inputs
             .iter()
             .enumerate()
