@@ -279,6 +279,8 @@ impl Staged {
             let opts = BatchOptions {
                 errno_column,
                 uniforms: std::iter::once(REALS..last_real).chain(more).collect(),
+                // The program computed once per sample: its rows share their incidence.
+                reuse_calls: !errno_column,
             };
             Compiled::batch_with(calc, opts).map_err(|e| e.to_string())
         };
@@ -358,8 +360,12 @@ impl Staged {
                     });
                     let code = jit(&calc, true, Some(ubase..ubase + nu));
                     let first = first.map(|h| {
-                        h.join()
-                            .unwrap_or_else(|_| panic!("radcal: the compiling thread failed"))
+                        h.join().unwrap_or_else(|_| {
+                            (
+                                Calc::new(Host::Rtrace),
+                                Err("radcal: a compiling thread failed".into()),
+                            )
+                        })
                     });
                     (first, code)
                 });
@@ -605,25 +611,14 @@ impl Staged {
             };
             vec![work(calc, 0..nblocks)]
         } else {
-            std::thread::scope(|s| {
-                let handles: Vec<_> = calcs
-                    .into_iter()
-                    .enumerate()
-                    .map(|(w, calc)| {
-                        let blocks = (w * per).min(nblocks)..((w + 1) * per).min(nblocks);
-                        let work = &work;
-                        s.spawn(move || work(calc, blocks))
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| {
-                        h.join().unwrap_or_else(|_| {
-                            Err(Fatal::runtime("radcal: an evaluation thread failed"))
-                        })
-                    })
-                    .collect()
+            on_threads(calcs, &|w, calc| {
+                work(calc, (w * per).min(nblocks)..((w + 1) * per).min(nblocks))
             })
+            .into_iter()
+            .map(|r| {
+                r.unwrap_or_else(|| Err(Fatal::runtime("radcal: an evaluation thread failed")))
+            })
+            .collect()
         };
         let mut out = Vec::with_capacity(nblocks);
         let mut rows = Vec::new();
@@ -652,6 +647,7 @@ impl Staged {
             let opts = BatchOptions {
                 errno_column: true,
                 uniforms: self.uniforms.clone(),
+                reuse_calls: false,
             };
             let code =
                 Compiled::batch_with(&calc, opts).map_err(|e| Fatal::runtime(e.to_string()))?;
@@ -746,6 +742,7 @@ impl Staged {
             let opts = BatchOptions {
                 errno_column: true,
                 uniforms: self.uniforms[..1].to_vec(),
+                reuse_calls: true,
             };
             let code = Compiled::batch_with(&self.exact_calc, opts).map_err(|e| e.to_string());
             self.exact = Some(code);
@@ -877,31 +874,40 @@ fn run_parallel(
             parts[w].push(piece);
         }
     }
-    let results: Vec<Result<Vec<usize>, Fatal>> = std::thread::scope(|s| {
-        let handles: Vec<_> = calcs
-            .into_iter()
-            .zip(parts)
-            .enumerate()
-            .filter(|(_, (_, o))| !o.is_empty())
-            .map(|(w, (calc, mut o))| {
-                let range = (w * chunk).min(n)..((w + 1) * chunk).min(n);
-                let run = &run;
-                s.spawn(move || run(calc, range, &mut o))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(Fatal::runtime("radcal: an evaluation thread failed")))
-            })
-            .collect()
+    let items: Vec<_> = calcs
+        .into_iter()
+        .zip(parts)
+        .enumerate()
+        .filter(|(_, (_, o))| !o.is_empty())
+        .collect();
+    let results = on_threads(items, &|_, (w, (calc, mut o))| {
+        run(calc, (w * chunk).min(n)..((w + 1) * chunk).min(n), &mut o)
     });
     let mut flagged = Vec::new();
     for r in results {
-        flagged.extend(r?);
+        flagged.extend(
+            r.unwrap_or_else(|| Err(Fatal::runtime("radcal: an evaluation thread failed")))?,
+        );
     }
     Ok(flagged)
+}
+
+/// Runs `work` on each item (its index, the item): the first on this thread, each other on
+/// a thread of its own; the results in item order (none for a thread that failed).
+fn on_threads<I: Send, T: Send>(
+    items: Vec<I>,
+    work: &(dyn Fn(usize, I) -> T + Sync),
+) -> Vec<Option<T>> {
+    let mut items = items.into_iter().enumerate();
+    let Some((_, first)) = items.next() else {
+        return Vec::new();
+    };
+    std::thread::scope(|s| {
+        let others: Vec<_> = items.map(|(k, i)| s.spawn(move || work(k, i))).collect();
+        let mut out = vec![Some(work(0, first))];
+        out.extend(others.into_iter().map(|h| h.join().ok()));
+        out
+    })
 }
 
 /// How many threads an evaluation uses.

@@ -230,8 +230,8 @@ fn uniforms_read_their_one_value_on_every_row() {
     let mut uni = calc(ErrorMode::Source, program);
     let full = Compiled::batch(&whole).unwrap();
     let opts = BatchOptions {
-        errno_column: false,
         uniforms: std::iter::once(2..4).collect(),
+        ..BatchOptions::default()
     };
     let code = Compiled::batch_with(&uni, opts).unwrap();
     assert!(code.is_uniform(1) && code.is_uniform(2) && !code.is_uniform(0));
@@ -269,8 +269,8 @@ fn a_batch_of_uniforms_alone_has_as_many_rows_as_its_outputs() {
     use radcal::jit::BatchOptions;
     let mut c = calc(ErrorMode::Source, "$1 = $2 * 3;");
     let opts = BatchOptions {
-        errno_column: false,
         uniforms: std::iter::once(1..3).collect(),
+        ..BatchOptions::default()
     };
     let code = Compiled::batch_with(&c, opts).unwrap();
     let mut out = vec![0.0; 5];
@@ -283,4 +283,57 @@ fn a_batch_of_uniforms_alone_has_as_many_rows_as_its_outputs() {
     let mut outs = vec![Vec::new()];
     code.run_batch(&mut c, &[], &mut outs).unwrap();
     assert!(outs[0].is_empty());
+}
+
+#[test]
+fn math_calls_that_repeat_their_arguments_keep_their_values_and_flags() {
+    use radcal::jit::BatchOptions;
+    // Arguments that repeat from row to row and some that do not, errors among them (sqrt of
+    // a negative number, exp overflowing, a negative number to the power 0.5): the same
+    // values, flags and warnings as without keeping the last call.
+    let program = "$1 = $1 ^ 2 + sqrt($2) * exp($1 * $2); $2 = atan2($2, $1) + $1 ^ 0.5;";
+    let specials = [0.0, -0.0, 2.0, -3.0, 800.0, f64::NAN, f64::INFINITY];
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for &a in &specials {
+        for &b in &specials {
+            // Each pair twice in a row, then with one argument changed, then the other.
+            xs.extend([a, a, -a, -a]);
+            ys.extend([b, b, b, -b]);
+        }
+    }
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut outs = Vec::new();
+        let mut warned = Vec::new();
+        for reuse_calls in [false, true] {
+            let mut c = calc(mode, program);
+            let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+            let sink = lines.clone();
+            c.on_warning(move |w| sink.lock().unwrap().push(w.to_owned()));
+            let opts = BatchOptions {
+                errno_column: true,
+                reuse_calls,
+                ..BatchOptions::default()
+            };
+            let code = Compiled::batch_with(&c, opts).unwrap();
+            let mut o = vec![Vec::new(); 3];
+            code.run_batch(&mut c, &[&xs, &ys], &mut o).unwrap();
+            outs.push(o);
+            warned.push(lines.lock().unwrap().clone());
+        }
+        if mode == ErrorMode::Source {
+            assert!(!warned[0].is_empty(), "the rows should raise flags");
+        }
+        assert_eq!(warned[0], warned[1], "{mode:?}: warnings");
+        for (o, (plain, kept)) in outs[0].iter().zip(&outs[1]).enumerate() {
+            for k in 0..xs.len() {
+                assert_eq!(
+                    plain[k].to_bits(),
+                    kept[k].to_bits(),
+                    "{mode:?}, row {k} ({}, {}), output {o}",
+                    xs[k],
+                    ys[k]
+                );
+            }
+        }
+    }
 }

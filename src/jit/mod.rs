@@ -302,6 +302,11 @@ pub struct BatchOptions {
     /// Channels in these ranges (up to 4,096) are uniforms: their input columns hold one value
     /// (at least), which every row reads; the others hold a value per row.
     pub uniforms: Vec<std::ops::Range<i32>>,
+    /// Each math function call (`pow`, `exp`, `sqrt`...) keeps its last arguments and value
+    /// from row to row, and takes that value when its arguments are the same bits again: for
+    /// batches whose rows repeat arguments (a fit's samples share their incidence), at the
+    /// price of a test per call where they do not.
+    pub reuse_calls: bool,
 }
 
 /// Native code of a native output or variable: `(rt, depth) -> value`.
@@ -434,7 +439,14 @@ impl Compiled {
         let mut module = new_module()?;
         let uniforms = opts.uniforms;
         let errno_column = opts.errno_column;
-        let built = translate::build(&mut module, calc, columns, errno_column, uniforms.clone())?;
+        let built = translate::build(
+            &mut module,
+            calc,
+            columns,
+            errno_column,
+            uniforms.clone(),
+            opts.reuse_calls,
+        )?;
         Ok(Compiled {
             _module: module,
             outputs: built.outputs,

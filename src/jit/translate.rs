@@ -53,6 +53,36 @@ fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signa
     s
 }
 
+/// The math functions generated code calls (their value depends on their arguments alone).
+const MATH: [&str; 23] = [
+    "radcal_fast_floor",
+    "radcal_fast_ceil",
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "exp",
+    "log",
+    "log10",
+    "floor",
+    "ceil",
+    "sqrt",
+    "ieee_acos",
+    "ieee_asin",
+    "ieee_exp",
+    "ieee_log",
+    "ieee_log10",
+    "atan2",
+    "pow",
+    "ieee_atan2",
+    "ieee_pow",
+];
+
+/// Those of [`MATH`] that take two arguments.
+const TWO_ARGUMENTS: [&str; 4] = ["atan2", "pow", "ieee_atan2", "ieee_pow"];
+
 fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, JitError> {
     let p = m.target_config().pointer_type();
     let (i32t, i64t, f64t) = (types::I32, types::I64, types::F64);
@@ -63,32 +93,11 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_warn", sig(m, &[p, i32t, i32t], None)),
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
     ];
-    for name in [
-        "radcal_rand",
-        "radcal_fast_floor",
-        "radcal_fast_ceil",
-        "sin",
-        "cos",
-        "tan",
-        "asin",
-        "acos",
-        "atan",
-        "exp",
-        "log",
-        "log10",
-        "floor",
-        "ceil",
-        "sqrt",
-        "ieee_acos",
-        "ieee_asin",
-        "ieee_exp",
-        "ieee_log",
-        "ieee_log10",
-    ] {
-        list.push((name, sig(m, &[f64t], Some(f64t))));
-    }
-    for name in ["atan2", "pow", "ieee_atan2", "ieee_pow"] {
-        list.push((name, sig(m, &[f64t, f64t], Some(f64t))));
+    list.push(("radcal_rand", sig(m, &[f64t], Some(f64t))));
+    for name in MATH {
+        let two = TWO_ARGUMENTS.contains(&name);
+        let params: &[types::Type] = if two { &[f64t, f64t] } else { &[f64t] };
+        list.push((name, sig(m, params, Some(f64t))));
     }
     let mut ids = HashMap::new();
     for (name, s) in list {
@@ -259,6 +268,7 @@ pub(crate) fn build(
     columns: bool,
     errno_column: bool,
     uniforms: Vec<std::ops::Range<i32>>,
+    reuse_calls: bool,
 ) -> Result<Built, JitError> {
     let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let ids = declare_imports(module)?;
@@ -279,6 +289,7 @@ pub(crate) fn build(
         imports: &imports,
         columns,
         uniforms,
+        reuse_calls,
     };
     // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
     // output is a function of its own.
@@ -591,9 +602,8 @@ fn fused_batch(
                 t.check_fatal();
                 v
             } else {
-                let v = t.expr(out).map_err(|e| (k, e))?;
-                t.check_fatal();
-                v
+                // Every callback that can raise a fatal error is checked where it is called.
+                t.expr(out).map_err(|e| (k, e))?
             };
             let outp = t.load(p, RT_OUTS);
             let col =
@@ -603,7 +613,8 @@ fn fused_batch(
             t.b.ins().store(flags, v, at, 0);
             if errno_column && k == 0 {
                 let e = t.load(types::I64, RT_ERRNO);
-                let e = t.b.ins().fcvt_from_uint(types::F64, e);
+                // 0, 1 or 2: the signed conversion, one instruction.
+                let e = t.b.ins().fcvt_from_sint(types::F64, e);
                 let col = t.b.ins().load(
                     p,
                     flags,
@@ -669,6 +680,8 @@ struct Unit<'a> {
     columns: bool,
     /// Channels that are uniforms: one value that every row reads.
     uniforms: Vec<std::ops::Range<i32>>,
+    /// A batch keeps each math call's last arguments and value (see [`T::call1`]).
+    reuse_calls: bool,
 }
 
 fn define(
@@ -784,6 +797,8 @@ struct T<'a, 'f> {
     colbase: Option<(Value, Value)>,
     /// Inside a batch's loop, where the tick and the row change from one row to the next.
     in_loop: bool,
+    /// Whether a math call with the arguments of its last call takes that call's value.
+    reuse_calls: bool,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -819,6 +834,7 @@ impl<'a, 'f> T<'a, 'f> {
             uniforms: unit.uniforms.clone(),
             colbase: None,
             in_loop,
+            reuse_calls: in_loop && unit.reuse_calls,
         }
     }
 }
@@ -861,8 +877,51 @@ impl T<'_, '_> {
 
     fn call1(&mut self, name: &str, args: &[Value]) -> Value {
         let f = self.func(name);
+        if !self.reuse_calls || !MATH.contains(&name) {
+            let c = self.b.ins().call(f, args);
+            return self.b.inst_results(c)[0];
+        }
+        // A math function gives the same value for the same arguments (bit for bit): the
+        // last call here, in an earlier row or this one, is kept with its arguments. (The
+        // error flag is the caller's: it tests the value, not what the call did.)
+        let valid = self.b.declare_var(types::I8);
+        let keys: Vec<Variable> = args
+            .iter()
+            .map(|_| self.b.declare_var(types::I64))
+            .collect();
+        let last = self.b.declare_var(types::F64);
+        let bits: Vec<Value> = args
+            .iter()
+            .map(|&a| self.b.ins().bitcast(types::I64, MemFlagsData::new(), a))
+            .collect();
+        let mut same = self.b.use_var(valid);
+        for (&k, &v) in keys.iter().zip(&bits) {
+            let kept = self.b.use_var(k);
+            let eq = self.b.ins().icmp(IntCC::Equal, kept, v);
+            same = self.b.ins().band(same, eq);
+        }
+        let (hit, miss, join) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        let out = self.b.append_block_param(join, types::F64);
+        self.b.ins().brif(same, hit, &[], miss, &[]);
+        self.b.switch_to_block(hit);
+        let kept = self.b.use_var(last);
+        self.b.ins().jump(join, &[BlockArg::Value(kept)]);
+        self.b.switch_to_block(miss);
         let c = self.b.ins().call(f, args);
-        self.b.inst_results(c)[0]
+        let v = self.b.inst_results(c)[0];
+        let one = self.b.ins().iconst(types::I8, 1);
+        self.b.def_var(valid, one);
+        for (&k, &b) in keys.iter().zip(&bits) {
+            self.b.def_var(k, b);
+        }
+        self.b.def_var(last, v);
+        self.b.ins().jump(join, &[BlockArg::Value(v)]);
+        self.b.switch_to_block(join);
+        out
     }
 
     /// Leaves the function if a callback reported a fatal error.
@@ -929,44 +988,52 @@ impl T<'_, '_> {
         Ok(out)
     }
 
-    /// Source semantics: a NaN result sets a domain error, an infinite one a range error,
-    /// unless the flag is already set.
     /// The end of calfunc.c `libfunc` (and of `epow`): in source semantics a NaN result is a
     /// domain error and an infinite one a range error, unless the flag is already set; then a
-    /// set flag gives 0 and a warning. The usual case (flag clear, finite result) is one test.
+    /// set flag gives 0 and a warning. The usual case (flag clear, finite result) takes two
+    /// tests that branch the same way every time.
     fn flag_result(&mut self, d: Value, what: Warn, id: u32) -> Result<Value, Unsupported> {
         let e = self.load(types::I64, RT_ERRNO);
-        let flagged = self.b.ins().icmp_imm_s(IntCC::NotEqual, e, 0);
-        let any = if self.ieee {
-            flagged
+        let (bad, good, join) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        let out = self.b.append_block_param(join, types::F64);
+        if self.ieee {
+            self.b.ins().brif(e, bad, &[], good, &[]);
         } else {
-            let a = self.b.ins().fabs(d);
-            let inf = self.b.ins().f64const(f64::INFINITY);
-            let finite = self.b.ins().fcmp(FloatCC::LessThan, a, inf);
-            let bad = self.b.ins().bxor_imm_s(finite, 1);
-            self.b.ins().bor(flagged, bad)
-        };
-        let ieee = self.ieee;
-        self.branch(
-            any,
-            |t| {
-                if !ieee {
-                    // A flag already set stays; else NaN is a domain error, Inf a range one.
-                    let nan = t.b.ins().fcmp(FloatCC::Unordered, d, d);
-                    let (one, two) = (
-                        t.b.ins().iconst(types::I64, 1),
-                        t.b.ins().iconst(types::I64, 2),
-                    );
-                    let code = t.b.ins().select(nan, one, two);
-                    let new = t.b.ins().select(flagged, e, code);
-                    t.b.ins()
-                        .store(MemFlagsData::trusted(), new, t.rt, RT_ERRNO);
-                }
-                t.warn(what, id);
-                Ok(t.b.ins().f64const(0.0))
-            },
-            |_| Ok(d),
-        )
+            // A set flag, then a result that is not finite (d − d is NaN just for NaN and
+            // ±Inf): two tests that the usual case passes.
+            let finite = self.b.create_block();
+            self.b.ins().brif(e, bad, &[], finite, &[]);
+            self.b.switch_to_block(finite);
+            let t = self.b.ins().fsub(d, d);
+            let not_finite = self.b.ins().fcmp(FloatCC::Unordered, t, t);
+            self.b.ins().brif(not_finite, bad, &[], good, &[]);
+        }
+        self.b.switch_to_block(bad);
+        if !self.ieee {
+            // A flag already set stays; else NaN is a domain error, Inf a range one.
+            let flagged = self.b.ins().icmp_imm_s(IntCC::NotEqual, e, 0);
+            let nan = self.b.ins().fcmp(FloatCC::Unordered, d, d);
+            let (one, two) = (
+                self.b.ins().iconst(types::I64, 1),
+                self.b.ins().iconst(types::I64, 2),
+            );
+            let code = self.b.ins().select(nan, one, two);
+            let new = self.b.ins().select(flagged, e, code);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), new, self.rt, RT_ERRNO);
+        }
+        self.warn(what, id);
+        let zero = self.b.ins().f64const(0.0);
+        self.b.ins().jump(join, &[BlockArg::Value(zero)]);
+        self.b.switch_to_block(good);
+        self.b.ins().jump(join, &[BlockArg::Value(d)]);
+        self.b.switch_to_block(join);
+        Ok(out)
     }
 
     /// The body of a variable function: calcomp's per-tick memo around the expression.
@@ -1031,11 +1098,13 @@ impl T<'_, '_> {
                         // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v
                         // (which also keeps a loaded value out of the accumulator, see below).
                         None => {
+                            // v + 0 and v·1 give the same bits as 0 + v and 1·v (the only
+                            // NaN is v's), and let the number be read from memory.
                             let c = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
                             if sum {
-                                self.b.ins().fadd(c, v)
+                                self.b.ins().fadd(v, c)
                             } else {
-                                self.b.ins().fmul(c, v)
+                                self.b.ins().fmul(v, c)
                             }
                         }
                         Some(a) => {
