@@ -151,8 +151,10 @@ fn median_gap(mut v: Vec<f64>) -> Option<f64> {
 pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
     use std::collections::HashMap;
     let mut out = vec![0.0; pts.len()];
-    // Per incidence, the points of each ring of equal θo.
-    let mut incidences: HashMap<(u64, u64), HashMap<u64, Vec<usize>>> = HashMap::new();
+    // Per incidence, each ring of equal θo as the runs of points it is made of (files hold a
+    // ring's points together, so a ring is one run as a rule).
+    type Rings = HashMap<u64, Vec<std::ops::Range<usize>>>;
+    let mut incidences: HashMap<(u64, u64), Rings> = HashMap::new();
     let key = |p: &Point| {
         (
             p.theta_in.to_bits(),
@@ -160,7 +162,6 @@ pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
             p.theta_out.to_bits(),
         )
     };
-    // A run of points of one ring at a time (files hold them so).
     let mut k = 0;
     while k < pts.len() {
         let (ti, pi, to) = key(&pts[k]);
@@ -173,33 +174,36 @@ pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
             .or_default()
             .entry(to)
             .or_default()
-            .extend(k..end);
+            .push(k..end);
         k = end;
     }
     for rings in incidences.values() {
         let dtheta = median_gap(rings.keys().map(|&t| f64::from_bits(t)).collect())
             .unwrap_or(1.0)
             .to_radians();
-        for (&t, ring) in rings {
+        for (&t, runs) in rings {
             let t = f64::from_bits(t);
-            let phis: Vec<f64> = ring.iter().map(|&j| pts[j].phi_out).collect();
+            let phis: Vec<f64> = runs
+                .iter()
+                .flat_map(|r| pts[r.clone()].iter().map(|p| p.phi_out))
+                .collect();
             let sin = t.to_radians().sin().abs();
             #[allow(clippy::cast_precision_loss)]
-            let n = ring.len() as f64;
+            let n = phis.len() as f64;
             let w = if sin < 1e-9 {
                 std::f64::consts::PI * (dtheta / 2.0).powi(2) / n
             } else {
                 let span = phis.iter().copied().fold(f64::NEG_INFINITY, f64::max)
                     - phis.iter().copied().fold(f64::INFINITY, f64::min);
-                let dphi = if span > 300.0 || ring.len() < 2 {
+                let dphi = if span > 300.0 || phis.len() < 2 {
                     std::f64::consts::TAU / n
                 } else {
                     median_gap(phis).unwrap_or(1.0).to_radians()
                 };
                 sin * dtheta * dphi
             };
-            for &j in ring {
-                out[j] = w;
+            for r in runs {
+                out[r.clone()].fill(w);
             }
         }
     }
@@ -529,13 +533,27 @@ impl Problem<'_> {
         let compiled = match &mut *self.engine.borrow_mut() {
             Engine::Compiled(s) => {
                 self.evaluations.set(self.evaluations.get() + 1);
-                let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
-                    let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
-                    (
-                        Normal::block(&data[r.clone()], &weights[r], f, &d),
-                        f.to_vec(),
-                    )
-                })?;
+                let nf = self.free.len();
+                let parts = match s.fold_sums(&a, &self.free, data, weights)? {
+                    Some(parts) => parts
+                        .into_iter()
+                        .map(|(sums, f)| {
+                            let ne = Normal {
+                                cost: sums.cost,
+                                jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
+                                jtr: DVector::from_vec(sums.jtr),
+                            };
+                            (ne, f)
+                        })
+                        .collect(),
+                    None => s.fold_blocks(&a, &self.free, &|r, f, df| {
+                        let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
+                        (
+                            Normal::block(&data[r.clone()], &weights[r], f, &d),
+                            f.to_vec(),
+                        )
+                    })?,
+                };
                 let mut values = Vec::with_capacity(data.len());
                 let mut sums = Vec::with_capacity(parts.len());
                 for (ne, f) in parts {

@@ -197,52 +197,61 @@ fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) 
 }
 
 /// Writes the geometry columns `want` (0-based, of `$1..$31`) of the samples `geometry`
-/// into `cols`.
+/// into `cols`, a few samples at a time (so that they stay in the cache while each column
+/// takes its values).
 fn write_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], want: &[usize]) {
+    const CHUNK: usize = 64;
+    for &k in want {
+        cols[k].clear();
+        cols[k].reserve(geometry.len());
+    }
     let light = usize::try_from(LIGHT - 1).unwrap_or(27);
-    // The normals on the viewer's side, if a channel needs them.
-    let normals: Vec<[f64; 3]> = if want.iter().any(|&k| {
+    let normal = want.iter().any(|&k| {
         k < light
             && matches!(
                 ray_channel_kind(k),
                 RayChannel::Normal(_) | RayChannel::RdotP
             )
-    }) {
-        geometry.iter().map(facing).collect()
-    } else {
-        Vec::new()
-    };
-    for &k in want {
-        let c = &mut cols[k];
-        c.clear();
-        // A column at a time: rtrace's ray channels, then brtd's arguments; one loop per kind
-        // of channel, that kind's value inlined in it.
-        let kind = match k.checked_sub(light) {
-            None => ray_channel_kind(k),
-            Some(3) => {
-                c.extend(geometry.iter().map(|g| g.omega));
-                continue;
+    });
+    // The normals on the viewer's side of a chunk, if a channel needs them.
+    let mut normals = [[0.0; 3]; CHUNK];
+    for chunk in geometry.chunks(CHUNK) {
+        if normal {
+            for (n, g) in normals.iter_mut().zip(chunk) {
+                *n = facing(g);
             }
-            Some(i) if i < 3 => {
-                c.extend(geometry.iter().map(|g| g.light[i]));
-                continue;
+        }
+        let normals = &normals[..chunk.len()];
+        for &k in want {
+            let c = &mut cols[k];
+            // rtrace's ray channels, then brtd's arguments; one loop per kind of channel,
+            // that kind's value inlined in it.
+            let kind = match k.checked_sub(light) {
+                None => ray_channel_kind(k),
+                Some(3) => {
+                    c.extend(chunk.iter().map(|g| g.omega));
+                    continue;
+                }
+                Some(i) if i < 3 => {
+                    c.extend(chunk.iter().map(|g| g.light[i]));
+                    continue;
+                }
+                Some(_) => RayChannel::Fixed(0.0),
+            };
+            let along = |c: &mut Vec<f64>, kind| {
+                c.extend(
+                    chunk
+                        .iter()
+                        .zip(normals)
+                        .map(|(g, &n)| ray_channel_value(kind, g, n)),
+                );
+            };
+            match kind {
+                RayChannel::Fixed(v) => c.resize(c.len() + chunk.len(), v),
+                RayChannel::View(i) => c.extend(chunk.iter().map(|g| g.view[i])),
+                RayChannel::Normal(i) => along(c, RayChannel::Normal(i)),
+                RayChannel::RdotP => along(c, RayChannel::RdotP),
             }
-            Some(_) => RayChannel::Fixed(0.0),
-        };
-        let along = |c: &mut Vec<f64>, kind| {
-            let n = |j: usize| normals.get(j).copied().unwrap_or_default();
-            c.extend(
-                geometry
-                    .iter()
-                    .enumerate()
-                    .map(|(j, g)| ray_channel_value(kind, g, n(j))),
-            );
-        };
-        match kind {
-            RayChannel::Fixed(v) => c.resize(geometry.len(), v),
-            RayChannel::View(i) => c.extend(geometry.iter().map(|g| g.view[i])),
-            RayChannel::Normal(i) => along(c, RayChannel::Normal(i)),
-            RayChannel::RdotP => along(c, RayChannel::RdotP),
         }
     }
 }
@@ -557,6 +566,70 @@ impl Staged {
         wanted: &[usize],
         f: &BlockFn<'_, T>,
     ) -> Result<Vec<T>, Fatal> {
+        self.fold_outputs(reals, &|range, outs, cos_light, derivs| {
+            let m = range.len();
+            let mut values = vec![0.0; m];
+            let mut jac = vec![vec![0.0; m]; wanted.len()];
+            let mut j: Vec<&mut [f64]> = jac.iter_mut().map(|c| &mut c[..]).collect();
+            assemble(reals, cos_light, outs, derivs, wanted, &mut values, &mut j);
+            f(range, &values, &j)
+        })
+    }
+
+    /// The least-squares sums of the residuals w_k·(d_k − BSDF_k) ([`Sums`], with their
+    /// derivatives in the reals `wanted`) and the BSDF, a block of [`BLOCK`] samples at a
+    /// time, in block order (as [`Staged::fold_blocks`]): `data` and `weights` per sample.
+    /// The Jacobian is never formed: per block and case of the transfunc arithmetic, the
+    /// weighted moments of the lobe and its compiled derivatives, of which JᵀJ and Jᵀr are
+    /// sums. None where the function has more compiled derivatives than [`MOMENTS`] takes
+    /// (then use [`Staged::fold_blocks`]).
+    pub fn fold_sums(
+        &mut self,
+        reals: &[f64],
+        wanted: &[usize],
+        data: &[f64],
+        weights: &[f64],
+    ) -> Result<Option<Vec<SumsAndValues>>, Fatal> {
+        let n = self.cos_light.len();
+        if self.derivs.len() > MOMENTS || data.len() != n || weights.len() != n {
+            return Ok(None);
+        }
+        let tf = Transfunc::new(reals);
+        let coef = tf.coefficients(&self.derivs, wanted);
+        let parts = self.fold_outputs(reals, &|range, outs, cos_light, derivs| {
+            let m = range.len();
+            let (mut values, mut case, mut lobe) = (vec![0.0; m], vec![NONE; m], vec![0.0; m]);
+            let flags = (outs[0], outs[derivs.len() + 1]);
+            tf.lobes(cos_light, flags, &mut values, &mut case, &mut lobe);
+            let dv = &outs[1..=derivs.len()];
+            let block = Block {
+                data: &data[range.clone()],
+                weights: &weights[range],
+                values: &values,
+                case: &case,
+                lobe: &lobe,
+                dv,
+            };
+            let sums = match derivs.len() {
+                0 => block.sums::<2>(&tf, &coef),
+                1 => block.sums::<3>(&tf, &coef),
+                2 => block.sums::<4>(&tf, &coef),
+                3 => block.sums::<5>(&tf, &coef),
+                _ => block.sums::<6>(&tf, &coef),
+            };
+            (sums, values)
+        })?;
+        Ok(Some(parts))
+    }
+
+    /// Runs the compiled function a block of [`BLOCK`] samples at a time, each block's
+    /// outputs (with its range, its samples' cosines and the reals whose derivatives are
+    /// compiled) handed to `g` while they are in the cache: what `g` returns, in block order.
+    fn fold_outputs<T: Send>(
+        &mut self,
+        reals: &[f64],
+        g: &OutputsFn<'_, T>,
+    ) -> Result<Vec<T>, Fatal> {
         self.flagged = None;
         let all = self.set_reals(reals)?;
         let n = self.cos_light.len();
@@ -577,8 +650,6 @@ impl Staged {
         let work = |calc: &mut Calc, blocks: std::ops::Range<usize>| -> Worked<T> {
             let mut flagged = Vec::new();
             let mut outs = vec![vec![0.0; BLOCK]; nout];
-            let mut values = vec![0.0; BLOCK];
-            let mut jac = vec![vec![0.0; BLOCK]; wanted.len()];
             let mut res = Vec::with_capacity(blocks.len());
             for b in blocks {
                 let range = b * BLOCK..((b + 1) * BLOCK).min(n);
@@ -591,17 +662,8 @@ impl Staged {
                 let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
                 run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
                 let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
-                let mut j: Vec<&mut [f64]> = jac.iter_mut().map(|c| &mut c[..m]).collect();
-                assemble(
-                    reals,
-                    &cos_light[range.clone()],
-                    &o,
-                    derivs,
-                    wanted,
-                    &mut values[..m],
-                    &mut j,
-                );
-                res.push(f(range, &values[..m], &j));
+                let cl = &cos_light[range.clone()];
+                res.push(g(range, &o, cl, derivs));
             }
             Ok((res, flagged))
         };
@@ -781,6 +843,11 @@ impl Staged {
     }
 }
 
+/// What [`Staged::fold_outputs`] does with a block: its range of samples, the compiled
+/// outputs, its samples' cosines, the reals whose derivatives are compiled.
+type OutputsFn<'a, T> =
+    dyn Fn(std::ops::Range<usize>, &[&[f64]], &[f64], &[usize]) -> T + Sync + 'a;
+
 /// A block worker's results and the samples at which it raised error flags.
 type Worked<T> = Result<(Vec<T>, Vec<usize>), Fatal>;
 
@@ -917,13 +984,184 @@ fn threads() -> usize {
     *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(8)))
 }
 
+/// Each sample's case in m_brdf.c's transfunc arithmetic: none of the two sides (NONE), or
+/// the side (REFLECTED or not) and whether the lobe is on (ACTIVE).
+const ACTIVE: u8 = 1;
+const REFLECTED: u8 = 2;
+const NONE: u8 = 4;
+/// How many cases (the index of a case is its value).
+const CASES: usize = 5;
+
+/// transfunc's factors at the material's reals.
+struct Transfunc {
+    /// The colour, and its mean.
+    colour: [f64; 3],
+    grey: f64,
+    rspec: f64,
+    trans: f64,
+    tspec: f64,
+    tau: f64,
+    tau_s: f64,
+    tau_d: f64,
+    rho_d: f64,
+}
+
+/// One real's ∂BSDF/∂A: a + b·v (v the lobe, 0 where it is off) in transmission (ta, tb)
+/// and in reflection (ra, rb), and which compiled derivative of the function it has, if any
+/// (times the lobe's multiplier where the lobe is on).
+#[derive(Clone, Copy)]
+struct Coef {
+    ta: f64,
+    tb: f64,
+    ra: f64,
+    rb: f64,
+    dv: Option<usize>,
+}
+
+impl Transfunc {
+    fn new(reals: &[f64]) -> Transfunc {
+        let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
+        let colour = [real(0), real(1), real(2)];
+        let (rspec, trans, tspec) = (real(3), real(4), real(5));
+        let tau = trans * (1.0 - rspec);
+        let tau_s = tau * tspec;
+        Transfunc {
+            colour,
+            grey: (colour[0] + colour[1] + colour[2]) / 3.0,
+            rspec,
+            trans,
+            tspec,
+            tau,
+            tau_s,
+            tau_d: tau - tau_s,
+            rho_d: 1.0 - tau - rspec,
+        }
+    }
+
+    /// The coefficients of the reals `wanted` (0-based); `derivs`: the reals whose
+    /// derivative of the function is compiled, in output order.
+    fn coefficients(&self, derivs: &[usize], wanted: &[usize]) -> Vec<Coef> {
+        let pi = std::f64::consts::PI;
+        let Transfunc {
+            grey,
+            rspec,
+            trans,
+            tspec,
+            tau,
+            tau_s,
+            tau_d,
+            rho_d,
+            ..
+        } = *self;
+        wanted
+            .iter()
+            .map(|&j| {
+                let (ta, tb) = match j {
+                    0..=2 => (tau_d / pi / 3.0, tau_s / 3.0),
+                    3 => (-grey * trans * (1.0 - tspec) / pi, -grey * trans * tspec),
+                    4 => (
+                        grey * (1.0 - rspec) * (1.0 - tspec) / pi,
+                        grey * (1.0 - rspec) * tspec,
+                    ),
+                    5 => (-grey * tau / pi, grey * tau),
+                    _ => (0.0, 0.0),
+                };
+                let (ra, rb) = match j {
+                    0..=2 => (rho_d / pi / 3.0, 0.0),
+                    3 => (grey * (trans - 1.0) / pi, 1.0),
+                    4 => (-grey * (1.0 - rspec) / pi, 0.0),
+                    _ => (0.0, 0.0),
+                };
+                let dv = derivs.iter().position(|&x| x == j);
+                Coef { ta, tb, ra, rb, dv }
+            })
+            .collect()
+    }
+
+    /// By case: a, b and the multiplier of the function's derivative (0 where the lobe is
+    /// off, and everything 0 where neither side is lit).
+    fn table(&self, c: &Coef) -> [(f64, f64, f64); CASES] {
+        let mut table = [(0.0, 0.0, 0.0); CASES];
+        table[0] = (c.ta, c.tb, 0.0);
+        table[usize::from(ACTIVE)] = (c.ta, c.tb, self.grey * self.tau_s);
+        table[usize::from(REFLECTED)] = (c.ra, c.rb, 0.0);
+        table[usize::from(REFLECTED | ACTIVE)] = (c.ra, c.rb, self.rspec);
+        table
+    }
+
+    /// The grey BSDF at each sample (`values`), from the function's values `v` and error
+    /// flags `errno`, with each sample's case and lobe (the function's value where the lobe
+    /// is on, else 0).
+    fn lobes(
+        &self,
+        cos_light: &[f64],
+        (v, errno): (&[f64], &[f64]),
+        values: &mut [f64],
+        case: &mut [u8],
+        lobe: &mut [f64],
+    ) {
+        let n = cos_light.len();
+        let (v, errno, values) = (&v[..n], &errno[..n], &mut values[..n]);
+        let (case, lobe) = (&mut case[..n], &mut lobe[..n]);
+        let pi = std::f64::consts::PI;
+        let [r0, r1, r2] = self.colour;
+        let Transfunc {
+            rspec,
+            tau,
+            tau_s,
+            rho_d,
+            ..
+        } = *self;
+        let td_pi = self.tau_d / pi;
+        if tau > FTINY && cos_light.iter().all(|&c| c < -FTINY) {
+            // Transmission only (BTDF data): the same arithmetic as below, without branches.
+            let spec = tau_s > FTINY;
+            for k in 0..n {
+                let on = spec & (errno[k] == 0.0) & (v[k] > FTINY);
+                let vk = if on { v[k] } else { 0.0 };
+                let d = td_pi + tau_s * vk;
+                values[k] = (r0 * d + r1 * d + r2 * d) / 3.0;
+                lobe[k] = vk;
+                case[k] = u8::from(on);
+            }
+            return;
+        }
+        for k in 0..n {
+            let c = cos_light[k];
+            case[k] = NONE;
+            lobe[k] = 0.0;
+            values[k] = if c.abs() <= FTINY {
+                0.0
+            } else if c > 0.0 {
+                // Reflection: C·(1−τ−ρs)/π + ρs·v, the lobe not coloured.
+                if tau >= 1.0 - FTINY {
+                    0.0
+                } else {
+                    let active = rspec > FTINY && errno[k] == 0.0 && v[k] > FTINY;
+                    let spec = if active { rspec * v[k] } else { 0.0 };
+                    case[k] = REFLECTED | u8::from(active);
+                    lobe[k] = if active { v[k] } else { 0.0 };
+                    ((r0 * rho_d / pi + spec) + (r1 * rho_d / pi + spec) + (r2 * rho_d / pi + spec))
+                        / 3.0
+                }
+            } else if tau <= FTINY {
+                0.0
+            } else {
+                let active = tau_s > FTINY && errno[k] == 0.0 && v[k] > FTINY;
+                let vk = if active { v[k] } else { 0.0 };
+                case[k] = u8::from(active);
+                lobe[k] = vk;
+                let d = td_pi + tau_s * vk;
+                // As CalModel::bsdf: per channel, then their mean.
+                (r0 * d + r1 * d + r2 * d) / 3.0
+            };
+        }
+    }
+}
+
 /// m_brdf.c's transfunc arithmetic over the compiled outputs `outs` (the function's value,
 /// the derivatives in the reals `derivs`, the error flag): the grey BSDF at each sample and
 /// its derivatives in the reals `wanted`.
-/// ∂BSDF/∂A of one real: a + b·v in transmission, a + b·v in reflection (v the lobe),
-/// and the derivative of the function, when compiled.
-type Coef<'a> = (f64, f64, f64, f64, Option<&'a [f64]>);
-
 fn assemble(
     reals: &[f64],
     cos_light: &[f64],
@@ -933,124 +1171,17 @@ fn assemble(
     values: &mut [f64],
     jacobian: &mut [&mut [f64]],
 ) {
-    let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
-    let grey = (real(0) + real(1) + real(2)) / 3.0;
-    let (rspec, trans, tspec) = (real(3), real(4), real(5));
-    let tau = trans * (1.0 - rspec);
-    let tau_s = tau * tspec;
-    let tau_d = tau - tau_s;
-    let rho_d = 1.0 - tau - rspec;
-    let pi = std::f64::consts::PI;
+    let tf = Transfunc::new(reals);
     let n = cos_light.len();
-    let (v, errno) = (&outs[0][..n], &outs[derivs.len() + 1][..n]);
-    let values = &mut values[..n];
-    // Per wanted real, ∂BSDF/∂A = a + b·v + c·∂v/∂A on either side (v and ∂v as 0 where the
-    // lobe is off): (a, b) in transmission, (a, b) in reflection, and ∂v's column.
-    let coef: Vec<Coef<'_>> = wanted
-        .iter()
-        .map(|&j| {
-            let (ta, tb) = match j {
-                0..=2 => (tau_d / pi / 3.0, tau_s / 3.0),
-                3 => (-grey * trans * (1.0 - tspec) / pi, -grey * trans * tspec),
-                4 => (
-                    grey * (1.0 - rspec) * (1.0 - tspec) / pi,
-                    grey * (1.0 - rspec) * tspec,
-                ),
-                5 => (-grey * tau / pi, grey * tau),
-                _ => (0.0, 0.0),
-            };
-            let (ra, rb) = match j {
-                0..=2 => (rho_d / pi / 3.0, 0.0),
-                3 => (grey * (trans - 1.0) / pi, 1.0),
-                4 => (-grey * (1.0 - rspec) / pi, 0.0),
-                _ => (0.0, 0.0),
-            };
-            let dv = derivs
-                .iter()
-                .position(|&x| x == j)
-                .map(|i| &outs[1 + i][..n]);
-            (ta, tb, ra, rb, dv)
-        })
-        .collect();
-    // Each sample's case: none of the two sides (NONE), or the side (REFLECTED or not) and
-    // whether the lobe is on (ACTIVE); and the lobe's value where it is.
-    const ACTIVE: u8 = 1;
-    const REFLECTED: u8 = 2;
-    const NONE: u8 = 4;
-    let mut lobe = vec![0.0; n];
-    let (r0, r1, r2) = (real(0), real(1), real(2));
-    let td_pi = tau_d / pi;
-    if tau > FTINY && cos_light.iter().all(|&c| c < -FTINY) {
-        // Transmission only (BTDF data): the same arithmetic as below, without branches.
-        let spec = tau_s > FTINY;
-        let mut active = vec![false; n];
-        for k in 0..n {
-            let on = spec & (errno[k] == 0.0) & (v[k] > FTINY);
-            let vk = if on { v[k] } else { 0.0 };
-            let d = td_pi + tau_s * vk;
-            values[k] = (r0 * d + r1 * d + r2 * d) / 3.0;
-            lobe[k] = vk;
-            active[k] = on;
-        }
-        let m = grey * tau_s;
-        for (col, &(ta, tb, _, _, dv)) in jacobian.iter_mut().zip(&coef) {
-            let col = &mut col[..n];
-            match dv {
-                Some(dv) => {
-                    for (((o, &on), &l), &d) in col.iter_mut().zip(&active).zip(&lobe).zip(&dv[..n])
-                    {
-                        *o = ta + tb * l + if on { m * d } else { 0.0 };
-                    }
-                }
-                None => {
-                    for (o, &l) in col.iter_mut().zip(&lobe) {
-                        *o = ta + tb * l;
-                    }
-                }
-            }
-        }
-        return;
-    }
-    let mut case = vec![NONE; n];
-    for k in 0..n {
-        let c = cos_light[k];
-        values[k] = if c.abs() <= FTINY {
-            0.0
-        } else if c > 0.0 {
-            // Reflection: C·(1−τ−ρs)/π + ρs·v, the lobe not coloured.
-            if tau >= 1.0 - FTINY {
-                0.0
-            } else {
-                let active = rspec > FTINY && errno[k] == 0.0 && v[k] > FTINY;
-                let spec = if active { rspec * v[k] } else { 0.0 };
-                case[k] = REFLECTED | u8::from(active);
-                lobe[k] = if active { v[k] } else { 0.0 };
-                ((r0 * rho_d / pi + spec) + (r1 * rho_d / pi + spec) + (r2 * rho_d / pi + spec))
-                    / 3.0
-            }
-        } else if tau <= FTINY {
-            0.0
-        } else {
-            let active = tau_s > FTINY && errno[k] == 0.0 && v[k] > FTINY;
-            let vk = if active { v[k] } else { 0.0 };
-            case[k] = u8::from(active);
-            lobe[k] = vk;
-            let d = td_pi + tau_s * vk;
-            // As CalModel::bsdf: per channel, then their mean.
-            (r0 * d + r1 * d + r2 * d) / 3.0
-        };
-    }
-    for (col, &(ta, tb, ra, rb, dv)) in jacobian.iter_mut().zip(&coef) {
-        // By case: a, b and the lobe's multiplier (0 where it is off).
-        let mut table = [(0.0, 0.0, 0.0); 5];
-        table[0] = (ta, tb, 0.0);
-        table[usize::from(ACTIVE)] = (ta, tb, grey * tau_s);
-        table[usize::from(REFLECTED)] = (ra, rb, 0.0);
-        table[usize::from(REFLECTED | ACTIVE)] = (ra, rb, rspec);
+    let (mut case, mut lobe) = (vec![NONE; n], vec![0.0; n]);
+    let flags = (outs[0], outs[derivs.len() + 1]);
+    tf.lobes(cos_light, flags, values, &mut case, &mut lobe);
+    for (col, c) in jacobian.iter_mut().zip(tf.coefficients(derivs, wanted)) {
+        let table = tf.table(&c);
         let col = &mut col[..n];
-        match dv {
+        match c.dv.map(|i| &outs[1 + i][..n]) {
             Some(dv) => {
-                for (((o, &c), &l), &d) in col.iter_mut().zip(&case).zip(&lobe).zip(&dv[..n]) {
+                for (((o, &c), &l), &d) in col.iter_mut().zip(&case).zip(&lobe).zip(dv) {
                     let (a, b, m) = table[usize::from(c & 7).min(4)];
                     let d = if c & ACTIVE != 0 { m * d } else { 0.0 };
                     *o = a + b * l + d;
@@ -1063,5 +1194,133 @@ fn assemble(
                 }
             }
         }
+    }
+}
+
+/// How many compiled derivatives [`Staged::fold_sums`] takes.
+pub const MOMENTS: usize = 4;
+
+/// The least-squares sums of a block of samples (see [`Staged::fold_sums`]): Σr² of the
+/// residuals r = w·(d − BSDF), JᵀJ (row-major, k × k for the k reals asked for) and Jᵀr,
+/// J = ∂r/∂A.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sums {
+    pub cost: f64,
+    pub jtj: Vec<f64>,
+    pub jtr: Vec<f64>,
+}
+
+/// A block's [`Sums`] and its samples' BSDF.
+pub type SumsAndValues = (Sums, Vec<f64>);
+
+/// A block's samples for [`Staged::fold_sums`]: the data and weights, the BSDF, each
+/// sample's case and lobe ([`Transfunc::lobes`]), the compiled derivatives of the function.
+struct Block<'a> {
+    data: &'a [f64],
+    weights: &'a [f64],
+    values: &'a [f64],
+    case: &'a [u8],
+    lobe: &'a [f64],
+    dv: &'a [&'a [f64]],
+}
+
+/// Adds a run's sums (`m`, `f`) to its case's and clears them.
+fn add<const D: usize>(
+    moments: &mut [[f64; D]; D],
+    first: &mut [f64; D],
+    m: &mut [[f64; D]; D],
+    f: &mut [f64; D],
+) {
+    for p in 0..D {
+        for q in 0..D {
+            moments[p][q] += m[p][q];
+        }
+        first[p] += f[p];
+    }
+    *m = [[0.0; D]; D];
+    *f = [0.0; D];
+}
+
+impl Block<'_> {
+    /// The sums, `D` = 2 + the number of compiled derivatives. ∂BSDF/∂A is, in each case,
+    /// e·u with u = (1, lobe, the derivatives where the lobe is on) and e the real's
+    /// coefficients ([`Transfunc::table`]); so JᵀJ = Σ_case eᵀ·(Σ w²·u·uᵀ)·e and
+    /// Jᵀr = −Σ_case e·(Σ w·r·u).
+    fn sums<const D: usize>(&self, tf: &Transfunc, coef: &[Coef]) -> Sums {
+        let n = self.values.len();
+        let mut moments = [[[0.0; D]; D]; CASES];
+        let mut first = [[0.0; D]; CASES];
+        let mut cost = 0.0;
+        let dv: [&[f64]; D] = std::array::from_fn(|i| {
+            i.checked_sub(2)
+                .and_then(|i| self.dv.get(i))
+                .map_or(&[][..], |d| &d[..n])
+        });
+        // The sums of a run of samples of one case (samples come in runs of a case), added
+        // to that case's at the run's end.
+        let (mut m, mut f) = ([[0.0; D]; D], [0.0; D]);
+        let mut run = usize::from(self.case.first().map_or(0, |c| c & 7)).min(CASES - 1);
+        let (data, weights) = (&self.data[..n], &self.weights[..n]);
+        let (values, case, lobe) = (&self.values[..n], &self.case[..n], &self.lobe[..n]);
+        for k in 0..n {
+            let c = usize::from(case[k] & 7).min(CASES - 1);
+            if c != run {
+                add(&mut moments[run], &mut first[run], &mut m, &mut f);
+                run = c;
+            }
+            let w = weights[k];
+            let r = w * (data[k] - values[k]);
+            cost += r * r;
+            let on = case[k] & ACTIVE != 0;
+            let mut u = [0.0; D];
+            u[0] = 1.0;
+            u[1] = lobe[k];
+            for i in 2..D {
+                u[i] = if on { dv[i][k] } else { 0.0 };
+            }
+            let (w2, wr) = (w * w, w * r);
+            for p in 0..D {
+                let wp = w2 * u[p];
+                for q in p..D {
+                    m[p][q] += wp * u[q];
+                }
+                f[p] += wr * u[p];
+            }
+        }
+        add(&mut moments[run], &mut first[run], &mut m, &mut f);
+        let nk = coef.len();
+        let (mut jtj, mut jtr) = (vec![0.0; nk * nk], vec![0.0; nk]);
+        let tables: Vec<[(f64, f64, f64); CASES]> = coef.iter().map(|c| tf.table(c)).collect();
+        for c in 0..CASES {
+            let m = &moments[c];
+            let e: Vec<[f64; D]> = coef
+                .iter()
+                .zip(&tables)
+                .map(|(cf, t)| {
+                    let (a, b, mult) = t[c];
+                    let mut e = [0.0; D];
+                    e[0] = a;
+                    e[1] = b;
+                    if let Some(i) = cf.dv {
+                        e[2 + i] = mult;
+                    }
+                    e
+                })
+                .collect();
+            for i in 0..nk {
+                jtr[i] -= (0..D).map(|p| e[i][p] * first[c][p]).sum::<f64>();
+                for j in 0..nk {
+                    let mut s = 0.0;
+                    for p in 0..D {
+                        for q in 0..D {
+                            let mpq = if p <= q { m[p][q] } else { m[q][p] };
+                            s += e[i][p] * mpq * e[j][q];
+                        }
+                    }
+                    jtj[i * nk + j] += s;
+                }
+            }
+        }
+        Sums { cost, jtj, jtr }
     }
 }

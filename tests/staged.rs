@@ -82,7 +82,12 @@ fn assert_interpreted(file: &str, text: &str, reals: &[f64], geo: &[Geometry], v
 }
 
 fn check(file: &str, reals: &[f64], free: &[usize]) {
-    let text = model(file);
+    check_text(file, &model(file), reals, free);
+}
+
+/// [`check`] of the model `text`, named `file`.
+fn check_text(file: &str, text: &str, reals: &[f64], free: &[usize]) {
+    let text = text.to_owned();
     let geo = geometry();
     let mut staged = Staged::new(file, &text, "brtd", reals.len(), &geo, free, true)
         .unwrap_or_else(|e| panic!("{file}: {e}"));
@@ -171,6 +176,14 @@ fn new_model_compiled_matches_interpreted() {
         &[0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2],
         &[0, 3, 4, 5, 6],
     );
+}
+
+#[test]
+fn a_lobe_on_both_sides_compiled_matches_interpreted() {
+    // Reflection and transmission lobes, every real free (the shipped models light one side).
+    let both = "brtd(x,y,z) = A7 * exp(-A7 * (1 - abs(x*Dx + y*Dy + z*Dz)));\n";
+    let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 2.0];
+    check_text("both.cal", both, &reals, &[0, 1, 2, 3, 4, 5, 6]);
 }
 
 #[test]
@@ -394,5 +407,69 @@ fn an_undefined_function_on_a_branch_never_taken_is_not_computed_ahead() {
         }
         // Or left to the interpreter, which says why.
         Err(why) => assert!(!why.is_empty()),
+    }
+}
+
+#[test]
+fn least_squares_sums_from_moments_are_those_of_the_jacobian() {
+    // Both sides lit (reflection and transmission samples, lobes on and off), every real
+    // free: the sums fold_sums makes from the moments of the lobe are JᵀJ and Jᵀr of the
+    // Jacobian that evaluate() gives, and the values are the same bits.
+    // A lobe on both sides (newTrans_brtd.cal lights transmission alone).
+    let both = "brtd(x,y,z) = A7 * exp(-A7 * (1 - abs(x*Dx + y*Dy + z*Dz)));\n";
+    moments_match("both.cal", both);
+    moments_match("newTrans_brtd.cal", &model("newTrans_brtd.cal"));
+}
+
+fn moments_match(name: &str, text: &str) {
+    let geo = geometry();
+    let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2];
+    let free: Vec<usize> = (0..7).collect();
+    let mut s = Staged::new(name, text, "brtd", 7, &geo, &free, true).unwrap();
+    let ev = s.evaluate(&reals, &free).unwrap();
+    #[allow(clippy::cast_precision_loss)]
+    let data: Vec<f64> = (0..geo.len())
+        .map(|k| ev.values[k] * (1.0 + 0.1 * ((k as f64) * 0.7).sin()) + 0.01)
+        .collect();
+    let weights: Vec<f64> = (0..geo.len()).map(|k| 0.5 + (k % 7) as f64 / 7.0).collect();
+    let parts = s
+        .fold_sums(&reals, &free, &data, &weights)
+        .unwrap()
+        .expect("one compiled derivative");
+    let values: Vec<f64> = parts.iter().flat_map(|p| p.1.clone()).collect();
+    assert_eq!(
+        values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        ev.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    let nk = free.len();
+    let (mut jtj, mut jtr, mut cost) = (vec![0.0; nk * nk], vec![0.0; nk], 0.0);
+    for k in 0..geo.len() {
+        let r = weights[k] * (data[k] - ev.values[k]);
+        cost += r * r;
+        for i in 0..nk {
+            let ji = -weights[k] * ev.jacobian[i][k];
+            jtr[i] += ji * r;
+            for j in 0..nk {
+                jtj[i * nk + j] += ji * -weights[k] * ev.jacobian[j][k];
+            }
+        }
+    }
+    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| parts.iter().map(|p| f(&p.0)).sum::<f64>();
+    let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale.max(1e-300);
+    assert!(close(sum(&|p| p.cost), cost, cost), "{name}: cost");
+    let big = jtj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for i in 0..nk {
+        assert!(
+            close(sum(&|p| p.jtr[i]), jtr[i], big.sqrt() * cost.sqrt()),
+            "{name}: Jᵀr[{i}]"
+        );
+        for j in 0..nk {
+            let got = sum(&|p| p.jtj[i * nk + j]);
+            let want = jtj[i * nk + j];
+            assert!(
+                close(got, want, big),
+                "{name}: JᵀJ[{i},{j}]: {got} vs {want}"
+            );
+        }
     }
 }
