@@ -517,16 +517,11 @@ impl Problem<'_> {
     /// The cost and normal equations at `x` (cached for the last `x`); `jacobian: false`
     /// lets the interpreted engine skip its derivatives (the others compute them anyway).
     fn normal(&self, x: &[f64], jacobian: bool) -> Result<Normal, Fatal> {
-        Ok(self.at(x, jacobian)?.0)
-    }
-
-    /// [`Problem::normal`] and the model's values at `x`.
-    fn at(&self, x: &[f64], jacobian: bool) -> Result<(Normal, DVector<f64>), Fatal> {
-        if let Some((at, ne, f)) = &*self.last.borrow()
+        if let Some((at, ne, _)) = &*self.last.borrow()
             && at == x
             && (ne.has_jacobian() || !jacobian || self.free.is_empty())
         {
-            return Ok((ne.clone(), f.clone()));
+            return Ok(ne.clone());
         }
         let a = self.reals(x);
         let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
@@ -575,8 +570,15 @@ impl Problem<'_> {
                 (Normal::of(data, weights, f.as_slice(), &j), f)
             }
         };
-        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone(), f.clone()));
-        Ok((ne, f))
+        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone(), f));
+        Ok(ne)
+    }
+
+    /// [`Problem::normal`] and the model's values at `x`.
+    fn at(&self, x: &[f64], jacobian: bool) -> Result<(Normal, DVector<f64>), Fatal> {
+        let ne = self.normal(x, jacobian)?;
+        let f = self.last.borrow().as_ref().map(|l| l.2.clone());
+        Ok((ne, f.unwrap_or_default()))
     }
 
     /// The cost at `x` from the model's values alone (for searches that need no derivatives).

@@ -58,6 +58,11 @@ pub(crate) struct Rt {
     pub outs: *const *mut f64,
     /// Offset 72: the output of the batch row being computed (its index).
     pub output: u64,
+    /// Offset 80: nonzero when no warning is worded (none goes anywhere): generated code
+    /// then counts the error flags it raises in `raised` instead of reporting each one.
+    pub quiet: u64,
+    /// Offset 88: error flags raised in quiet mode since the row's end was last seen.
+    pub raised: u64,
     calc: *mut Calc,
     env: *mut dyn Env,
     error: Option<Fatal>,
@@ -72,6 +77,8 @@ pub(crate) const RT_COLS: i32 = 40;
 pub(crate) const RT_ROW: i32 = 56;
 pub(crate) const RT_OUTS: i32 = 64;
 pub(crate) const RT_OUTPUT: i32 = 72;
+pub(crate) const RT_QUIET: i32 = 80;
+pub(crate) const RT_RAISED: i32 = 88;
 
 fn errno_code(e: Errno) -> u64 {
     match e {
@@ -204,6 +211,19 @@ extern "C" fn cb_warn(rt: *mut Rt, what: u32, id: u32) {
     };
 }
 
+/// The end of a batch row at which, in quiet mode, error flags were raised: they are counted
+/// and the row noted (see [`Calc::flag_rows`]).
+extern "C" fn cb_raised(rt: *mut Rt) {
+    // SAFETY: called by generated code with its own `rt`, whose calculator is borrowed for the
+    // whole run and not otherwise in use while generated code runs.
+    let rt = unsafe { &mut *rt };
+    // SAFETY: as above.
+    let calc = unsafe { &mut *rt.calc };
+    calc.flags += rt.raised;
+    rt.raised = 0;
+    note_row(calc, rt.row);
+}
+
 extern "C" fn cb_die(rt: *mut Rt, what: u32, id: u32) {
     // SAFETY: called by generated code with its own `rt`.
     unsafe { with_host(rt, |calc, _| Err(calc.jit_fatal(what, id))) };
@@ -230,6 +250,7 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
         ("radcal_var", cb_var as *const u8),
         ("radcal_node", cb_node as *const u8),
         ("radcal_warn", cb_warn as *const u8),
+        ("radcal_raised", cb_raised as *const u8),
         ("radcal_die", cb_die as *const u8),
         ("radcal_rand", jit_rand as *const u8),
         ("radcal_fast_floor", jit_fast_floor as *const u8),
@@ -615,6 +636,8 @@ impl Compiled {
             row: 0,
             outs: outs.as_ptr(),
             output: 0,
+            quiet: u64::from(!calc.warns()),
+            raised: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::null_mut::<ColumnsEnv>(),
             error: None,
@@ -627,6 +650,11 @@ impl Compiled {
         // SAFETY: `f` was generated for this calculator's definitions (checked above), with
         // `rows` rows of valid input and output columns behind `rt`.
         let done = unsafe { f(rtp, n) };
+        // Flags of a row a fatal error cut short.
+        if rt.raised != 0 {
+            calc.flags += rt.raised;
+            note_row(calc, rt.row);
+        }
         calc.errno = errno_from(rt.errno);
         calc.next_dreport = rt.next_dreport;
         calc.tick = rt.tick;
@@ -722,6 +750,8 @@ impl Compiled {
             row: 0,
             outs: std::ptr::null(),
             output: 0,
+            quiet: 0,
+            raised: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::from_mut(env),
             error: None,

@@ -2,7 +2,7 @@
 
 use super::{
     BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTPUT,
-    RT_OUTS, RT_ROW, RT_TICK, Warn,
+    RT_OUTS, RT_QUIET, RT_RAISED, RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -91,6 +91,7 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_var", sig(m, &[p, i32t, i64t], Some(f64t))),
         ("radcal_node", sig(m, &[p, i32t, i64t], Some(f64t))),
         ("radcal_warn", sig(m, &[p, i32t, i32t], None)),
+        ("radcal_raised", sig(m, &[p], None)),
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
     ];
     list.push(("radcal_rand", sig(m, &[f64t], Some(f64t))));
@@ -625,6 +626,15 @@ fn fused_batch(
                 t.b.ins().store(flags, e, at, 0);
             }
         }
+        // Flags counted in quiet mode: reported with their row.
+        let raised = t.load(types::I64, RT_RAISED);
+        let (report, next) = (t.b.create_block(), t.b.create_block());
+        t.b.ins().brif(raised, report, &[], next, &[]);
+        t.b.switch_to_block(report);
+        let f = t.func("radcal_raised");
+        t.b.ins().call(f, &[rt]);
+        t.b.ins().jump(next, &[]);
+        t.b.switch_to_block(next);
         let step = t.b.ins().iadd_imm_s(row, 1);
         t.b.ins().jump(head, &[BlockArg::Value(step)]);
         t.b.switch_to_block(done);
@@ -859,6 +869,7 @@ impl T<'_, '_> {
         // bound) is fixed for a call.
         let changing = offset == RT_ERRNO
             || offset == RT_FATAL
+            || offset == RT_RAISED
             || (self.in_loop && (offset == RT_TICK || offset == RT_ROW));
         let flags = if changing {
             MemFlagsData::trusted()
@@ -944,11 +955,32 @@ impl T<'_, '_> {
         self.b.ins().f64const(0.0)
     }
 
+    /// Reports a warning; in quiet mode (no warning is worded) an error flag is only counted
+    /// (the batch's row loop reports the count at the row's end), and the rest is dropped.
     fn warn(&mut self, what: Warn, id: u32) {
+        let quiet = self.load(types::I64, RT_QUIET);
+        let (count, loud, join) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        self.b.ins().brif(quiet, count, &[], loud, &[]);
+        self.b.switch_to_block(count);
+        if !matches!(what, Warn::NonConst) {
+            let n = self.load(types::I64, RT_RAISED);
+            let n = self.b.ins().iadd_imm_s(n, 1);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), n, self.rt, RT_RAISED);
+        }
+        self.b.ins().jump(join, &[]);
+        self.b.switch_to_block(loud);
         let f = self.func("radcal_warn");
         let w = self.b.ins().iconst(types::I32, what as i64);
         let i = self.b.ins().iconst(types::I32, i64::from(id));
         self.b.ins().call(f, &[self.rt, w, i]);
+        self.b.ins().jump(join, &[]);
+        self.b.switch_to_block(join);
     }
 
     fn depth_here(&mut self) -> Value {
