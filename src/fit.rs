@@ -971,18 +971,11 @@ pub fn fit(
         (ne, f) = problem.at(&best, true)?;
     }
     let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
-    // The seed's error measure, whatever was minimised.
-    let r = DVector::from_iterator(
-        pts.len(),
-        pts.iter()
-            .enumerate()
-            .zip(cosines(pts.iter().map(|p| p.theta_in)))
-            .map(|((k, p), c)| (p.btdf - f[k]) * c),
-    );
-    #[allow(clippy::cast_precision_loss)]
-    let rms = (r.norm_squared() / pts.len() as f64).sqrt();
+    // The seed's error measure, whatever was minimised, over all and per incidence, with the
+    // direct-hemispherical transmittance and reflectance of data and model: one pass.
     let omega = solid_angles(pts);
-    let cos_out = cosines(pts.iter().map(|p| p.theta_out));
+    let (mut cos_in, mut cos_out) = (Cosine::new(), Cosine::new());
+    let mut total = 0.0;
     let mut per_incidence: Vec<Incidence> = Vec::new();
     let mut i = 0;
     for (k, p) in pts.iter().enumerate() {
@@ -1009,10 +1002,12 @@ pub fn fit(
                 per_incidence.len() - 1
             }
         };
+        let r = (p.btdf - f[k]) * cos_in.of(p.theta_in);
+        total += r * r;
         let e = &mut per_incidence[i];
         e.points += 1;
-        e.rms += r[k] * r[k];
-        let w = cos_out[k].abs() * omega[k];
+        e.rms += r * r;
+        let w = cos_out.of(p.theta_out).abs() * omega[k];
         if is_reflection(p) {
             e.rho_data += p.btdf * w;
             e.rho_model += f[k] * w;
@@ -1021,6 +1016,8 @@ pub fn fit(
             e.tau_model += f[k] * w;
         }
     }
+    #[allow(clippy::cast_precision_loss)]
+    let rms = (total / pts.len() as f64).sqrt();
     for e in &mut per_incidence {
         #[allow(clippy::cast_precision_loss)]
         let m = e.points as f64;
@@ -1038,7 +1035,7 @@ pub fn fit(
         points: pts.len(),
         derivatives,
         starts,
-        model: f.iter().copied().collect(),
+        model: f.data.into(),
     })
 }
 
@@ -1071,18 +1068,28 @@ fn descend(
     ))
 }
 
-/// cos of each angle (degrees), computed once for a run of equal angles (samples come
-/// grouped by incidence and ring).
+/// cos of an angle (degrees), computed once for a run of equal angles (samples come grouped
+/// by incidence and ring).
+#[derive(Debug, Clone, Copy)]
+struct Cosine(u64, f64);
+
+impl Cosine {
+    fn new() -> Cosine {
+        Cosine(u64::MAX, 0.0)
+    }
+
+    fn of(&mut self, deg: f64) -> f64 {
+        if deg.to_bits() != self.0 {
+            *self = Cosine(deg.to_bits(), deg.to_radians().cos());
+        }
+        self.1
+    }
+}
+
+/// cos of each angle (degrees), as [`Cosine`] computes them.
 fn cosines(angles: impl Iterator<Item = f64>) -> Vec<f64> {
-    let mut last = (u64::MAX, 0.0);
-    angles
-        .map(|a| {
-            if a.to_bits() != last.0 {
-                last = (a.to_bits(), a.to_radians().cos());
-            }
-            last.1
-        })
-        .collect()
+    let mut c = Cosine::new();
+    angles.map(|a| c.of(a)).collect()
 }
 
 /// The samples' geometries, as [`geometry`] makes them, reusing the sines and cosines of
