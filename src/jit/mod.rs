@@ -58,8 +58,9 @@ pub(crate) struct Rt {
     pub outs: *const *mut f64,
     /// Offset 72: the output of the batch row being computed (its index).
     pub output: u64,
-    /// Offset 80: nonzero when no warning is worded (none goes anywhere): generated code
-    /// then counts the error flags it raises in `raised` instead of reporting each one.
+    /// Offset 80: nonzero when no warning is worded (none goes anywhere): the warning
+    /// callback then only counts the error flags in `raised`, which a batch reports at the
+    /// row's end.
     pub quiet: u64,
     /// Offset 88: error flags raised in quiet mode since the row's end was last seen.
     pub raised: u64,
@@ -77,7 +78,6 @@ pub(crate) const RT_COLS: i32 = 40;
 pub(crate) const RT_ROW: i32 = 56;
 pub(crate) const RT_OUTS: i32 = 64;
 pub(crate) const RT_OUTPUT: i32 = 72;
-pub(crate) const RT_QUIET: i32 = 80;
 pub(crate) const RT_RAISED: i32 = 88;
 
 fn errno_code(e: Errno) -> u64 {
@@ -190,13 +190,13 @@ fn note_row(calc: &mut Calc, row: u64) {
 
 extern "C" fn cb_warn(rt: *mut Rt, what: u32, id: u32) {
     {
-        // SAFETY: called by generated code with its own `rt`, whose calculator is borrowed
-        // for the whole run and not otherwise in use while generated code runs.
-        let (calc, row) = unsafe { (&mut *(*rt).calc, (*rt).row) };
-        if !calc.warns() {
-            // Nothing is worded: the flag is only counted, and its row noted.
-            if calc.jit_flag(what) {
-                note_row(calc, row);
+        // SAFETY: called by generated code with its own `rt`, alive for the whole call.
+
+        let r = unsafe { &mut *rt };
+        if r.quiet != 0 {
+            // Nothing is worded: an error flag is only counted (the row's end reports it).
+            if what != Warn::NonConst as u32 {
+                r.raised += 1;
             }
             return;
         }

@@ -2,7 +2,7 @@
 
 use super::{
     BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTPUT,
-    RT_OUTS, RT_QUIET, RT_RAISED, RT_ROW, RT_TICK, Warn,
+    RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -955,32 +955,13 @@ impl T<'_, '_> {
         self.b.ins().f64const(0.0)
     }
 
-    /// Reports a warning; in quiet mode (no warning is worded) an error flag is only counted
-    /// (the batch's row loop reports the count at the row's end), and the rest is dropped.
+    /// Reports a warning (in quiet mode the callback only counts an error flag: see
+    /// `cb_warn`).
     fn warn(&mut self, what: Warn, id: u32) {
-        let quiet = self.load(types::I64, RT_QUIET);
-        let (count, loud, join) = (
-            self.b.create_block(),
-            self.b.create_block(),
-            self.b.create_block(),
-        );
-        self.b.ins().brif(quiet, count, &[], loud, &[]);
-        self.b.switch_to_block(count);
-        if !matches!(what, Warn::NonConst) {
-            let n = self.load(types::I64, RT_RAISED);
-            let n = self.b.ins().iadd_imm_s(n, 1);
-            self.b
-                .ins()
-                .store(MemFlagsData::trusted(), n, self.rt, RT_RAISED);
-        }
-        self.b.ins().jump(join, &[]);
-        self.b.switch_to_block(loud);
         let f = self.func("radcal_warn");
         let w = self.b.ins().iconst(types::I32, what as i64);
         let i = self.b.ins().iconst(types::I32, i64::from(id));
         self.b.ins().call(f, &[self.rt, w, i]);
-        self.b.ins().jump(join, &[]);
-        self.b.switch_to_block(join);
     }
 
     fn depth_here(&mut self) -> Value {
@@ -1026,14 +1007,11 @@ impl T<'_, '_> {
     /// tests that branch the same way every time.
     fn flag_result(&mut self, d: Value, what: Warn, id: u32) -> Result<Value, Unsupported> {
         let e = self.load(types::I64, RT_ERRNO);
-        let (bad, good, join) = (
-            self.b.create_block(),
-            self.b.create_block(),
-            self.b.create_block(),
-        );
+        let (bad, join) = (self.b.create_block(), self.b.create_block());
         let out = self.b.append_block_param(join, types::F64);
+        let ok = [BlockArg::Value(d)];
         if self.ieee {
-            self.b.ins().brif(e, bad, &[], good, &[]);
+            self.b.ins().brif(e, bad, &[], join, &ok);
         } else {
             // A set flag, then a result that is not finite (d − d is NaN just for NaN and
             // ±Inf): two tests that the usual case passes.
@@ -1042,7 +1020,7 @@ impl T<'_, '_> {
             self.b.switch_to_block(finite);
             let t = self.b.ins().fsub(d, d);
             let not_finite = self.b.ins().fcmp(FloatCC::Unordered, t, t);
-            self.b.ins().brif(not_finite, bad, &[], good, &[]);
+            self.b.ins().brif(not_finite, bad, &[], join, &ok);
         }
         self.b.switch_to_block(bad);
         if !self.ieee {
@@ -1062,8 +1040,6 @@ impl T<'_, '_> {
         self.warn(what, id);
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().jump(join, &[BlockArg::Value(zero)]);
-        self.b.switch_to_block(good);
-        self.b.ins().jump(join, &[BlockArg::Value(d)]);
         self.b.switch_to_block(join);
         Ok(out)
     }
