@@ -529,36 +529,43 @@ impl Problem<'_> {
             Engine::Compiled(s) => {
                 self.evaluations.set(self.evaluations.get() + 1);
                 let nf = self.free.len();
-                let parts = match s.fold_sums(&a, &self.free, data, weights)? {
-                    Some(parts) => parts
-                        .into_iter()
-                        .map(|(sums, f)| {
-                            let ne = Normal {
+                // The last evaluation's column takes this one's values (it is replaced).
+                let mut values = self
+                    .last
+                    .borrow_mut()
+                    .take()
+                    .map(|l| l.2)
+                    .filter(|f| f.len() == data.len())
+                    .unwrap_or_else(|| DVector::zeros(data.len()));
+                let sums =
+                    match s.fold_sums(&a, &self.free, data, weights, values.as_mut_slice())? {
+                        Some(parts) => parts
+                            .into_iter()
+                            .map(|sums| Normal {
                                 cost: sums.cost,
                                 jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
                                 jtr: DVector::from_vec(sums.jtr),
-                            };
-                            (ne, f)
-                        })
-                        .collect(),
-                    None => s.fold_blocks(&a, &self.free, &|r, f, df| {
-                        let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
-                        (
-                            Normal::block(&data[r.clone()], &weights[r], f, &d),
-                            f.to_vec(),
-                        )
-                    })?,
-                };
-                let mut values = Vec::with_capacity(data.len());
-                let mut sums = Vec::with_capacity(parts.len());
-                for (ne, f) in parts {
-                    sums.push(ne);
-                    values.extend(f);
-                }
-                Some((
-                    Normal::sum(sums, self.free.len()),
-                    DVector::from_vec(values),
-                ))
+                            })
+                            .collect(),
+                        None => {
+                            let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
+                                let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
+                                (
+                                    Normal::block(&data[r.clone()], &weights[r], f, &d),
+                                    f.to_vec(),
+                                )
+                            })?;
+                            let mut sums = Vec::with_capacity(parts.len());
+                            let mut k = 0;
+                            for (ne, f) in parts {
+                                sums.push(ne);
+                                values.as_mut_slice()[k..k + f.len()].copy_from_slice(&f);
+                                k += f.len();
+                            }
+                            sums
+                        }
+                    };
+                Some((Normal::sum(sums, nf), values))
             }
             _ => None,
         };

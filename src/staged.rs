@@ -188,6 +188,17 @@ fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
     Ok(())
 }
 
+/// Per sample: the cosine between the light and the normal the viewer sees.
+fn light_cosines(geometry: &[Geometry]) -> Vec<f64> {
+    geometry
+        .iter()
+        .map(|g| {
+            let n = facing(g);
+            n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
+        })
+        .collect()
+}
+
 /// Makes the geometry columns (`$1..$31`) that `code` reads and `cols` lacks.
 fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) {
     let want: Vec<usize> = (0..31)
@@ -275,13 +286,7 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let cos_light = geometry
-            .iter()
-            .map(|g| {
-                let n = facing(g);
-                n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
-            })
-            .collect();
+        let mut cos_light = Vec::new();
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
@@ -358,13 +363,14 @@ impl Staged {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                 }
                 uniforms.push(ubase..ubase + nu);
-                // The two programs compile at once, the first on a thread of its own.
+                // The two programs compile at once, the first on a thread of its own, which
+                // then computes the samples' cosines.
                 let (first, code) = std::thread::scope(|s| {
                     let first = first_calc.map(|fc| {
                         let jit = &jit;
                         s.spawn(move || {
                             let code = jit(&fc, false, None);
-                            (fc, code)
+                            (fc, code, light_cosines(geometry))
                         })
                     });
                     let code = jit(&calc, true, Some(ubase..ubase + nu));
@@ -373,6 +379,7 @@ impl Staged {
                             (
                                 Calc::new(Host::Rtrace),
                                 Err("radcal: a compiling thread failed".into()),
+                                Vec::new(),
                             )
                         })
                     });
@@ -380,7 +387,8 @@ impl Staged {
                 });
                 let code = code?;
                 // The first program, once per sample.
-                if let Some((mut fc, first)) = first {
+                if let Some((mut fc, first, cos)) = first {
+                    cos_light = cos;
                     let first = first?;
                     let mut out = vec![Vec::new(); columns.len()];
                     let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
@@ -413,6 +421,9 @@ impl Staged {
                 (jit(&calc, true, None)?, 0)
             }
         };
+        if cos_light.len() != geometry.len() {
+            cos_light = light_cosines(geometry);
+        }
         fill_geometry(&mut cols, geometry, &code);
         // Made by the first evaluation that needs whole columns.
         let outs = vec![Vec::new(); 2 + compiled.len()];
@@ -566,7 +577,7 @@ impl Staged {
         wanted: &[usize],
         f: &BlockFn<'_, T>,
     ) -> Result<Vec<T>, Fatal> {
-        self.fold_outputs(reals, &|range, outs, cos_light, derivs| {
+        self.fold_outputs(reals, &mut [], &|range, outs, cos_light, derivs, _| {
             let m = range.len();
             let mut values = vec![0.0; m];
             let mut jac = vec![vec![0.0; m]; wanted.len()];
@@ -577,8 +588,9 @@ impl Staged {
     }
 
     /// The least-squares sums of the residuals w_k·(d_k − BSDF_k) ([`Sums`], with their
-    /// derivatives in the reals `wanted`) and the BSDF, a block of [`BLOCK`] samples at a
-    /// time, in block order (as [`Staged::fold_blocks`]): `data` and `weights` per sample.
+    /// derivatives in the reals `wanted`), a block of [`BLOCK`] samples at a time, in block
+    /// order (as [`Staged::fold_blocks`]), and the BSDF into `values`: `data`, `weights` and
+    /// `values` one per sample.
     /// The Jacobian is never formed: per block and case of the transfunc arithmetic, the
     /// weighted moments of the lobe and its compiled derivatives, of which JᵀJ and Jᵀr are
     /// sums. None where the function has more compiled derivatives than [`MOMENTS`] takes
@@ -589,36 +601,39 @@ impl Staged {
         wanted: &[usize],
         data: &[f64],
         weights: &[f64],
-    ) -> Result<Option<Vec<SumsAndValues>>, Fatal> {
+        values: &mut [f64],
+    ) -> Result<Option<Vec<Sums>>, Fatal> {
         let n = self.cos_light.len();
-        if self.derivs.len() > MOMENTS || data.len() != n || weights.len() != n {
+        if self.derivs.len() > MOMENTS || data.len() != n || weights.len() != n || values.len() != n
+        {
             return Ok(None);
         }
         let tf = Transfunc::new(reals);
         let coef = tf.coefficients(&self.derivs, wanted);
-        let parts = self.fold_outputs(reals, &|range, outs, cos_light, derivs| {
-            let m = range.len();
-            let (mut values, mut case, mut lobe) = (vec![0.0; m], vec![NONE; m], vec![0.0; m]);
-            let flags = (outs[0], outs[derivs.len() + 1]);
-            tf.lobes(cos_light, flags, &mut values, &mut case, &mut lobe);
-            let dv = &outs[1..=derivs.len()];
-            let block = Block {
-                data: &data[range.clone()],
-                weights: &weights[range],
-                values: &values,
-                case: &case,
-                lobe: &lobe,
-                dv,
-            };
-            let sums = match derivs.len() {
-                0 => block.sums::<2>(&tf, &coef),
-                1 => block.sums::<3>(&tf, &coef),
-                2 => block.sums::<4>(&tf, &coef),
-                3 => block.sums::<5>(&tf, &coef),
-                _ => block.sums::<6>(&tf, &coef),
-            };
-            (sums, values)
-        })?;
+        let parts =
+            self.fold_outputs(reals, values, &|range, outs, cos_light, derivs, values| {
+                let m = range.len();
+                let (mut case, mut lobe) = (vec![NONE; m], vec![0.0; m]);
+                let flags = (outs[0], outs[derivs.len() + 1]);
+                tf.lobes(cos_light, flags, values, &mut case, &mut lobe);
+                let dv = &outs[1..=derivs.len()];
+                let block = Block {
+                    data: &data[range.clone()],
+                    weights: &weights[range],
+                    values,
+                    case: &case,
+                    lobe: &lobe,
+                    dv,
+                };
+                let sums = match derivs.len() {
+                    0 => block.sums::<2>(&tf, &coef),
+                    1 => block.sums::<3>(&tf, &coef),
+                    2 => block.sums::<4>(&tf, &coef),
+                    3 => block.sums::<5>(&tf, &coef),
+                    _ => block.sums::<6>(&tf, &coef),
+                };
+                sums
+            })?;
         Ok(Some(parts))
     }
 
@@ -628,6 +643,7 @@ impl Staged {
     fn fold_outputs<T: Send>(
         &mut self,
         reals: &[f64],
+        out: &mut [f64],
         g: &OutputsFn<'_, T>,
     ) -> Result<Vec<T>, Fatal> {
         self.flagged = None;
@@ -647,34 +663,58 @@ impl Staged {
         let per = nblocks.div_ceil(calcs.len().max(1)).max(1);
         let (code, cos_light, derivs) = (&self.code, &self.cos_light, &self.derivs[..]);
         let nout = 2 + derivs.len();
-        let work = |calc: &mut Calc, blocks: std::ops::Range<usize>| -> Worked<T> {
-            let mut flagged = Vec::new();
-            let mut outs = vec![vec![0.0; BLOCK]; nout];
-            let mut res = Vec::with_capacity(blocks.len());
-            for b in blocks {
-                let range = b * BLOCK..((b + 1) * BLOCK).min(n);
-                let m = range.len();
-                // Uniforms and the columns the code does not read go whole.
-                let ins: Vec<&[f64]> = inputs
-                    .iter()
-                    .map(|c| if c.len() == n { &c[range.clone()] } else { c })
-                    .collect();
-                let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
-                run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
-                let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
-                let cl = &cos_light[range.clone()];
-                res.push(g(range, &o, cl, derivs));
-            }
-            Ok((res, flagged))
-        };
+        // A worker's blocks, and its part of `out` (from its first block's first sample).
+        let work =
+            |calc: &mut Calc, blocks: std::ops::Range<usize>, part: &mut [f64]| -> Worked<T> {
+                let mut flagged = Vec::new();
+                let mut outs = vec![vec![0.0; BLOCK]; nout];
+                let mut res = Vec::with_capacity(blocks.len());
+                let first = blocks.start * BLOCK;
+                for b in blocks {
+                    let range = b * BLOCK..((b + 1) * BLOCK).min(n);
+                    let m = range.len();
+                    // Uniforms and the columns the code does not read go whole.
+                    let ins: Vec<&[f64]> = inputs
+                        .iter()
+                        .map(|c| if c.len() == n { &c[range.clone()] } else { c })
+                        .collect();
+                    let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
+                    run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
+                    let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
+                    let cl = &cos_light[range.clone()];
+                    let mine = part
+                        .get_mut(range.start - first..range.end - first)
+                        .unwrap_or_default();
+                    res.push(g(range, &o, cl, derivs, mine));
+                }
+                Ok((res, flagged))
+            };
+        let whole = out.len() == n;
         let parts: Vec<Worked<T>> = if calcs.len() < 2 {
             let Some(calc) = calcs.pop() else {
                 return Ok(Vec::new());
             };
-            vec![work(calc, 0..nblocks)]
+            vec![work(calc, 0..nblocks, if whole { out } else { &mut [] })]
         } else {
-            on_threads(calcs, &|w, calc| {
-                work(calc, (w * per).min(nblocks)..((w + 1) * per).min(nblocks))
+            let chunks: Vec<&mut [f64]> = if whole {
+                out.chunks_mut(per * BLOCK).collect()
+            } else {
+                Vec::new()
+            };
+            let items: Vec<(&mut Calc, &mut [f64])> = calcs
+                .into_iter()
+                .zip(
+                    chunks
+                        .into_iter()
+                        .chain(std::iter::repeat_with(|| &mut [][..])),
+                )
+                .collect();
+            on_threads(items, &|w, (calc, part)| {
+                work(
+                    calc,
+                    (w * per).min(nblocks)..((w + 1) * per).min(nblocks),
+                    part,
+                )
             })
             .into_iter()
             .map(|r| {
@@ -844,9 +884,10 @@ impl Staged {
 }
 
 /// What [`Staged::fold_outputs`] does with a block: its range of samples, the compiled
-/// outputs, its samples' cosines, the reals whose derivatives are compiled.
+/// outputs, its samples' cosines, the reals whose derivatives are compiled, and its part of
+/// the caller's output column (empty without one).
 type OutputsFn<'a, T> =
-    dyn Fn(std::ops::Range<usize>, &[&[f64]], &[f64], &[usize]) -> T + Sync + 'a;
+    dyn Fn(std::ops::Range<usize>, &[&[f64]], &[f64], &[usize], &mut [f64]) -> T + Sync + 'a;
 
 /// A block worker's results and the samples at which it raised error flags.
 type Worked<T> = Result<(Vec<T>, Vec<usize>), Fatal>;
@@ -1209,9 +1250,6 @@ pub struct Sums {
     pub jtj: Vec<f64>,
     pub jtr: Vec<f64>,
 }
-
-/// A block's [`Sums`] and its samples' BSDF.
-pub type SumsAndValues = (Sums, Vec<f64>);
 
 /// A block's samples for [`Staged::fold_sums`]: the data and weights, the BSDF, each
 /// sample's case and lobe ([`Transfunc::lobes`]), the compiled derivatives of the function.

@@ -300,6 +300,13 @@ fn threaded_evaluations_give_the_same_bits() {
     let ev = s.evaluate(&reals, &[6]).unwrap();
     assert!(s.check(&reals, &geo).unwrap());
     assert_interpreted("newTrans_brtd.cal", &text, &reals, &geo, &ev.values);
+    // The values of the least-squares fold, each thread's blocks into its part of the column.
+    let (data, weights) = (vec![1.0; geo.len()], vec![1.0; geo.len()]);
+    let mut values = vec![f64::NAN; geo.len()];
+    s.fold_sums(&reals, &[6], &data, &weights, &mut values)
+        .unwrap()
+        .expect("one compiled derivative");
+    assert_interpreted("newTrans_brtd.cal", &text, &reals, &geo, &values);
 }
 
 #[test]
@@ -432,11 +439,11 @@ fn moments_match(name: &str, text: &str) {
         .map(|k| ev.values[k] * (1.0 + 0.1 * ((k as f64) * 0.7).sin()) + 0.01)
         .collect();
     let weights: Vec<f64> = (0..geo.len()).map(|k| 0.5 + (k % 7) as f64 / 7.0).collect();
+    let mut values = vec![0.0; geo.len()];
     let parts = s
-        .fold_sums(&reals, &free, &data, &weights)
+        .fold_sums(&reals, &free, &data, &weights, &mut values)
         .unwrap()
         .expect("one compiled derivative");
-    let values: Vec<f64> = parts.iter().flat_map(|p| p.1.clone()).collect();
     assert_eq!(
         values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         ev.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
@@ -454,7 +461,7 @@ fn moments_match(name: &str, text: &str) {
             }
         }
     }
-    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| parts.iter().map(|p| f(&p.0)).sum::<f64>();
+    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| parts.iter().map(f).sum::<f64>();
     let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale.max(1e-300);
     assert!(close(sum(&|p| p.cost), cost, cost), "{name}: cost");
     let big = jtj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
