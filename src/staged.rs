@@ -625,14 +625,13 @@ impl Staged {
                     lobe: &lobe,
                     dv,
                 };
-                let sums = match derivs.len() {
+                match derivs.len() {
                     0 => block.sums::<2>(&tf, &coef),
                     1 => block.sums::<3>(&tf, &coef),
                     2 => block.sums::<4>(&tf, &coef),
                     3 => block.sums::<5>(&tf, &coef),
                     _ => block.sums::<6>(&tf, &coef),
-                };
-                sums
+                }
             })?;
         Ok(Some(parts))
     }
