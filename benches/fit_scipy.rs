@@ -149,11 +149,17 @@ fn main() -> ExitCode {
         pts.len() / plan.thetas.len()
     );
     println!(
-        "radcal (JIT, exact derivatives, LM): {best:.3} s, objective {:.6e}, {} evaluations, A5 {:.6} A6 {:.6} A7 {:.6}",
-        o.cost, o.evaluations, o.params[4].value, o.params[5].value, o.params[6].value
+        "radcal (JIT, exact derivatives, LM): {:.1} ms, objective {:.6e}, {} evaluations, A5 {:.6} A6 {:.6} A7 {:.6}",
+        best * 1e3,
+        o.cost,
+        o.evaluations,
+        o.params[4].value,
+        o.params[5].value,
+        o.params[6].value
     );
     println!(
-        "scipy least_squares (trf, bounds, numpy model): {scipy:.3} s, objective {scipy_cost:.6e}; {line}"
+        "scipy least_squares (trf, bounds, numpy model): {:.1} ms, objective {scipy_cost:.6e}; {line}",
+        scipy * 1e3
     );
     println!(
         "radcal is {:.1}x faster; objective radcal {:.15e}, scipy {:.15e} (radcal {} by {:.1e})",
