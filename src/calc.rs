@@ -234,8 +234,8 @@ pub struct Calc {
     /// whether a computation raised any.
     pub flags: u64,
     /// With `Some`, the rows of compiled batches at which a flag was raised are pushed here
-    /// (relative to the batch's first row, once per row), for a host that must know which
-    /// rows an error touched.
+    /// (relative to the batch's first row, once per row; compiled code run a record at a time
+    /// pushes row 0), for a host that must know which rows an error touched.
     pub flag_rows: Option<Vec<usize>>,
 }
 

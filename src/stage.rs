@@ -17,12 +17,15 @@
 //!    becomes an `=` variable, computed once per sample and iteration through the memo.
 //!
 //! Each column and uniform holds the very value the subtree has in the full program, so the
-//! staged outputs are the same numbers as long as no error flag is involved. Flags are what
-//! staging can change: a hoisted or lifted subtree's flag is not carried into the program
-//! that reads it (so a range error there no longer drops the value), and a shared variable is
-//! not cleared and set again where the program would call the library a second time. The fitter therefore checks the staged
-//! values against the whole program at the result (see [`crate::staged::Staged::check`]) and
-//! fits again without staging where they differ.
+//! staged outputs are the same numbers as long as no error flag is involved (and, where a
+//! `select` with a constant index gave way to the channel it picks, that channel's values are
+//! finite: the call would flag them otherwise). Flags are what staging can change: a hoisted
+//! or lifted subtree's flag is not carried into the program that reads it (so a range error
+//! there no longer drops the value), and a shared variable is not cleared and set again where
+//! the program would call the library a second time. The fitter therefore checks the staged
+//! values against the whole program at the result, at the samples where a flag was raised
+//! (see [`crate::staged::Staged::check_values`]), and fits again without staging where they
+//! differ.
 
 use crate::ast::DefKind;
 use crate::calc::Calc;
@@ -95,7 +98,12 @@ pub fn inline(
                     return inline(calc, def.body, &expanded, depth + 1);
                 }
                 None => {
-                    // select() with a constant index evaluates only the item it picks.
+                    // select() with a constant index evaluates only the item it picks: that
+                    // item in its place (`arg(n)` becomes the real's channel), where it is a
+                    // channel or a finite number. (The call would also flag a result that is
+                    // not finite: an item computed in place is kept inside its call, and the
+                    // staged fit checks every sample when a real or a sample's geometry is
+                    // not finite.)
                     let lib = calc
                         .module
                         .slot(v)
@@ -110,6 +118,11 @@ pub fn inline(
                             .ok()
                             .filter(|&k| k >= 1)
                             .and_then(|k| expanded.get(k))
+                            && match calc.module.node(item) {
+                                Node::Chan(_) => true,
+                                Node::Num(x) => x.is_finite(),
+                                _ => false,
+                            }
                         {
                             return Ok(item);
                         }

@@ -13,8 +13,10 @@
 //! * `NxP NyP NzP RdotP CrP CgP CbP`, which the material sets in the file's context, are
 //!   those same channels.
 //!
-//! Geometry columns are made only for the channels a program reads. An evaluation runs a block
-//! of [`BLOCK`] samples at a time ([`Staged::fold_blocks`]).
+//! Geometry columns are made only for the channels a program reads. A fit's evaluation runs a
+//! block of [`BLOCK`] samples at a time, the blocks shared among the threads
+//! ([`Staged::fold_sums`], [`Staged::fold_blocks`]); the staged values are checked against the
+//! whole program at the samples where an error flag was raised ([`Staged::check_values`]).
 //!
 //! The outputs are `brtd(...)`, the error flag after it (a material drops a value computed
 //! with an error), and for each real argument asked for, the derivative of `brtd` with
@@ -34,8 +36,8 @@ const LIGHT: i32 = 28;
 const REALS: i32 = 32;
 /// Samples from which an evaluation is split over the machine's threads.
 const PARALLEL_ROWS: usize = 8192;
-/// Samples per block of [`Staged::fold_blocks`]: small enough for a block's columns to stay
-/// in the cache.
+/// Samples per block of a fit's evaluation ([`Staged::fold_sums`], [`Staged::fold_blocks`]):
+/// small enough for a block's columns to stay in the cache.
 pub const BLOCK: usize = 1024;
 
 /// What [`Staged::fold_blocks`] does with a block: its range of samples, the values, one
@@ -55,6 +57,8 @@ pub struct Staged {
     hoist_flags: Vec<usize>,
     /// Where the last evaluation raised error flags.
     flagged: Option<Flagged>,
+    /// Whether every sample's geometry is finite (else every sample is checked).
+    finite: bool,
     /// Input columns: 31 of geometry, one per real argument, then the staged ones.
     cols: Vec<Vec<f64>>,
     /// Output columns: the function, its derivatives, the error flag.
@@ -199,6 +203,18 @@ fn light_cosines(geometry: &[Geometry]) -> Vec<f64> {
         .collect()
 }
 
+/// Whether every number of every sample's geometry is finite.
+fn finite_geometry(geometry: &[Geometry]) -> bool {
+    geometry.iter().all(|g| {
+        g.normal
+            .iter()
+            .chain(&g.light)
+            .chain(&g.view)
+            .chain(std::iter::once(&g.omega))
+            .all(|x| x.is_finite())
+    })
+}
+
 /// Makes the geometry columns (`$1..$31`) that `code` reads and `cols` lacks.
 fn fill_geometry(cols: &mut [Vec<f64>], geometry: &[Geometry], code: &Compiled) {
     let want: Vec<usize> = (0..31)
@@ -287,6 +303,7 @@ impl Staged {
         stage: bool,
     ) -> Result<Staged, String> {
         let mut cos_light = Vec::new();
+        let mut finite = None;
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
@@ -370,7 +387,7 @@ impl Staged {
                         let jit = &jit;
                         s.spawn(move || {
                             let code = jit(&fc, false, None);
-                            (fc, code, light_cosines(geometry))
+                            (fc, code, light_cosines(geometry), finite_geometry(geometry))
                         })
                     });
                     let code = jit(&calc, true, Some(ubase..ubase + nu));
@@ -380,6 +397,7 @@ impl Staged {
                                 Calc::new(Host::Rtrace),
                                 Err("radcal: a compiling thread failed".into()),
                                 Vec::new(),
+                                false,
                             )
                         })
                     });
@@ -387,8 +405,9 @@ impl Staged {
                 });
                 let code = code?;
                 // The first program, once per sample.
-                if let Some((mut fc, first, cos)) = first {
+                if let Some((mut fc, first, cos, fin)) = first {
                     cos_light = cos;
+                    finite = Some(fin);
                     let first = first?;
                     let mut out = vec![Vec::new(); columns.len()];
                     let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
@@ -424,6 +443,7 @@ impl Staged {
         if cos_light.len() != geometry.len() {
             cos_light = light_cosines(geometry);
         }
+        let finite = finite.unwrap_or_else(|| finite_geometry(geometry));
         fill_geometry(&mut cols, geometry, &code);
         // Made by the first evaluation that needs whole columns.
         let outs = vec![Vec::new(); 2 + compiled.len()];
@@ -439,6 +459,7 @@ impl Staged {
             exact: None,
             hoist_flags,
             flagged: None,
+            finite,
             cols,
             outs,
             derivs: compiled,
@@ -507,6 +528,9 @@ impl Staged {
     /// The real arguments' columns (uniforms): `reals`; and the uniforms computed from them.
     /// Whether computing those raised an error flag.
     fn set_reals(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
+        // A real that is not finite, where a `select` gave way to its channel, is a flag the
+        // staged code does not raise (see crate::stage): every sample is checked then.
+        let odd = reals.iter().any(|x| !x.is_finite()) || !self.finite;
         for k in 0..self.nreals {
             self.cols[31 + k][0] = reals.get(k).copied().unwrap_or(0.0);
         }
@@ -524,9 +548,9 @@ impl Staged {
                     c[0] = v;
                 }
             })?;
-            return Ok(u.flags != flags);
+            return Ok(odd || u.flags != flags);
         }
-        Ok(false)
+        Ok(odd)
     }
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
@@ -639,6 +663,8 @@ impl Staged {
     /// Runs the compiled function a block of [`BLOCK`] samples at a time, each block's
     /// outputs (with its range, its samples' cosines and the reals whose derivatives are
     /// compiled) handed to `g` while they are in the cache: what `g` returns, in block order.
+    /// `out`: a column of one value per sample (or none, empty), of which `g` gets its block's
+    /// part; each thread takes a run of blocks, and its part of `out` with them.
     fn fold_outputs<T: Send>(
         &mut self,
         reals: &[f64],
@@ -798,8 +824,8 @@ impl Staged {
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is
     /// gives (bit for bit, error flags included): staging computes parts of the function where
-    /// the program would not (see [`crate::stage`]). Also false when the whole program cannot
-    /// be compiled to compare with. `geometry`: the samples the model was staged over.
+    /// the program would not (see [`crate::stage`]). Also false when samples need the whole
+    /// program and it cannot be compiled. `geometry`: the samples the model was staged over.
     pub fn check(&mut self, reals: &[f64], geometry: &[Geometry]) -> Result<bool, Fatal> {
         let staged = self.evaluate(reals, &[])?.values;
         self.check_values(reals, &staged, geometry)

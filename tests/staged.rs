@@ -241,6 +241,31 @@ fn a_shared_value_that_changes_an_error_flag_is_caught() {
 }
 
 #[test]
+fn a_select_whose_item_overflows_is_caught() {
+    // select() flags a result that is not finite (a range error: the value 0, the flag set,
+    // and rtrace drops the lobe); the item alone, an overflowing product, raises no flag.
+    // Staging keeps the call (only a channel or a number takes its place), so the samples
+    // where it overflows are checked, and differ.
+    let text = "brtd(x,y,z) = A7 + 1/(1 + select(1, exp(700*Dz*Dz)*1e10));\n";
+    let geo = geometry();
+    let reals = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];
+    let mut staged = Staged::new("sel.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
+    assert!(
+        !staged.check(&reals, &geo).unwrap(),
+        "the staged values should differ"
+    );
+    let mut whole = Staged::new("sel.cal", text, "brtd", 7, &geo, &[6], false).unwrap();
+    let ev = whole.evaluate(&reals, &[6]).unwrap();
+    assert_interpreted("sel.cal", text, &reals, &geo, &ev.values);
+    // A real that is not finite: arg(7) flags it (the lobe is dropped); the check sees it.
+    let text = "brtd(x,y,z) = 1 + A7 * Dz;\n";
+    let mut staged = Staged::new("inf.cal", text, "brtd", 7, &geo, &[6], true).unwrap();
+    let inf = [1.0, 1.0, 1.0, 0.0, 0.8, 0.6, f64::INFINITY];
+    assert!(!staged.check(&inf, &geo).unwrap(), "an infinite real");
+    assert!(staged.check(&reals, &geo).unwrap());
+}
+
+#[test]
 fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
     let text = "brtd(x,y,z) = A7 + exp(1e7*(Dz*Dz - 0.9999));\n";
     let truth = vec![1.0, 1.0, 1.0, 0.0, 0.8, 0.6, 0.5];

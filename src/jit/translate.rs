@@ -1104,10 +1104,10 @@ impl T<'_, '_> {
                     let v = self.expr(k)?;
                     acc = Some(match acc {
                         // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v
-                        // (which also keeps a loaded value out of the accumulator, see below).
+                        // (which also keeps a loaded value out of the accumulator, see below),
+                        // computed as v + 0 and v·1: the same bits (the only NaN is v's), and
+                        // the number read from memory.
                         None => {
-                            // v + 0 and v·1 give the same bits as 0 + v and 1·v (the only
-                            // NaN is v's), and let the number be read from memory.
                             let c = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
                             if sum {
                                 self.b.ins().fadd(v, c)
