@@ -539,14 +539,11 @@ impl Problem<'_> {
                     .unwrap_or_else(|| DVector::zeros(data.len()));
                 let sums =
                     match s.fold_sums(&a, &self.free, data, weights, values.as_mut_slice())? {
-                        Some(parts) => parts
-                            .into_iter()
-                            .map(|sums| Normal {
-                                cost: sums.cost,
-                                jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
-                                jtr: DVector::from_vec(sums.jtr),
-                            })
-                            .collect(),
+                        Some(sums) => vec![Normal {
+                            cost: sums.cost,
+                            jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
+                            jtr: DVector::from_vec(sums.jtr),
+                        }],
                         None => {
                             let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
                                 let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();

@@ -192,27 +192,25 @@ fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// Per sample: the cosine between the light and the normal the viewer sees.
-fn light_cosines(geometry: &[Geometry]) -> Vec<f64> {
-    geometry
+/// Per sample: the cosine between the light and the normal the viewer sees; and whether
+/// every number of every sample's geometry is finite.
+fn light_cosines(geometry: &[Geometry]) -> (Vec<f64>, bool) {
+    let mut finite = true;
+    let cos = geometry
         .iter()
         .map(|g| {
+            finite &= g
+                .normal
+                .iter()
+                .chain(&g.light)
+                .chain(&g.view)
+                .all(|x| x.is_finite())
+                && g.omega.is_finite();
             let n = facing(g);
             n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
         })
-        .collect()
-}
-
-/// Whether every number of every sample's geometry is finite.
-fn finite_geometry(geometry: &[Geometry]) -> bool {
-    geometry.iter().all(|g| {
-        g.normal
-            .iter()
-            .chain(&g.light)
-            .chain(&g.view)
-            .chain(std::iter::once(&g.omega))
-            .all(|x| x.is_finite())
-    })
+        .collect();
+    (cos, finite)
 }
 
 /// Makes the geometry columns (`$1..$31`) that `code` reads and `cols` lacks.
@@ -302,8 +300,7 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let mut cos_light = Vec::new();
-        let mut finite = None;
+        let (mut cos_light, mut finite) = (Vec::new(), true);
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
@@ -387,7 +384,7 @@ impl Staged {
                         let jit = &jit;
                         s.spawn(move || {
                             let code = jit(&fc, false, None);
-                            (fc, code, light_cosines(geometry), finite_geometry(geometry))
+                            (fc, code, light_cosines(geometry))
                         })
                     });
                     let code = jit(&calc, true, Some(ubase..ubase + nu));
@@ -396,8 +393,7 @@ impl Staged {
                             (
                                 Calc::new(Host::Rtrace),
                                 Err("radcal: a compiling thread failed".into()),
-                                Vec::new(),
-                                false,
+                                (Vec::new(), false),
                             )
                         })
                     });
@@ -405,9 +401,8 @@ impl Staged {
                 });
                 let code = code?;
                 // The first program, once per sample.
-                if let Some((mut fc, first, cos, fin)) = first {
-                    cos_light = cos;
-                    finite = Some(fin);
+                if let Some((mut fc, first, cos)) = first {
+                    (cos_light, finite) = cos;
                     let first = first?;
                     let mut out = vec![Vec::new(); columns.len()];
                     let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
@@ -441,9 +436,8 @@ impl Staged {
             }
         };
         if cos_light.len() != geometry.len() {
-            cos_light = light_cosines(geometry);
+            (cos_light, finite) = light_cosines(geometry);
         }
-        let finite = finite.unwrap_or_else(|| finite_geometry(geometry));
         fill_geometry(&mut cols, geometry, &code);
         // Made by the first evaluation that needs whole columns.
         let outs = vec![Vec::new(); 2 + compiled.len()];
@@ -530,7 +524,7 @@ impl Staged {
     fn set_reals(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
         // A real that is not finite, where a `select` gave way to its channel, is a flag the
         // staged code does not raise (see crate::stage): every sample is checked then.
-        let odd = reals.iter().any(|x| !x.is_finite()) || !self.finite;
+        let odd = reals.iter().any(|x| !x.is_finite());
         for k in 0..self.nreals {
             self.cols[31 + k][0] = reals.get(k).copied().unwrap_or(0.0);
         }
@@ -612,12 +606,11 @@ impl Staged {
     }
 
     /// The least-squares sums of the residuals w_k·(d_k − BSDF_k) ([`Sums`], with their
-    /// derivatives in the reals `wanted`), a block of [`BLOCK`] samples at a time, in block
-    /// order (as [`Staged::fold_blocks`]), and the BSDF into `values`: `data`, `weights` and
-    /// `values` one per sample.
-    /// The Jacobian is never formed: per block and case of the transfunc arithmetic, the
-    /// weighted moments of the lobe and its compiled derivatives, of which JᵀJ and Jᵀr are
-    /// sums. None where the function has more compiled derivatives than [`MOMENTS`] takes
+    /// derivatives in the reals `wanted`), and the BSDF into `values`: `data`, `weights` and
+    /// `values` one per sample. The Jacobian is never formed: a block of [`BLOCK`] samples at
+    /// a time, per case of the transfunc arithmetic, the weighted moments of the lobe and its
+    /// compiled derivatives, added in block order (so the result does not depend on the
+    /// threads), of which JᵀJ and Jᵀr are sums. None where the function has more compiled derivatives than [`MOMENTS`] takes
     /// (then use [`Staged::fold_blocks`]).
     pub fn fold_sums(
         &mut self,
@@ -626,7 +619,7 @@ impl Staged {
         data: &[f64],
         weights: &[f64],
         values: &mut [f64],
-    ) -> Result<Option<Vec<Sums>>, Fatal> {
+    ) -> Result<Option<Sums>, Fatal> {
         let n = self.cos_light.len();
         if self.derivs.len() > MOMENTS || data.len() != n || weights.len() != n || values.len() != n
         {
@@ -650,14 +643,26 @@ impl Staged {
                     dv,
                 };
                 match derivs.len() {
-                    0 => block.sums::<2>(&tf, &coef),
-                    1 => block.sums::<3>(&tf, &coef),
-                    2 => block.sums::<4>(&tf, &coef),
-                    3 => block.sums::<5>(&tf, &coef),
-                    _ => block.sums::<6>(&tf, &coef),
+                    0 => block.moments::<2>(),
+                    1 => block.moments::<3>(),
+                    2 => block.moments::<4>(),
+                    3 => block.moments::<5>(),
+                    _ => block.moments::<6>(),
                 }
             })?;
-        Ok(Some(parts))
+        // The blocks' moments added in block order (whatever the threads), then JᵀJ and Jᵀr.
+        let mut parts = parts.into_iter();
+        let Some(mut total) = parts.next() else {
+            return Ok(Some(Sums {
+                cost: 0.0,
+                jtj: vec![0.0; wanted.len() * wanted.len()],
+                jtr: vec![0.0; wanted.len()],
+            }));
+        };
+        for p in parts {
+            total.add(&p);
+        }
+        Ok(Some(total.sums(&tf, &coef)))
     }
 
     /// Runs the compiled function a block of [`BLOCK`] samples at a time, each block's
@@ -851,8 +856,10 @@ impl Staged {
                 staged.len(),
             )));
         }
+        // A sample's geometry that is not finite is, like a real, a flag the staged code may
+        // not raise (see crate::stage): every sample is checked then.
         let rows: Vec<usize> = match &self.flagged {
-            Some(f) if f.reals == bits(reals) && !f.all => {
+            Some(f) if f.reals == bits(reals) && !f.all && self.finite => {
                 let mut rows: Vec<usize> =
                     self.hoist_flags.iter().chain(&f.rows).copied().collect();
                 rows.sort_unstable();
@@ -1266,7 +1273,7 @@ fn assemble(
 /// How many compiled derivatives [`Staged::fold_sums`] takes.
 pub const MOMENTS: usize = 4;
 
-/// The least-squares sums of a block of samples (see [`Staged::fold_sums`]): Σr² of the
+/// The least-squares sums of the samples (see [`Staged::fold_sums`]): Σr² of the
 /// residuals r = w·(d − BSDF), JᵀJ (row-major, k × k for the k reals asked for) and Jᵀr,
 /// J = ∂r/∂A.
 #[derive(Debug, Clone, PartialEq)]
@@ -1309,7 +1316,7 @@ impl Block<'_> {
     /// e·u with u = (1, lobe, the derivatives where the lobe is on) and e the real's
     /// coefficients ([`Transfunc::table`]); so JᵀJ = Σ_case eᵀ·(Σ w²·u·uᵀ)·e and
     /// Jᵀr = −Σ_case e·(Σ w·r·u).
-    fn sums<const D: usize>(&self, tf: &Transfunc, coef: &[Coef]) -> Sums {
+    fn moments<const D: usize>(&self) -> Moments {
         let n = self.values.len();
         let mut moments = [[[0.0; D]; D]; CASES];
         let mut first = [[0.0; D]; CASES];
@@ -1351,17 +1358,58 @@ impl Block<'_> {
             }
         }
         add(&mut moments[run], &mut first[run], &mut m, &mut f);
+        Moments {
+            d: D,
+            cost,
+            m: moments.iter().flatten().flatten().copied().collect(),
+            f: first.iter().flatten().copied().collect(),
+        }
+    }
+}
+
+/// The sums [`Block::moments`] makes, `d` = 2 + the number of compiled derivatives: Σr², and
+/// per case Σ w²·u·uᵀ (upper triangle, row-major d × d) and Σ w·r·u.
+#[derive(Debug, Clone)]
+struct Moments {
+    d: usize,
+    cost: f64,
+    m: Vec<f64>,
+    f: Vec<f64>,
+}
+
+impl Moments {
+    fn add(&mut self, o: &Moments) {
+        self.cost += o.cost;
+        for (a, b) in self.m.iter_mut().zip(&o.m) {
+            *a += b;
+        }
+        for (a, b) in self.f.iter_mut().zip(&o.f) {
+            *a += b;
+        }
+    }
+
+    /// JᵀJ and Jᵀr of the reals whose coefficients are `coef`: ∂BSDF/∂A is, in each case,
+    /// e·u with e the real's coefficients ([`Transfunc::table`]), so JᵀJ = Σ_case eᵀ·M·e and
+    /// Jᵀr = −Σ_case e·F.
+    fn sums(&self, tf: &Transfunc, coef: &[Coef]) -> Sums {
+        let d = self.d;
         let nk = coef.len();
         let (mut jtj, mut jtr) = (vec![0.0; nk * nk], vec![0.0; nk]);
         let tables: Vec<[(f64, f64, f64); CASES]> = coef.iter().map(|c| tf.table(c)).collect();
+        // A coefficient 0 takes no part (a moment may overflow where the lobe is huge, and
+        // 0·∞ would make JᵀJ NaN where the Jacobian itself is finite).
+        let term = |a: f64, b: f64| if a == 0.0 { 0.0 } else { a * b };
         for c in 0..CASES {
-            let m = &moments[c];
-            let e: Vec<[f64; D]> = coef
+            let (m, f) = (
+                &self.m[c * d * d..(c + 1) * d * d],
+                &self.f[c * d..(c + 1) * d],
+            );
+            let e: Vec<Vec<f64>> = coef
                 .iter()
                 .zip(&tables)
                 .map(|(cf, t)| {
                     let (a, b, mult) = t[c];
-                    let mut e = [0.0; D];
+                    let mut e = vec![0.0; d];
                     e[0] = a;
                     e[1] = b;
                     if let Some(i) = cf.dv {
@@ -1371,19 +1419,23 @@ impl Block<'_> {
                 })
                 .collect();
             for i in 0..nk {
-                jtr[i] -= (0..D).map(|p| e[i][p] * first[c][p]).sum::<f64>();
+                jtr[i] -= (0..d).map(|p| term(e[i][p], f[p])).sum::<f64>();
                 for j in 0..nk {
                     let mut s = 0.0;
-                    for p in 0..D {
-                        for q in 0..D {
-                            let mpq = if p <= q { m[p][q] } else { m[q][p] };
-                            s += e[i][p] * mpq * e[j][q];
+                    for p in 0..d {
+                        for q in 0..d {
+                            let mpq = if p <= q { m[p * d + q] } else { m[q * d + p] };
+                            s += term(e[i][p], term(e[j][q], mpq));
                         }
                     }
                     jtj[i * nk + j] += s;
                 }
             }
         }
-        Sums { cost, jtj, jtr }
+        Sums {
+            cost: self.cost,
+            jtj,
+            jtr,
+        }
     }
 }

@@ -465,7 +465,7 @@ fn moments_match(name: &str, text: &str) {
         .collect();
     let weights: Vec<f64> = (0..geo.len()).map(|k| 0.5 + (k % 7) as f64 / 7.0).collect();
     let mut values = vec![0.0; geo.len()];
-    let parts = s
+    let sums = s
         .fold_sums(&reals, &free, &data, &weights, &mut values)
         .unwrap()
         .expect("one compiled derivative");
@@ -486,7 +486,7 @@ fn moments_match(name: &str, text: &str) {
             }
         }
     }
-    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| parts.iter().map(f).sum::<f64>();
+    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| f(&sums);
     let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale.max(1e-300);
     assert!(close(sum(&|p| p.cost), cost, cost), "{name}: cost");
     let big = jtj.iter().fold(0.0f64, |a, v| a.max(v.abs()));
