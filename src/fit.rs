@@ -8,7 +8,7 @@
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
 use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient};
-use crate::staged::{BLOCK, Staged};
+use crate::staged::{BLOCK, Lights, Staged};
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
@@ -98,19 +98,16 @@ impl Objective {
         }
     }
 
-    /// The weight of each point.
-    pub fn weights(self, pts: &[Point]) -> Vec<f64> {
+    /// The weight of each point; `omega`: the points' [`solid_angles`].
+    pub fn weights(self, pts: &[Point], omega: &[f64]) -> Vec<f64> {
         let cos_in = cosines(pts.iter().map(|p| p.theta_in));
         match self {
             Objective::Seed => cos_in,
-            Objective::Ngan => {
-                let omega = solid_angles(pts);
-                cos_in
-                    .iter()
-                    .zip(omega)
-                    .map(|(c, w)| c * w.sqrt())
-                    .collect()
-            }
+            Objective::Ngan => cos_in
+                .iter()
+                .zip(omega)
+                .map(|(c, w)| c * w.sqrt())
+                .collect(),
             Objective::Relative => {
                 let mut peak: Vec<(f64, f64, f64)> = Vec::new();
                 for p in pts {
@@ -138,11 +135,14 @@ impl Objective {
 
 /// The median of the gaps between sorted distinct values (`None` with fewer than two).
 fn median_gap(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
+    // Scans come in order as a rule: no sort then.
+    if !v.is_sorted_by(|a, b| a.total_cmp(b).is_le()) {
+        v.sort_by(f64::total_cmp);
+    }
     v.dedup();
     let mut gaps: Vec<f64> = v.windows(2).map(|w| w[1] - w[0]).collect();
-    gaps.sort_by(f64::total_cmp);
-    gaps.get(gaps.len() / 2).copied()
+    let mid = gaps.len() / 2;
+    (mid < gaps.len()).then(|| *gaps.select_nth_unstable_by(mid, f64::total_cmp).1)
 }
 
 /// The solid angle (sr) each sample stands for: per incidence, a cell of sin θ·Δθ·Δφ, with Δθ
@@ -655,6 +655,8 @@ pub struct LevenbergMarquardt {
     /// Relative decrease of the cost below which a step counts as no progress.
     tolerance: f64,
     converged: bool,
+    /// Whether the step last taken stopped half-way to a bound it would have crossed.
+    halfway: bool,
 }
 
 impl LevenbergMarquardt {
@@ -684,6 +686,7 @@ impl LevenbergMarquardt {
             nu: 2.0,
             tolerance: 1e-12,
             converged: false,
+            halfway: false,
         }
     }
 }
@@ -732,20 +735,27 @@ where
             }
             let Some(step) = m.lu().solve(g) else { break };
             // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr, clamped into
-            // the bounds; if that fails where the clamp cut the step short, the same step
-            // stopped half-way to the bound it crossed.
+            // the bounds. Where the step crosses a bound, the point half-way to it is tried
+            // first (a model often degenerates at its bounds: a lobe of width 0), then the
+            // bound; after a half-way step, the bound first (an optimum on the bound is
+            // reached in two steps, not approached by halves).
             let full: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
-            let mut trials = vec![clamp(&full, &self.lower, &self.upper)];
+            let mut trials = vec![(clamp(&full, &self.lower, &self.upper), false)];
             if let Some(alpha) = self.inside(&x, &full) {
                 let part: Vec<f64> = x
                     .iter()
                     .zip(step.iter())
                     .map(|(a, s)| a - alpha * s)
                     .collect();
-                trials.push(clamp(&part, &self.lower, &self.upper));
+                let part = (clamp(&part, &self.lower, &self.upper), true);
+                if self.halfway {
+                    trials.push(part);
+                } else {
+                    trials.insert(0, part);
+                }
             }
             let mut accepted = None;
-            for (k, trial) in trials.into_iter().enumerate() {
+            for (k, (trial, halfway)) in trials.into_iter().enumerate() {
                 // The cost the linear model predicts for the step taken.
                 let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
                 let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
@@ -758,6 +768,7 @@ where
                 let nt = problem.apply(&trial)?;
                 if nt.cost < cost {
                     accepted = Some((trial, nt, predicted));
+                    self.halfway = halfway;
                     break;
                 }
             }
@@ -875,33 +886,57 @@ pub fn fit(
         ));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
-    let geometry = geometries(pts, setup.omega);
-    let mut source = None;
-    // The model, to interpret it if the whole program cannot be compiled after all.
-    let mut spare = None;
-    let (engine, mut derivatives) = match model {
-        Model::Trans(v) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
+    let source = match model {
         Model::Cal(m) => {
             let (name, text, func) = m.source();
-            source = Some((name.to_owned(), text.to_owned(), func.to_owned()));
-            match Staged::new(name, text, func, setup.start.len(), &geometry, &free, true) {
-                Ok(s) => {
-                    spare = Some(&mut **m);
-                    (
-                        Engine::Compiled(Box::new(s)),
-                        "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
-                         what the parameters do not change computed once per sample)"
-                            .to_owned(),
-                    )
-                }
-                Err(why) => (
-                    Engine::Interp(m),
-                    format!("central differences, interpreted ({why})"),
-                ),
-            }
+            Some((name.to_owned(), text.to_owned(), func.to_owned()))
         }
+        Model::Trans(_) => None,
     };
-    let weights = setup.objective.weights(pts);
+    // The model compiles while the samples' geometries, solid angles (for the report) and
+    // weights are made on another thread.
+    let (prepared, (geometry, lights, omega, weights)) = std::thread::scope(|s| {
+        let other = s.spawn(|| {
+            let geometry = geometries(pts, setup.omega);
+            let lights = source.as_ref().map(|_| Lights::of(&geometry));
+            let omega = solid_angles(pts);
+            let weights = setup.objective.weights(pts, &omega);
+            (geometry, lights, omega, weights)
+        });
+        let prepared = source.as_ref().map(|(name, text, func)| {
+            Staged::prepare(name, text, func, setup.start.len(), &free, true)
+        });
+        let made = other
+            .join()
+            .unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (prepared, made)
+    });
+    // The model, to interpret it if the whole program cannot be compiled after all.
+    let mut spare = None;
+    let (engine, mut derivatives) = match (model, prepared) {
+        (Model::Cal(m), Some(prepared)) => match prepared
+            .and_then(|p| p.finish(&geometry, lights.unwrap_or_else(|| Lights::of(&geometry))))
+        {
+            Ok(s) => {
+                spare = Some(&mut **m);
+                (
+                    Engine::Compiled(Box::new(s)),
+                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
+                     what the parameters do not change computed once per sample)"
+                        .to_owned(),
+                )
+            }
+            Err(why) => (
+                Engine::Interp(m),
+                format!("central differences, interpreted ({why})"),
+            ),
+        },
+        (Model::Trans(v), _) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
+        (Model::Cal(m), None) => (
+            Engine::Interp(m),
+            "central differences, interpreted".to_owned(),
+        ),
+    };
     let problem = Problem {
         engine: RefCell::new(engine),
         geometry,
@@ -977,7 +1012,6 @@ pub fn fit(
     let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
     // The seed's error measure, whatever was minimised, over all and per incidence, with the
     // direct-hemispherical transmittance and reflectance of data and model: one pass.
-    let omega = solid_angles(pts);
     let (mut cos_in, mut cos_out) = (Cosine::new(), Cosine::new());
     let mut total = 0.0;
     let mut per_incidence: Vec<Incidence> = Vec::new();

@@ -81,6 +81,25 @@ pub struct Staged {
     uniforms: Vec<std::ops::Range<i32>>,
 }
 
+/// A model compiled for staging, before it meets its samples ([`Staged::prepare`]): what
+/// does not need the samples' geometry, so that it can be made while the geometry is.
+pub struct Prepared {
+    calc: Calc,
+    code: Compiled,
+    exact_calc: Calc,
+    /// The first program (the columns computed once per sample) and its code.
+    first: Option<(Calc, Compiled)>,
+    /// Input columns made so far (geometry, reals), and how many the first program and the
+    /// uniforms add.
+    cols: Vec<Vec<f64>>,
+    staged: usize,
+    lifted: usize,
+    derivs: Vec<usize>,
+    nreals: usize,
+    uniform_calc: Option<Calc>,
+    uniforms: Vec<std::ops::Range<i32>>,
+}
+
 impl std::fmt::Debug for Staged {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Staged")
@@ -192,25 +211,34 @@ fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// Per sample: the cosine between the light and the normal the viewer sees; and whether
-/// every number of every sample's geometry is finite.
-fn light_cosines(geometry: &[Geometry]) -> (Vec<f64>, bool) {
-    let mut finite = true;
-    let cos = geometry
-        .iter()
-        .map(|g| {
-            finite &= g
-                .normal
-                .iter()
-                .chain(&g.light)
-                .chain(&g.view)
-                .all(|x| x.is_finite())
-                && g.omega.is_finite();
-            let n = facing(g);
-            n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
-        })
-        .collect();
-    (cos, finite)
+/// Per sample, the cosine between the light and the normal the viewer sees; and whether
+/// every sample's geometry is finite.
+#[derive(Debug, Clone)]
+pub struct Lights {
+    cos: Vec<f64>,
+    finite: bool,
+}
+
+impl Lights {
+    /// The lights of the samples `geometry`.
+    pub fn of(geometry: &[Geometry]) -> Lights {
+        let mut finite = true;
+        let cos = geometry
+            .iter()
+            .map(|g| {
+                finite &= g
+                    .normal
+                    .iter()
+                    .chain(&g.light)
+                    .chain(&g.view)
+                    .all(|x| x.is_finite())
+                    && g.omega.is_finite();
+                let n = facing(g);
+                n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
+            })
+            .collect();
+        Lights { cos, finite }
+    }
 }
 
 /// Makes the geometry columns (`$1..$31`) that `code` reads and `cols` lacks.
@@ -300,7 +328,20 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let (mut cos_light, mut finite) = (Vec::new(), true);
+        let lights = Lights::of(geometry);
+        Staged::prepare(name, text, func, nreals, derivs, stage)?.finish(geometry, lights)
+    }
+
+    /// [`Staged::new`] up to the samples: the programs staged and compiled (the two at once,
+    /// on two threads).
+    pub fn prepare(
+        name: &str,
+        text: &str,
+        func: &str,
+        nreals: usize,
+        derivs: &[usize],
+        stage: bool,
+    ) -> Result<Prepared, String> {
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
@@ -315,7 +356,6 @@ impl Staged {
         let exact_calc = program(name, text, func, nreals)?;
         reals_in_range(&exact_calc, nreals)?;
         let mut calc = exact_calc.fork();
-        let mut hoist_flags = Vec::new();
         // Geometry columns are made for the channels some program reads, the others left empty.
         let mut cols = vec![Vec::new(); 31];
         cols.extend((0..nreals).map(|_| vec![0.0]));
@@ -331,7 +371,7 @@ impl Staged {
         // The reals whose derivative is not zero everywhere: only those are compiled.
         let mut compiled = Vec::new();
         let mut uniforms: Vec<_> = std::iter::once(REALS..last_real).collect();
-        let (code, staged) = match inlined {
+        let (code, first, staged, lifted) = match inlined {
             Ok(primal) => {
                 let mut outputs = vec![primal];
                 for &j in derivs {
@@ -377,14 +417,13 @@ impl Staged {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                 }
                 uniforms.push(ubase..ubase + nu);
-                // The two programs compile at once, the first on a thread of its own, which
-                // then computes the samples' cosines.
+                // The two programs compile at once, the first on a thread of its own.
                 let (first, code) = std::thread::scope(|s| {
                     let first = first_calc.map(|fc| {
                         let jit = &jit;
                         s.spawn(move || {
                             let code = jit(&fc, false, None);
-                            (fc, code, light_cosines(geometry))
+                            (fc, code)
                         })
                     });
                     let code = jit(&calc, true, Some(ubase..ubase + nu));
@@ -393,32 +432,16 @@ impl Staged {
                             (
                                 Calc::new(Host::Rtrace),
                                 Err("radcal: a compiling thread failed".into()),
-                                (Vec::new(), false),
                             )
                         })
                     });
                     (first, code)
                 });
-                let code = code?;
-                // The first program, once per sample.
-                if let Some((mut fc, first, cos)) = first {
-                    (cos_light, finite) = cos;
-                    let first = first?;
-                    let mut out = vec![Vec::new(); columns.len()];
-                    let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
-                        (1..threads()).map(|_| fc.fork()).collect()
-                    } else {
-                        Vec::new()
-                    };
-                    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-                    let calcs = std::iter::once(&mut fc).chain(forks.iter_mut()).collect();
-                    let n = geometry.len();
-                    hoist_flags = run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
-                        .map_err(|e| e.to_string())?;
-                    cols.extend(out);
-                }
-                cols.extend(lifted_uniforms.iter().map(|_| vec![0.0]));
-                (code, columns.len())
+                let first = match first {
+                    Some((fc, code)) => Some((fc, code?)),
+                    None => None,
+                };
+                (code?, first, columns.len(), lifted_uniforms.len())
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
@@ -432,15 +455,68 @@ impl Staged {
                         compiled.push(j);
                     }
                 }
-                (jit(&calc, true, None)?, 0)
+                (jit(&calc, true, None)?, None, 0, 0)
             }
         };
-        if cos_light.len() != geometry.len() {
-            (cos_light, finite) = light_cosines(geometry);
+        Ok(Prepared {
+            calc,
+            code,
+            exact_calc,
+            first,
+            cols,
+            staged,
+            lifted,
+            derivs: compiled,
+            nreals,
+            uniform_calc,
+            uniforms,
+        })
+    }
+}
+
+impl Prepared {
+    /// The prepared model over the samples `geometry` (their `lights`, [`Lights::of`]): the
+    /// first program run once per sample (on the evaluation's threads).
+    pub fn finish(self, geometry: &[Geometry], lights: Lights) -> Result<Staged, String> {
+        let Prepared {
+            calc,
+            code,
+            exact_calc,
+            first,
+            mut cols,
+            staged,
+            lifted,
+            derivs,
+            nreals,
+            uniform_calc,
+            uniforms,
+        } = self;
+        if lights.cos.len() != geometry.len() {
+            return Err("radcal: the light cosines are not those of the samples".into());
         }
+        let Lights {
+            cos: cos_light,
+            finite,
+        } = lights;
+        let mut hoist_flags = Vec::new();
+        if let Some((mut fc, first)) = first {
+            let mut out = vec![Vec::new(); staged];
+            let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
+                (1..threads()).map(|_| fc.fork()).collect()
+            } else {
+                Vec::new()
+            };
+            let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+            let calcs = std::iter::once(&mut fc).chain(forks.iter_mut()).collect();
+            let n = geometry.len();
+            hoist_flags = run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
+                .map_err(|e| e.to_string())?;
+            cols.extend(out);
+        }
+        cols.extend((0..lifted).map(|_| vec![0.0]));
         fill_geometry(&mut cols, geometry, &code);
         // Made by the first evaluation that needs whole columns.
-        let outs = vec![Vec::new(); 2 + compiled.len()];
+        let outs = vec![Vec::new(); 2 + derivs.len()];
         let forks = if geometry.len() >= PARALLEL_ROWS {
             (1..threads()).map(|_| calc.fork()).collect()
         } else {
@@ -456,7 +532,7 @@ impl Staged {
             finite,
             cols,
             outs,
-            derivs: compiled,
+            derivs,
             cos_light,
             nreals,
             staged,
@@ -466,7 +542,9 @@ impl Staged {
             uniforms,
         })
     }
+}
 
+impl Staged {
     /// The compiled program's outputs and the variables staging made, as `.cal`-like text.
     pub fn show(&self) -> String {
         let m = &self.calc.module;
