@@ -2,9 +2,9 @@
 //! model compiled by the JIT with its exact derivatives, bounded Levenberg–Marquardt) against
 //! scipy's `least_squares` (method trf, bounds) on a hand-written numpy version of the same
 //! model (benches/fit_scipy.py), on the same data (8 incidences × 8,100 directions, 3 % noise)
-//! with the same objective, one after the other in this run. Prints the times (best of 10 for
-//! radcal, of 5 for scipy), the
-//! ratio, and the objective each reached.
+//! with the same objective, in this run: four rounds of ten radcal fits (after three
+//! untimed ones) and a scipy process that fits four times. Prints the best time of each, the ratio, and the objective
+//! each reached.
 //!
 //! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first
 //! use (`python3 -m venv` and `pip install numpy scipy`).
@@ -19,6 +19,12 @@ use std::time::Instant;
 const MODEL: &str = include_str!("../calfiles/newTrans_brtd.cal");
 const TRUTH: [f64; 7] = [1.0, 1.0, 1.0, 0.0348859, 0.820341, 0.656167, 0.201073];
 const START: [f64; 3] = [0.6, 0.5, 0.3];
+/// Rounds of the comparison; fits per side in a round (about the same time each), after
+/// warm-up fits that are not timed (the first scipy fit of its process warms it).
+const ROUNDS: usize = 4;
+const RADCAL_WARMUP: usize = 3;
+const RADCAL_FITS: usize = 10;
+const SCIPY_FITS: usize = 4;
 
 fn target() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("target")
@@ -110,27 +116,33 @@ fn main() -> ExitCode {
         objective: Objective::Seed,
         starts: 1,
     };
-    let mut best = f64::INFINITY;
-    let mut outcome = None;
-    for _ in 0..10 {
+    // Round by round, radcal fits then a scipy process that fits several times (about the
+    // same time), so that a busy spell of the shared machine falls on both sides alike, each
+    // side warmed up in its turn; the best time of each.
+    let radcal_fit = || {
         let t = Instant::now();
         let mut model = Model::Cal(Box::new(
             CalModel::new("newTrans_brtd.cal", MODEL, "brtd", setup.start.clone()).unwrap(),
         ));
         let o = fit::fit(&mut model, &pts, &setup, &mut |_, _| {}).expect("radcal fit");
-        best = best.min(t.elapsed().as_secs_f64());
-        outcome = Some(o);
-    }
-    let o = outcome.expect("three runs");
-
-    // scipy, on the same table.
-    let mut scipy = f64::INFINITY;
+        (t.elapsed().as_secs_f64(), o)
+    };
+    let (mut best, mut scipy) = (f64::INFINITY, f64::INFINITY);
+    let mut outcome = None;
     let mut line = String::new();
-    for _ in 0..5 {
+    for _ in 0..ROUNDS {
+        for k in 0..RADCAL_WARMUP + RADCAL_FITS {
+            let (secs, o) = radcal_fit();
+            if k >= RADCAL_WARMUP {
+                best = best.min(secs);
+            }
+            outcome = Some(o);
+        }
         let out = Command::new(&py)
             .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/benches/fit_scipy.py"))
             .arg(&data)
             .args(START.map(|x| x.to_string()))
+            .arg(SCIPY_FITS.to_string())
             .output()
             .expect("python");
         if !out.status.success() {
@@ -138,9 +150,9 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
         line = String::from_utf8_lossy(&out.stdout).trim().to_owned();
-        let secs: f64 = field(&line, "seconds");
-        scipy = scipy.min(secs);
+        scipy = scipy.min(field(&line, "seconds"));
     }
+    let o = outcome.expect("some rounds");
     let scipy_cost = field(&line, "cost");
     println!(
         "fitting the new model, {} points ({} incidences x {} directions), seed objective",
