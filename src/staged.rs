@@ -1039,7 +1039,13 @@ fn run_parallel(
         c.thaw();
     }
     for o in outs.iter_mut() {
-        o.resize(n, 0.0);
+        if o.capacity() < n {
+            // Fresh zeroed memory, not written here: each thread takes the page faults of
+            // its own part as it writes it.
+            *o = vec![0.0; n];
+        } else {
+            o.resize(n, 0.0);
+        }
     }
     // The rows `range` into `o`; with `geometry`, its columns made a block at a time (they
     // are not kept: the first columns of `inputs` are not read).
