@@ -26,7 +26,7 @@ def directions(theta, phi):
 def main():
     table = np.loadtxt(sys.argv[1])
     start = np.array([float(x) for x in sys.argv[2:5]])
-    repeat = int(sys.argv[5]) if len(sys.argv) > 5 else 1
+    repeat = max(1, int(sys.argv[5])) if len(sys.argv) > 5 else 1
     ti, pi_, to, po, data = table.T
     light = directions(ti, pi_)
     view = -directions(to, po)  # the ray from the viewer into the surface

@@ -2,8 +2,8 @@
 //! model compiled by the JIT with its exact derivatives, bounded Levenberg–Marquardt) against
 //! scipy's `least_squares` (method trf, bounds) on a hand-written numpy version of the same
 //! model (benches/fit_scipy.py), on the same data (8 incidences × 8,100 directions, 3 % noise)
-//! with the same objective, in this run: four rounds of ten radcal fits (after three untimed
-//! ones) and a scipy process that fits four times (its first fit untimed). Prints the best
+//! with the same objective, in this run: four rounds of ten radcal fits (each round after
+//! three untimed ones) and a scipy process that fits four times (its first fit untimed). Prints the best
 //! time of each, the ratio, and the objective each reached.
 //!
 //! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first

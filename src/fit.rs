@@ -135,7 +135,7 @@ impl Objective {
 
 /// The median of the gaps between sorted distinct values (`None` with fewer than two).
 fn median_gap(mut v: Vec<f64>) -> Option<f64> {
-    // Scans come in order as a rule: no sort then.
+    // Values already in order (a ring's azimuths, as a rule) need no sort.
     if !v.is_sorted_by(|a, b| a.total_cmp(b).is_le()) {
         v.sort_by(f64::total_cmp);
     }
@@ -728,19 +728,44 @@ where
         }
         let cost = ne.cost;
         let (jtj, g) = (&ne.jtj, &ne.jtr);
+        // The parameters on a bound that the gradient pushes beyond it stay there: the step
+        // is that of the others (else the clamp spoils every step and the fit crawls).
+        let held: Vec<bool> = (0..x.len())
+            .map(|d| (x[d] <= self.lower[d] && g[d] > 0.0) || (x[d] >= self.upper[d] && g[d] < 0.0))
+            .collect();
         for attempt in 0..16 {
             let mut m = jtj.clone();
+            let mut g = g.clone();
             for d in 0..x.len() {
                 m[(d, d)] += self.lambda * jtj[(d, d)].max(1e-12);
             }
+            for d in (0..x.len()).filter(|&d| held[d]) {
+                m.row_mut(d).fill(0.0);
+                m.column_mut(d).fill(0.0);
+                m[(d, d)] = 1.0;
+                g[d] = 0.0;
+            }
+            let g = &g;
             let Some(step) = m.lu().solve(g) else { break };
             // r = w(d − f) and J = ∂r/∂x: the Gauss–Newton step is −(JᵀJ)⁻¹Jᵀr, clamped into
-            // the bounds. Where the step crosses a bound, the point half-way to it is tried
-            // first (a model often degenerates at its bounds: a lobe of width 0), then the
-            // bound; after a half-way step, the bound first (an optimum on the bound is
-            // reached in two steps, not approached by halves).
+            // the bounds. Where the step crosses a bound (with room to it), the point half-way
+            // to it is tried first (a model often degenerates at its bounds: a lobe of width
+            // 0), then the bound; right after a half-way step, the bound first (an optimum on
+            // the bound is reached in two steps, not approached by halves).
             let full: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - s).collect();
-            let mut trials = vec![(clamp(&full, &self.lower, &self.upper), false)];
+            let clamped = clamp(&full, &self.lower, &self.upper);
+            // The cost the linear model predicts for a step taken.
+            let predict = |trial: &[f64]| {
+                let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
+                -(2.0 * h.dot(g) + h.dot(&(jtj * &h)))
+            };
+            if attempt == 0 && (0.0..=self.tolerance * cost).contains(&predict(&clamped)) {
+                // Even the step from here that the linear model trusts most would gain
+                // (next to) nothing: converged, without evaluating it.
+                self.converged = true;
+                return Ok((state.param(x).residuals(ne).cost(cost), None));
+            }
+            let mut trials = vec![(clamped, false)];
             if let Some(alpha) = self.inside(&x, &full) {
                 let part: Vec<f64> = x
                     .iter()
@@ -748,31 +773,22 @@ where
                     .map(|(a, s)| a - alpha * s)
                     .collect();
                 let part = (clamp(&part, &self.lower, &self.upper), true);
-                if self.halfway {
+                if self.halfway || alpha < 0.05 {
                     trials.push(part);
                 } else {
                     trials.insert(0, part);
                 }
             }
             let mut accepted = None;
-            for (k, (trial, halfway)) in trials.into_iter().enumerate() {
-                // The cost the linear model predicts for the step taken.
-                let h = DVector::from_iterator(x.len(), trial.iter().zip(&x).map(|(t, a)| t - a));
-                let predicted = -(2.0 * h.dot(g) + h.dot(&(jtj * &h)));
-                if attempt == 0 && k == 0 && (0.0..=self.tolerance * cost).contains(&predicted) {
-                    // Even the step from here that the linear model trusts most would gain
-                    // (next to) nothing: converged, without evaluating it.
-                    self.converged = true;
-                    return Ok((state.param(x).residuals(ne).cost(cost), None));
-                }
+            for (trial, halfway) in trials {
                 let nt = problem.apply(&trial)?;
                 if nt.cost < cost {
-                    accepted = Some((trial, nt, predicted));
-                    self.halfway = halfway;
+                    accepted = Some((predict(&trial), trial, nt, halfway));
                     break;
                 }
             }
-            if let Some((trial, nt, predicted)) = accepted {
+            if let Some((predicted, trial, nt, halfway)) = accepted {
+                self.halfway = halfway;
                 let ct = nt.cost;
                 let gain = (cost - ct) / cost.max(f64::MIN_POSITIVE);
                 // Nielsen's rule: the better the linear model predicted the decrease, the
@@ -785,7 +801,8 @@ where
                 let shrink = (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                 self.lambda = (self.lambda * shrink).max(1e-12);
                 self.nu = 2.0;
-                self.converged = gain <= self.tolerance;
+                // A half-way step's small gain says nothing of the full step's.
+                self.converged = !halfway && gain <= self.tolerance;
                 return Ok((state.param(trial).residuals(nt).cost(ct), None));
             }
             self.lambda *= self.nu;
@@ -1334,10 +1351,31 @@ mod tests {
 
     #[test]
     fn recovers_trans_parameters_from_clean_synthetic_data() {
-        let truth = vec![1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
+        let truth = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
+        let out = fit_clean_trans(&truth, &[0.3, 0.6, 0.4], 1.0);
+        for (i, (p, t)) in out.params.iter().zip(&truth).enumerate().skip(4) {
+            let rel = (p.value - t).abs() / t;
+            assert!(rel < 1e-4, "A{}: {} vs {t}", i + 1, p.value);
+        }
+        assert!(out.rms_per_point < 1e-6);
+    }
+
+    #[test]
+    fn an_optimum_on_a_bound_is_reached() {
+        // Data made with trans = 1, fitted under a bound of 0.9 on it: the optimum is on the
+        // bound, and reached (not approached by halves).
+        let truth = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 1.0, 0.6247525];
+        let out = fit_clean_trans(&truth, &[0.3, 0.6, 0.4], 0.9);
+        assert_eq!(out.params[5].value, 0.9, "{:?}", out.params);
+        assert!(out.iterations < 30, "{} iterations", out.iterations);
+    }
+
+    /// A fit of trans (A5..A7 free, from `start`, trans at most `max_trans`) to noise-free
+    /// samples made with `truth`.
+    fn fit_clean_trans(truth: &[f64], start: &[f64], max_trans: f64) -> Outcome {
         let plan = Plan {
             source: Source::Trans(TransVersion::Head),
-            params: truth.clone(),
+            params: truth.to_vec(),
             thetas: vec![0.0, 20.0, 40.0],
             grid: 5.0,
             noise: 0.0,
@@ -1347,28 +1385,25 @@ mod tests {
         };
         let pts = points(&synth(&plan).unwrap()).unwrap();
         // rspec is fixed: from transmission alone only trans*(1-rspec) is determined.
+        let mut first = truth[..4].to_vec();
+        first.extend_from_slice(start);
         let setup = Setup {
-            start: vec![1.0, 1.0, 1.0, 0.0348859, 0.3, 0.6, 0.4],
+            start: first,
             free: vec![false, false, false, false, true, true, true],
             lower: vec![0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0],
-            upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+            upper: vec![1.0, 1.0, 1.0, 1.0, 1.0, max_trans, 1.0],
             omega: 1e-5,
             max_iterations: 100,
             objective: Objective::Seed,
             starts: 1,
         };
-        let out = fit(
+        fit(
             &mut Model::Trans(TransVersion::Head),
             &pts,
             &setup,
             &mut |_, _| {},
         )
-        .unwrap();
-        for (i, (p, t)) in out.params.iter().zip(&truth).enumerate().skip(4) {
-            let rel = (p.value - t).abs() / t;
-            assert!(rel < 1e-4, "A{}: {} vs {t}", i + 1, p.value);
-        }
-        assert!(out.rms_per_point < 1e-6);
+        .unwrap()
     }
 
     #[test]

@@ -437,11 +437,12 @@ impl Staged {
                     });
                     (first, code)
                 });
+                let code = code?;
                 let first = match first {
-                    Some((fc, code)) => Some((fc, code?)),
+                    Some((fc, first)) => Some((fc, first?)),
                     None => None,
                 };
-                (code?, first, columns.len(), lifted_uniforms.len())
+                (code, first, columns.len(), lifted_uniforms.len())
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
