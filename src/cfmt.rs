@@ -245,8 +245,6 @@ const PAIRS: [u8; 200] = {
     t
 };
 
-/// `%.9g`'s layout of `±d * 10^(x - 8)` (`d` = 0 for zero): `%f` when `-4 <= x < 9`, else
-/// `%e` with a signed exponent of at least two digits; trailing zeros and '.' dropped.
 /// The 8 decimal digits of `r` (below 10^8), one per byte, the first in the lowest byte
 /// (as in memory), as numbers 0-9 (add `0x30` to each byte for ASCII): two lanes of 4 digits,
 /// each split into 2 + 2, then 1 + 1, by multiplications that divide exactly in range.
@@ -260,6 +258,8 @@ fn digits8(r: u32) -> u64 {
     t | ((x - t * 10) << 8)
 }
 
+/// `%.9g`'s layout of `±d * 10^(x - 8)` (`d` = 0 for zero): `%f` when `-4 <= x < 9`, else
+/// `%e` with a signed exponent of at least two digits; trailing zeros and '.' dropped.
 /// (Copies are of fixed sizes, into the slack of `buf`, and then cut to length.)
 fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
     let s = usize::from(neg);

@@ -458,13 +458,11 @@ impl Calc {
     }
 
     /// Counts what compiled code reports (`what`, a [`crate::jit::Warn`]) if it is an error
-    /// flag (`NAME: assigned non-constant value` is none); whether it is.
-    pub(crate) fn jit_flag(&mut self, what: u32) -> bool {
-        let flag = what != crate::jit::Warn::NonConst as u32;
-        if flag {
+    /// flag.
+    pub(crate) fn jit_flag(&mut self, what: u32) {
+        if crate::jit::Warn::is_flag(what) {
             self.flags += 1;
         }
-        flag
     }
 
     /// A warning raised by compiled code, in the interpreter's words.

@@ -930,24 +930,25 @@ pub fn fit(
     });
     // The model, to interpret it if the whole program cannot be compiled after all.
     let mut spare = None;
-    let (engine, mut derivatives) = match (model, prepared) {
-        (Model::Cal(m), Some(prepared)) => match prepared
-            .and_then(|p| p.finish(&geometry, lights.unwrap_or_else(|| Lights::of(&geometry))))
-        {
-            Ok(s) => {
-                spare = Some(&mut **m);
-                (
-                    Engine::Compiled(Box::new(s)),
-                    "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
+    // Both are there for a .cal model (and only then).
+    let (engine, mut derivatives) = match (model, prepared.zip(lights)) {
+        (Model::Cal(m), Some((prepared, lights))) => {
+            match prepared.and_then(|p| p.finish(&geometry, lights)) {
+                Ok(s) => {
+                    spare = Some(&mut **m);
+                    (
+                        Engine::Compiled(Box::new(s)),
+                        "exact (forward-mode derivatives of the .cal model, compiled by the JIT, \
                      what the parameters do not change computed once per sample)"
-                        .to_owned(),
-                )
+                            .to_owned(),
+                    )
+                }
+                Err(why) => (
+                    Engine::Interp(m),
+                    format!("central differences, interpreted ({why})"),
+                ),
             }
-            Err(why) => (
-                Engine::Interp(m),
-                format!("central differences, interpreted ({why})"),
-            ),
-        },
+        }
         (Model::Trans(v), _) => (Engine::Trans(*v), "exact (trans's own formula)".to_owned()),
         (Model::Cal(m), None) => (
             Engine::Interp(m),

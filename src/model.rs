@@ -25,7 +25,7 @@ pub struct Geometry {
     pub omega: f64,
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -105,7 +105,8 @@ pub fn context_of(path: &str) -> String {
 /// D, the normal turned toward the viewer, P at the origin, T = 1, Rdot, S = 1, no
 /// texture, the identity frame, Ts = 1, no (Lu, Lv).
 pub(crate) fn ray_channels(g: &Geometry) -> [f64; 27] {
-    std::array::from_fn(|k| ray_channel(g, k))
+    let n = facing(g);
+    std::array::from_fn(|k| ray_channel_value(ray_channel_kind(k), g, n))
 }
 
 /// What channel `k` (0-based) of [`ray_channels`] holds.
@@ -143,11 +144,6 @@ pub(crate) fn ray_channel_value(c: RayChannel, g: &Geometry, n: [f64; 3]) -> f64
         RayChannel::RdotP => (-dot(g.view, n)).clamp(-1.0, 1.0),
         RayChannel::Fixed(v) => v,
     }
-}
-
-/// Channel `k` (0-based) of [`ray_channels`].
-pub(crate) fn ray_channel(g: &Geometry, k: usize) -> f64 {
-    ray_channel_value(ray_channel_kind(k), g, facing(g))
 }
 
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.

@@ -287,7 +287,7 @@ pub struct Stager<'a> {
     params: Vec<i32>,
     /// Whether a variable's value depends on a parameter (`None` while being decided).
     var_dep: HashMap<VarId, Option<bool>>,
-    /// The hoisted subtrees, by key: their column (0-based) and node.
+    /// The hoisted subtrees' columns (0-based), by the trees' shape ids.
     hoisted: HashMap<u32, usize>,
     /// The hoisted subtrees in column order.
     pub columns: Vec<NodeId>,
@@ -295,7 +295,7 @@ pub struct Stager<'a> {
     base: i32,
     /// Whether a variable's value depends on a sample channel (`None` while being decided).
     sample_dep: HashMap<VarId, Option<bool>>,
-    /// The uniforms, by key: their index.
+    /// The uniforms' indices, by the trees' shape ids.
     uniform_keys: HashMap<u32, usize>,
     /// The trees' structural identities.
     shapes: Shapes,

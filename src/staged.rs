@@ -27,7 +27,8 @@ use crate::diff::Differ;
 use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
 use crate::model::{
-    FTINY, Geometry, PRELUDE, RayChannel, context_of, facing, ray_channel_kind, ray_channel_value,
+    FTINY, Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind,
+    ray_channel_value,
 };
 
 /// First channel of the light direction.
@@ -59,9 +60,11 @@ pub struct Staged {
     flagged: Option<Flagged>,
     /// Whether every sample's geometry is finite (else every sample is checked).
     finite: bool,
-    /// Input columns: 31 of geometry, one per real argument, then the staged ones.
+    /// Input columns: 31 of geometry (those no program reads left empty), one per real
+    /// argument, the staged ones, then one per lifted uniform (one value each).
     cols: Vec<Vec<f64>>,
-    /// Output columns: the function, its derivatives, the error flag.
+    /// Output columns: the function, its derivatives, the error flag (empty until an
+    /// evaluation that needs whole columns).
     outs: Vec<Vec<f64>>,
     /// The real arguments (0-based) whose derivatives are compiled, in output order (those
     /// asked for that are not zero everywhere).
@@ -89,11 +92,9 @@ pub struct Prepared {
     exact_calc: Calc,
     /// The first program (the columns computed once per sample) and its code.
     first: Option<(Calc, Compiled)>,
-    /// Input columns made so far (geometry, reals), and how many the first program and the
-    /// uniforms add.
+    /// Input columns made so far (geometry, reals), and how many the first program adds.
     cols: Vec<Vec<f64>>,
     staged: usize,
-    lifted: usize,
     derivs: Vec<usize>,
     nreals: usize,
     uniform_calc: Option<Calc>,
@@ -233,8 +234,7 @@ impl Lights {
                     .chain(&g.view)
                     .all(|x| x.is_finite())
                     && g.omega.is_finite();
-                let n = facing(g);
-                n[0] * g.light[0] + n[1] * g.light[1] + n[2] * g.light[2]
+                dot(facing(g), g.light)
             })
             .collect();
         Lights { cos, finite }
@@ -328,8 +328,8 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let lights = Lights::of(geometry);
-        Staged::prepare(name, text, func, nreals, derivs, stage)?.finish(geometry, lights)
+        let prepared = Staged::prepare(name, text, func, nreals, derivs, stage)?;
+        prepared.finish(geometry, Lights::of(geometry))
     }
 
     /// [`Staged::new`] up to the samples: the programs staged and compiled (the two at once,
@@ -371,7 +371,7 @@ impl Staged {
         // The reals whose derivative is not zero everywhere: only those are compiled.
         let mut compiled = Vec::new();
         let mut uniforms: Vec<_> = std::iter::once(REALS..last_real).collect();
-        let (code, first, staged, lifted) = match inlined {
+        let (code, first, staged) = match inlined {
             Ok(primal) => {
                 let mut outputs = vec![primal];
                 for &j in derivs {
@@ -442,7 +442,7 @@ impl Staged {
                     Some((fc, first)) => Some((fc, first?)),
                     None => None,
                 };
-                (code, first, columns.len(), lifted_uniforms.len())
+                (code, first, columns.len())
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
@@ -456,7 +456,7 @@ impl Staged {
                         compiled.push(j);
                     }
                 }
-                (jit(&calc, true, None)?, None, 0, 0)
+                (jit(&calc, true, None)?, None, 0)
             }
         };
         Ok(Prepared {
@@ -466,7 +466,6 @@ impl Staged {
             first,
             cols,
             staged,
-            lifted,
             derivs: compiled,
             nreals,
             uniform_calc,
@@ -486,7 +485,6 @@ impl Prepared {
             first,
             mut cols,
             staged,
-            lifted,
             derivs,
             nreals,
             uniform_calc,
@@ -514,6 +512,8 @@ impl Prepared {
                 .map_err(|e| e.to_string())?;
             cols.extend(out);
         }
+        // The lifted uniforms' columns, one value each (see `set_reals`).
+        let lifted = uniform_calc.as_ref().map_or(0, |u| u.module.outputs.len());
         cols.extend((0..lifted).map(|_| vec![0.0]));
         fill_geometry(&mut cols, geometry, &code);
         // Made by the first evaluation that needs whole columns.
@@ -590,12 +590,17 @@ impl Staged {
             .collect();
         let n = self.cos_light.len();
         let rows = run_parallel(&self.code, calcs, &inputs, &mut self.outs, n, None)?;
+        self.note_flags(reals, rows, all);
+        Ok(())
+    }
+
+    /// Notes where the evaluation at `reals` raised error flags (see [`Flagged`]).
+    fn note_flags(&mut self, reals: &[f64], rows: Vec<usize>, all: bool) {
         self.flagged = Some(Flagged {
             reals: bits(reals),
             rows,
             all,
         });
-        Ok(())
     }
 
     /// The real arguments' columns (uniforms): `reals`; and the uniforms computed from them.
@@ -689,8 +694,8 @@ impl Staged {
     /// `values` one per sample. The Jacobian is never formed: a block of [`BLOCK`] samples at
     /// a time, per case of the transfunc arithmetic, the weighted moments of the lobe and its
     /// compiled derivatives, added in block order (so the result does not depend on the
-    /// threads), of which JᵀJ and Jᵀr are sums. None where the function has more compiled derivatives than [`MOMENTS`] takes
-    /// (then use [`Staged::fold_blocks`]).
+    /// threads), of which JᵀJ and Jᵀr are sums. None where the function has more compiled
+    /// derivatives than [`MOMENTS`] takes (then use [`Staged::fold_blocks`]).
     pub fn fold_sums(
         &mut self,
         reals: &[f64],
@@ -825,11 +830,6 @@ impl Staged {
                     part,
                 )
             })
-            .into_iter()
-            .map(|r| {
-                r.unwrap_or_else(|| Err(Fatal::runtime("radcal: an evaluation thread failed")))
-            })
-            .collect()
         };
         let mut out = Vec::with_capacity(nblocks);
         let mut rows = Vec::new();
@@ -838,11 +838,7 @@ impl Staged {
             out.extend(res);
             rows.extend(flagged);
         }
-        self.flagged = Some(Flagged {
-            reals: bits(reals),
-            rows,
-            all,
-        });
+        self.note_flags(reals, rows, all);
         Ok(out)
     }
 
@@ -887,11 +883,7 @@ impl Staged {
             n,
             None,
         )?;
-        self.flagged = Some(Flagged {
-            reals: bits(reals),
-            rows,
-            all,
-        });
+        self.note_flags(reals, rows, all);
         let mut values = vec![0.0; self.cos_light.len()];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
         assemble(
@@ -969,12 +961,13 @@ impl Staged {
             .map(Vec::as_slice)
             .collect();
         let m = rows.len();
-        let some: Vec<Geometry>;
+        let (some, some_cos): (Vec<Geometry>, Vec<f64>);
         let (geometry, cos_light) = if m == n {
-            (geometry, self.cos_light.clone())
+            (geometry, &self.cos_light[..])
         } else {
             some = rows.iter().map(|&k| geometry[k]).collect();
-            (&some[..], rows.iter().map(|&k| self.cos_light[k]).collect())
+            some_cos = rows.iter().map(|&k| self.cos_light[k]).collect();
+            (&some[..], &some_cos[..])
         };
         let mut outs = vec![Vec::new(); 2];
         let mut forks: Vec<Calc> = if m >= PARALLEL_ROWS {
@@ -986,7 +979,7 @@ impl Staged {
         run_parallel(code, calcs, &inputs, &mut outs, m, Some(geometry))?;
         let mut exact = vec![0.0; m];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
-        assemble(reals, &cos_light, &outs, &[], &[], &mut exact, &mut []);
+        assemble(reals, cos_light, &outs, &[], &[], &mut exact, &mut []);
         Ok(rows
             .iter()
             .zip(&exact)
@@ -1013,9 +1006,7 @@ fn run_flagged(
     first: usize,
     flagged: &mut Vec<usize>,
 ) -> Result<(), Fatal> {
-    let mut rows = calc.flag_rows.take().unwrap_or_default();
-    rows.clear();
-    calc.flag_rows = Some(rows);
+    calc.flag_rows.get_or_insert_with(Vec::new).clear();
     let r = code.run_batch_into(calc, inputs, outputs);
     if let Some(rows) = &calc.flag_rows {
         flagged.extend(rows.iter().map(|r| r + first));
@@ -1024,7 +1015,8 @@ fn run_flagged(
 }
 
 /// Runs a batch over `inputs` into `outs`, the rows split into one chunk per calculator in
-/// `calcs` (copies of one, see [`Calc::fork`]), each chunk on a thread of its own. Each run is
+/// `calcs` (copies of one, see [`Calc::fork`]), the first chunk on this thread, each other on
+/// a thread of its own ([`on_threads`]). Each run is
 /// an evaluation of its own: `:` constants computed at run time (from the reals, which change
 /// between runs) are thawed first. Gives the rows at which an error flag was raised, in
 /// increasing order.
@@ -1110,27 +1102,28 @@ fn run_parallel(
     });
     let mut flagged = Vec::new();
     for r in results {
-        flagged.extend(
-            r.unwrap_or_else(|| Err(Fatal::runtime("radcal: an evaluation thread failed")))?,
-        );
+        flagged.extend(r?);
     }
     Ok(flagged)
 }
 
 /// Runs `work` on each item (its index, the item): the first on this thread, each other on
-/// a thread of its own; the results in item order (none for a thread that failed).
+/// a thread of its own; the results in item order (an error for a thread that failed).
 fn on_threads<I: Send, T: Send>(
     items: Vec<I>,
-    work: &(dyn Fn(usize, I) -> T + Sync),
-) -> Vec<Option<T>> {
+    work: &(dyn Fn(usize, I) -> Result<T, Fatal> + Sync),
+) -> Vec<Result<T, Fatal>> {
     let mut items = items.into_iter().enumerate();
     let Some((_, first)) = items.next() else {
         return Vec::new();
     };
     std::thread::scope(|s| {
         let others: Vec<_> = items.map(|(k, i)| s.spawn(move || work(k, i))).collect();
-        let mut out = vec![Some(work(0, first))];
-        out.extend(others.into_iter().map(|h| h.join().ok()));
+        let mut out = vec![work(0, first)];
+        out.extend(others.into_iter().map(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err(Fatal::runtime("radcal: an evaluation thread failed")))
+        }));
         out
     })
 }

@@ -108,6 +108,14 @@ pub(crate) enum Warn {
     NonConst = 3,
 }
 
+impl Warn {
+    /// Whether a warning reported as `what` is an error flag (`NAME: assigned non-constant
+    /// value` is none).
+    pub(crate) fn is_flag(what: u32) -> bool {
+        what != Warn::NonConst as u32
+    }
+}
+
 /// What a fatal-error callback reports.
 #[repr(u32)]
 #[derive(Debug, Clone, Copy)]
@@ -195,7 +203,7 @@ extern "C" fn cb_warn(rt: *mut Rt, what: u32, id: u32) {
         let r = unsafe { &mut *rt };
         if r.quiet != 0 {
             // Nothing is worded: an error flag is only counted (the row's end reports it).
-            if what != Warn::NonConst as u32 {
+            if Warn::is_flag(what) {
                 r.raised += 1;
             }
             return;
@@ -219,9 +227,16 @@ extern "C" fn cb_raised(rt: *mut Rt) {
     let rt = unsafe { &mut *rt };
     // SAFETY: as above.
     let calc = unsafe { &mut *rt.calc };
-    calc.flags += rt.raised;
-    rt.raised = 0;
-    note_row(calc, rt.row);
+    settle_raised(calc, rt);
+}
+
+/// The error flags counted in quiet mode added to the calculator's, and their row noted.
+fn settle_raised(calc: &mut Calc, rt: &mut Rt) {
+    if rt.raised != 0 {
+        calc.flags += rt.raised;
+        rt.raised = 0;
+        note_row(calc, rt.row);
+    }
 }
 
 extern "C" fn cb_die(rt: *mut Rt, what: u32, id: u32) {
@@ -651,10 +666,7 @@ impl Compiled {
         // `rows` rows of valid input and output columns behind `rt`.
         let done = unsafe { f(rtp, n) };
         // Flags of a row a fatal error cut short.
-        if rt.raised != 0 {
-            calc.flags += rt.raised;
-            note_row(calc, rt.row);
-        }
+        settle_raised(calc, &mut rt);
         calc.errno = errno_from(rt.errno);
         calc.next_dreport = rt.next_dreport;
         calc.tick = rt.tick;

@@ -429,7 +429,8 @@ pub(crate) const MAX_COLUMN: i32 = 4096;
 
 /// Whether a variable is a leaf worth expanding where it is used: a small body of numbers,
 /// channels, arithmetic, core library calls and numbers kept in variables (`Dx = $4`,
-/// `a2 = A7*A7`). Anything that reaches further is called, so that expansions never nest.
+/// `a2 = A7*A7`), or `=` variables over such (one level, see [`small`]). Anything that
+/// reaches further is called.
 fn inlinable(calc: &Calc, body: NodeId) -> bool {
     small(calc, body, true)
 }
@@ -607,9 +608,10 @@ fn fused_batch(
                 t.expr(out).map_err(|e| (k, e))?
             };
             let outp = t.load(p, RT_OUTS);
+            // The table of output columns does not change during a call.
             let col =
                 t.b.ins()
-                    .load(p, flags, outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
+                    .load(p, fixed(), outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
             let at = t.b.ins().iadd(col, byte);
             t.b.ins().store(flags, v, at, 0);
             if errno_column && k == 0 {
@@ -618,7 +620,7 @@ fn fused_batch(
                 let e = t.b.ins().fcvt_from_sint(types::F64, e);
                 let col = t.b.ins().load(
                     p,
-                    flags,
+                    fixed(),
                     outp,
                     i32::try_from(outputs.len() * 8).unwrap_or(i32::MAX),
                 );

@@ -648,9 +648,6 @@ fn format_rows(
         for (&n, col) in chans.iter().zip(outs) {
             put_value(out, &mut colpos, (otype, sep), n, col[row])?;
         }
-        if colpos != 0 && otype == b'a' {
-            out.push(b'\n');
-        }
     }
     Ok(())
 }
