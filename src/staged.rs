@@ -714,10 +714,20 @@ impl Staged {
         let parts =
             self.fold_outputs(reals, values, &|range, outs, cos_light, derivs, values| {
                 let m = range.len();
-                let (mut case, mut lobe) = (vec![NONE; m], vec![0.0; m]);
                 let flags = (outs[0], outs[derivs.len() + 1]);
-                tf.lobes(cos_light, flags, values, &mut case, &mut lobe);
                 let dv = &outs[1..=derivs.len()];
+                if tf.transmission_only(cos_light) {
+                    let dw = (&data[range.clone()], &weights[range]);
+                    return match derivs.len() {
+                        0 => transmission_moments::<2>(&tf, flags, dv, dw, values),
+                        1 => transmission_moments::<3>(&tf, flags, dv, dw, values),
+                        2 => transmission_moments::<4>(&tf, flags, dv, dw, values),
+                        3 => transmission_moments::<5>(&tf, flags, dv, dw, values),
+                        _ => transmission_moments::<6>(&tf, flags, dv, dw, values),
+                    };
+                }
+                let (mut case, mut lobe) = (vec![NONE; m], vec![0.0; m]);
+                tf.lobes(cos_light, flags, values, &mut case, &mut lobe);
                 let block = Block {
                     data: &data[range.clone()],
                     weights: &weights[range],
@@ -753,7 +763,8 @@ impl Staged {
     /// outputs (with its range, its samples' cosines and the reals whose derivatives are
     /// compiled) handed to `g` while they are in the cache: what `g` returns, in block order.
     /// `out`: a column of one value per sample (or none, empty), of which `g` gets its block's
-    /// part; each thread takes a run of blocks, and its part of `out` with them.
+    /// part. The threads take the blocks one at a time, the next one free (so that a thread
+    /// held up on a busy machine leaves its share to the others).
     fn fold_outputs<T: Send>(
         &mut self,
         reals: &[f64],
@@ -774,72 +785,68 @@ impl Staged {
         if n < PARALLEL_ROWS {
             calcs.truncate(1);
         }
-        let per = nblocks.div_ceil(calcs.len().max(1)).max(1);
         let (code, cos_light, derivs) = (&self.code, &self.cos_light, &self.derivs[..]);
         let nout = 2 + derivs.len();
-        // A worker's blocks, and its part of `out` (from its first block's first sample).
-        let work =
-            |calc: &mut Calc, blocks: std::ops::Range<usize>, part: &mut [f64]| -> Worked<T> {
-                let mut flagged = Vec::new();
-                let mut outs = vec![vec![0.0; BLOCK]; nout];
-                let mut res = Vec::with_capacity(blocks.len());
-                let first = blocks.start * BLOCK;
-                for b in blocks {
-                    let range = b * BLOCK..((b + 1) * BLOCK).min(n);
-                    let m = range.len();
-                    // Uniforms and the columns the code does not read go whole.
-                    let ins: Vec<&[f64]> = inputs
-                        .iter()
-                        .map(|c| if c.len() == n { &c[range.clone()] } else { c })
-                        .collect();
-                    let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
-                    run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
-                    let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
-                    let cl = &cos_light[range.clone()];
-                    let mine = part
-                        .get_mut(range.start - first..range.end - first)
-                        .unwrap_or_default();
-                    res.push(g(range, &o, cl, derivs, mine));
-                }
-                Ok((res, flagged))
-            };
-        let whole = out.len() == n;
-        let parts: Vec<Worked<T>> = if calcs.len() < 2 {
-            let Some(calc) = calcs.pop() else {
-                return Ok(Vec::new());
-            };
-            vec![work(calc, 0..nblocks, if whole { out } else { &mut [] })]
+        // Each block's part of `out` (none without it), for the thread that takes the block.
+        let parts: Vec<std::sync::Mutex<&mut [f64]>> = if out.len() == n {
+            out.chunks_mut(BLOCK).map(std::sync::Mutex::new).collect()
         } else {
-            let chunks: Vec<&mut [f64]> = if whole {
-                out.chunks_mut(per * BLOCK).collect()
-            } else {
-                Vec::new()
-            };
-            let items: Vec<(&mut Calc, &mut [f64])> = calcs
-                .into_iter()
-                .zip(
-                    chunks
-                        .into_iter()
-                        .chain(std::iter::repeat_with(|| &mut [][..])),
-                )
-                .collect();
-            on_threads(items, &|w, (calc, part)| {
-                work(
-                    calc,
-                    (w * per).min(nblocks)..((w + 1) * per).min(nblocks),
-                    part,
-                )
-            })
+            Vec::new()
         };
-        let mut out = Vec::with_capacity(nblocks);
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        // A worker's blocks: each block's index and result, and the rows it flagged.
+        let work = |calc: &mut Calc| -> Worked<(usize, T)> {
+            let mut flagged = Vec::new();
+            let mut outs = vec![vec![0.0; BLOCK]; nout];
+            let mut res = Vec::new();
+            loop {
+                let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if b >= nblocks {
+                    break;
+                }
+                let range = b * BLOCK..((b + 1) * BLOCK).min(n);
+                let m = range.len();
+                // Uniforms and the columns the code does not read go whole.
+                let ins: Vec<&[f64]> = inputs
+                    .iter()
+                    .map(|c| if c.len() == n { &c[range.clone()] } else { c })
+                    .collect();
+                let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
+                run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
+                let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
+                let cl = &cos_light[range.clone()];
+                let mut guard = parts.get(b).map(|p| p.lock());
+                let mine: &mut [f64] = match guard.as_mut() {
+                    Some(Ok(part)) => part,
+                    Some(Err(_)) => {
+                        return Err(Fatal::runtime("radcal: an evaluation thread failed"));
+                    }
+                    None => &mut [],
+                };
+                res.push((b, g(range, &o, cl, derivs, mine)));
+            }
+            Ok((res, flagged))
+        };
+        let worked: Vec<Worked<(usize, T)>> = if calcs.len() < 2 {
+            match calcs.pop() {
+                Some(calc) => vec![work(calc)],
+                None => Vec::new(),
+            }
+        } else {
+            on_threads(calcs, &|_, calc| work(calc))
+        };
+        let mut res: Vec<(usize, T)> = Vec::with_capacity(nblocks);
         let mut rows = Vec::new();
-        for p in parts {
-            let (res, flagged) = p?;
-            out.extend(res);
+        for w in worked {
+            let (r, flagged) = w?;
+            res.extend(r);
             rows.extend(flagged);
         }
+        // In block order, whichever thread took a block.
+        res.sort_unstable_by_key(|r| r.0);
+        rows.sort_unstable();
         self.note_flags(reals, rows, all);
-        Ok(out)
+        Ok(res.into_iter().map(|r| r.1).collect())
     }
 
     /// The grey BSDF at each sample, without derivatives (the function's value alone, compiled
@@ -1014,10 +1021,10 @@ fn run_flagged(
     r
 }
 
-/// Runs a batch over `inputs` into `outs`, the rows split into one chunk per calculator in
-/// `calcs` (copies of one, see [`Calc::fork`]), the first chunk on this thread, each other on
-/// a thread of its own ([`on_threads`]). Each run is
-/// an evaluation of its own: `:` constants computed at run time (from the reals, which change
+/// Runs a batch over `inputs` into `outs`, a block of [`BLOCK`] rows at a time, the blocks
+/// taken in turn by the calculators in `calcs` (copies of one, see [`Calc::fork`]), the
+/// first on this thread, each other on a thread of its own ([`on_threads`]). Each run is an
+/// evaluation of its own: `:` constants computed at run time (from the reals, which change
 /// between runs) are thawed first. Gives the rows at which an error flag was raised, in
 /// increasing order.
 fn run_parallel(
@@ -1040,70 +1047,62 @@ fn run_parallel(
             o.resize(n, 0.0);
         }
     }
-    // The rows `range` into `o`; with `geometry`, its columns made a block at a time (they
-    // are not kept: the first columns of `inputs` are not read).
-    let run = |calc: &mut Calc,
-               range: std::ops::Range<usize>,
-               o: &mut [&mut [f64]]|
-     -> Result<Vec<usize>, Fatal> {
-        let cut = |r: &std::ops::Range<usize>| -> Vec<&[f64]> {
-            inputs
+    // Each block's part of every output column, for the thread that takes the block.
+    let nblocks = n.div_ceil(BLOCK);
+    let mut parts: Vec<Vec<&mut [f64]>> = (0..nblocks).map(|_| Vec::new()).collect();
+    for o in outs.iter_mut() {
+        for (b, piece) in o[..n].chunks_mut(BLOCK).enumerate() {
+            parts[b].push(piece);
+        }
+    }
+    let parts: Vec<std::sync::Mutex<Vec<&mut [f64]>>> =
+        parts.into_iter().map(std::sync::Mutex::new).collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    // A worker takes the next block free until none is left (a thread held up on a busy
+    // machine leaves its share to the others); with `geometry`, the block's columns are made
+    // as it is taken (they are not kept: the first columns of `inputs` are not read).
+    let work = |calc: &mut Calc| -> Result<Vec<usize>, Fatal> {
+        let want: Vec<usize> = match geometry {
+            Some(_) => (0..31).filter(|&k| code.reads(k)).collect(),
+            None => Vec::new(),
+        };
+        let mut cols = vec![Vec::new(); 31];
+        let mut flagged = Vec::new();
+        loop {
+            let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let Some(part) = parts.get(b) else {
+                break;
+            };
+            let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+            let mut ins: Vec<&[f64]> = inputs
                 .iter()
                 .map(|c| if c.len() == n { &c[r.clone()] } else { *c })
-                .collect()
-        };
-        let mut flagged = Vec::new();
-        let Some(geo) = geometry else {
-            run_flagged(code, calc, &cut(&range), o, range.start, &mut flagged)?;
-            return Ok(flagged);
-        };
-        let want: Vec<usize> = (0..31).filter(|&k| code.reads(k)).collect();
-        let mut cols = vec![Vec::new(); 31];
-        let mut start = range.start;
-        while start < range.end {
-            let r = start..(start + BLOCK).min(range.end);
-            write_geometry(&mut cols, &geo[r.clone()], &want);
-            let mut ins = cut(&r);
-            for (k, c) in cols.iter().enumerate() {
-                if let Some(slot) = ins.get_mut(k) {
-                    *slot = c;
+                .collect();
+            if let Some(geo) = geometry {
+                write_geometry(&mut cols, &geo[r.clone()], &want);
+                for (k, c) in cols.iter().enumerate() {
+                    if let Some(slot) = ins.get_mut(k) {
+                        *slot = c;
+                    }
                 }
             }
-            let (a, b) = (r.start - range.start, r.end - range.start);
-            let mut ob: Vec<&mut [f64]> = o.iter_mut().map(|c| &mut c[a..b]).collect();
-            run_flagged(code, calc, &ins, &mut ob, r.start, &mut flagged)?;
-            start = r.end;
+            let mut o = part
+                .lock()
+                .map_err(|_| Fatal::runtime("radcal: an evaluation thread failed"))?;
+            run_flagged(code, calc, &ins, &mut o, r.start, &mut flagged)?;
         }
         Ok(flagged)
     };
-    if calcs.len() < 2 || n < PARALLEL_ROWS {
-        let Some(calc) = calcs.pop() else {
-            return Ok(Vec::new());
-        };
-        let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
-        return run(calc, 0..n, &mut o);
+    if n < PARALLEL_ROWS {
+        calcs.truncate(1);
     }
-    let workers = calcs.len();
-    let chunk = n.div_ceil(workers).max(1);
-    let mut parts: Vec<Vec<&mut [f64]>> = (0..workers).map(|_| Vec::new()).collect();
-    for o in outs.iter_mut() {
-        for (w, piece) in o.chunks_mut(chunk).enumerate() {
-            parts[w].push(piece);
-        }
-    }
-    let items: Vec<_> = calcs
-        .into_iter()
-        .zip(parts)
-        .enumerate()
-        .filter(|(_, (_, o))| !o.is_empty())
-        .collect();
-    let results = on_threads(items, &|_, (w, (calc, mut o))| {
-        run(calc, (w * chunk).min(n)..((w + 1) * chunk).min(n), &mut o)
-    });
+    let results = on_threads(calcs, &|_, calc| work(calc));
     let mut flagged = Vec::new();
     for r in results {
         flagged.extend(r?);
     }
+    // Rows in increasing order, whichever thread took their block.
+    flagged.sort_unstable();
     Ok(flagged)
 }
 
@@ -1240,6 +1239,24 @@ impl Transfunc {
         table
     }
 
+    /// Whether every sample (their cosines `cos_light`) is lit from the far side, and
+    /// transmits: then each sample's BSDF is [`Transfunc::transmitted`].
+    fn transmission_only(&self, cos_light: &[f64]) -> bool {
+        self.tau > FTINY && cos_light.iter().all(|&c| c < -FTINY)
+    }
+
+    /// A transmission sample's grey BSDF from the function's value `v` and error flag
+    /// `errno`, whether the lobe is on, and the lobe (`v` where it is on, else 0): the
+    /// general arithmetic of [`Transfunc::lobes`] for that case, without branches.
+    #[inline(always)]
+    fn transmitted(&self, v: f64, errno: f64) -> (f64, bool, f64) {
+        let [r0, r1, r2] = self.colour;
+        let on = (self.tau_s > FTINY) & (errno == 0.0) & (v > FTINY);
+        let vk = if on { v } else { 0.0 };
+        let d = self.tau_d / std::f64::consts::PI + self.tau_s * vk;
+        ((r0 * d + r1 * d + r2 * d) / 3.0, on, vk)
+    }
+
     /// The grey BSDF at each sample (`values`), from the function's values `v` and error
     /// flags `errno`, with each sample's case and lobe (the function's value where the lobe
     /// is on, else 0).
@@ -1264,14 +1281,10 @@ impl Transfunc {
             ..
         } = *self;
         let td_pi = self.tau_d / pi;
-        if tau > FTINY && cos_light.iter().all(|&c| c < -FTINY) {
-            // Transmission only (BTDF data): the same arithmetic as below, without branches.
-            let spec = tau_s > FTINY;
+        if self.transmission_only(cos_light) {
             for k in 0..n {
-                let on = spec & (errno[k] == 0.0) & (v[k] > FTINY);
-                let vk = if on { v[k] } else { 0.0 };
-                let d = td_pi + tau_s * vk;
-                values[k] = (r0 * d + r1 * d + r2 * d) / 3.0;
+                let (value, on, vk) = self.transmitted(v[k], errno[k]);
+                values[k] = value;
                 lobe[k] = vk;
                 case[k] = u8::from(on);
             }
@@ -1416,33 +1429,86 @@ impl Block<'_> {
                 add(&mut moments[run], &mut first[run], &mut m, &mut f);
                 run = c;
             }
-            let w = weights[k];
-            let r = w * (data[k] - values[k]);
-            cost += r * r;
             let on = case[k] & ACTIVE != 0;
-            let mut u = [0.0; D];
-            u[0] = 1.0;
-            u[1] = lobe[k];
-            for i in 2..D {
-                u[i] = if on { dv[i][k] } else { 0.0 };
-            }
-            let (w2, wr) = (w * w, w * r);
-            for p in 0..D {
-                let wp = w2 * u[p];
-                for q in p..D {
-                    m[p][q] += wp * u[q];
-                }
-                f[p] += wr * u[p];
-            }
+            let r = weights[k] * (data[k] - values[k]);
+            cost += r * r;
+            accumulate(&mut m, &mut f, weights[k], r, lobe[k], on, &dv, k);
         }
         add(&mut moments[run], &mut first[run], &mut m, &mut f);
-        Moments {
-            d: D,
-            cost,
-            m: moments.iter().flatten().flatten().copied().collect(),
-            f: first.iter().flatten().copied().collect(),
-        }
+        Moments::of(cost, &moments, &first)
     }
+}
+
+/// One sample's terms of the sums ([`Block::moments`]): weight `w`, residual `r`, lobe
+/// `lobe`, whether it is on, the compiled derivatives `dv` (from the third on) at `k`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accumulate<const D: usize>(
+    m: &mut [[f64; D]; D],
+    f: &mut [f64; D],
+    w: f64,
+    r: f64,
+    lobe: f64,
+    on: bool,
+    dv: &[&[f64]; D],
+    k: usize,
+) {
+    let mut u = [0.0; D];
+    u[0] = 1.0;
+    u[1] = lobe;
+    for i in 2..D {
+        u[i] = if on { dv[i][k] } else { 0.0 };
+    }
+    let (w2, wr) = (w * w, w * r);
+    for p in 0..D {
+        let wp = w2 * u[p];
+        for q in p..D {
+            m[p][q] += wp * u[q];
+        }
+        f[p] += wr * u[p];
+    }
+}
+
+/// [`Transfunc::lobes`] and [`Block::moments`] in one pass over a block of transmission
+/// samples only ([`Transfunc::transmission_only`]): the function's values `v`, error flags
+/// `errno` and derivatives `dv`; the BSDF into `values`. The same arithmetic in the same
+/// order as the two apart, so the same bits, without the cases and lobes stored between.
+fn transmission_moments<const D: usize>(
+    tf: &Transfunc,
+    (v, errno): (&[f64], &[f64]),
+    dv: &[&[f64]],
+    (data, weights): (&[f64], &[f64]),
+    values: &mut [f64],
+) -> Moments {
+    let n = values.len();
+    let mut moments = [[[0.0; D]; D]; CASES];
+    let mut first = [[0.0; D]; CASES];
+    let mut cost = 0.0;
+    let dv: [&[f64]; D] = std::array::from_fn(|i| {
+        i.checked_sub(2)
+            .and_then(|i| dv.get(i))
+            .map_or(&[][..], |d| &d[..n])
+    });
+    let (mut m, mut f) = ([[0.0; D]; D], [0.0; D]);
+    let (v, errno, data, weights) = (&v[..n], &errno[..n], &data[..n], &weights[..n]);
+    // The case of a transmission sample is whether its lobe is on (ACTIVE or 0).
+    let mut run = v
+        .first()
+        .map_or(0, |&v0| usize::from(tf.transmitted(v0, errno[0]).1));
+    for k in 0..n {
+        let (value, on, vk) = tf.transmitted(v[k], errno[k]);
+        values[k] = value;
+        let c = usize::from(on);
+        if c != run {
+            add(&mut moments[run], &mut first[run], &mut m, &mut f);
+            run = c;
+        }
+        let r = weights[k] * (data[k] - value);
+        cost += r * r;
+        accumulate(&mut m, &mut f, weights[k], r, vk, on, &dv, k);
+    }
+    add(&mut moments[run], &mut first[run], &mut m, &mut f);
+    Moments::of(cost, &moments, &first)
 }
 
 /// The sums [`Block::moments`] makes, `d` = 2 + the number of compiled derivatives: Σr², and
@@ -1456,6 +1522,19 @@ struct Moments {
 }
 
 impl Moments {
+    fn of<const D: usize>(
+        cost: f64,
+        moments: &[[[f64; D]; D]; CASES],
+        first: &[[f64; D]; CASES],
+    ) -> Moments {
+        Moments {
+            d: D,
+            cost,
+            m: moments.iter().flatten().flatten().copied().collect(),
+            f: first.iter().flatten().copied().collect(),
+        }
+    }
+
     fn add(&mut self, o: &Moments) {
         self.cost += o.cost;
         for (a, b) in self.m.iter_mut().zip(&o.m) {
@@ -1514,6 +1593,74 @@ impl Moments {
             cost: self.cost,
             jtj,
             jtr,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fused_transmission_moments_are_those_of_lobes_and_moments() {
+        let n = 200;
+        let x = |k: usize, s: f64| ((k as f64 + 1.0) * s).sin();
+        // Lobes off where the value is small or flagged, in runs and alone.
+        let v: Vec<f64> = (0..n)
+            .map(|k| {
+                if k % 7 == 3 {
+                    1e-9
+                } else {
+                    x(k, 0.37).abs() * 5.0
+                }
+            })
+            .collect();
+        let errno: Vec<f64> = (0..n)
+            .map(|k| if (40..46).contains(&k) { 2.0 } else { 0.0 })
+            .collect();
+        let d1: Vec<f64> = (0..n).map(|k| x(k, 1.3)).collect();
+        let d2: Vec<f64> = (0..n).map(|k| x(k, 2.1) * 1e3).collect();
+        let data: Vec<f64> = (0..n).map(|k| x(k, 0.11).abs()).collect();
+        let weights: Vec<f64> = (0..n).map(|k| 0.5 + x(k, 0.05).abs()).collect();
+        let cos = vec![-0.5; n];
+        for reals in [
+            [0.9, 0.8, 0.7, 0.03, 0.8, 0.6, 0.2],
+            [1.0, 1.0, 1.0, 0.0, 0.5, 0.0, 0.2],
+        ] {
+            let tf = Transfunc::new(&reals);
+            assert!(tf.transmission_only(&cos));
+            let dv: [&[f64]; 2] = [&d1, &d2];
+            let mut fused = vec![0.0; n];
+            let a =
+                transmission_moments::<4>(&tf, (&v, &errno), &dv, (&data, &weights), &mut fused);
+            let (mut values, mut case, mut lobe) = (vec![0.0; n], vec![NONE; n], vec![0.0; n]);
+            tf.lobes(&cos, (&v, &errno), &mut values, &mut case, &mut lobe);
+            let block = Block {
+                data: &data,
+                weights: &weights,
+                values: &values,
+                case: &case,
+                lobe: &lobe,
+                dv: &dv,
+            };
+            let b = block.moments::<4>();
+            let bits = |m: &Moments| {
+                let mut all = vec![m.cost.to_bits()];
+                all.extend(m.m.iter().chain(&m.f).map(|x| x.to_bits()));
+                all
+            };
+            assert_eq!(bits(&a), bits(&b), "{reals:?}");
+            assert_eq!(
+                fused.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                values.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+            // Runs of both cases (the lobe on and off), or with tspec 0 the lobe off everywhere.
+            let on = case.iter().filter(|&&c| c == ACTIVE).count();
+            assert!(if reals[5] == 0.0 {
+                on == 0
+            } else {
+                on > 0 && on < n
+            });
         }
     }
 }

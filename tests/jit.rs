@@ -337,3 +337,78 @@ fn math_calls_that_repeat_their_arguments_keep_their_values_and_flags() {
         }
     }
 }
+
+/// Products whose first factor is a uniform (its value loaded once, before the loop) keep the
+/// interpreter's NaN signs, as column factors do.
+#[test]
+fn uniform_factors_keep_the_interpreters_nans() {
+    use radcal::jit::BatchOptions;
+    let program = "$1 = $2 * $1; $2 = $2 * $3 * $1; $3 = -$3 * $1; $4 = $1 * $2 * 2";
+    let values = [f64::NAN, -f64::NAN, -0.0, 1.5, f64::INFINITY];
+    let xs: Vec<f64> = values.to_vec();
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut interp = calc(mode, program);
+        let mut jitted = calc(mode, program);
+        let opts = BatchOptions {
+            uniforms: std::iter::once(2..4).collect(),
+            ..BatchOptions::default()
+        };
+        let code = Compiled::batch_with(&jitted, opts).unwrap();
+        for &b in &values {
+            for &c in &values {
+                let mut got = vec![vec![0.0; xs.len()]; 4];
+                let mut slices: Vec<&mut [f64]> = got.iter_mut().map(|o| &mut o[..]).collect();
+                code.run_batch_into(&mut jitted, &[&xs, &[b], &[c]], &mut slices)
+                    .unwrap();
+                for (row, &x) in xs.iter().enumerate() {
+                    let mut env = Channels(vec![x, b, c]);
+                    interp.advance();
+                    let mut want = Vec::new();
+                    interp
+                        .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
+                        .unwrap();
+                    let have: Vec<u64> = got.iter().map(|o| o[row].to_bits()).collect();
+                    assert_eq!(have, want, "{mode:?}: $1 {x}, $2 {b}, $3 {c}");
+                }
+            }
+        }
+    }
+}
+
+/// A column read once, as the first factor of a product: Cranelift's x86-64 lowering may
+/// fold such a load into the multiplication as its second operand, which would change which
+/// NaN comes out (the JIT keeps calcomp's 1·v before a loaded first factor).
+#[test]
+fn a_lone_column_factor_keeps_the_interpreters_nan() {
+    let program = "$1 = $1 * $2";
+    let values = [f64::NAN, -f64::NAN, -0.0, 2.0];
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for &x in &values {
+        for &y in &values {
+            a.push(x);
+            b.push(y);
+        }
+    }
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let mut interp = calc(mode, program);
+        let mut jitted = calc(mode, program);
+        let code = Compiled::batch(&jitted).unwrap();
+        let mut outs = vec![Vec::new()];
+        code.run_batch(&mut jitted, &[&a, &b], &mut outs).unwrap();
+        for row in 0..a.len() {
+            let mut env = Channels(vec![a[row], b[row]]);
+            interp.advance();
+            let mut want = Vec::new();
+            interp
+                .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
+                .unwrap();
+            assert_eq!(
+                vec![outs[0][row].to_bits()],
+                want,
+                "{mode:?}: {} * {}",
+                a[row],
+                b[row]
+            );
+        }
+    }
+}

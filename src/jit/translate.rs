@@ -10,7 +10,7 @@ use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
 use crate::library::Imp;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
-    AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Signature, Value, types,
+    AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Opcode, Signature, Value, types,
 };
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext, Variable};
 use cranelift_jit::JITModule;
@@ -291,6 +291,7 @@ pub(crate) fn build(
         columns,
         uniforms,
         reuse_calls,
+        reads: &reads,
     };
     // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
     // output is a function of its own.
@@ -572,6 +573,31 @@ fn fused_batch(
     t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
     for (block, all_interp) in [(fast, false), (slow, true)] {
         t.b.switch_to_block(block);
+        // What does not change during a call is loaded before the loop: the column table,
+        // the uniforms the code reads, the output columns (loads that may not move: Cranelift
+        // would sink a movable one back to its uses in the loop).
+        let stay = MemFlagsData::trusted().with_readonly();
+        let cols = t.b.ins().load(p, stay, rt, RT_COLS);
+        t.uniform_values = unit
+            .uniforms
+            .iter()
+            .flat_map(|u| u.clone())
+            .filter(|&c| {
+                (1..=MAX_COLUMN).contains(&c)
+                    && usize::try_from(c - 1).is_ok_and(|i| unit.reads.get(i) == Some(&true))
+            })
+            .map(|c| {
+                let col = t.b.ins().load(p, stay, cols, (c - 1) * 8);
+                (c, t.b.ins().load(types::F64, stay, col, 0))
+            })
+            .collect();
+        let outp = t.b.ins().load(p, stay, rt, RT_OUTS);
+        let out_cols: Vec<Value> = (0..outputs.len() + usize::from(errno_column))
+            .map(|k| {
+                let at = i32::try_from(k * 8).unwrap_or(i32::MAX);
+                t.b.ins().load(p, stay, outp, at)
+            })
+            .collect();
         let head = t.b.create_block();
         let row = t.b.append_block_param(head, types::I64);
         let (body, done) = (t.b.create_block(), t.b.create_block());
@@ -587,7 +613,6 @@ fn fused_batch(
         let tick = t.b.ins().iadd_imm_s(tick, 1);
         t.b.ins().store(flags, tick, rt, RT_TICK);
         let byte = t.b.ins().imul_imm_s(row, 8);
-        let cols = t.load(p, RT_COLS);
         t.colbase = Some((cols, byte));
         if errno_column {
             t.store_errno(0);
@@ -607,24 +632,13 @@ fn fused_batch(
                 // Every callback that can raise a fatal error is checked where it is called.
                 t.expr(out).map_err(|e| (k, e))?
             };
-            let outp = t.load(p, RT_OUTS);
-            // The table of output columns does not change during a call.
-            let col =
-                t.b.ins()
-                    .load(p, fixed(), outp, i32::try_from(k * 8).unwrap_or(i32::MAX));
-            let at = t.b.ins().iadd(col, byte);
+            let at = t.b.ins().iadd(out_cols[k], byte);
             t.b.ins().store(flags, v, at, 0);
             if errno_column && k == 0 {
                 let e = t.load(types::I64, RT_ERRNO);
                 // 0, 1 or 2: the signed conversion, one instruction.
                 let e = t.b.ins().fcvt_from_sint(types::F64, e);
-                let col = t.b.ins().load(
-                    p,
-                    fixed(),
-                    outp,
-                    i32::try_from(outputs.len() * 8).unwrap_or(i32::MAX),
-                );
-                let at = t.b.ins().iadd(col, byte);
+                let at = t.b.ins().iadd(out_cols[outputs.len()], byte);
                 t.b.ins().store(flags, e, at, 0);
             }
         }
@@ -694,6 +708,8 @@ struct Unit<'a> {
     uniforms: Vec<std::ops::Range<i32>>,
     /// A batch keeps each math call's last arguments and value (see [`T::call1`]).
     reuse_calls: bool,
+    /// Which channels the code reads (index: channel − 1).
+    reads: &'a [bool],
 }
 
 fn define(
@@ -807,6 +823,8 @@ struct T<'a, 'f> {
     uniforms: Vec<std::ops::Range<i32>>,
     /// In a batch: the column table and the byte offset of the row, loaded once.
     colbase: Option<(Value, Value)>,
+    /// In a batch: the values of the uniforms the code reads, loaded before the loop.
+    uniform_values: HashMap<i32, Value>,
     /// Inside a batch's loop, where the tick and the row change from one row to the next.
     in_loop: bool,
     /// Whether a math call with the arguments of its last call takes that call's value.
@@ -845,6 +863,7 @@ impl<'a, 'f> T<'a, 'f> {
             columns: unit.columns,
             uniforms: unit.uniforms.clone(),
             colbase: None,
+            uniform_values: HashMap::new(),
             in_loop,
             reuse_calls: in_loop && unit.reuse_calls,
         }
@@ -879,6 +898,21 @@ impl T<'_, '_> {
             fixed()
         };
         self.b.ins().load(ty, flags, self.rt, offset)
+    }
+
+    /// Whether `v` is the value of a load that may move (which Cranelift may then fold
+    /// into a use; one that stays before a batch's loop it cannot) or of a negation (which
+    /// its rewrites may take away): the first factor of a product that must keep calcomp's
+    /// 1·v.
+    fn rewritable(&self, v: Value) -> bool {
+        let dfg = &self.b.func.dfg;
+        dfg.value_def(v)
+            .inst()
+            .is_some_and(|i| match dfg.insts[i].opcode() {
+                Opcode::Fneg => true,
+                Opcode::Load => dfg.insts[i].memflags_data(dfg).is_none_or(|f| f.can_move()),
+                _ => false,
+            })
     }
 
     fn store_errno(&mut self, code: i64) {
@@ -1101,10 +1135,24 @@ impl T<'_, '_> {
             }
             Node::Sum(l) | Node::Prod(l) => {
                 let sum = matches!(m.node(id), Node::Sum(_));
+                let items = m.items(l);
                 let mut acc = None;
-                for &k in m.items(l) {
+                for &k in items {
                     let v = self.expr(k)?;
                     acc = Some(match acc {
+                        // A product of two or more starts from its first factor: calcomp's
+                        // 1·v only quiets a signalling NaN, and on x86-64 the next product
+                        // does (its NaN operand quieted, the first's when both are NaN). Not
+                        // a load that may move, though (Cranelift could fold it into the next
+                        // product as its second operand, see below), nor a negation (it
+                        // rewrites −x·−y as x·y, whose NaN has the other sign).
+                        None if !sum
+                            && items.len() > 1
+                            && cfg!(target_arch = "x86_64")
+                            && !self.rewritable(v) =>
+                        {
+                            v
+                        }
                         // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v
                         // (which also keeps a loaded value out of the accumulator, see below),
                         // computed as v + 0 and v·1: the same bits (the only NaN is v's), and
@@ -1205,6 +1253,9 @@ impl T<'_, '_> {
         let Some((cols, byte)) = self.colbase else {
             return self.b.ins().f64const(0.0);
         };
+        if let Some(&v) = self.uniform_values.get(&n) {
+            return v;
+        }
         let col = self.b.ins().load(p, fixed(), cols, (n - 1) * 8);
         let at = if self.uniforms.iter().any(|u| u.contains(&n)) {
             col
