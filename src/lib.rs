@@ -3,6 +3,7 @@ pub mod ast;
 pub mod calc;
 pub mod cfmt;
 pub mod cli;
+pub mod crew;
 pub mod data;
 pub mod diag;
 pub mod diff;

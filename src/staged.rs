@@ -23,6 +23,7 @@
 //! respect to it ([`crate::diff`]).
 
 use crate::calc::{Calc, Fatal, Host};
+use crate::crew::Crew;
 use crate::diff::Differ;
 use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
@@ -71,11 +72,15 @@ pub struct Staged {
     derivs: Vec<usize>,
     /// Per sample: the cosine between the light and the normal the viewer sees.
     cos_light: Vec<f64>,
+    /// Per block of [`BLOCK`] samples: whether all are lit from the viewer's far side
+    /// ([`Transfunc::transmission_only`]).
+    behind: Vec<bool>,
     nreals: usize,
     /// How many columns the staging computed once.
     staged: usize,
-    /// Copies of `calc` for the other threads of an evaluation.
+    /// Copies of `calc` for the other threads of an evaluation, and those threads.
     forks: Vec<Calc>,
+    crew: Option<Crew>,
     /// The function's value alone (no derivatives), made on first use, with its calculators.
     values: Option<(Compiled, Vec<Calc>)>,
     /// What the reals alone determine, as outputs: the last columns, once per evaluation.
@@ -498,6 +503,9 @@ impl Prepared {
             finite,
         } = lights;
         let mut hoist_flags = Vec::new();
+        // The threads of every evaluation over enough samples, from the first program on.
+        let crew =
+            (geometry.len() >= PARALLEL_ROWS && threads() > 1).then(|| Crew::new(threads() - 1));
         if let Some((mut fc, first)) = first {
             let mut out = vec![Vec::new(); staged];
             let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
@@ -508,8 +516,16 @@ impl Prepared {
             let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
             let calcs = std::iter::once(&mut fc).chain(forks.iter_mut()).collect();
             let n = geometry.len();
-            hoist_flags = run_parallel(&first, calcs, &inputs, &mut out, n, Some(geometry))
-                .map_err(|e| e.to_string())?;
+            hoist_flags = run_parallel(
+                &first,
+                crew.as_ref(),
+                calcs,
+                &inputs,
+                &mut out,
+                n,
+                Some(geometry),
+            )
+            .map_err(|e| e.to_string())?;
             cols.extend(out);
         }
         // The lifted uniforms' columns, one value each (see `set_reals`).
@@ -534,10 +550,12 @@ impl Prepared {
             cols,
             outs,
             derivs,
+            behind: cos_light.chunks(BLOCK).map(lit_behind).collect(),
             cos_light,
             nreals,
             staged,
             forks,
+            crew,
             values: None,
             uniform_calc,
             uniforms,
@@ -589,7 +607,8 @@ impl Staged {
             .chain(self.forks.iter_mut())
             .collect();
         let n = self.cos_light.len();
-        let rows = run_parallel(&self.code, calcs, &inputs, &mut self.outs, n, None)?;
+        let crew = self.crew.as_ref();
+        let rows = run_parallel(&self.code, crew, calcs, &inputs, &mut self.outs, n, None)?;
         self.note_flags(reals, rows, all);
         Ok(())
     }
@@ -711,12 +730,13 @@ impl Staged {
         }
         let tf = Transfunc::new(reals);
         let coef = tf.coefficients(&self.derivs, wanted);
+        let behind = self.behind.clone();
         let parts =
             self.fold_outputs(reals, values, &|range, outs, cos_light, derivs, values| {
                 let m = range.len();
                 let flags = (outs[0], outs[derivs.len() + 1]);
                 let dv = &outs[1..=derivs.len()];
-                if tf.transmission_only(cos_light) {
+                if tf.tau > FTINY && behind.get(range.start / BLOCK) == Some(&true) {
                     let dw = (&data[range.clone()], &weights[range]);
                     return match derivs.len() {
                         0 => transmission_moments::<2>(&tf, flags, dv, dw, values),
@@ -833,7 +853,7 @@ impl Staged {
                 None => Vec::new(),
             }
         } else {
-            on_threads(calcs, &|_, calc| work(calc))
+            on_threads(self.crew.as_ref(), calcs, &|_, calc| work(calc))
         };
         let mut res: Vec<(usize, T)> = Vec::with_capacity(nblocks);
         let mut rows = Vec::new();
@@ -884,6 +904,7 @@ impl Staged {
         let n = self.cos_light.len();
         let rows = run_parallel(
             code,
+            self.crew.as_ref(),
             calcs.iter_mut().collect(),
             &inputs,
             &mut outs,
@@ -983,7 +1004,15 @@ impl Staged {
             Vec::new()
         };
         let calcs = std::iter::once(calc).chain(forks.iter_mut()).collect();
-        run_parallel(code, calcs, &inputs, &mut outs, m, Some(geometry))?;
+        run_parallel(
+            code,
+            self.crew.as_ref(),
+            calcs,
+            &inputs,
+            &mut outs,
+            m,
+            Some(geometry),
+        )?;
         let mut exact = vec![0.0; m];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
         assemble(reals, cos_light, &outs, &[], &[], &mut exact, &mut []);
@@ -1029,6 +1058,7 @@ fn run_flagged(
 /// increasing order.
 fn run_parallel(
     code: &Compiled,
+    crew: Option<&Crew>,
     mut calcs: Vec<&mut Calc>,
     inputs: &[&[f64]],
     outs: &mut [Vec<f64>],
@@ -1096,7 +1126,7 @@ fn run_parallel(
     if n < PARALLEL_ROWS {
         calcs.truncate(1);
     }
-    let results = on_threads(calcs, &|_, calc| work(calc));
+    let results = on_threads(crew, calcs, &|_, calc| work(calc));
     let mut flagged = Vec::new();
     for r in results {
         flagged.extend(r?);
@@ -1109,20 +1139,39 @@ fn run_parallel(
 /// Runs `work` on each item (its index, the item): the first on this thread, each other on
 /// a thread of its own; the results in item order (an error for a thread that failed).
 fn on_threads<I: Send, T: Send>(
+    crew: Option<&Crew>,
     items: Vec<I>,
     work: &(dyn Fn(usize, I) -> Result<T, Fatal> + Sync),
 ) -> Vec<Result<T, Fatal>> {
+    let failed = || Err(Fatal::runtime("radcal: an evaluation thread failed"));
     let mut items = items.into_iter().enumerate();
     let Some((_, first)) = items.next() else {
         return Vec::new();
     };
+    let rest: Vec<(usize, I)> = items.collect();
+    if let Some(crew) = crew.filter(|c| c.len() >= rest.len()) {
+        // The crew's threads take the others (a job that panics leaves its result None).
+        let mut outs: Vec<Option<Result<T, Fatal>>> = rest.iter().map(|_| None).collect();
+        let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = rest
+            .into_iter()
+            .zip(outs.iter_mut())
+            .map(|((k, i), out)| -> Box<dyn FnOnce() + Send + '_> {
+                Box::new(move || *out = Some(work(k, i)))
+            })
+            .collect();
+        let mut all = vec![crew.run(jobs, || work(0, first))];
+        all.extend(outs.into_iter().map(|o| o.unwrap_or_else(failed)));
+        return all;
+    }
+    let items = rest.into_iter();
     std::thread::scope(|s| {
         let others: Vec<_> = items.map(|(k, i)| s.spawn(move || work(k, i))).collect();
         let mut out = vec![work(0, first)];
-        out.extend(others.into_iter().map(|h| {
-            h.join()
-                .unwrap_or_else(|_| Err(Fatal::runtime("radcal: an evaluation thread failed")))
-        }));
+        out.extend(
+            others
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| failed())),
+        );
         out
     })
 }
@@ -1242,7 +1291,7 @@ impl Transfunc {
     /// Whether every sample (their cosines `cos_light`) is lit from the far side, and
     /// transmits: then each sample's BSDF is [`Transfunc::transmitted`].
     fn transmission_only(&self, cos_light: &[f64]) -> bool {
-        self.tau > FTINY && cos_light.iter().all(|&c| c < -FTINY)
+        self.tau > FTINY && lit_behind(cos_light)
     }
 
     /// A transmission sample's grey BSDF from the function's value `v` and error flag
@@ -1321,6 +1370,11 @@ impl Transfunc {
             };
         }
     }
+}
+
+/// Whether every sample (their cosines `cos_light`) is lit from the viewer's far side.
+fn lit_behind(cos_light: &[f64]) -> bool {
+    cos_light.iter().all(|&c| c < -FTINY)
 }
 
 /// m_brdf.c's transfunc arithmetic over the compiled outputs `outs` (the function's value,
