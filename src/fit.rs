@@ -910,24 +910,27 @@ pub fn fit(
         }
         Model::Trans(_) => None,
     };
-    // The model compiles while the samples' geometries, solid angles (for the report) and
-    // weights are made on another thread.
-    let (prepared, (geometry, lights, omega, weights)) = std::thread::scope(|s| {
-        let other = s.spawn(|| {
-            let geometry = geometries(pts, setup.omega);
-            let lights = source.as_ref().map(|_| Lights::of(&geometry));
-            let omega = solid_angles(pts);
-            let weights = setup.objective.weights(pts, &omega);
-            (geometry, lights, omega, weights)
-        });
-        let prepared = source.as_ref().map(|(name, text, func)| {
-            Staged::prepare(name, text, func, setup.start.len(), &free, true)
-        });
-        let made = other
-            .join()
-            .unwrap_or_else(|e| std::panic::resume_unwind(e));
-        (prepared, made)
-    });
+    // The model compiles while the samples' geometries are made on the other thread of the
+    // compilation, and their solid angles (for the report) and weights on this one.
+    let geometry = || {
+        let geometry = geometries(pts, setup.omega);
+        let lights = source.as_ref().map(|_| Lights::of(&geometry));
+        (geometry, lights)
+    };
+    let weights = || {
+        let omega = solid_angles(pts);
+        let weights = setup.objective.weights(pts, &omega);
+        (omega, weights)
+    };
+    let (prepared, (geometry, lights), (omega, weights)) = match &source {
+        Some((name, text, func)) => {
+            let n = setup.start.len();
+            let work = (geometry, weights);
+            let (p, g, w) = Staged::prepare_beside(name, text, func, n, &free, true, work);
+            (Some(p), g, w)
+        }
+        None => (None, geometry(), weights()),
+    };
     // The model, to interpret it if the whole program cannot be compiled after all.
     let mut spare = None;
     // Both are there for a .cal model (and only then).

@@ -347,16 +347,75 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Prepared, String> {
+        Staged::prepare_beside(name, text, func, nreals, derivs, stage, (|| (), || ())).0
+    }
+
+    /// [`Staged::prepare`], and a caller's work that the samples need (their geometries,
+    /// say) done meanwhile, so that two threads, not three, share the machine's cores: `side`
+    /// on the thread that compiles the program computed once per sample, before it; `mine`
+    /// on this thread, after the main program's compilation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn prepare_beside<S: Send, M>(
+        name: &str,
+        text: &str,
+        func: &str,
+        nreals: usize,
+        derivs: &[usize],
+        stage: bool,
+        (side, mine): (impl FnOnce() -> S + Send, impl FnOnce() -> M),
+    ) -> (Result<Prepared, String>, S, M) {
+        std::thread::scope(|s| {
+            let (tx, rx) = std::sync::mpsc::channel::<(Calc, BatchOptions)>();
+            let helper = s.spawn(move || {
+                let made = side();
+                // The first program, if staging made one (the sender goes without one).
+                let first = rx.recv().ok().map(|(fc, opts)| {
+                    let code = Compiled::batch_with(&fc, opts).map_err(|e| e.to_string());
+                    (fc, code)
+                });
+                (made, first)
+            });
+            let prepared = Staged::compile(name, text, func, nreals, derivs, stage, tx);
+            let done = mine();
+            let (made, first) = helper
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e));
+            // The main program's errors first, then the first program's.
+            let prepared = prepared.and_then(|(mut p, sent)| {
+                if sent {
+                    match first {
+                        Some((fc, Ok(code))) => p.first = Some((fc, code)),
+                        Some((_, Err(e))) => return Err(e),
+                        None => return Err("radcal: a compiling thread failed".into()),
+                    }
+                }
+                Ok(p)
+            });
+            (prepared, made, done)
+        })
+    }
+
+    /// [`Staged::prepare`] on this thread but for the first program, which goes to `first`
+    /// to be compiled (the Prepared's `first` is left empty): whether it went.
+    fn compile(
+        name: &str,
+        text: &str,
+        func: &str,
+        nreals: usize,
+        derivs: &[usize],
+        stage: bool,
+        first: std::sync::mpsc::Sender<(Calc, BatchOptions)>,
+    ) -> Result<(Prepared, bool), String> {
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
+        let options = |errno_column, more: Option<std::ops::Range<i32>>| BatchOptions {
+            errno_column,
+            uniforms: std::iter::once(REALS..last_real).chain(more).collect(),
+            // The program computed once per sample: its rows share their incidence.
+            reuse_calls: !errno_column,
+        };
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
-            let opts = BatchOptions {
-                errno_column,
-                uniforms: std::iter::once(REALS..last_real).chain(more).collect(),
-                // The program computed once per sample: its rows share their incidence.
-                reuse_calls: !errno_column,
-            };
-            Compiled::batch_with(calc, opts).map_err(|e| e.to_string())
+            Compiled::batch_with(calc, options(errno_column, more)).map_err(|e| e.to_string())
         };
         let exact_calc = program(name, text, func, nreals)?;
         reals_in_range(&exact_calc, nreals)?;
@@ -376,7 +435,7 @@ impl Staged {
         // The reals whose derivative is not zero everywhere: only those are compiled.
         let mut compiled = Vec::new();
         let mut uniforms: Vec<_> = std::iter::once(REALS..last_real).collect();
-        let (code, first, staged) = match inlined {
+        let (code, sent, staged) = match inlined {
             Ok(primal) => {
                 let mut outputs = vec![primal];
                 for &j in derivs {
@@ -422,32 +481,21 @@ impl Staged {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
                 }
                 uniforms.push(ubase..ubase + nu);
-                // The two programs compile at once, the first on a thread of its own.
-                let (first, code) = std::thread::scope(|s| {
-                    let first = first_calc.map(|fc| {
-                        let jit = &jit;
-                        s.spawn(move || {
-                            let code = jit(&fc, false, None);
-                            (fc, code)
-                        })
-                    });
-                    let code = jit(&calc, true, Some(ubase..ubase + nu));
-                    let first = first.map(|h| {
-                        h.join().unwrap_or_else(|_| {
-                            (
-                                Calc::new(Host::Rtrace),
-                                Err("radcal: a compiling thread failed".into()),
-                            )
-                        })
-                    });
-                    (first, code)
-                });
-                let code = code?;
-                let first = match first {
-                    Some((fc, first)) => Some((fc, first?)),
-                    None => None,
+                // The two programs compile at once, the first on the other thread.
+                let sent = match first_calc {
+                    Some(fc) => {
+                        first
+                            .send((fc, options(false, None)))
+                            .map_err(|_| "radcal: a compiling thread failed".to_owned())?;
+                        true
+                    }
+                    None => false,
                 };
-                (code, first, columns.len())
+                (
+                    jit(&calc, true, Some(ubase..ubase + nu))?,
+                    sent,
+                    columns.len(),
+                )
             }
             Err(_) => {
                 // Not expandable: tangent functions on the program as it is.
@@ -461,21 +509,22 @@ impl Staged {
                         compiled.push(j);
                     }
                 }
-                (jit(&calc, true, None)?, None, 0)
+                (jit(&calc, true, None)?, false, 0)
             }
         };
-        Ok(Prepared {
+        let prepared = Prepared {
             calc,
             code,
             exact_calc,
-            first,
+            first: None,
             cols,
             staged,
             derivs: compiled,
             nreals,
             uniform_calc,
             uniforms,
-        })
+        };
+        Ok((prepared, sent))
     }
 }
 
