@@ -370,7 +370,13 @@ impl Staged {
                 let made = side();
                 // The first program, if staging made one (the sender goes without one).
                 let first = rx.recv().ok().map(|(fc, opts)| {
-                    let code = Compiled::batch_with(&fc, opts).map_err(|e| e.to_string());
+                    // A panic in the compiler is an error (as it was when this compiling
+                    // thread was joined), and the samples made above are kept.
+                    let compiled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        Compiled::batch_with(&fc, opts).map_err(|e| e.to_string())
+                    }));
+                    let code =
+                        compiled.unwrap_or_else(|_| Err("radcal: the compiler failed".into()));
                     (fc, code)
                 });
                 (made, first)
@@ -862,17 +868,16 @@ impl Staged {
         } else {
             Vec::new()
         };
-        let next = std::sync::atomic::AtomicUsize::new(0);
-        // A worker's blocks: each block's index and result, and the rows it flagged.
-        let work = |calc: &mut Calc| -> Worked<(usize, T)> {
+        let blocks = Blocks::new(nblocks, calcs.len());
+        // Worker w's blocks: each block's index and result, and the rows it flagged; or the
+        // block that failed, and why.
+        let work = |w: usize, calc: &mut Calc| -> Worked<(usize, T)> {
             let mut flagged = Vec::new();
             let mut outs = vec![vec![0.0; BLOCK]; nout];
             let mut res = Vec::new();
-            loop {
-                let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if b >= nblocks {
-                    break;
-                }
+            let mut last = None;
+            while let Some(b) = blocks.take(w, last) {
+                last = Some(b);
                 let range = b * BLOCK..((b + 1) * BLOCK).min(n);
                 let m = range.len();
                 // Uniforms and the columns the code does not read go whole.
@@ -881,33 +886,24 @@ impl Staged {
                     .map(|c| if c.len() == n { &c[range.clone()] } else { c })
                     .collect();
                 let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
-                run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)?;
+                run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)
+                    .map_err(|e| (b, e))?;
                 let o: Vec<&[f64]> = outs.iter().map(|o| &o[..m]).collect();
                 let cl = &cos_light[range.clone()];
                 let mut guard = parts.get(b).map(|p| p.lock());
                 let mine: &mut [f64] = match guard.as_mut() {
                     Some(Ok(part)) => part,
-                    Some(Err(_)) => {
-                        return Err(Fatal::runtime("radcal: an evaluation thread failed"));
-                    }
+                    Some(Err(_)) => return Err((b, thread_failed())),
                     None => &mut [],
                 };
                 res.push((b, g(range, &o, cl, derivs, mine)));
             }
             Ok((res, flagged))
         };
-        let worked: Vec<Worked<(usize, T)>> = if calcs.len() < 2 {
-            match calcs.pop() {
-                Some(calc) => vec![work(calc)],
-                None => Vec::new(),
-            }
-        } else {
-            on_threads(self.crew.as_ref(), calcs, &|_, calc| work(calc))
-        };
+        let worked = on_threads(self.crew.as_ref(), calcs, &|w, calc| Ok(work(w, calc)));
         let mut res: Vec<(usize, T)> = Vec::with_capacity(nblocks);
         let mut rows = Vec::new();
-        for w in worked {
-            let (r, flagged) = w?;
+        for (r, flagged) in first_failure(worked)? {
             res.extend(r);
             rows.extend(flagged);
         }
@@ -1078,8 +1074,64 @@ impl Staged {
 type OutputsFn<'a, T> =
     dyn Fn(std::ops::Range<usize>, &[&[f64]], &[f64], &[usize], &mut [f64]) -> T + Sync + 'a;
 
-/// A block worker's results and the samples at which it raised error flags.
-type Worked<T> = Result<(Vec<T>, Vec<usize>), Fatal>;
+/// A block worker's results and the samples at which it raised error flags; or the block
+/// at which it failed, and why.
+type Worked<T> = Blocked<(Vec<T>, Vec<usize>)>;
+
+/// The blocks of an evaluation, handed out to its threads: worker w's first block is the
+/// w-th (so that each copy of the calculator meets the same first row at every run: a `:`
+/// constant is computed there), then each takes the next one free.
+struct Blocks {
+    count: usize,
+    next: std::sync::atomic::AtomicUsize,
+}
+
+impl Blocks {
+    fn new(count: usize, workers: usize) -> Blocks {
+        Blocks {
+            count,
+            next: std::sync::atomic::AtomicUsize::new(workers),
+        }
+    }
+
+    /// Worker `w`'s next block after `last` (none yet: its first), if any is left.
+    fn take(&self, w: usize, last: Option<usize>) -> Option<usize> {
+        let b = match last {
+            None => w,
+            Some(_) => self.next.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+        };
+        (b < self.count).then_some(b)
+    }
+}
+
+/// A worker's result, or the block at which it failed and why.
+type Blocked<W> = Result<W, (usize, Fatal)>;
+
+/// The workers' results, or the error of the first block that failed (blocks are taken in
+/// increasing order, each thread stopping at its first failure, so every block before that
+/// one was run: the same error whatever the threads), or of a thread that failed.
+fn first_failure<W>(worked: Vec<Result<Blocked<W>, Fatal>>) -> Result<Vec<W>, Fatal> {
+    let mut out = Vec::with_capacity(worked.len());
+    let mut failed: Option<(usize, Fatal)> = None;
+    for w in worked {
+        match w? {
+            Ok(w) => out.push(w),
+            Err((b, e)) => {
+                if failed.as_ref().is_none_or(|f| b < f.0) {
+                    failed = Some((b, e));
+                }
+            }
+        }
+    }
+    match failed {
+        Some((_, e)) => Err(e),
+        None => Ok(out),
+    }
+}
+
+fn thread_failed() -> Fatal {
+    Fatal::runtime("radcal: an evaluation thread failed")
+}
 
 /// [`Compiled::run_batch_into`] for the rows from `first` on, adding the rows at which an
 /// error flag was raised to `flagged`.
@@ -1136,19 +1188,24 @@ fn run_parallel(
     }
     let parts: Vec<std::sync::Mutex<Vec<&mut [f64]>>> =
         parts.into_iter().map(std::sync::Mutex::new).collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
+    if n < PARALLEL_ROWS {
+        calcs.truncate(1);
+    }
+    let blocks = Blocks::new(nblocks, calcs.len());
     // A worker takes the next block free until none is left (a thread held up on a busy
-    // machine leaves its share to the others); with `geometry`, the block's columns are made
-    // as it is taken (they are not kept: the first columns of `inputs` are not read).
-    let work = |calc: &mut Calc| -> Result<Vec<usize>, Fatal> {
+    // machine leaves its share to the others, see `Blocks`); with `geometry`, the block's
+    // columns are made as it is taken (they are not kept: the first columns of `inputs` are
+    // not read).
+    let work = |w: usize, calc: &mut Calc| -> Result<Vec<usize>, (usize, Fatal)> {
         let want: Vec<usize> = match geometry {
             Some(_) => (0..31).filter(|&k| code.reads(k)).collect(),
             None => Vec::new(),
         };
         let mut cols = vec![Vec::new(); 31];
         let mut flagged = Vec::new();
-        loop {
-            let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let mut last = None;
+        while let Some(b) = blocks.take(w, last) {
+            last = Some(b);
             let Some(part) = parts.get(b) else {
                 break;
             };
@@ -1165,20 +1222,15 @@ fn run_parallel(
                     }
                 }
             }
-            let mut o = part
-                .lock()
-                .map_err(|_| Fatal::runtime("radcal: an evaluation thread failed"))?;
-            run_flagged(code, calc, &ins, &mut o, r.start, &mut flagged)?;
+            let mut o = part.lock().map_err(|_| (b, thread_failed()))?;
+            run_flagged(code, calc, &ins, &mut o, r.start, &mut flagged).map_err(|e| (b, e))?;
         }
         Ok(flagged)
     };
-    if n < PARALLEL_ROWS {
-        calcs.truncate(1);
-    }
-    let results = on_threads(crew, calcs, &|_, calc| work(calc));
+    let results = on_threads(crew, calcs, &|w, calc| Ok(work(w, calc)));
     let mut flagged = Vec::new();
-    for r in results {
-        flagged.extend(r?);
+    for r in first_failure(results)? {
+        flagged.extend(r);
     }
     // Rows in increasing order, whichever thread took their block.
     flagged.sort_unstable();
@@ -1192,7 +1244,7 @@ fn on_threads<I: Send, T: Send>(
     items: Vec<I>,
     work: &(dyn Fn(usize, I) -> Result<T, Fatal> + Sync),
 ) -> Vec<Result<T, Fatal>> {
-    let failed = || Err(Fatal::runtime("radcal: an evaluation thread failed"));
+    let failed = || Err(thread_failed());
     let mut items = items.into_iter().enumerate();
     let Some((_, first)) = items.next() else {
         return Vec::new();

@@ -338,7 +338,10 @@ pub(crate) fn build(
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
         }
-        made.push((imports.vars[&d], std::mem::replace(&mut ctx.func, Function::new())));
+        made.push((
+            imports.vars[&d],
+            std::mem::replace(&mut ctx.func, Function::new()),
+        ));
         module.clear_context(&mut ctx);
     }
     for &(chan, body, id) in &outs {
@@ -446,7 +449,12 @@ fn define_all(module: &mut JITModule, made: Vec<(FuncId, Function)>) -> Result<(
             .iter()
             .map(|r| ModuleReloc::from_mach_reloc(r, &ctx.func, id))
             .collect();
-        Ok((id, u64::from(code.buffer.alignment), code.code_buffer().to_vec(), relocs))
+        Ok((
+            id,
+            u64::from(code.buffer.alignment),
+            code.code_buffer().to_vec(),
+            relocs,
+        ))
     };
     let size = |f: &Function| f.dfg.num_insts();
     let total: usize = made.iter().map(|(_, f)| size(f)).sum();
