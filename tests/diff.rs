@@ -82,9 +82,10 @@ proptest! {
         };
         let numeric = central(1e-6);
         // Where the function turns faster than the step can follow (sin of a huge power, say),
-        // a central difference is no judge: it must agree with itself at a tenth of the step.
+        // a central difference is no judge: it must agree with itself at a tenth of the step,
+        // and more closely than the forward mode is asked to agree with it.
         let finer = central(1e-7);
-        prop_assume!((numeric - finer).abs() <= 1e-4 * (1.0 + numeric.abs() + finer.abs() + f.abs()));
+        prop_assume!((numeric - finer).abs() <= 1e-6 * (1.0 + numeric.abs() + finer.abs() + f.abs()));
         prop_assert!(
             (d - numeric).abs() <= 1e-5 * (1.0 + d.abs() + numeric.abs() + f.abs()),
             "{e} at $1={x}, $2={y}: forward mode {d}, central difference {numeric}"
