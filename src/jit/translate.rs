@@ -8,15 +8,13 @@ use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
 use crate::library::Imp;
-use cranelift_codegen::control::ControlPlane;
-use cranelift_codegen::ir::Function;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
     AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Opcode, Signature, Value, types,
 };
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext, Variable};
 use cranelift_jit::JITModule;
-use cranelift_module::{FuncId, Linkage, Module, ModuleReloc};
+use cranelift_module::{FuncId, Linkage, Module};
 use std::collections::HashMap;
 
 mod library;
@@ -309,8 +307,6 @@ pub(crate) fn build(
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
     let mut fallbacks = Vec::new();
-    // Every function's IR, compiled once all are made (see `define_all`).
-    let mut made: Vec<(FuncId, Function)> = Vec::new();
     for &d in &defs {
         let def = calc.module.def(d);
         if matches!(calc.module.node(def.body), Node::Num(_)) {
@@ -338,10 +334,9 @@ pub(crate) fn build(
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
         }
-        made.push((
-            imports.vars[&d],
-            std::mem::replace(&mut ctx.func, Function::new()),
-        ));
+        module
+            .define_function(imports.vars[&d], &mut ctx)
+            .map_err(|e| jerr(&e))?;
         module.clear_context(&mut ctx);
     }
     for &(chan, body, id) in &outs {
@@ -354,7 +349,9 @@ pub(crate) fn build(
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
         }
-        made.push((id, std::mem::replace(&mut ctx.func, Function::new())));
+        module
+            .define_function(id, &mut ctx)
+            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
     }
     let batch_id = if columns {
@@ -390,13 +387,14 @@ pub(crate) fn build(
                 }
             }
         }
-        made.push((id, std::mem::replace(&mut ctx.func, Function::new())));
+        module
+            .define_function(id, &mut ctx)
+            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
         Some(id)
     } else {
         None
     };
-    define_all(module, made)?;
     module.finalize_definitions().map_err(|e| jerr(&e))?;
     // SAFETY: the function was defined with the `BatchFn` signature above.
     let batch = batch_id.map(|id| unsafe {
@@ -424,73 +422,6 @@ pub(crate) fn build(
         far_channels,
         reads,
     })
-}
-
-/// A function's machine code, as `define_all` gives it to the module.
-type Code = (FuncId, u64, Vec<u8>, Vec<ModuleReloc>);
-
-/// Instructions from which a compilation's functions are compiled on two threads.
-const PARALLEL_INSTS: usize = 600;
-
-/// Compiles the functions `made` and defines them in `module`: on two threads when there are
-/// several and enough code (each takes about half the instructions), the biggest first.
-fn define_all(module: &mut JITModule, made: Vec<(FuncId, Function)>) -> Result<(), JitError> {
-    let isa = module.isa();
-    let compile = |(id, func): (FuncId, Function)| -> Result<Code, JitError> {
-        let mut ctx = cranelift_codegen::Context::for_function(func);
-        ctx.compile(isa, &mut ControlPlane::default())
-            .map_err(|e| JitError(format!("{:?}\n{}", e.inner, e.func.display())))?;
-        let code = ctx
-            .compiled_code()
-            .ok_or_else(|| JitError("radcal: Cranelift gave no code".into()))?;
-        let relocs = code
-            .buffer
-            .relocs()
-            .iter()
-            .map(|r| ModuleReloc::from_mach_reloc(r, &ctx.func, id))
-            .collect();
-        Ok((
-            id,
-            u64::from(code.buffer.alignment),
-            code.code_buffer().to_vec(),
-            relocs,
-        ))
-    };
-    let size = |f: &Function| f.dfg.num_insts();
-    let total: usize = made.iter().map(|(_, f)| size(f)).sum();
-    let codes: Vec<Result<Code, JitError>> = if made.len() < 2 || total < PARALLEL_INSTS {
-        made.into_iter().map(compile).collect()
-    } else {
-        // The biggest function first, each to the lighter of the two threads.
-        let mut made = made;
-        made.sort_by_key(|(_, f)| std::cmp::Reverse(size(f)));
-        let (mut mine, mut other, mut loads) = (Vec::new(), Vec::new(), (0, 0));
-        for m in made {
-            if loads.0 <= loads.1 {
-                loads.0 += size(&m.1);
-                mine.push(m);
-            } else {
-                loads.1 += size(&m.1);
-                other.push(m);
-            }
-        }
-        std::thread::scope(|s| {
-            let theirs = s.spawn(|| other.into_iter().map(compile).collect::<Vec<_>>());
-            let mut codes: Vec<_> = mine.into_iter().map(compile).collect();
-            match theirs.join() {
-                Ok(more) => codes.extend(more),
-                Err(_) => codes.push(Err(JitError("radcal: a compiling thread failed".into()))),
-            }
-            codes
-        })
-    };
-    for code in codes {
-        let (id, align, bytes, relocs) = code?;
-        module
-            .define_function_bytes(id, align, &bytes, &relocs)
-            .map_err(|e| JitError(e.to_string()))?;
-    }
-    Ok(())
 }
 
 /// The highest channel a batch reads as a column in generated code; farther ones go through
