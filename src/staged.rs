@@ -868,7 +868,7 @@ impl Staged {
         } else {
             Vec::new()
         };
-        let blocks = Blocks::new(nblocks, calcs.len());
+        let blocks = Blocks::new(nblocks);
         // Worker w's blocks: each block's index and result, and the rows it flagged; or the
         // block that failed, and why.
         let work = |w: usize, calc: &mut Calc| -> Worked<(usize, T)> {
@@ -1078,27 +1078,31 @@ type OutputsFn<'a, T> =
 /// at which it failed, and why.
 type Worked<T> = Blocked<(Vec<T>, Vec<usize>)>;
 
-/// The blocks of an evaluation, handed out to its threads: worker w's first block is the
-/// w-th (so that each copy of the calculator meets the same first row at every run: a `:`
-/// constant is computed there), then each takes the next one free.
+/// The blocks of an evaluation, handed out to its threads: this thread's first block is the
+/// first (its calculator meets row 0 first, as the interpreter would: a `:` constant that
+/// reads a sample's channels is computed there), then each takes the next one free, so that
+/// a thread held up on a busy machine leaves its share to the others. (The other threads'
+/// copies meet whichever row comes, as Radiance's own first use of such a constant depends
+/// on the order of its rays.)
 struct Blocks {
     count: usize,
     next: std::sync::atomic::AtomicUsize,
 }
 
 impl Blocks {
-    fn new(count: usize, workers: usize) -> Blocks {
+    fn new(count: usize) -> Blocks {
         Blocks {
             count,
-            next: std::sync::atomic::AtomicUsize::new(workers),
+            next: std::sync::atomic::AtomicUsize::new(1),
         }
     }
 
-    /// Worker `w`'s next block after `last` (none yet: its first), if any is left.
+    /// Worker `w`'s next block after `last` (none yet: its first), if any is left; worker 0
+    /// runs on this thread.
     fn take(&self, w: usize, last: Option<usize>) -> Option<usize> {
-        let b = match last {
-            None => w,
-            Some(_) => self.next.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+        let b = match (w, last) {
+            (0, None) => 0,
+            _ => self.next.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
         (b < self.count).then_some(b)
     }
@@ -1191,7 +1195,7 @@ fn run_parallel(
     if n < PARALLEL_ROWS {
         calcs.truncate(1);
     }
-    let blocks = Blocks::new(nblocks, calcs.len());
+    let blocks = Blocks::new(nblocks);
     // A worker takes the next block free until none is left (a thread held up on a busy
     // machine leaves its share to the others, see `Blocks`); with `geometry`, the block's
     // columns are made as it is taken (they are not kept: the first columns of `inputs` are
