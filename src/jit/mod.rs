@@ -473,24 +473,15 @@ impl Compiled {
 
     fn build(calc: &Calc, columns: bool, opts: BatchOptions) -> Result<Compiled, JitError> {
         let mut module = new_module()?;
-        let uniforms = opts.uniforms;
-        let errno_column = opts.errno_column;
-        let built = translate::build(
-            &mut module,
-            calc,
-            columns,
-            errno_column,
-            uniforms.clone(),
-            opts.reuse_calls,
-        )?;
+        let built = translate::build(&mut module, calc, columns, &opts)?;
         Ok(Compiled {
             _module: module,
             outputs: built.outputs,
             batch: built.batch,
-            errno_column,
+            errno_column: opts.errno_column,
             min_columns: usize::try_from(built.max_chan).unwrap_or(0),
             reads: built.reads,
-            uniforms,
+            uniforms: opts.uniforms,
             far_channels: built.far_channels,
             generation: calc.generation,
             fallbacks: built.fallbacks,

@@ -1,8 +1,8 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
 use super::{
-    BatchFn, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTPUT,
-    RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
+    BatchFn, BatchOptions, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL,
+    RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -267,10 +267,9 @@ pub(crate) fn build(
     module: &mut JITModule,
     calc: &Calc,
     columns: bool,
-    errno_column: bool,
-    uniforms: Vec<std::ops::Range<i32>>,
-    reuse_calls: bool,
+    opts: &BatchOptions,
 ) -> Result<Built, JitError> {
+    let errno_column = opts.errno_column;
     let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
@@ -289,8 +288,8 @@ pub(crate) fn build(
         calc,
         imports: &imports,
         columns,
-        uniforms,
-        reuse_calls,
+        uniforms: opts.uniforms.clone(),
+        reuse_calls: opts.reuse_calls,
         reads: &reads,
     };
     // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
