@@ -1,7 +1,7 @@
 //! Threads kept for a run of parallel evaluations ([`Crew`]): each evaluation hands them its
 //! jobs and does its own share, instead of starting threads and waiting for them to end. On
-//! a virtual machine that start and end cost about a tenth of a fit's evaluation (a thread
-//! starts some 50 µs late and takes as long to end); a crew's thread waits a little for the
+//! a virtual machine that start and end cost about a sixth of a fit's evaluation (timed by
+//! hand: a thread started some 50 µs late and took as long to end); a crew's thread waits a little for the
 //! next job by spinning, then sleeps.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};

@@ -42,6 +42,17 @@ fn rows() -> Vec<[f64; 3]> {
     out
 }
 
+/// The interpreter's outputs (their bits) for one record of channels `chans`, a tick of its own.
+fn interpreted_bits(interp: &mut Calc, chans: &[f64]) -> Vec<u64> {
+    let mut env = Channels(chans.to_vec());
+    interp.advance();
+    let mut bits = Vec::new();
+    interp
+        .chanout(&mut env, &mut |_, v| bits.push(v.to_bits()))
+        .unwrap();
+    bits
+}
+
 fn same(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
@@ -204,12 +215,7 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
         let mut outs = vec![Vec::new(); 7];
         code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
         for row in 0..cols[0].len() {
-            let mut env = Channels(vec![cols[0][row], cols[1][row], cols[2][row]]);
-            interp.advance();
-            let mut want = Vec::new();
-            interp
-                .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
-                .unwrap();
+            let want = interpreted_bits(&mut interp, &[cols[0][row], cols[1][row], cols[2][row]]);
             let got: Vec<u64> = outs.iter().map(|o| o[row].to_bits()).collect();
             assert_eq!(
                 got,
@@ -361,12 +367,7 @@ fn uniform_factors_keep_the_interpreters_nans() {
                 code.run_batch_into(&mut jitted, &[&xs, &[b], &[c]], &mut slices)
                     .unwrap();
                 for (row, &x) in xs.iter().enumerate() {
-                    let mut env = Channels(vec![x, b, c]);
-                    interp.advance();
-                    let mut want = Vec::new();
-                    interp
-                        .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
-                        .unwrap();
+                    let want = interpreted_bits(&mut interp, &[x, b, c]);
                     let have: Vec<u64> = got.iter().map(|o| o[row].to_bits()).collect();
                     assert_eq!(have, want, "{mode:?}: $1 {x}, $2 {b}, $3 {c}");
                 }
@@ -396,12 +397,7 @@ fn a_lone_column_factor_keeps_the_interpreters_nan() {
         let mut outs = vec![Vec::new()];
         code.run_batch(&mut jitted, &[&a, &b], &mut outs).unwrap();
         for row in 0..a.len() {
-            let mut env = Channels(vec![a[row], b[row]]);
-            interp.advance();
-            let mut want = Vec::new();
-            interp
-                .chanout(&mut env, &mut |_, v| want.push(v.to_bits()))
-                .unwrap();
+            let want = interpreted_bits(&mut interp, &[a[row], b[row]]);
             assert_eq!(
                 vec![outs[0][row].to_bits()],
                 want,

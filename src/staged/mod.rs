@@ -33,8 +33,7 @@ use crate::diff::Differ;
 use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
 use crate::model::{
-    FTINY, Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind,
-    ray_channel_value,
+    Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind, ray_channel_value,
 };
 
 /// First channel of the light direction.
@@ -796,7 +795,7 @@ impl Staged {
                 let m = range.len();
                 let flags = (outs[0], outs[derivs.len() + 1]);
                 let dv = &outs[1..=derivs.len()];
-                if tf.tau > FTINY && behind.get(range.start / BLOCK) == Some(&true) {
+                if tf.transmits_behind(behind.get(range.start / BLOCK) == Some(&true)) {
                     let dw = (&data[range.clone()], &weights[range]);
                     return match derivs.len() {
                         0 => transmission_moments::<2>(&tf, flags, dv, dw, values),
@@ -885,11 +884,7 @@ impl Staged {
                 last = Some(b);
                 let range = b * BLOCK..((b + 1) * BLOCK).min(n);
                 let m = range.len();
-                // Uniforms and the columns the code does not read go whole.
-                let ins: Vec<&[f64]> = inputs
-                    .iter()
-                    .map(|c| if c.len() == n { &c[range.clone()] } else { c })
-                    .collect();
+                let ins = rows_of(&inputs, n, &range);
                 let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();
                 run_flagged(code, calc, &ins, &mut o, range.start, &mut flagged)
                     .map_err(|e| (b, e))?;
@@ -1138,6 +1133,15 @@ fn first_failure<W>(worked: Vec<Result<Blocked<W>, Fatal>>) -> Result<Vec<W>, Fa
     }
 }
 
+/// The rows `range` of the columns `inputs` of `n` rows; uniforms and the columns the code
+/// does not read (not `n` long) go whole.
+fn rows_of<'a>(inputs: &[&'a [f64]], n: usize, range: &std::ops::Range<usize>) -> Vec<&'a [f64]> {
+    inputs
+        .iter()
+        .map(|&c| if c.len() == n { &c[range.clone()] } else { c })
+        .collect()
+}
+
 fn thread_failed() -> Fatal {
     Fatal::runtime("radcal: an evaluation thread failed")
 }
@@ -1219,10 +1223,7 @@ fn run_parallel(
                 break;
             };
             let r = b * BLOCK..((b + 1) * BLOCK).min(n);
-            let mut ins: Vec<&[f64]> = inputs
-                .iter()
-                .map(|c| if c.len() == n { &c[r.clone()] } else { *c })
-                .collect();
+            let mut ins = rows_of(inputs, n, &r);
             if let Some(geo) = geometry {
                 write_geometry(&mut cols, &geo[r.clone()], &want);
                 for (k, c) in cols.iter().enumerate() {

@@ -21,9 +21,11 @@ pub(super) struct Transfunc {
     rspec: f64,
     trans: f64,
     tspec: f64,
-    pub(super) tau: f64,
+    tau: f64,
     tau_s: f64,
     tau_d: f64,
+    /// τd/π, the diffuse transmission.
+    td_pi: f64,
     rho_d: f64,
 }
 
@@ -55,6 +57,7 @@ impl Transfunc {
             tau,
             tau_s,
             tau_d: tau - tau_s,
+            td_pi: (tau - tau_s) / std::f64::consts::PI,
             rho_d: 1.0 - tau - rspec,
         }
     }
@@ -113,7 +116,13 @@ impl Transfunc {
     /// Whether every sample (their cosines `cos_light`) is lit from the far side, and
     /// transmits: then each sample's BSDF is [`Transfunc::transmitted`].
     fn transmission_only(&self, cos_light: &[f64]) -> bool {
-        self.tau > FTINY && lit_behind(cos_light)
+        self.transmits_behind(lit_behind(cos_light))
+    }
+
+    /// [`Transfunc::transmission_only`] for samples of which it is known whether all are
+    /// lit from the far side (`behind`, as [`lit_behind`] finds it).
+    pub(super) fn transmits_behind(&self, behind: bool) -> bool {
+        self.tau > FTINY && behind
     }
 
     /// A transmission sample's grey BSDF from the function's value `v` and error flag
@@ -124,7 +133,7 @@ impl Transfunc {
         let [r0, r1, r2] = self.colour;
         let on = (self.tau_s > FTINY) & (errno == 0.0) & (v > FTINY);
         let vk = if on { v } else { 0.0 };
-        let d = self.tau_d / std::f64::consts::PI + self.tau_s * vk;
+        let d = self.td_pi + self.tau_s * vk;
         ((r0 * d + r1 * d + r2 * d) / 3.0, on, vk)
     }
 
@@ -151,7 +160,7 @@ impl Transfunc {
             rho_d,
             ..
         } = *self;
-        let td_pi = self.tau_d / pi;
+        let td_pi = self.td_pi;
         if self.transmission_only(cos_light) {
             for k in 0..n {
                 let (value, on, vk) = self.transmitted(v[k], errno[k]);
