@@ -1,6 +1,7 @@
 //! Evaluation speed of the seed's BTDF models over 10^6 (light, view) direction pairs:
-//! hand-written Rust of the same formula, the JIT (batch, and one call per row), the
-//! interpreter, and the real rcalc as a process on the same rows (binary in and out).
+//! hand-written Rust of the same formula (as one would write it, and as calcomp evaluates
+//! it), the JIT (batch, and one call per row), the interpreter, and the real rcalc as a
+//! process on the same rows (binary in and out).
 //!
 //! `cargo bench --bench btdf`. The real rcalc is taken from `target/radiance-ref` (the tests
 //! install it there) or from `RADCAL_RCALC`; without it that row is skipped, with a note.
@@ -104,12 +105,50 @@ fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
     }
 }
 
-#[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]
-fn hand_written(b: divan::Bencher, model: &str) {
+/// The same formulas as calcomp evaluates them, written by hand: the normal's components
+/// are read (bench_rays.cal's `NxP = 0` multiplies, and `0·x` is not 0 for every x), sums
+/// start from `+0` (calcomp's, which turns `−0` into `+0`), the viewer's cosine is `RdotP`
+/// as the model computes it; no error flag is tested. What any compiler keeping calcomp's
+/// bits could do at best, here LLVM's.
+fn as_calcomp(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
+    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::library::libm::pow);
+    let a = param(model);
+    let (nx, ny, nz) = black_box((0.0, 0.0, -1.0));
+    for (k, o) in out.iter_mut().enumerate() {
+        let (x, y, z) = (cols[0][k], cols[1][k], cols[2][k]);
+        let (dx, dy, dz) = (cols[3][k], cols[4][k], cols[5][k]);
+        let ldot = x * nx + 0.0 + y * ny + z * nz;
+        let cos_t = x * dx + 0.0 + y * dy + z * dz;
+        let rdotp = -(dx * nx + 0.0 + dy * ny + dz * nz);
+        *o = if ldot > 0.0 {
+            0.0
+        } else {
+            match model {
+                "phong" => (a + 2.0) / (2.0 * PI) * if cos_t > 0.0 { pow(cos_t, a) } else { 0.0 },
+                "newTrans_brtd" => {
+                    let a2 = a * a;
+                    ((2.0 * cos_t - 2.0) * pow(ldot, 2.0) / a2).exp() * pow(ldot, 2.0)
+                        / (PI * a2 * (-ldot * rdotp).sqrt())
+                }
+                _ => {
+                    let b2 = a * a + OMEGA / PI;
+                    let cos_v = if rdotp + 0.0 - 0.001 > 0.0 {
+                        rdotp
+                    } else {
+                        0.001
+                    };
+                    (-2.0 * (1.0 - cos_t) / b2).exp() / (PI * b2) / (-ldot * cos_v).sqrt()
+                }
+            }
+        };
+    }
+}
+
+/// Whether `f` computes what the `.cal` model computes, to the bit, on every row.
+fn check_bits(model: &str, f: fn(&str, &[Vec<f64>], &mut [f64])) {
     let cols = columns();
     let mut out = vec![0.0; ROWS];
-    // The hand-written code computes what the model computes, to the bit.
-    hand(model, cols, &mut out);
+    f(model, cols, &mut out);
     let mut c = calc(model);
     let code = Compiled::batch(&c).expect("compiles");
     let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
@@ -124,7 +163,21 @@ fn hand_written(b: divan::Bencher, model: &str) {
         differ, 0,
         "{model}: {differ} of {ROWS} results differ from the .cal model"
     );
-    b.bench_local(|| hand(model, cols, black_box(&mut out)));
+}
+
+#[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]
+fn hand_written_as_calcomp(b: divan::Bencher, model: &str) {
+    check_bits(model, as_calcomp);
+    let mut out = vec![0.0; ROWS];
+    b.bench_local(|| as_calcomp(model, columns(), black_box(&mut out)));
+}
+
+#[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]
+fn hand_written(b: divan::Bencher, model: &str) {
+    // The hand-written code computes what the model computes, to the bit.
+    check_bits(model, hand);
+    let mut out = vec![0.0; ROWS];
+    b.bench_local(|| hand(model, columns(), black_box(&mut out)));
 }
 
 #[divan::bench(args = MODELS, sample_count = 5, sample_size = 1)]

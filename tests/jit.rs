@@ -408,3 +408,130 @@ fn a_lone_column_factor_keeps_the_interpreters_nan() {
         }
     }
 }
+
+/// One batch run: outputs, warnings, flags raised and the rows that raised them.
+type Run = (Vec<Vec<f64>>, Vec<String>, u64, Vec<usize>);
+
+fn batch_run(c: &mut Calc, code: &Compiled, cols: &[Vec<f64>], outputs: usize) -> Run {
+    let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink = lines.clone();
+    c.on_warning(move |w| sink.lock().unwrap().push(w.to_owned()));
+    c.flags = 0;
+    c.flag_rows = Some(Vec::new());
+    let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+    let mut outs = vec![Vec::new(); outputs];
+    code.run_batch(c, &inputs, &mut outs).unwrap();
+    let warned = lines.lock().unwrap().clone();
+    (
+        outs,
+        warned,
+        c.flags,
+        c.flag_rows.take().unwrap_or_default(),
+    )
+}
+
+/// A batch computes its rows speculatively (without the error protocol, a row that would
+/// raise a flag computed again in the interpreter): the same values (bit for bit), warnings,
+/// flags, flagged rows and error column as with the protocol in every row, in both error
+/// modes. Division by zero, domain and range errors, `if` and `select` (out of range too:
+/// a NaN or negative index is a fatal error, kept out),
+/// a variable read in both arms of a branch and by two inlined calls (its memo is the row's).
+/// Run again and again over rows that mostly raise flags, the batch hands them to the exact
+/// code, to the same results.
+#[test]
+fn speculative_rows_match_the_exact_ones() {
+    use radcal::jit::BatchOptions;
+    let program = "v = sqrt($1) + $2; f(x) = x / (v - 1) + log(x); \
+                   $1 = if($1 - 1, f($2), v * f($1)); \
+                   $2 = select(if($3 - 1e9, 4, if($3, $3, 0)), v, $1 ^ $2, exp($2 * 800)); \
+                   $3 = $1 / $2 + atan2(v, $3)";
+    let specials = [
+        0.0,
+        -0.0,
+        1.0,
+        2.0,
+        -1.0,
+        0.5,
+        3.0,
+        1e300,
+        f64::NAN,
+        f64::INFINITY,
+        -f64::INFINITY,
+    ];
+    let mut cols = vec![Vec::new(); 3];
+    for &a in &specials {
+        for &b in &specials {
+            for &c in &specials {
+                cols[0].push(a);
+                cols[1].push(b);
+                cols[2].push(c);
+            }
+        }
+    }
+    // Rows that raise no flag, in runs, between those that do.
+    let calm = cols[0].len();
+    for k in 0..calm {
+        for (j, col) in cols.iter_mut().enumerate() {
+            let v = 2.0 + (k % 7) as f64 * 0.25 + j as f64;
+            col.push(v);
+        }
+    }
+    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+        let run = |exact_rows: bool, times: usize| {
+            let mut c = calc(mode, program);
+            let opts = BatchOptions {
+                errno_column: true,
+                exact_rows,
+                ..BatchOptions::default()
+            };
+            let code = Compiled::batch_with(&c, opts).unwrap();
+            assert_eq!(code.speculates(), !exact_rows, "{mode:?}");
+            (0..times)
+                .map(|_| batch_run(&mut c, &code, &cols, 4))
+                .collect::<Vec<Run>>()
+        };
+        let exact = run(true, 1).remove(0);
+        assert!(exact.2 > 0, "{mode:?}: the rows should raise flags");
+        for (time, got) in run(false, 3).iter().enumerate() {
+            let first = got.1.iter().zip(&exact.1).position(|(a, b)| a != b);
+            assert!(
+                got.1.len() == exact.1.len() && first.is_none(),
+                "{mode:?}, run {time}: {} warnings against {}, the first that differs: {:?}",
+                got.1.len(),
+                exact.1.len(),
+                first.map(|k| (&got.1[k], &exact.1[k]))
+            );
+            assert_eq!(got.2, exact.2, "{mode:?}, run {time}: flags");
+            assert_eq!(got.3, exact.3, "{mode:?}, run {time}: flagged rows");
+            for (o, (a, b)) in got.0.iter().zip(&exact.0).enumerate() {
+                for k in 0..a.len() {
+                    assert_eq!(
+                        a[k].to_bits(),
+                        b[k].to_bits(),
+                        "{mode:?}, run {time}, row {k} {:?}, output {o}",
+                        [cols[0][k], cols[1][k], cols[2][k]]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// What a speculative row cannot do makes a batch compute every row with the error
+/// protocol: a variable compiled as a function of its own (its memo is in memory), a variable
+/// in a cycle (which reads its memo of an earlier row), an output the interpreter computes.
+#[test]
+fn memos_in_memory_and_interpreted_outputs_keep_the_protocol_in_every_row() {
+    for program in [
+        "w = sqrt($1) * exp($2) + log($1 + $2) * sin($1) + cos($2) + tan($1) * atan($2); \
+         $1 = w + 1; $2 = w / $3",
+        "s = s + $1; $1 = sqrt(s)",
+        "fact(n) = if(n, n * fact(n - 1), 1); $1 = fact($1) / $2",
+    ] {
+        let c = calc(ErrorMode::Source, program);
+        let code = Compiled::batch(&c).unwrap();
+        assert!(!code.speculates(), "{program}");
+    }
+    let c = calc(ErrorMode::Source, "v = sqrt($1); $1 = v / $2 + v");
+    assert!(Compiled::batch(&c).unwrap().speculates());
+}

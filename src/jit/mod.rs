@@ -64,6 +64,8 @@ pub(crate) struct Rt {
     pub quiet: u64,
     /// Offset 88: error flags raised in quiet mode since the row's end was last seen.
     pub raised: u64,
+    /// Offset 96: rows of a speculative batch computed again with the error protocol.
+    pub again: u64,
     calc: *mut Calc,
     env: *mut dyn Env,
     error: Option<Fatal>,
@@ -79,6 +81,7 @@ pub(crate) const RT_ROW: i32 = 56;
 pub(crate) const RT_OUTS: i32 = 64;
 pub(crate) const RT_OUTPUT: i32 = 72;
 pub(crate) const RT_RAISED: i32 = 88;
+pub(crate) const RT_AGAIN: i32 = 96;
 
 fn errno_code(e: Errno) -> u64 {
     match e {
@@ -343,6 +346,12 @@ pub struct BatchOptions {
     /// batches whose rows repeat arguments (a fit's samples share their incidence), at the
     /// price of a test per call where they do not.
     pub reuse_calls: bool,
+    /// Every row computed with calcomp's error protocol as it goes. By default a batch whose
+    /// code allows it computes a row first without (each library call's, `if`'s and
+    /// quotient's value summed instead of tested, no memo but the row's) and, where that sum
+    /// is not finite or the row reaches an error, computes it again in the interpreter: the
+    /// same bits either way, faster where rows raise no error flag.
+    pub exact_rows: bool,
 }
 
 /// Native code of a native output or variable: `(rt, depth) -> value`.
@@ -424,7 +433,22 @@ pub struct Compiled {
     far_channels: bool,
     generation: u64,
     fallbacks: Vec<String>,
+    /// The options a batch was compiled with.
+    opts: BatchOptions,
+    /// Whether the batch computes its rows speculatively (see [`BatchOptions::exact_rows`]),
+    /// how many rows it ran so, and how many of those it computed again.
+    speculative: bool,
+    rows_run: std::sync::atomic::AtomicU64,
+    rows_again: std::sync::atomic::AtomicU64,
+    /// The batch with the error protocol in every row, compiled once rows computed again
+    /// are frequent (more than one in [`AGAIN_RATIO`]).
+    exact: std::sync::OnceLock<Result<Box<Compiled>, JitError>>,
 }
+
+/// A speculative batch hands its rows to the exact one once more than one row in this many
+/// (of 1,024 or more) had to be computed again: a row computed again costs about as much as
+/// this many computed speculatively save.
+const AGAIN_RATIO: u64 = 16;
 
 // SAFETY: after finalisation the module is never touched again (it only keeps the code
 // mapped), and the function pointers are immutable code; all mutable state lives in the
@@ -481,11 +505,42 @@ impl Compiled {
             errno_column: opts.errno_column,
             min_columns: usize::try_from(built.max_chan).unwrap_or(0),
             reads: built.reads,
-            uniforms: opts.uniforms,
+            uniforms: opts.uniforms.clone(),
             far_channels: built.far_channels,
             generation: calc.generation,
             fallbacks: built.fallbacks,
+            opts,
+            speculative: built.speculative,
+            rows_run: 0.into(),
+            rows_again: 0.into(),
+            exact: std::sync::OnceLock::new(),
         })
+    }
+
+    /// Whether the batch computes its rows speculatively (see [`BatchOptions::exact_rows`]):
+    /// not when it was asked not to, nor when its code calls back into the interpreter or
+    /// keeps a memo in memory (a `:` constant, a variable compiled as a function of its own).
+    pub fn speculates(&self) -> bool {
+        self.speculative
+    }
+
+    /// The batch to run now: this one, or once rows computed again are frequent, the same
+    /// with the error protocol in every row (compiled then, from `calc`, whose definitions
+    /// the caller checked are this code's).
+    fn for_rows(&self, calc: &Calc) -> &Compiled {
+        use std::sync::atomic::Ordering::Relaxed;
+        let run = self.rows_run.load(Relaxed);
+        if !self.speculative || run < 1024 || self.rows_again.load(Relaxed) * AGAIN_RATIO <= run {
+            return self;
+        }
+        let exact = self.exact.get_or_init(|| {
+            let opts = BatchOptions {
+                exact_rows: true,
+                ..self.opts.clone()
+            };
+            Compiled::build(calc, true, opts).map(Box::new)
+        });
+        exact.as_deref().unwrap_or(self)
     }
 
     /// Runs a batch: for each row, the tick advances (as rcalc's does per record) and every
@@ -593,6 +648,10 @@ impl Compiled {
             // Nothing to compute (and a uniform, read before the loop, may have no value).
             return Ok(());
         }
+        let code = self.for_rows(calc);
+        if !std::ptr::eq(code, self) {
+            return code.run_batch_rows(calc, inputs, outputs);
+        }
         // Columns past the last given read 0, as rcalc's binary input does; so do the short
         // ones the code does not read (its interpreted parts never read them either).
         let short = |k: usize, c: &[f64]| {
@@ -644,6 +703,7 @@ impl Compiled {
             output: 0,
             quiet: u64::from(!calc.warns()),
             raised: 0,
+            again: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::null_mut::<ColumnsEnv>(),
             error: None,
@@ -656,6 +716,12 @@ impl Compiled {
         // SAFETY: `f` was generated for this calculator's definitions (checked above), with
         // `rows` rows of valid input and output columns behind `rt`.
         let done = unsafe { f(rtp, n) };
+        if self.speculative {
+            use std::sync::atomic::Ordering::Relaxed;
+            self.rows_run
+                .fetch_add(u64::try_from(rows).unwrap_or(0), Relaxed);
+            self.rows_again.fetch_add(rt.again, Relaxed);
+        }
         // Flags of a row a fatal error cut short.
         settle_raised(calc, &mut rt);
         calc.errno = errno_from(rt.errno);
@@ -755,6 +821,7 @@ impl Compiled {
             output: 0,
             quiet: 0,
             raised: 0,
+            again: 0,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::from_mut(env),
             error: None,

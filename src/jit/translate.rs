@@ -1,8 +1,8 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
 use super::{
-    BatchFn, BatchOptions, Die, JitError, NativeFn, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL,
-    RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
+    BatchFn, BatchOptions, Die, JitError, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO,
+    RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
@@ -32,6 +32,8 @@ pub(crate) struct Built {
     pub far_channels: bool,
     /// Which of the channels up to `max_chan` the code reads (index: channel − 1).
     pub reads: Vec<bool>,
+    /// Whether a batch computes its rows speculatively (see [`BatchOptions::exact_rows`]).
+    pub speculative: bool,
 }
 
 /// Imported functions, by name.
@@ -41,6 +43,9 @@ struct Imports {
     /// Variables read at one place only, outside any cycle: expanded there (memo and all)
     /// instead of called.
     once: std::collections::HashSet<DefId>,
+    /// The `=` variables a batch's loop expands that nothing else computes: their memo is
+    /// kept in SSA variables of the row (see [`T::row_memo`]).
+    row_memo: Vec<DefId>,
 }
 
 /// A construct this translator leaves to the interpreter.
@@ -203,6 +208,37 @@ fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
         .collect()
 }
 
+/// The variables that the code of `roots` reads, through the variables it reads and the
+/// functions it calls (or passes by name): those whose value a variable compiled as a function
+/// of its own may compute in a tick, through the memo.
+fn read_by(calc: &Calc, roots: Vec<NodeId>) -> std::collections::HashSet<DefId> {
+    let m = &calc.module;
+    let mut seen = std::collections::HashSet::new();
+    let mut read = std::collections::HashSet::new();
+    let mut work = roots;
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        let named = match m.node(n) {
+            Node::Var(v)
+            | Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => m.top(v),
+            _ => None,
+        };
+        if let Some(d) = named {
+            if !m.def(d).is_func() {
+                read.insert(d);
+            }
+            work.push(m.def(d).body);
+        }
+        work.extend(m.kids(n));
+    }
+    read
+}
+
 /// The variables the outputs reach, the channels they read as columns, whether they read
 /// channels past [`MAX_COLUMN`].
 fn reachable_vars(calc: &Calc) -> (Vec<DefId>, Vec<bool>, bool) {
@@ -283,13 +319,40 @@ pub(crate) fn build(
         vars.insert(d, id);
     }
     let once = read_once(calc, &defs);
-    let imports = Imports { ids, vars, once };
+    let own_function = defs.iter().filter(|&&d| {
+        let body = calc.module.def(d).body;
+        !matches!(calc.module.node(body), Node::Num(_))
+            && !inlinable(calc, body)
+            && !once.contains(&d)
+    });
+    let shared = read_by(
+        calc,
+        own_function.map(|&d| calc.module.def(d).body).collect(),
+    );
+    let row_memo = defs
+        .iter()
+        .copied()
+        .filter(|&d| {
+            let def = calc.module.def(d);
+            def.kind == DefKind::Var
+                && !matches!(calc.module.node(def.body), Node::Num(_))
+                && (once.contains(&d) || inlinable(calc, def.body) && !memo_free(calc, def.body))
+                && !shared.contains(&d)
+        })
+        .collect();
+    let imports = Imports {
+        ids,
+        vars,
+        once,
+        row_memo,
+    };
     let unit = Unit {
         calc,
         imports: &imports,
         columns,
         uniforms: opts.uniforms.clone(),
         reuse_calls: opts.reuse_calls,
+        errno_column,
         reads: &reads,
     };
     // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
@@ -353,6 +416,7 @@ pub(crate) fn build(
             .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
     }
+    let mut speculative = columns && !opts.exact_rows;
     let batch_id = if columns {
         let bsig = sig(module, &[p, types::I64], Some(types::I64));
         let id = module
@@ -374,17 +438,19 @@ pub(crate) fn build(
                 &unit,
                 &outputs,
                 &interp,
-                errno_column,
+                speculative,
             ) {
                 Ok(()) => break,
-                Err((k, Unsupported(why))) => {
+                Err(Failed::Output(k, Unsupported(why))) => {
                     // That output goes to the interpreter; the others are compiled again.
                     fallbacks.push(format!("${}: {why}", outputs[k].0));
                     interp.insert(k);
-                    module.clear_context(&mut ctx);
-                    fctx = FunctionBuilderContext::new();
                 }
+                // Compiled again, with the error protocol in every row.
+                Err(Failed::Speculation) => speculative = false,
             }
+            module.clear_context(&mut ctx);
+            fctx = FunctionBuilderContext::new();
         }
         module
             .define_function(id, &mut ctx)
@@ -420,6 +486,7 @@ pub(crate) fn build(
         max_chan: i32::try_from(reads.len()).unwrap_or(MAX_COLUMN),
         far_channels,
         reads,
+        speculative,
     })
 }
 
@@ -554,8 +621,9 @@ fn fused_batch(
     unit: &Unit<'_>,
     outputs: &[(i32, NodeId)],
     interp: &std::collections::HashSet<usize>,
-    errno_column: bool,
-) -> Result<(), (usize, Unsupported)> {
+    speculate: bool,
+) -> Result<(), Failed> {
+    let errno_column = unit.errno_column;
     let p = module.target_config().pointer_type();
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
@@ -597,62 +665,96 @@ fn fused_batch(
                 t.b.ins().load(p, stay, outp, at)
             })
             .collect();
+        let spec = speculate && !all_interp && interp.is_empty();
+        // A speculative row keeps the tick in a register: the interpreter sees it only if
+        // the row is computed again.
+        let tick0 = spec.then(|| {
+            t.b.ins()
+                .load(types::I64, MemFlagsData::trusted(), rt, RT_TICK)
+        });
         let head = t.b.create_block();
         let row = t.b.append_block_param(head, types::I64);
         let (body, done) = (t.b.create_block(), t.b.create_block());
         let zero = t.b.ins().iconst(types::I64, 0);
         t.b.ins().jump(head, &[BlockArg::Value(zero)]);
         t.b.switch_to_block(head);
-        let more = t.b.ins().icmp(IntCC::SignedLessThan, row, n);
-        t.b.ins().brif(more, body, &[], done, &[]);
+        // The exit first: Cranelift's loop-invariant code motion only sees a loop body whose
+        // block comes after the exit in the dominator tree's walk.
+        let end = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, row, n);
+        t.b.ins().brif(end, done, &[], body, &[]);
         t.b.switch_to_block(body);
-        let flags = MemFlagsData::trusted();
-        t.b.ins().store(flags, row, rt, RT_ROW);
-        let tick = t.b.ins().load(types::I64, flags, rt, RT_TICK);
-        let tick = t.b.ins().iadd_imm_s(tick, 1);
-        t.b.ins().store(flags, tick, rt, RT_TICK);
         let byte = t.b.ins().imul_imm_s(row, 8);
         t.colbase = Some((cols, byte));
-        if errno_column {
-            t.store_errno(0);
-        }
         // What the row's code knows starts empty at each row (the loop body is one path).
         t.known = vec![HashMap::new()];
         t.known_calls = vec![HashMap::new()];
-        for (k, &(_, out)) in outputs.iter().enumerate() {
-            let kv = t.b.ins().iconst(types::I64, i64::try_from(k).unwrap_or(0));
-            t.b.ins().store(flags, kv, rt, RT_OUTPUT);
-            let v = if all_interp || interp.contains(&k) {
-                let node = t.b.ins().iconst(types::I32, i64::from(out.0));
-                let v = t.call1("radcal_node", &[rt, node, depth]);
-                t.check_fatal();
-                v
-            } else {
-                // Every callback that can raise a fatal error is checked where it is called.
-                t.expr(out).map_err(|e| (k, e))?
-            };
-            let at = t.b.ins().iadd(out_cols[k], byte);
-            t.b.ins().store(flags, v, at, 0);
-            if errno_column && k == 0 {
-                let e = t.load(types::I64, RT_ERRNO);
-                // 0, 1 or 2: the signed conversion, one instruction.
-                let e = t.b.ins().fcvt_from_sint(types::F64, e);
-                let at = t.b.ins().iadd(out_cols[outputs.len()], byte);
-                t.b.ins().store(flags, e, at, 0);
+        t.row_memo.clear();
+        t.row_memo_used.clear();
+        if spec {
+            // A speculative row calls nothing back, the interpreter least: its code alone
+            // computes these.
+            for &d in &unit.imports.row_memo {
+                let computed = t.b.declare_var(types::I8);
+                let value = t.b.declare_var(types::F64);
+                let no = t.b.ins().iconst(types::I8, 0);
+                t.b.def_var(computed, no);
+                let zero = t.b.ins().f64const(0.0);
+                t.b.def_var(value, zero);
+                t.row_memo.insert(d, (computed, value));
             }
         }
-        // Flags counted in quiet mode: reported with their row.
-        let raised = t.load(types::I64, RT_RAISED);
-        let (report, next) = (t.b.create_block(), t.b.create_block());
-        t.b.ins().brif(raised, report, &[], next, &[]);
-        t.b.switch_to_block(report);
-        let f = t.func("radcal_raised");
-        t.b.ins().call(f, &[rt]);
-        t.b.ins().jump(next, &[]);
-        t.b.switch_to_block(next);
-        let step = t.b.ins().iadd_imm_s(row, 1);
-        t.b.ins().jump(head, &[BlockArg::Value(step)]);
-        t.b.switch_to_block(done);
+        let writes = Row {
+            outputs,
+            out_cols: &out_cols,
+            row,
+            byte,
+            depth,
+            errno_column,
+        };
+        if let Some(tick0) = tick0 {
+            // The row without the error protocol; if the sum of what it would test is not
+            // finite (or it reached an error), again in the interpreter.
+            let sum = t.b.declare_var(types::F64);
+            let zero = t.b.ins().f64const(0.0);
+            t.b.def_var(sum, zero);
+            let again = t.b.create_block();
+            t.spec = Some((sum, again));
+            for (k, &(_, out)) in outputs.iter().enumerate() {
+                let v = t.expr(out).map_err(|_| Failed::Speculation)?;
+                writes.store(&mut t, k, v);
+                if errno_column && k == 0 {
+                    // A row that raised no flag leaves it clear.
+                    let clear = t.b.ins().f64const(0.0);
+                    writes.store(&mut t, outputs.len(), clear);
+                }
+            }
+            t.spec = None;
+            let s = t.b.use_var(sum);
+            let s = t.b.ins().fsub(s, s);
+            let not_finite = t.b.ins().fcmp(FloatCC::Unordered, s, s);
+            let next = t.b.create_block();
+            t.b.ins().brif(not_finite, again, &[], next, &[]);
+            t.b.switch_to_block(again);
+            let count = t.load(types::I64, RT_AGAIN);
+            let count = t.b.ins().iadd_imm_s(count, 1);
+            t.b.ins()
+                .store(MemFlagsData::trusted(), count, rt, RT_AGAIN);
+            let tick = t.b.ins().iadd(tick0, row);
+            let tick = t.b.ins().iadd_imm_s(tick, 1);
+            writes.exact(&mut t, Some(tick), |_| true)?;
+            t.b.ins().jump(next, &[]);
+            t.b.switch_to_block(next);
+            let step = t.b.ins().iadd_imm_s(row, 1);
+            t.b.ins().jump(head, &[BlockArg::Value(step)]);
+            t.b.switch_to_block(done);
+            let tick = t.b.ins().iadd(tick0, n);
+            t.b.ins().store(MemFlagsData::trusted(), tick, rt, RT_TICK);
+        } else {
+            writes.exact(&mut t, None, |k| all_interp || interp.contains(&k))?;
+            let step = t.b.ins().iadd_imm_s(row, 1);
+            t.b.ins().jump(head, &[BlockArg::Value(step)]);
+            t.b.switch_to_block(done);
+        }
         t.b.ins().return_(&[n]);
     }
     if let Some(inst) = t.b.func.dfg.value_def(reach).inst() {
@@ -667,6 +769,85 @@ fn fused_batch(
     let cfg = t.module.target_config();
     t.b.finalize(cfg);
     Ok(())
+}
+
+/// Why [`fused_batch`] failed.
+enum Failed {
+    /// An output cannot be compiled (its index, and why).
+    Output(usize, Unsupported),
+    /// A row cannot be computed speculatively.
+    Speculation,
+}
+
+/// What the code of a batch row writes.
+struct Row<'o> {
+    outputs: &'o [(i32, NodeId)],
+    out_cols: &'o [Value],
+    /// The row's index, and its byte offset in a column.
+    row: Value,
+    byte: Value,
+    depth: Value,
+    errno_column: bool,
+}
+
+impl Row<'_> {
+    /// Output column `k` of the row gets `v`.
+    fn store(&self, t: &mut T<'_, '_>, k: usize, v: Value) {
+        let at = t.b.ins().iadd(self.out_cols[k], self.byte);
+        t.b.ins().store(MemFlagsData::trusted(), v, at, 0);
+    }
+
+    /// The row with calcomp's error protocol, the outputs `interpreted` says in the
+    /// interpreter: the row and its tick (the next, or `tick`) noted, the outputs, after the
+    /// first the error flag (with `errno_column`), and the flags counted in quiet mode
+    /// reported with their row.
+    fn exact(
+        &self,
+        t: &mut T<'_, '_>,
+        tick: Option<Value>,
+        interpreted: impl Fn(usize) -> bool,
+    ) -> Result<(), Failed> {
+        let flags = MemFlagsData::trusted();
+        t.b.ins().store(flags, self.row, t.rt, RT_ROW);
+        let tick = tick.unwrap_or_else(|| {
+            let tick = t.b.ins().load(types::I64, flags, t.rt, RT_TICK);
+            t.b.ins().iadd_imm_s(tick, 1)
+        });
+        t.b.ins().store(flags, tick, t.rt, RT_TICK);
+        if self.errno_column {
+            t.store_errno(0);
+        }
+        for (k, &(_, out)) in self.outputs.iter().enumerate() {
+            let kv = t.b.ins().iconst(types::I64, i64::try_from(k).unwrap_or(0));
+            t.b.ins()
+                .store(MemFlagsData::trusted(), kv, t.rt, RT_OUTPUT);
+            let v = if interpreted(k) {
+                let node = t.b.ins().iconst(types::I32, i64::from(out.0));
+                let v = t.call1("radcal_node", &[t.rt, node, self.depth]);
+                t.check_fatal();
+                v
+            } else {
+                // Every callback that can raise a fatal error is checked where it is called.
+                t.expr(out).map_err(|e| Failed::Output(k, e))?
+            };
+            self.store(t, k, v);
+            if self.errno_column && k == 0 {
+                let e = t.load(types::I64, RT_ERRNO);
+                // 0, 1 or 2: the signed conversion, one instruction.
+                let e = t.b.ins().fcvt_from_sint(types::F64, e);
+                self.store(t, self.outputs.len(), e);
+            }
+        }
+        let raised = t.load(types::I64, RT_RAISED);
+        let (report, next) = (t.b.create_block(), t.b.create_block());
+        t.b.ins().brif(raised, report, &[], next, &[]);
+        t.b.switch_to_block(report);
+        let f = t.func("radcal_raised");
+        t.b.ins().call(f, &[t.rt]);
+        t.b.ins().jump(next, &[]);
+        t.b.switch_to_block(next);
+        Ok(())
+    }
 }
 
 /// A native function that hands the whole definition to the interpreter.
@@ -707,6 +888,8 @@ struct Unit<'a> {
     uniforms: Vec<std::ops::Range<i32>>,
     /// A batch keeps each math call's last arguments and value (see [`T::call1`]).
     reuse_calls: bool,
+    /// A batch writes each row's error flag after its first output into one more column.
+    errno_column: bool,
     /// Which channels the code reads (index: channel − 1).
     reads: &'a [bool],
 }
@@ -828,6 +1011,14 @@ struct T<'a, 'f> {
     in_loop: bool,
     /// Whether a math call with the arguments of its last call takes that call's value.
     reuse_calls: bool,
+    /// In a batch's loop: `(computed, value)` of the variables whose memo is the row's
+    /// (see [`T::row_memo`]), and those already expanded somewhere in the row's code.
+    row_memo: HashMap<DefId, (Variable, Variable)>,
+    row_memo_used: std::collections::HashSet<DefId>,
+    /// In a batch's loop, a row computed speculatively (see [`BatchOptions::exact_rows`]):
+    /// the sum of the values calcomp would test, and the block that computes the row again
+    /// in the interpreter.
+    spec: Option<(Variable, Block)>,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -864,6 +1055,9 @@ impl<'a, 'f> T<'a, 'f> {
             colbase: None,
             uniform_values: HashMap::new(),
             in_loop,
+            row_memo: HashMap::new(),
+            row_memo_used: std::collections::HashSet::new(),
+            spec: None,
             reuse_calls: in_loop && unit.reuse_calls,
         }
     }
@@ -890,6 +1084,7 @@ impl T<'_, '_> {
         let changing = offset == RT_ERRNO
             || offset == RT_FATAL
             || offset == RT_RAISED
+            || offset == RT_AGAIN
             || (self.in_loop && (offset == RT_TICK || offset == RT_ROW));
         let flags = if changing {
             MemFlagsData::trusted()
@@ -915,6 +1110,13 @@ impl T<'_, '_> {
     }
 
     fn store_errno(&mut self, code: i64) {
+        if self.spec.is_some() {
+            // A speculative row clears no flag, and one that would set it starts again.
+            if code != 0 {
+                self.bail();
+            }
+            return;
+        }
         let v = self.b.ins().iconst(types::I64, code);
         self.b
             .ins()
@@ -980,6 +1182,11 @@ impl T<'_, '_> {
 
     /// Reports a fatal error and leaves; code after it is unreachable.
     fn die(&mut self, what: Die, id: u32) -> Value {
+        if self.spec.is_some() {
+            // The interpreter reports it, if the row really gets there.
+            self.bail();
+            return self.b.ins().f64const(0.0);
+        }
         let f = self.func("radcal_die");
         let w = self.b.ins().iconst(types::I32, what as i64);
         let i = self.b.ins().iconst(types::I32, i64::from(id));
@@ -993,10 +1200,43 @@ impl T<'_, '_> {
     /// Reports a warning (in quiet mode the callback only counts an error flag: see
     /// `cb_warn`).
     fn warn(&mut self, what: Warn, id: u32) {
+        if self.spec.is_some() {
+            self.bail();
+            return;
+        }
         let f = self.func("radcal_warn");
         let w = self.b.ins().iconst(types::I32, what as i64);
         let i = self.b.ins().iconst(types::I32, i64::from(id));
         self.b.ins().call(f, &[self.rt, w, i]);
+    }
+
+    /// In a speculative row: leaves for the block that computes the row in the interpreter;
+    /// code after it is unreachable.
+    fn bail(&mut self) {
+        if let Some((_, again)) = self.spec {
+            self.b.ins().jump(again, &[]);
+            let dead = self.b.create_block();
+            self.b.switch_to_block(dead);
+        }
+    }
+
+    /// What a speculative row cannot do (a callback, a memo in memory): the batch is then
+    /// compiled with the error protocol in every row.
+    fn not_speculative(&self) -> Result<(), Unsupported> {
+        match self.spec {
+            Some(_) => Err(Unsupported("not speculative".into())),
+            None => Ok(()),
+        }
+    }
+
+    /// In a speculative row, `d` is added to the sum of tested values (a NaN or an infinity
+    /// anywhere leaves it NaN or infinite).
+    fn speculate(&mut self, d: Value) {
+        if let Some((sum, _)) = self.spec {
+            let s = self.b.use_var(sum);
+            let s = self.b.ins().fadd(s, d);
+            self.b.def_var(sum, s);
+        }
     }
 
     fn depth_here(&mut self) -> Value {
@@ -1041,6 +1281,14 @@ impl T<'_, '_> {
     /// set flag gives 0 and a warning. The usual case (flag clear, finite result) takes two
     /// tests that branch the same way every time.
     fn flag_result(&mut self, d: Value, what: Warn, id: u32) -> Result<Value, Unsupported> {
+        if self.spec.is_some() {
+            // In source semantics a result that is not finite is an error; in the fast-math
+            // one only a flag that inner code set is, and it started again there.
+            if !self.ieee {
+                self.speculate(d);
+            }
+            return Ok(d);
+        }
         let e = self.load(types::I64, RT_ERRNO);
         let (bad, join) = (self.b.create_block(), self.b.create_block());
         let out = self.b.append_block_param(join, types::F64);
@@ -1079,8 +1327,34 @@ impl T<'_, '_> {
         Ok(out)
     }
 
+    /// A variable of [`Imports::row_memo`] in a batch's loop: every row is a new tick and
+    /// nothing but the row's code computes it, so its memo lives in the row's SSA variables
+    /// `(computed, value)`, cleared at the row's start. The first place the row's code
+    /// expands it comes before every other on any path (the code only branches forward), so
+    /// it computes without a test.
+    fn row_memo(
+        &mut self,
+        d: DefId,
+        (computed, value): (Variable, Variable),
+        body: NodeId,
+    ) -> Result<Value, Unsupported> {
+        let compute = |t: &mut Self| {
+            let v = t.expr(body)?;
+            let yes = t.b.ins().iconst(types::I8, 1);
+            t.b.def_var(computed, yes);
+            t.b.def_var(value, v);
+            Ok(v)
+        };
+        if self.row_memo_used.insert(d) {
+            return compute(self);
+        }
+        let done = self.b.use_var(computed);
+        self.branch(done, |t| Ok(t.b.use_var(value)), compute)
+    }
+
     /// The body of a variable function: calcomp's per-tick memo around the expression.
     fn var_body(&mut self, d: DefId, body: NodeId) -> Result<Value, Unsupported> {
+        self.not_speculative()?;
         let def = self.calc.module.def(d);
         let konst = def.kind == DefKind::Const;
         if konst && self.calc.features.rconst {
@@ -1118,7 +1392,12 @@ impl T<'_, '_> {
         let m = &self.calc.module;
         match m.node(id) {
             Node::Num(x) => Ok(self.b.ins().f64const(x)),
-            Node::Chan(n) if self.columns => Ok(self.column(n)),
+            Node::Chan(n) if self.columns => {
+                if !(1..=MAX_COLUMN).contains(&n) {
+                    self.not_speculative()?;
+                }
+                Ok(self.column(n))
+            }
             Node::Chan(n) => {
                 let n = self.b.ins().iconst(types::I32, i64::from(n));
                 let v = self.call1("radcal_chan", &[self.rt, n]);
@@ -1197,6 +1476,14 @@ impl T<'_, '_> {
                 let den = self.expr(b)?;
                 let num = self.expr(a)?;
                 Ok(self.b.ins().fdiv(num, den))
+            }
+            Node::Div(a, b) if self.spec.is_some() => {
+                // A zero (or, fast-math, NaN) divisor makes an infinite or NaN quotient.
+                let den = self.expr(b)?;
+                let num = self.expr(a)?;
+                let q = self.b.ins().fdiv(num, den);
+                self.speculate(q);
+                Ok(q)
             }
             Node::Div(a, b) => {
                 let den = self.expr(b)?;
@@ -1306,13 +1593,17 @@ impl T<'_, '_> {
             // Small variables, and those read at one place, are expanded there, memo and
             // all: no call.
             self.var_stack.push(d);
-            let r = self.var_body(d, body);
+            let r = match self.row_memo.get(&d).copied() {
+                Some(memo) => self.row_memo(d, memo, body),
+                None => self.var_body(d, body),
+            };
             self.var_stack.pop();
             return r;
         }
         let Some(&fid) = self.imports.vars.get(&d) else {
             return Err(Unsupported(format!("{} was not collected", m.def(d).name)));
         };
+        self.not_speculative()?;
         let f = self.func_id(fid);
         let depth = self.depth_here();
         let c = self.b.ins().call(f, &[self.rt, depth]);
@@ -1513,6 +1804,7 @@ impl T<'_, '_> {
         if self.cur.is_some() {
             return Err(Unsupported(why));
         }
+        self.not_speculative()?;
         let n = self.b.ins().iconst(types::I32, i64::from(id.0));
         let depth = self.depth_here();
         let v = self.call1("radcal_node", &[self.rt, n, depth]);

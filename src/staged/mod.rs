@@ -423,6 +423,7 @@ impl Staged {
             uniforms: std::iter::once(REALS..last_real).chain(more).collect(),
             // The program computed once per sample: its rows share their incidence.
             reuse_calls: !errno_column,
+            ..BatchOptions::default()
         };
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
             Compiled::batch_with(calc, options(errno_column, more)).map_err(|e| e.to_string())
@@ -926,7 +927,7 @@ impl Staged {
             let opts = BatchOptions {
                 errno_column: true,
                 uniforms: self.uniforms.clone(),
-                reuse_calls: false,
+                ..BatchOptions::default()
             };
             let code =
                 Compiled::batch_with(&calc, opts).map_err(|e| Fatal::runtime(e.to_string()))?;
@@ -1021,6 +1022,7 @@ impl Staged {
                 errno_column: true,
                 uniforms: self.uniforms[..1].to_vec(),
                 reuse_calls: true,
+                ..BatchOptions::default()
             };
             let code = Compiled::batch_with(&self.exact_calc, opts).map_err(|e| e.to_string());
             self.exact = Some(code);
