@@ -195,7 +195,8 @@ fn stale_code_is_refused() {
 #[test]
 fn batches_keep_the_interpreters_nans_and_zeros() {
     let program = "$1 = -$1 * -$2; $2 = $1 * $2; $3 = $1 + $2; $4 = $2 * $1 * $3; \
-                   $5 = -$1 + -$2 + $3; $6 = $1 * 1 * $2; $7 = ($1 + $2) * ($2 + $3)";
+                   $5 = -$1 + -$2 + $3; $6 = $1 * 1 * $2; $7 = ($1 + $2) * ($2 + $3); \
+                   $8 = $3 * $1; $9 = $3 * $2 * $1";
     let nans = [f64::NAN, -f64::NAN, 0.0, -0.0, 1.0, -2.5, f64::INFINITY];
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 3];
     for &a in &nans {
@@ -212,7 +213,7 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
         let mut jitted = calc(mode, program);
         let code = Compiled::batch(&jitted).unwrap();
         let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-        let mut outs = vec![Vec::new(); 7];
+        let mut outs = vec![Vec::new(); 9];
         code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
         for row in 0..cols[0].len() {
             let want = interpreted_bits(&mut interp, &[cols[0][row], cols[1][row], cols[2][row]]);
@@ -378,10 +379,11 @@ fn uniform_factors_keep_the_interpreters_nans() {
 
 /// A column read once, as the first factor of a product: Cranelift's x86-64 lowering may
 /// fold such a load into the multiplication as its second operand, which would change which
-/// NaN comes out (the JIT keeps calcomp's 1·v before a loaded first factor).
+/// NaN comes out (the JIT keeps calcomp's 1·v before a loaded first factor, or reads the
+/// columns at the row's start, where no read can be folded into its use). The first and the
+/// last column a row reads.
 #[test]
 fn a_lone_column_factor_keeps_the_interpreters_nan() {
-    let program = "$1 = $1 * $2";
     let values = [f64::NAN, -f64::NAN, -0.0, 2.0];
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for &x in &values {
@@ -390,7 +392,10 @@ fn a_lone_column_factor_keeps_the_interpreters_nan() {
             b.push(y);
         }
     }
-    for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+    for (mode, program) in [ErrorMode::Source, ErrorMode::Ieee]
+        .into_iter()
+        .flat_map(|m| [(m, "$1 = $1 * $2"), (m, "$1 = $2 * $1")])
+    {
         let mut interp = calc(mode, program);
         let mut jitted = calc(mode, program);
         let code = Compiled::batch(&jitted).unwrap();
@@ -401,7 +406,7 @@ fn a_lone_column_factor_keeps_the_interpreters_nan() {
             assert_eq!(
                 vec![outs[0][row].to_bits()],
                 want,
-                "{mode:?}: {} * {}",
+                "{mode:?}, {program}: {} {}",
                 a[row],
                 b[row]
             );

@@ -494,6 +494,9 @@ pub(crate) fn build(
 /// the interpreter's channel read.
 pub(crate) const MAX_COLUMN: i32 = 4096;
 
+/// A speculative row that reads up to this many columns reads them all at its start.
+const ROW_START_COLUMNS: usize = 16;
+
 /// Whether a variable is a leaf worth expanding where it is used: a small body of numbers,
 /// channels, arithmetic, core library calls and numbers kept in variables (`Dx = $4`,
 /// `a2 = A7*A7`), or `=` variables over such (one level, see [`small`]). Anything that
@@ -718,6 +721,25 @@ fn fused_batch(
             let zero = t.b.ins().f64const(0.0);
             t.b.def_var(sum, zero);
             let again = t.b.create_block();
+            // The row's columns, each read once, at its start, and a store after them: no
+            // read can then be folded into the instruction that uses it (which could swap
+            // a product's operands, see `T::rewritable`), so that a product starts from its
+            // first factor.
+            let read: Vec<i32> = (1..=MAX_COLUMN)
+                .zip(unit.reads)
+                .filter(|&(c, &r)| r && !unit.uniforms.iter().any(|u| u.contains(&c)))
+                .map(|(c, _)| c)
+                .collect();
+            if read.len() <= ROW_START_COLUMNS {
+                let stay = MemFlagsData::trusted().with_readonly();
+                for c in read {
+                    let col = t.b.ins().load(p, fixed(), cols, (c - 1) * 8);
+                    let at = t.b.ins().iadd(col, byte);
+                    let v = t.b.ins().load(types::F64, stay, at, 0);
+                    t.row_values.insert(c, v);
+                }
+            }
+            t.b.ins().store(MemFlagsData::trusted(), row, rt, RT_ROW);
             t.spec = Some((sum, again));
             for (k, &(_, out)) in outputs.iter().enumerate() {
                 let v = t.expr(out).map_err(|_| Failed::Speculation)?;
@@ -729,6 +751,7 @@ fn fused_batch(
                 }
             }
             t.spec = None;
+            t.row_values.clear();
             let s = t.b.use_var(sum);
             let s = t.b.ins().fsub(s, s);
             let not_finite = t.b.ins().fcmp(FloatCC::Unordered, s, s);
@@ -1007,6 +1030,8 @@ struct T<'a, 'f> {
     colbase: Option<(Value, Value)>,
     /// In a batch: the values of the uniforms the code reads, loaded before the loop.
     uniform_values: HashMap<i32, Value>,
+    /// In a speculative row: the values of the columns it reads, loaded at its start.
+    row_values: HashMap<i32, Value>,
     /// Inside a batch's loop, where the tick and the row change from one row to the next.
     in_loop: bool,
     /// Whether a math call with the arguments of its last call takes that call's value.
@@ -1054,6 +1079,7 @@ impl<'a, 'f> T<'a, 'f> {
             uniforms: unit.uniforms.clone(),
             colbase: None,
             uniform_values: HashMap::new(),
+            row_values: HashMap::new(),
             in_loop,
             row_memo: HashMap::new(),
             row_memo_used: std::collections::HashSet::new(),
@@ -1095,7 +1121,8 @@ impl T<'_, '_> {
     }
 
     /// Whether `v` is the value of a load that may move (which Cranelift may then fold
-    /// into a use; one that stays before a batch's loop it cannot) or of a negation (which
+    /// into a use; one that stays before a batch's loop, or at a speculative row's start
+    /// before a store, it cannot) or of a negation (which
     /// its rewrites may take away): the first factor of a product that must keep calcomp's
     /// 1·v.
     fn rewritable(&self, v: Value) -> bool {
@@ -1539,7 +1566,7 @@ impl T<'_, '_> {
         let Some((cols, byte)) = self.colbase else {
             return self.b.ins().f64const(0.0);
         };
-        if let Some(&v) = self.uniform_values.get(&n) {
+        if let Some(&v) = self.uniform_values.get(&n).or(self.row_values.get(&n)) {
             return v;
         }
         let col = self.b.ins().load(p, fixed(), cols, (n - 1) * 8);
