@@ -43,8 +43,8 @@ struct Imports {
     /// Variables read at one place only, outside any cycle: expanded there (memo and all)
     /// instead of called.
     once: std::collections::HashSet<DefId>,
-    /// The `=` variables a batch's loop expands that nothing else computes: their memo is
-    /// kept in SSA variables of the row (see [`T::row_memo`]).
+    /// The variables a speculative batch row expands with a memo: it is kept in SSA
+    /// variables of the row (see [`T::row_memo`]).
     row_memo: Vec<DefId>,
 }
 
@@ -208,37 +208,6 @@ fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
         .collect()
 }
 
-/// The variables that the code of `roots` reads, through the variables it reads and the
-/// functions it calls (or passes by name): those whose value a variable compiled as a function
-/// of its own may compute in a tick, through the memo.
-fn read_by(calc: &Calc, roots: Vec<NodeId>) -> std::collections::HashSet<DefId> {
-    let m = &calc.module;
-    let mut seen = std::collections::HashSet::new();
-    let mut read = std::collections::HashSet::new();
-    let mut work = roots;
-    while let Some(n) = work.pop() {
-        if !seen.insert(n) {
-            continue;
-        }
-        let named = match m.node(n) {
-            Node::Var(v)
-            | Node::Call {
-                func: Callee::Var(v),
-                ..
-            } => m.top(v),
-            _ => None,
-        };
-        if let Some(d) = named {
-            if !m.def(d).is_func() {
-                read.insert(d);
-            }
-            work.push(m.def(d).body);
-        }
-        work.extend(m.kids(n));
-    }
-    read
-}
-
 /// The variables the outputs reach, the channels they read as columns, whether they read
 /// channels past [`MAX_COLUMN`].
 fn reachable_vars(calc: &Calc) -> (Vec<DefId>, Vec<bool>, bool) {
@@ -319,25 +288,28 @@ pub(crate) fn build(
         vars.insert(d, id);
     }
     let once = read_once(calc, &defs);
-    let own_function = defs.iter().filter(|&&d| {
-        let body = calc.module.def(d).body;
-        !matches!(calc.module.node(body), Node::Num(_))
-            && !inlinable(calc, body)
-            && !once.contains(&d)
-    });
-    let shared = read_by(
-        calc,
-        own_function.map(|&d| calc.module.def(d).body).collect(),
-    );
+    let numbers = |d: DefId| matches!(calc.module.node(calc.module.def(d).body), Node::Num(_));
+    // A speculative row calls nothing back: not a variable compiled as a function of its own
+    // (whose memo is in memory), nor the host for a channel past the columns; and no `:`
+    // constant but a number (its memo outlives the row) is expanded in it.
+    let mut speculative = columns
+        && !opts.exact_rows
+        && !far_channels
+        && defs.iter().all(|&d| {
+            let def = calc.module.def(d);
+            numbers(d)
+                || def.kind == DefKind::Var && (inlinable(calc, def.body) || once.contains(&d))
+        });
+    // Then the row's code alone computes the variables it expands, and their memo can be
+    // the row's.
     let row_memo = defs
         .iter()
         .copied()
         .filter(|&d| {
-            let def = calc.module.def(d);
-            def.kind == DefKind::Var
-                && !matches!(calc.module.node(def.body), Node::Num(_))
-                && (once.contains(&d) || inlinable(calc, def.body) && !memo_free(calc, def.body))
-                && !shared.contains(&d)
+            let body = calc.module.def(d).body;
+            speculative
+                && !numbers(d)
+                && (once.contains(&d) || inlinable(calc, body) && !memo_free(calc, body))
         })
         .collect();
     let imports = Imports {
@@ -416,7 +388,6 @@ pub(crate) fn build(
             .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
         module.clear_context(&mut ctx);
     }
-    let mut speculative = columns && !opts.exact_rows;
     let batch_id = if columns {
         let bsig = sig(module, &[p, types::I64], Some(types::I64));
         let id = module
@@ -681,10 +652,17 @@ fn fused_batch(
         let zero = t.b.ins().iconst(types::I64, 0);
         t.b.ins().jump(head, &[BlockArg::Value(zero)]);
         t.b.switch_to_block(head);
-        // The exit first: Cranelift's loop-invariant code motion only sees a loop body whose
-        // block comes after the exit in the dominator tree's walk.
-        let end = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, row, n);
-        t.b.ins().brif(end, done, &[], body, &[]);
+        if spec {
+            // The exit first: Cranelift's loop-invariant code motion only sees a loop body
+            // whose block comes after the exit in the dominator tree's walk. (Rows with the
+            // error protocol gain nothing measurable from it, and the longer live ranges make
+            // a 20-definition model compile a twentieth slower.)
+            let end = t.b.ins().icmp(IntCC::SignedGreaterThanOrEqual, row, n);
+            t.b.ins().brif(end, done, &[], body, &[]);
+        } else {
+            let more = t.b.ins().icmp(IntCC::SignedLessThan, row, n);
+            t.b.ins().brif(more, body, &[], done, &[]);
+        }
         t.b.switch_to_block(body);
         let byte = t.b.ins().imul_imm_s(row, 8);
         t.colbase = Some((cols, byte));
