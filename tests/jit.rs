@@ -190,13 +190,14 @@ fn stale_code_is_refused() {
 }
 
 /// Batches against the interpreter bit for bit, NaN signs and −0 included: products and sums
-/// whose factors are columns (loads) and negations, where the instruction's operand order
-/// decides which NaN comes out.
+/// whose factors are columns (loads), negations and numbers, where the instruction's operand
+/// order decides which NaN comes out.
 #[test]
 fn batches_keep_the_interpreters_nans_and_zeros() {
     let program = "$1 = -$1 * -$2; $2 = $1 * $2; $3 = $1 + $2; $4 = $2 * $1 * $3; \
                    $5 = -$1 + -$2 + $3; $6 = $1 * 1 * $2; $7 = ($1 + $2) * ($2 + $3); \
-                   $8 = $3 * $1; $9 = $3 * $2 * $1";
+                   $8 = $3 * $1; $9 = $3 * $2 * $1; $10 = 2 * $1 * $2; $11 = -0 + $1; \
+                   $12 = 3 + $2 + $1";
     let nans = [f64::NAN, -f64::NAN, 0.0, -0.0, 1.0, -2.5, f64::INFINITY];
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 3];
     for &a in &nans {
@@ -213,7 +214,7 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
         let mut jitted = calc(mode, program);
         let code = Compiled::batch(&jitted).unwrap();
         let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-        let mut outs = vec![Vec::new(); 9];
+        let mut outs = vec![Vec::new(); 12];
         code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
         for row in 0..cols[0].len() {
             let want = interpreted_bits(&mut interp, &[cols[0][row], cols[1][row], cols[2][row]]);

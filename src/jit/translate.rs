@@ -10,7 +10,8 @@ use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
 use crate::library::Imp;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
-    AbiParam, Block, BlockArg, FuncRef, InstBuilder, MemFlagsData, Opcode, Signature, Value, types,
+    AbiParam, Block, BlockArg, FuncRef, InstBuilder, InstructionData, MemFlagsData, Opcode,
+    Signature, Value, types,
 };
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext, Variable};
 use cranelift_jit::JITModule;
@@ -1114,6 +1115,19 @@ impl T<'_, '_> {
             })
     }
 
+    /// The number `v` is, if it is one other than NaN.
+    fn number(&self, v: Value) -> Option<f64> {
+        let dfg = &self.b.func.dfg;
+        let i = dfg.value_def(v).inst()?;
+        match dfg.insts[i] {
+            InstructionData::UnaryIeee64 {
+                opcode: Opcode::F64const,
+                imm,
+            } => Some(f64::from_bits(imm.bits())).filter(|x| !x.is_nan()),
+            _ => None,
+        }
+    }
+
     fn store_errno(&mut self, code: i64) {
         if self.spec.is_some() {
             // A speculative row clears no flag, and one that would set it starts again.
@@ -1440,6 +1454,10 @@ impl T<'_, '_> {
                         // (which also keeps a loaded value out of the accumulator, see below),
                         // computed as v + 0 and v·1: the same bits (the only NaN is v's), and
                         // the number read from memory.
+                        // A number: 0 + v (or 1·v) is a number too.
+                        None if let Some(x) = self.number(v) => {
+                            self.b.ins().f64const(if sum { x + 0.0 } else { x })
+                        }
                         None => {
                             let c = self.b.ins().f64const(if sum { 0.0 } else { 1.0 });
                             if sum {
@@ -1449,6 +1467,15 @@ impl T<'_, '_> {
                             }
                         }
                         Some(a) => {
+                            // A number that is not NaN as the accumulator (a first factor like
+                            // `2*x`'s) goes second: the same bits, only the other operand can
+                            // be NaN, and x86-64 takes a second operand from memory, where the
+                            // first needs a register to be made in.
+                            let (a, v) = if self.number(a).is_some() {
+                                (v, a)
+                            } else {
+                                (a, v)
+                            };
                             let r = if sum {
                                 self.b.ins().fadd(a, v)
                             } else {
