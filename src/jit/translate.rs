@@ -676,13 +676,8 @@ fn fused_batch(
             // A speculative row calls nothing back, the interpreter least: its code alone
             // computes these.
             for &d in &unit.imports.row_memo {
-                let computed = t.b.declare_var(types::I8);
-                let value = t.b.declare_var(types::F64);
-                let no = t.b.ins().iconst(types::I8, 0);
-                t.b.def_var(computed, no);
-                let zero = t.b.ins().f64const(0.0);
-                t.b.def_var(value, zero);
-                t.row_memo.insert(d, (computed, value));
+                let memo = t.cleared_slot();
+                t.row_memo.insert(d, memo);
             }
         }
         let writes = Row {
@@ -1844,18 +1839,20 @@ impl T<'_, '_> {
         Ok(v)
     }
 
+    /// A `(computed, value)` pair of SSA variables, not computed from here on.
+    fn cleared_slot(&mut self) -> (Variable, Variable) {
+        let computed = self.b.declare_var(types::I8);
+        let value = self.b.declare_var(types::F64);
+        let no = self.b.ins().iconst(types::I8, 0);
+        self.b.def_var(computed, no);
+        let zero = self.b.ins().f64const(0.0);
+        self.b.def_var(value, zero);
+        (computed, value)
+    }
+
     fn inline(&mut self, v: VarId, args: List, body: NodeId) -> Result<Value, Unsupported> {
         let n = (args.len as usize).min(ALIST);
-        let mut slots = Vec::with_capacity(n);
-        for _ in 0..n {
-            let done = self.b.declare_var(types::I8);
-            let val = self.b.declare_var(types::F64);
-            let zero = self.b.ins().iconst(types::I8, 0);
-            self.b.def_var(done, zero);
-            let z = self.b.ins().f64const(0.0);
-            self.b.def_var(val, z);
-            slots.push((done, val));
-        }
+        let slots = (0..n).map(|_| self.cleared_slot()).collect();
         self.scopes.push(Scope {
             name: v,
             args,
