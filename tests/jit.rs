@@ -541,3 +541,32 @@ fn memos_in_memory_and_interpreted_outputs_keep_the_protocol_in_every_row() {
     let c = calc(ErrorMode::Source, "v = sqrt($1); $1 = v / $2 + v");
     assert!(Compiled::batch(&c).unwrap().speculates());
 }
+
+/// After a speculative batch the calculator holds what the exact one leaves: the error flag
+/// as the last row left it, the tick; code compiled for one error mode is refused in another.
+#[test]
+fn a_speculative_batch_leaves_the_calculator_as_the_exact_one() {
+    use radcal::calc::Errno;
+    use radcal::jit::BatchOptions;
+    for exact_rows in [false, true] {
+        let mut c = calc(ErrorMode::Source, "$1 = sqrt($1)");
+        let opts = BatchOptions {
+            exact_rows,
+            ..BatchOptions::default()
+        };
+        let code = Compiled::batch_with(&c, opts).unwrap();
+        let mut outs = vec![Vec::new()];
+        code.run_batch(&mut c, &[&[-1.0]], &mut outs).unwrap();
+        assert_eq!(c.errno, Errno::Domain, "exact rows {exact_rows}");
+        let tick = c.tick;
+        code.run_batch(&mut c, &[&[4.0, 9.0]], &mut outs).unwrap();
+        assert_eq!(c.errno, Errno::None, "exact rows {exact_rows}");
+        assert_eq!(c.tick, tick + 2);
+        assert_eq!(outs[0], [2.0, 3.0]);
+        c.mode = ErrorMode::Ieee;
+        assert!(
+            code.run_batch(&mut c, &[&[4.0]], &mut outs).is_err(),
+            "code compiled for source semantics runs in fast-math ones"
+        );
+    }
+}

@@ -432,6 +432,9 @@ pub struct Compiled {
     /// Whether it also reads channels past the columns it takes (through the host).
     far_channels: bool,
     generation: u64,
+    /// The error mode, the host's features and whether the optimiser ran, as compiled for
+    /// (the interpreter's parts use the calculator's as they are at run time).
+    host: (crate::calc::ErrorMode, crate::calc::Features, bool),
     fallbacks: Vec<String>,
     /// The options a batch was compiled with.
     opts: BatchOptions,
@@ -508,6 +511,7 @@ impl Compiled {
             uniforms: opts.uniforms.clone(),
             far_channels: built.far_channels,
             generation: calc.generation,
+            host: (calc.mode, calc.features, calc.optimized),
             fallbacks: built.fallbacks,
             opts,
             speculative: built.speculative,
@@ -517,9 +521,11 @@ impl Compiled {
         })
     }
 
-    /// Whether the batch computes its rows speculatively (see [`BatchOptions::exact_rows`]):
-    /// not when it was asked not to, nor when its code calls back into the interpreter or
-    /// keeps a memo in memory (a `:` constant, a variable compiled as a function of its own).
+    /// Whether the batch was compiled to compute its rows speculatively (see
+    /// [`BatchOptions::exact_rows`]): not when it was asked not to, nor when its code calls
+    /// back into the interpreter or keeps a memo in memory (a `:` constant, a variable
+    /// compiled as a function of its own). (Once rows computed again are frequent, it runs
+    /// its exact rows instead.)
     pub fn speculates(&self) -> bool {
         self.speculative
     }
@@ -601,7 +607,8 @@ impl Compiled {
             .map_err(|e| e.error)
     }
 
-    /// [`Compiled::run_batch_into`], saying on a fatal error at which row it stopped.
+    /// [`Compiled::run_batch_into`], saying on a fatal error at which row it stopped (the
+    /// outputs of that row from the failing one on hold no particular values).
     pub fn run_batch_rows(
         &self,
         calc: &mut Calc,
@@ -785,6 +792,7 @@ impl Compiled {
     /// Whether this code still matches the calculator's definitions.
     pub fn is_current(&self, calc: &Calc) -> bool {
         self.generation == calc.generation
+            && self.host == (calc.mode, calc.features, calc.optimized)
     }
 
     /// Evaluates the outputs in increasing channel order, as [`Calc::chanout`] does.

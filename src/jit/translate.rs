@@ -291,11 +291,13 @@ pub(crate) fn build(
     let once = read_once(calc, &defs);
     let numbers = |d: DefId| matches!(calc.module.node(calc.module.def(d).body), Node::Num(_));
     // A speculative row calls nothing back: not a variable compiled as a function of its own
-    // (whose memo is in memory), nor the host for a channel past the columns; and no `:`
-    // constant but a number (its memo outlives the row) is expanded in it.
+    // (whose memo is in memory), nor the host (for a channel past the columns, a host
+    // function) or the interpreter (a recursive function); and no `:` constant but a number
+    // (its memo outlives the row) is expanded in it.
     let mut speculative = columns
         && !opts.exact_rows
         && !far_channels
+        && !calls_back(calc)
         && defs.iter().all(|&d| {
             let def = calc.module.def(d);
             numbers(d)
@@ -576,6 +578,37 @@ fn recursive(calc: &Calc, v: VarId) -> bool {
     false
 }
 
+/// Whether the outputs' code, through the variables and functions it reaches, calls back
+/// into the host or the interpreter: a host function, a recursive function, a channel that
+/// is no column (`$0`).
+fn calls_back(calc: &Calc) -> bool {
+    let m = &calc.module;
+    let mut seen = std::collections::HashSet::new();
+    let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        match m.node(n) {
+            Node::Chan(c) if c < 1 => return true,
+            Node::Var(v) => work.extend(m.top(v).map(|d| m.def(d).body)),
+            Node::Call { func, .. } => match func {
+                Callee::Var(v) if m.top(v).is_some_and(|d| m.def(d).is_func()) => {
+                    if recursive(calc, v) {
+                        return true;
+                    }
+                    work.extend(m.top(v).map(|d| m.def(d).body));
+                }
+                Callee::Var(_) if !calls_core(calc, func) => return true,
+                _ => {}
+            },
+            _ => {}
+        }
+        work.extend(m.kids(n));
+    }
+    false
+}
+
 #[derive(Clone, Copy)]
 enum Kind {
     Var(DefId),
@@ -647,6 +680,12 @@ fn fused_batch(
             t.b.ins()
                 .load(types::I64, MemFlagsData::trusted(), rt, RT_TICK)
         });
+        t.errno_clear = spec.then(|| {
+            let clear = t.b.declare_var(types::I8);
+            let no = t.b.ins().iconst(types::I8, 0);
+            t.b.def_var(clear, no);
+            clear
+        });
         let head = t.b.create_block();
         let row = t.b.append_block_param(head, types::I64);
         let (body, done) = (t.b.create_block(), t.b.create_block());
@@ -715,6 +754,9 @@ fn fused_batch(
             }
             t.b.ins().store(MemFlagsData::trusted(), row, rt, RT_ROW);
             t.spec = Some((sum, again));
+            if errno_column {
+                t.store_errno(0);
+            }
             for (k, &(_, out)) in outputs.iter().enumerate() {
                 let v = t.expr(out).map_err(|_| Failed::Speculation)?;
                 writes.store(&mut t, k, v);
@@ -736,6 +778,10 @@ fn fused_batch(
             let count = t.b.ins().iadd_imm_s(count, 1);
             t.b.ins()
                 .store(MemFlagsData::trusted(), count, rt, RT_AGAIN);
+            if let Some(clear) = t.errno_clear {
+                let no = t.b.ins().iconst(types::I8, 0);
+                t.b.def_var(clear, no);
+            }
             let tick = t.b.ins().iadd(tick0, row);
             let tick = t.b.ins().iadd_imm_s(tick, 1);
             writes.exact(&mut t, Some(tick), |_| true)?;
@@ -746,6 +792,15 @@ fn fused_batch(
             t.b.switch_to_block(done);
             let tick = t.b.ins().iadd(tick0, n);
             t.b.ins().store(MemFlagsData::trusted(), tick, rt, RT_TICK);
+            if let Some(clear) = t.errno_clear.take() {
+                let clear = t.b.use_var(clear);
+                let (zero, end) = (t.b.create_block(), t.b.create_block());
+                t.b.ins().brif(clear, zero, &[], end, &[]);
+                t.b.switch_to_block(zero);
+                t.store_errno(0);
+                t.b.ins().jump(end, &[]);
+                t.b.switch_to_block(end);
+            }
         } else {
             writes.exact(&mut t, None, |k| all_interp || interp.contains(&k))?;
             let step = t.b.ins().iadd_imm_s(row, 1);
@@ -1018,6 +1073,10 @@ struct T<'a, 'f> {
     /// the sum of the values calcomp would test, and the block that computes the row again
     /// in the interpreter.
     spec: Option<(Variable, Block)>,
+    /// In a speculative batch: whether the error flag is clear after the rows so far (a
+    /// speculative row that clears it, calling a library function, leaves it clear; a row
+    /// computed again leaves it as the interpreter does, in memory).
+    errno_clear: Option<Variable>,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -1058,6 +1117,7 @@ impl<'a, 'f> T<'a, 'f> {
             row_memo: HashMap::new(),
             row_memo_used: std::collections::HashSet::new(),
             spec: None,
+            errno_clear: None,
             reuse_calls: in_loop && unit.reuse_calls,
         }
     }
@@ -1125,9 +1185,13 @@ impl T<'_, '_> {
 
     fn store_errno(&mut self, code: i64) {
         if self.spec.is_some() {
-            // A speculative row clears no flag, and one that would set it starts again.
+            // A speculative row clears no flag (it notes that the flag is clear, if the row
+            // ends), and one that would set it starts again.
             if code != 0 {
                 self.bail();
+            } else if let Some(clear) = self.errno_clear {
+                let yes = self.b.ins().iconst(types::I8, 1);
+                self.b.def_var(clear, yes);
             }
             return;
         }
