@@ -454,8 +454,9 @@ pub struct Compiled {
 const AGAIN_RATIO: u64 = 16;
 
 // SAFETY: after finalisation the module is never touched again (it only keeps the code
-// mapped), and the function pointers are immutable code; all mutable state lives in the
-// `Calc` each call borrows exclusively.
+// mapped), and the function pointers are immutable code; the mutable state of a call lives in
+// the `Calc` it borrows exclusively, and what calls share (the counts of rows run and computed
+// again, the exact variant made once) is atomic or behind a `OnceLock`.
 unsafe impl Sync for Compiled {}
 
 impl std::fmt::Debug for Compiled {
@@ -789,7 +790,8 @@ impl Compiled {
         &self.fallbacks
     }
 
-    /// Whether this code still matches the calculator's definitions.
+    /// Whether this code still matches the calculator's definitions, error mode, features
+    /// and optimisation.
     pub fn is_current(&self, calc: &Calc) -> bool {
         self.generation == calc.generation
             && self.host == (calc.mode, calc.features, calc.optimized)
