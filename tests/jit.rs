@@ -197,7 +197,7 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
     let program = "$1 = -$1 * -$2; $2 = $1 * $2; $3 = $1 + $2; $4 = $2 * $1 * $3; \
                    $5 = -$1 + -$2 + $3; $6 = $1 * 1 * $2; $7 = ($1 + $2) * ($2 + $3); \
                    $8 = $3 * $1; $9 = $3 * $2 * $1; $10 = 2 * $1 * $2; $11 = -0 + $1; \
-                   $12 = 3 + $2 + $1";
+                   $12 = 3 + $2 + $1; $13 = -$1 * $2; $14 = -$1 * $2 * -$3; $15 = -$2 * -$1 * $3";
     let nans = [f64::NAN, -f64::NAN, 0.0, -0.0, 1.0, -2.5, f64::INFINITY];
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 3];
     for &a in &nans {
@@ -214,7 +214,7 @@ fn batches_keep_the_interpreters_nans_and_zeros() {
         let mut jitted = calc(mode, program);
         let code = Compiled::batch(&jitted).unwrap();
         let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-        let mut outs = vec![Vec::new(); 12];
+        let mut outs = vec![Vec::new(); 15];
         code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
         for row in 0..cols[0].len() {
             let want = interpreted_bits(&mut interp, &[cols[0][row], cols[1][row], cols[2][row]]);
