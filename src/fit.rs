@@ -924,9 +924,15 @@ pub fn fit(
     };
     let (prepared, (geometry, lights), (omega, weights)) = match &source {
         Some((name, text, func)) => {
-            let n = setup.start.len();
-            let work = (geometry, weights);
-            let (p, g, w) = Staged::prepare_beside(name, text, func, n, &free, true, work);
+            let model = crate::staged::Model {
+                name,
+                text,
+                func,
+                nreals: setup.start.len(),
+                derivs: &free,
+                stage: true,
+            };
+            let (p, g, w) = Staged::prepare_beside(&model, (geometry, weights));
             (Some(p), g, w)
         }
         None => (None, geometry(), weights()),

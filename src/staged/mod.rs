@@ -93,7 +93,20 @@ pub struct Staged {
     uniforms: Vec<std::ops::Range<i32>>,
 }
 
-/// A model compiled for staging, before it meets its samples ([`Staged::prepare`]): what
+/// A model to compile for staging (see [`Staged::new`]): the `.cal` text, named `name`, its
+/// function `func` of `nreals` reals (`A1`...), the reals it is differentiated in, whether
+/// its calls are expanded and what the reals do not change computed once per sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Model<'a> {
+    pub name: &'a str,
+    pub text: &'a str,
+    pub func: &'a str,
+    pub nreals: usize,
+    pub derivs: &'a [usize],
+    pub stage: bool,
+}
+
+/// A model compiled for staging, before it meets its samples ([`Staged::prepare_beside`]): what
 /// does not need the samples' geometry, so that it can be made while the geometry is.
 pub struct Prepared {
     calc: Calc,
@@ -337,35 +350,25 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let prepared = Staged::prepare(name, text, func, nreals, derivs, stage)?;
+        let model = Model {
+            name,
+            text,
+            func,
+            nreals,
+            derivs,
+            stage,
+        };
+        let prepared = Staged::prepare_beside(&model, (|| (), || ())).0?;
         prepared.finish(geometry, Lights::of(geometry))
     }
 
-    /// [`Staged::new`] up to the samples: the programs staged and compiled (the two at once,
-    /// on two threads).
-    pub fn prepare(
-        name: &str,
-        text: &str,
-        func: &str,
-        nreals: usize,
-        derivs: &[usize],
-        stage: bool,
-    ) -> Result<Prepared, String> {
-        Staged::prepare_beside(name, text, func, nreals, derivs, stage, (|| (), || ())).0
-    }
-
-    /// [`Staged::prepare`], and a caller's work that the samples need (their geometries,
-    /// say) done meanwhile, so that two threads, not three, share the machine's cores: `side`
-    /// on the thread that compiles the program computed once per sample, before it; `mine`
-    /// on this thread, after the main program's compilation.
-    #[allow(clippy::too_many_arguments)]
+    /// [`Staged::new`] up to the samples (the programs staged and compiled, the two at once,
+    /// on two threads), and a caller's work that the samples need (their geometries, say)
+    /// done meanwhile, so that two threads, not three, share the machine's cores: `side` on
+    /// the thread that compiles the program computed once per sample, before it; `mine` on
+    /// this thread, after the main program's compilation.
     pub fn prepare_beside<S: Send, M>(
-        name: &str,
-        text: &str,
-        func: &str,
-        nreals: usize,
-        derivs: &[usize],
-        stage: bool,
+        model: &Model<'_>,
         (side, mine): (impl FnOnce() -> S + Send, impl FnOnce() -> M),
     ) -> (Result<Prepared, String>, S, M) {
         std::thread::scope(|s| {
@@ -385,7 +388,7 @@ impl Staged {
                 });
                 (made, first)
             });
-            let prepared = Staged::compile(name, text, func, nreals, derivs, stage, tx);
+            let prepared = Staged::compile(model, tx);
             let done = mine();
             let (made, first) = helper
                 .join()
@@ -405,17 +408,20 @@ impl Staged {
         })
     }
 
-    /// [`Staged::prepare`] on this thread but for the first program, which goes to `first`
-    /// to be compiled (the Prepared's `first` is left empty): whether it went.
+    /// [`Staged::prepare_beside`]'s programs on this thread but for the first, which goes to
+    /// `first` to be compiled (the Prepared's `first` is left empty): whether it went.
     fn compile(
-        name: &str,
-        text: &str,
-        func: &str,
-        nreals: usize,
-        derivs: &[usize],
-        stage: bool,
+        model: &Model<'_>,
         first: std::sync::mpsc::Sender<(Calc, BatchOptions)>,
     ) -> Result<(Prepared, bool), String> {
+        let Model {
+            name,
+            text,
+            func,
+            nreals,
+            derivs,
+            stage,
+        } = *model;
         let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
         // The reals are uniforms: one value, which every sample reads.
         let options = |errno_column, more: Option<std::ops::Range<i32>>| BatchOptions {
