@@ -1,8 +1,8 @@
 //! Threads kept for a run of parallel evaluations ([`Crew`]): each evaluation hands them its
 //! jobs and does its own share, instead of starting threads and waiting for them to end. On
 //! a virtual machine that start and end cost about a sixth of a fit's evaluation (timed by
-//! hand: a thread started some 50 µs late and took as long to end); a crew's thread waits a little for the
-//! next job by spinning, then sleeps.
+//! hand: a thread started some 50 µs late and took as long to end); a crew's thread waits a
+//! little for the next job by spinning, then sleeps.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
