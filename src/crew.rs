@@ -29,6 +29,8 @@ struct Slot {
     /// Where a waiting owner sleeps until `ended` catches up.
     done: Mutex<()>,
     finished: Condvar,
+    /// How long the thread spins for its next job before it sleeps.
+    spin: Duration,
 }
 
 /// Threads that take jobs from their owner (see the module's documentation). One owner
@@ -50,6 +52,12 @@ impl std::fmt::Debug for Crew {
 impl Crew {
     /// A crew of `n` threads (fewer if the system will not start them).
     pub fn new(n: usize) -> Crew {
+        Crew::spinning(n, SPIN)
+    }
+
+    /// A crew of `n` threads that spin `spin` for their next job before they sleep (a
+    /// crew whose jobs come seldom need not keep a core from others: zero).
+    pub fn spinning(n: usize, spin: Duration) -> Crew {
         let mut crew = Crew {
             slots: Vec::new(),
             not_sync: std::marker::PhantomData,
@@ -63,6 +71,7 @@ impl Crew {
                 ended: AtomicU64::new(0),
                 done: Mutex::new(()),
                 finished: Condvar::new(),
+                spin,
             });
             let mine = Arc::clone(&slot);
             let started = std::thread::Builder::new()
@@ -157,7 +166,7 @@ fn serve(slot: &Slot) {
     loop {
         let t = Instant::now();
         while slot.posted.load(Ordering::Acquire) == taken && !slot.quit.load(Ordering::Acquire) {
-            if t.elapsed() < SPIN {
+            if t.elapsed() < slot.spin {
                 std::hint::spin_loop();
                 continue;
             }

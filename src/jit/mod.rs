@@ -13,15 +13,14 @@
 //! inside a function body) is left to the interpreter, for that definition only: its native
 //! function is a thunk into the interpreter. See [`Compiled::fallbacks`].
 
+mod codegen;
 mod translate;
 
 use crate::calc::{Calc, Errno, Fatal, Memo};
 use crate::env::Env;
 use crate::ir::{DefId, NodeId};
 use crate::library;
-use cranelift_codegen::settings::{self, Configurable};
-use cranelift_jit::{JITBuilder, JITModule};
-use cranelift_module::default_libcall_names;
+use cranelift_jit::JITModule;
 
 /// Why code could not be generated at all.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -297,41 +296,6 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
     ]
 }
 
-pub(crate) fn new_module() -> Result<JITModule, JitError> {
-    // The target (CPU detection, flags) is made once per process.
-    static ISA: std::sync::OnceLock<Result<cranelift_codegen::isa::OwnedTargetIsa, String>> =
-        std::sync::OnceLock::new();
-    let isa = ISA
-        .get_or_init(|| target_isa().map_err(|e| e.0))
-        .clone()
-        .map_err(JitError)?;
-    let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
-    jb.symbols(symbols());
-    Ok(JITModule::new(jb))
-}
-
-fn target_isa() -> Result<cranelift_codegen::isa::OwnedTargetIsa, JitError> {
-    let err = |e: &dyn std::fmt::Display| JitError(e.to_string());
-    let mut flags = settings::builder();
-    flags
-        .set("use_colocated_libcalls", "false")
-        .map_err(|e| err(&e))?;
-    flags.set("is_pic", "false").map_err(|e| err(&e))?;
-    flags.set("opt_level", "speed").map_err(|e| err(&e))?;
-    // The IR is checked by the tests (debug builds); skipping the verifier saves a fifth of
-    // the compile time in release builds.
-    let verify = if cfg!(debug_assertions) {
-        "true"
-    } else {
-        "false"
-    };
-    flags.set("enable_verifier", verify).map_err(|e| err(&e))?;
-    cranelift_native::builder()
-        .map_err(|e| err(&e))?
-        .finish(settings::Flags::new(flags))
-        .map_err(|e| err(&e))
-}
-
 /// How a batch is compiled (see [`Compiled::batch_with`]).
 #[derive(Debug, Clone, Default)]
 pub struct BatchOptions {
@@ -500,7 +464,7 @@ impl Compiled {
     }
 
     fn build(calc: &Calc, columns: bool, opts: BatchOptions) -> Result<Compiled, JitError> {
-        let mut module = new_module()?;
+        let mut module = codegen::new_module()?;
         let built = translate::build(&mut module, calc, columns, &opts)?;
         Ok(Compiled {
             _module: module,

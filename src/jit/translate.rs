@@ -1,5 +1,6 @@
 //! IR to Cranelift: one native function per variable and per output, user functions inlined.
 
+use super::codegen::{self, Pending};
 use super::{
     BatchFn, BatchOptions, Die, JitError, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO,
     RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
@@ -344,6 +345,7 @@ pub(crate) fn build(
     let mut ctx = module.make_context();
     let mut fctx = FunctionBuilderContext::new();
     let mut fallbacks = Vec::new();
+    let mut pending = Vec::new();
     for &d in &defs {
         let def = calc.module.def(d);
         if matches!(calc.module.node(def.body), Node::Num(_)) {
@@ -371,10 +373,11 @@ pub(crate) fn build(
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
         }
-        module
-            .define_function(imports.vars[&d], &mut ctx)
-            .map_err(|e| jerr(&e))?;
-        module.clear_context(&mut ctx);
+        let ctx = std::mem::replace(&mut ctx, module.make_context());
+        pending.push(Pending {
+            id: imports.vars[&d],
+            ctx,
+        });
     }
     for &(chan, body, id) in &outs {
         ctx.func.signature = native.clone();
@@ -386,10 +389,8 @@ pub(crate) fn build(
             ctx.func.signature = native.clone();
             thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
         }
-        module
-            .define_function(id, &mut ctx)
-            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
-        module.clear_context(&mut ctx);
+        let ctx = std::mem::replace(&mut ctx, module.make_context());
+        pending.push(Pending { id, ctx });
     }
     let batch_id = if columns {
         let bsig = sig(module, &[p, types::I64], Some(types::I64));
@@ -426,14 +427,12 @@ pub(crate) fn build(
             module.clear_context(&mut ctx);
             fctx = FunctionBuilderContext::new();
         }
-        module
-            .define_function(id, &mut ctx)
-            .map_err(|e| JitError(format!("{e:?}\n{}", ctx.func.display())))?;
-        module.clear_context(&mut ctx);
+        pending.push(Pending { id, ctx });
         Some(id)
     } else {
         None
     };
+    codegen::define_all(module, pending)?;
     module.finalize_definitions().map_err(|e| jerr(&e))?;
     // SAFETY: the function was defined with the `BatchFn` signature above.
     let batch = batch_id.map(|id| unsafe {
