@@ -283,6 +283,12 @@ fn rcalc_process(b: divan::Bencher, model: &str) {
 /// Compiling a model of 20 definitions (the rays, the "new" model, and eight more).
 #[divan::bench(sample_count = 20, sample_size = 5)]
 fn compile_20_definitions(b: divan::Bencher) {
+    let c = twenty_definitions();
+    b.bench_local(|| Compiled::batch(black_box(&c)).expect("compiles"));
+}
+
+/// The rays, the "new" model, and eight more definitions.
+fn twenty_definitions() -> Calc {
     let mut c = calc("newTrans_brtd");
     let extra = "e1 = brtd($1, $2, $3) * 2; e2 = e1 + Dx; e3(a) = a * e2; e4 = e3($4) ^ 2;
         e5 = if(e4 - 1, sqrt(e4), exp(-e4)); e6 = max(e5, e1, 0); e7 = select(1, e6, e5);
@@ -295,7 +301,16 @@ fn compile_20_definitions(b: divan::Bencher) {
         .filter(|s| !s.defs.is_empty() && s.name != "PI")
         .count();
     assert!(defs >= 20, "{defs} definitions");
+    c
+}
+
+/// The same on one thread (no helper thread): the baseline of the one above.
+#[divan::bench(sample_count = 20, sample_size = 5)]
+fn compile_20_definitions_one_thread(b: divan::Bencher) {
+    let c = twenty_definitions();
+    radcal::jit::set_helper_thread(false);
     b.bench_local(|| Compiled::batch(black_box(&c)).expect("compiles"));
+    radcal::jit::set_helper_thread(true);
 }
 
 /// The whole pipeline on 10^6 rows (the Phong lobe of `lobes.cal`): text in and out, or

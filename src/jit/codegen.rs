@@ -1,10 +1,11 @@
 //! Machine code for a module's functions: the target, and Cranelift's code generation of the
-//! functions [`translate`](super::translate) made, on this thread and, where the process has a
-//! second core and no other compilation holds it, on the JIT's helper thread too (the largest
-//! function first, each thread taking the next one left). A model whose variables are
-//! functions of their own compiles in about half the time on two cores; a program of one
-//! function (a batch whose variables are all expanded in its loop) is compiled on this thread
-//! alone.
+//! functions [`translate`](super::translate) makes. Where a compilation has more than one
+//! function and the process a second core, the JIT's helper thread compiles the functions
+//! translation has handed over while translation goes on (the batch, the largest, is
+//! translated first), then both threads take what is left, the largest first. A model whose
+//! variables are functions of their own compiles in about two thirds of the time; a program
+//! of one function (a batch that expands all its variables in its loop) is compiled on its
+//! caller's thread alone.
 
 use super::JitError;
 use crate::crew::Crew;
@@ -14,7 +15,7 @@ use cranelift_codegen::isa::{OwnedTargetIsa, TargetIsa};
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_jit::{JITBuilder, JITModule};
 use cranelift_module::{FuncId, Module, ModuleReloc, default_libcall_names};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 /// A function translated to Cranelift's IR, waiting for its machine code.
@@ -66,6 +67,16 @@ fn target_isa() -> Result<OwnedTargetIsa, JitError> {
         .map_err(|e| err(&e))
 }
 
+/// Whether compilations may use the helper thread ([`set_helper_thread`]).
+static HELPER_ON: AtomicBool = AtomicBool::new(true);
+
+/// Whether the functions of a compilation may be compiled on the JIT's helper thread too (by
+/// default they may, where the process has two cores or more): off, every compilation runs
+/// on its caller's thread alone, and no helper thread is started.
+pub fn set_helper_thread(on: bool) {
+    HELPER_ON.store(on, Ordering::Relaxed);
+}
+
 /// The JIT's helper thread (none with one core): one compilation at a time borrows it.
 /// Compilations are seldom: it sleeps as soon as its job is done, leaving the core to
 /// whatever runs next (a fit's evaluations, say).
@@ -82,48 +93,126 @@ fn helper() -> Option<&'static Mutex<Crew>> {
         .as_ref()
 }
 
-/// Generates the machine code of `pending` and defines each function in `module`.
-pub(crate) fn define_all(module: &mut JITModule, pending: Vec<Pending>) -> Result<(), JitError> {
+/// Runs `translate`, which posts each function it translates, while the helper thread (where
+/// `functions`, how many it will post, is more than one) compiles those posted so far; then
+/// compiles those left, the largest first, on both threads, and defines every function in
+/// `module`.
+pub(crate) fn compile_while<R>(
+    module: &mut JITModule,
+    functions: usize,
+    translate: impl FnOnce(&mut JITModule, &mut dyn FnMut(Pending)) -> Result<R, JitError>,
+) -> Result<R, JitError> {
     let isa = isa()?;
-    // The largest first, so that the last one a thread takes is small.
-    let mut order: Vec<usize> = (0..pending.len()).collect();
-    order.sort_by_key(|&k| std::cmp::Reverse(pending[k].ctx.func.dfg.num_insts()));
-    type Job = (Pending, Option<Result<Code, String>>);
-    let jobs: Vec<Mutex<Job>> = pending.into_iter().map(|p| Mutex::new((p, None))).collect();
-    let next = AtomicUsize::new(0);
-    let work = || {
-        while let Some(&k) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
-            let mut job = jobs[k].lock().unwrap_or_else(|e| e.into_inner());
-            let (p, code) = &mut *job;
-            *code = Some(generate(&*isa, p));
+    let shop = Shop::default();
+    let mut ids = Vec::new();
+    let mine = || {
+        // Closed however translation ends (a panic included), so the helper stops.
+        let closing = Closing(&shop);
+        let r = translate(module, &mut |p| {
+            ids.push(p.id);
+            shop.post(p);
+        });
+        if r.is_err() {
+            lock(&shop.waiting).clear();
         }
+        drop(closing);
+        shop.work(&*isa);
+        r
     };
-    let crew = (jobs.len() > 1)
+    let crew = (functions > 1 && HELPER_ON.load(Ordering::Relaxed))
         .then(helper)
         .flatten()
         .and_then(|h| h.try_lock().ok());
-    match &crew {
-        Some(crew) => crew.run(vec![Box::new(&work)], work),
-        None => work(),
-    }
+    let r = match &crew {
+        Some(crew) => crew.run(vec![Box::new(|| shop.work(&*isa))], mine),
+        None => mine(),
+    };
     drop(crew);
-    for job in jobs {
-        let (p, code) = job.into_inner().unwrap_or_else(|e| e.into_inner());
-        // A job the helper did not finish had a panic in the code generator.
-        let code = code
-            .unwrap_or_else(|| Err("the code generator stopped (it panicked)".into()))
-            .map_err(|e| {
-                let name = module
-                    .declarations()
-                    .get_function_decl(p.id)
-                    .linkage_name(p.id);
-                JitError(format!("{name}: {e}"))
-            })?;
+    let r = r?;
+    let mut done = std::mem::take(&mut *lock(&shop.done));
+    done.sort_by_key(|d| d.0);
+    let mut done = done.into_iter().peekable();
+    for (k, id) in ids.into_iter().enumerate() {
+        // A function with no code: the code generator panicked on the helper thread.
+        let code = match done.next_if(|d| d.0 == k) {
+            Some((_, code)) => code,
+            None => Err("the code generator stopped (it panicked)".into()),
+        };
+        let code = code.map_err(|e| {
+            let name = module.declarations().get_function_decl(id).linkage_name(id);
+            JitError(format!("{name}: {e}"))
+        })?;
         module
-            .define_function_bytes(p.id, code.align, &code.bytes, &code.relocs)
+            .define_function_bytes(id, code.align, &code.bytes, &code.relocs)
             .map_err(|e| JitError(e.to_string()))?;
     }
-    Ok(())
+    Ok(r)
+}
+
+/// The functions of one compilation, from translation to machine code.
+#[derive(Default)]
+struct Shop {
+    /// Posted and not yet taken, with the order of their posting.
+    waiting: Mutex<Vec<(usize, Pending)>>,
+    posted: AtomicUsize,
+    /// No more will be posted.
+    closed: AtomicBool,
+    done: Mutex<Vec<(usize, Result<Code, String>)>>,
+}
+
+/// Closes its shop when dropped.
+struct Closing<'a>(&'a Shop);
+
+impl Drop for Closing<'_> {
+    fn drop(&mut self) {
+        self.0.closed.store(true, Ordering::Release);
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+impl Shop {
+    fn post(&self, p: Pending) {
+        let mut waiting = lock(&self.waiting);
+        let k = self.posted.load(Ordering::Relaxed);
+        waiting.push((k, p));
+        self.posted.store(k + 1, Ordering::Release);
+    }
+
+    /// The largest function waiting.
+    fn take(&self) -> Option<(usize, Pending)> {
+        let mut waiting = lock(&self.waiting);
+        let size = |k: usize| waiting[k].1.ctx.func.dfg.num_insts();
+        let largest = (0..waiting.len()).max_by_key(|&k| size(k))?;
+        Some(waiting.swap_remove(largest))
+    }
+
+    /// Compiles what is posted, waiting for more until the shop is closed and nothing is left.
+    fn work(&self, isa: &dyn TargetIsa) {
+        loop {
+            // Read before `take`: a function posted after it changes the count.
+            let seen = self.posted.load(Ordering::Acquire);
+            if let Some((k, mut p)) = self.take() {
+                let code = generate(isa, &mut p);
+                lock(&self.done).push((k, code));
+                continue;
+            }
+            if self.closed.load(Ordering::Acquire) {
+                // Every post came before the closing: one more look.
+                if self.posted.load(Ordering::Acquire) == seen {
+                    return;
+                }
+                continue;
+            }
+            while self.posted.load(Ordering::Acquire) == seen
+                && !self.closed.load(Ordering::Acquire)
+            {
+                std::hint::spin_loop();
+            }
+        }
+    }
 }
 
 /// One function's machine code, as `JITModule::define_function` makes it.
@@ -181,11 +270,44 @@ mod tests {
     }
 
     #[test]
+    fn a_translation_that_fails_fails_the_compilation() {
+        let mut module = new_module().expect("a module");
+        let err = compile_while(&mut module, 9, |module, post| -> Result<(), JitError> {
+            for k in 0..4 {
+                post(constant(module, k, false));
+            }
+            Err(JitError("refused".into()))
+        })
+        .expect_err("refused");
+        assert_eq!(err.0, "refused");
+    }
+
+    /// The helper stops when translation panics (else this test never ends).
+    #[test]
+    fn a_translation_that_panics_lets_the_helper_go() {
+        let mut module = new_module().expect("a module");
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            compile_while(&mut module, 9, |module, post| -> Result<(), JitError> {
+                post(constant(module, 0, false));
+                panic!("translation panics");
+            })
+        }));
+        assert!(r.is_err());
+    }
+
+    #[test]
     fn every_function_is_defined_whichever_thread_compiles_it() {
         let mut module = new_module().expect("a module");
-        let pending: Vec<Pending> = (0..9).map(|k| constant(&mut module, k, false)).collect();
-        let ids: Vec<FuncId> = pending.iter().map(|p| p.id).collect();
-        define_all(&mut module, pending).expect("compiles");
+        let ids = compile_while(&mut module, 9, |module, post| {
+            let mut ids = Vec::new();
+            for k in 0..9 {
+                let p = constant(module, k, false);
+                ids.push(p.id);
+                post(p);
+            }
+            Ok(ids)
+        })
+        .expect("compiles");
         module.finalize_definitions().expect("finalised");
         for (k, id) in ids.into_iter().enumerate() {
             // SAFETY: defined above as `extern "C" fn() -> i64`.
@@ -204,8 +326,13 @@ mod tests {
     fn a_function_that_fails_among_others_fails_the_compilation() {
         for bad in [0, 4, 8] {
             let mut module = new_module().expect("a module");
-            let pending = (0..9).map(|k| constant(&mut module, k, k == bad)).collect();
-            let err = define_all(&mut module, pending).expect_err("refused");
+            let err = compile_while(&mut module, 9, |module, post| {
+                for k in 0..9 {
+                    post(constant(module, k, k == bad));
+                }
+                Ok(())
+            })
+            .expect_err("refused");
             assert!(err.0.contains(&format!("f{bad}")), "{err}");
         }
     }

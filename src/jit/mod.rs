@@ -14,6 +14,7 @@
 //! function is a thunk into the interpreter. See [`Compiled::fallbacks`].
 
 mod codegen;
+pub use codegen::set_helper_thread;
 mod translate;
 
 use crate::calc::{Calc, Errno, Fatal, Memo};

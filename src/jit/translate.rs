@@ -342,97 +342,103 @@ pub(crate) fn build(
             outs.push((o.chan, o.body, id));
         }
     }
-    let mut ctx = module.make_context();
-    let mut fctx = FunctionBuilderContext::new();
+    // The variables compiled as functions of their own: not numbers (hosts set those
+    // between records: code reads them live from their memo slots), nor those expanded
+    // wherever they are used (a body that reads no other computed variable never expands
+    // into itself).
+    let functions: Vec<DefId> = defs
+        .iter()
+        .copied()
+        .filter(|&d| {
+            let body = calc.module.def(d).body;
+            !matches!(calc.module.node(body), Node::Num(_))
+                && !inlinable(calc, body)
+                && !imports.once.contains(&d)
+        })
+        .collect();
     let mut fallbacks = Vec::new();
-    let mut pending = Vec::new();
-    for &d in &defs {
-        let def = calc.module.def(d);
-        if matches!(calc.module.node(def.body), Node::Num(_)) {
-            // A number hosts set between records (recno, -i fields): code reads it live from
-            // its memo slot, and never calls a function for it.
-            continue;
-        }
-        if inlinable(calc, def.body) || imports.once.contains(&d) {
-            // Expanded wherever it is used (its body reads no other computed variable, so it
-            // never expands into itself): no function of its own is ever called.
-            continue;
-        }
-        let kind = Kind::Var(d);
-        ctx.func.signature = native.clone();
-        let ok = match define(module, &mut ctx, &mut fctx, &unit, kind, def.body) {
-            Ok(()) => true,
-            Err(Unsupported(why)) => {
-                fallbacks.push(format!("{}: {why}", def.name));
-                false
-            }
-        };
-        if !ok {
-            module.clear_context(&mut ctx);
-            fctx = FunctionBuilderContext::new();
-            ctx.func.signature = native.clone();
-            thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
-        }
-        let ctx = std::mem::replace(&mut ctx, module.make_context());
-        pending.push(Pending {
-            id: imports.vars[&d],
-            ctx,
-        });
-    }
-    for &(chan, body, id) in &outs {
-        ctx.func.signature = native.clone();
-        let kind = Kind::Output;
-        if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
-            fallbacks.push(format!("${chan}: {why}"));
-            module.clear_context(&mut ctx);
-            fctx = FunctionBuilderContext::new();
-            ctx.func.signature = native.clone();
-            thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
-        }
-        let ctx = std::mem::replace(&mut ctx, module.make_context());
-        pending.push(Pending { id, ctx });
-    }
-    let batch_id = if columns {
-        let bsig = sig(module, &[p, types::I64], Some(types::I64));
-        let id = module
-            .declare_function("batch", Linkage::Local, &bsig)
-            .map_err(|e| jerr(&e))?;
-        let outputs: Vec<(i32, NodeId)> = calc
-            .module
-            .outputs
-            .iter()
-            .map(|o| (o.chan, o.body))
-            .collect();
-        let mut interp = std::collections::HashSet::new();
-        loop {
-            ctx.func.signature = bsig.clone();
-            match fused_batch(
-                module,
-                &mut ctx,
-                &mut fctx,
-                &unit,
-                &outputs,
-                &interp,
-                speculative,
-            ) {
-                Ok(()) => break,
-                Err(Failed::Output(k, Unsupported(why))) => {
-                    // That output goes to the interpreter; the others are compiled again.
-                    fallbacks.push(format!("${}: {why}", outputs[k].0));
-                    interp.insert(k);
+    let mut batch_fallbacks = Vec::new();
+    let count = functions.len() + outs.len() + usize::from(columns);
+    // The batch first: the largest, its machine code made while the rest is translated.
+    let batch_id = codegen::compile_while(module, count, |module, post| {
+        let mut ctx = module.make_context();
+        let mut fctx = FunctionBuilderContext::new();
+        let batch_id = if columns {
+            let bsig = sig(module, &[p, types::I64], Some(types::I64));
+            let id = module
+                .declare_function("batch", Linkage::Local, &bsig)
+                .map_err(|e| jerr(&e))?;
+            let outputs: Vec<(i32, NodeId)> = calc
+                .module
+                .outputs
+                .iter()
+                .map(|o| (o.chan, o.body))
+                .collect();
+            let mut interp = std::collections::HashSet::new();
+            loop {
+                ctx.func.signature = bsig.clone();
+                match fused_batch(
+                    module,
+                    &mut ctx,
+                    &mut fctx,
+                    &unit,
+                    &outputs,
+                    &interp,
+                    speculative,
+                ) {
+                    Ok(()) => break,
+                    Err(Failed::Output(k, Unsupported(why))) => {
+                        // That output goes to the interpreter; the others are compiled again.
+                        batch_fallbacks.push(format!("${}: {why}", outputs[k].0));
+                        interp.insert(k);
+                    }
+                    // Compiled again, with the error protocol in every row.
+                    Err(Failed::Speculation) => speculative = false,
                 }
-                // Compiled again, with the error protocol in every row.
-                Err(Failed::Speculation) => speculative = false,
+                module.clear_context(&mut ctx);
+                fctx = FunctionBuilderContext::new();
             }
-            module.clear_context(&mut ctx);
-            fctx = FunctionBuilderContext::new();
+            let ctx = std::mem::replace(&mut ctx, module.make_context());
+            post(Pending { id, ctx });
+            Some(id)
+        } else {
+            None
+        };
+        for &d in &functions {
+            let def = calc.module.def(d);
+            let kind = Kind::Var(d);
+            ctx.func.signature = native.clone();
+            if let Err(Unsupported(why)) =
+                define(module, &mut ctx, &mut fctx, &unit, kind, def.body)
+            {
+                fallbacks.push(format!("{}: {why}", def.name));
+                module.clear_context(&mut ctx);
+                fctx = FunctionBuilderContext::new();
+                ctx.func.signature = native.clone();
+                thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
+            }
+            let ctx = std::mem::replace(&mut ctx, module.make_context());
+            post(Pending {
+                id: imports.vars[&d],
+                ctx,
+            });
         }
-        pending.push(Pending { id, ctx });
-        Some(id)
-    } else {
-        None
-    };
-    codegen::define_all(module, pending)?;
+        for &(chan, body, id) in &outs {
+            ctx.func.signature = native.clone();
+            let kind = Kind::Output;
+            if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
+                fallbacks.push(format!("${chan}: {why}"));
+                module.clear_context(&mut ctx);
+                fctx = FunctionBuilderContext::new();
+                ctx.func.signature = native.clone();
+                thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
+            }
+            let ctx = std::mem::replace(&mut ctx, module.make_context());
+            post(Pending { id, ctx });
+        }
+        Ok(batch_id)
+    })?;
+    fallbacks.append(&mut batch_fallbacks);
     module.finalize_definitions().map_err(|e| jerr(&e))?;
     // SAFETY: the function was defined with the `BatchFn` signature above.
     let batch = batch_id.map(|id| unsafe {
