@@ -206,10 +206,18 @@ impl Shop {
                 }
                 continue;
             }
+            // Translation hands a function over every few hundred microseconds at most;
+            // past a short spin, the core is offered to other threads between looks.
+            let mut spins = 0u32;
             while self.posted.load(Ordering::Acquire) == seen
                 && !self.closed.load(Ordering::Acquire)
             {
-                std::hint::spin_loop();
+                if spins < 4096 {
+                    spins += 1;
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
             }
         }
     }
