@@ -237,8 +237,10 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
         argv0: "rcalc".into(),
         raypath: std::env::var("RAYPATH").ok(),
         stack_budget: STACK - (8 << 20),
+        jit_after: rcalc::JIT_AFTER,
         ..rcalc::Settings::default()
     };
+    let mut bad = None;
     let files_start = args
         .iter()
         .position(|a| !a.starts_with('-'))
@@ -247,15 +249,26 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
     let mut k = 0;
     args.retain(|a| {
         k += 1;
-        let ours = k <= files_start && (a == "--ieee" || a == "--interp");
+        let after = a.strip_prefix("--jit-after=");
+        let ours = k <= files_start && (a == "--ieee" || a == "--interp" || after.is_some());
         if ours && a == "--ieee" {
             settings.mode = crate::calc::ErrorMode::Ieee;
         }
         if ours && a == "--interp" {
             settings.engine = rcalc::Engine::Interp;
         }
+        if ours && let Some(n) = after {
+            match n.parse() {
+                Ok(n) => settings.jit_after = n,
+                Err(_) => bad = Some(a.clone()),
+            }
+        }
         !ours
     });
+    if let Some(a) = bad {
+        eprintln!("rcalc: {a}: expected a number of records");
+        return ExitCode::FAILURE;
+    }
     let _ = before;
     let stdin = std::io::stdin();
     let mut input = stdin.lock();

@@ -11,12 +11,25 @@ use radcal::calc::ErrorMode;
 use radcal::rcalc::{self, Engine, Settings, Stderr};
 use std::sync::{Arc, Mutex};
 
-/// Output, warnings and status of one in-process run.
+/// Output, warnings and status of one in-process run (with the JIT, native code from the
+/// first record).
 fn run(args: &[String], stdin: &[u8], mode: ErrorMode, engine: Engine) -> (Vec<u8>, Vec<u8>, i32) {
+    run_after(args, stdin, mode, engine, 0)
+}
+
+/// The same, the JIT's code compiled after `jit_after` records.
+fn run_after(
+    args: &[String],
+    stdin: &[u8],
+    mode: ErrorMode,
+    engine: Engine,
+    jit_after: usize,
+) -> (Vec<u8>, Vec<u8>, i32) {
     let settings = Settings {
         mode,
         engine,
         argv0: "rcalc".into(),
+        jit_after,
         ..Settings::default()
     };
     let err = Arc::new(Mutex::new(Vec::<u8>::new()));
@@ -28,9 +41,9 @@ fn run(args: &[String], stdin: &[u8], mode: ErrorMode, engine: Engine) -> (Vec<u
     (out, err, status)
 }
 
-fn differs(c: &cases::Case, mode: ErrorMode) -> bool {
+fn differs(c: &cases::Case, mode: ErrorMode, after: usize) -> bool {
     let (args, stdin) = (c.args(), c.stdin());
-    run(&args, &stdin, mode, Engine::Interp) != run(&args, &stdin, mode, Engine::Jit)
+    run(&args, &stdin, mode, Engine::Interp) != run_after(&args, &stdin, mode, Engine::Jit, after)
 }
 
 #[test]
@@ -50,14 +63,16 @@ fn jit_matches_interpreter() {
         } else {
             ErrorMode::Source
         };
+        // Native code from the first record, or after the first or second (interpreted).
+        let after = [0, 1, 2][(i / 2) % 3];
         let mut c = cases::generate(seed, i);
-        if !differs(&c, mode) {
+        if !differs(&c, mode, after) {
             continue;
         }
         // Shrink while it still differs.
         'outer: loop {
             for smaller in cases::shrink(&c) {
-                if differs(&smaller, mode) {
+                if differs(&smaller, mode, after) {
                     c = smaller;
                     continue 'outer;
                 }
@@ -66,9 +81,9 @@ fn jit_matches_interpreter() {
         }
         let (args, stdin) = (c.args(), c.stdin());
         let a = run(&args, &stdin, mode, Engine::Interp);
-        let b = run(&args, &stdin, mode, Engine::Jit);
+        let b = run_after(&args, &stdin, mode, Engine::Jit, after);
         failures.push(format!(
-            "case {i} ({mode:?}): {}\n  interp: {:?} {:?} {}\n  jit:    {:?} {:?} {}",
+            "case {i} ({mode:?}, compiled after {after} records): {}\n  interp: {:?} {:?} {}\n  jit:    {:?} {:?} {}",
             c.shell("radcal rcalc"),
             String::from_utf8_lossy(&a.0),
             String::from_utf8_lossy(&a.1),
@@ -110,6 +125,47 @@ fn named_cases_match_the_interpreter() {
                 String::from_utf8_lossy(&b.0),
                 String::from_utf8_lossy(&b.1)
             );
+        }
+    }
+}
+
+/// Native code compiled after k records, for every k up to past the end: the same output,
+/// warnings and status as the interpreter, with record limits (`-in`, `-on`), a warning, a
+/// fatal error at the 7th record, and binary records.
+#[test]
+fn compiling_after_some_records_changes_nothing() {
+    let text: String = (1..=10).map(|k| format!("{k} {}\n", k % 3)).collect();
+    let binary: Vec<u8> = (1..=10)
+        .flat_map(|k| [f64::from(k), f64::from(k % 3)])
+        .flat_map(f64::to_le_bytes)
+        .collect();
+    let cases: &[(&[&str], &[u8])] = &[
+        (&["-e", "$1=$1*2;$2=$2/($1-4)"], text.as_bytes()),
+        (
+            &["-in", "7", "-e", "c:$1;$1=$1+c;$2=log($2)"],
+            text.as_bytes(),
+        ),
+        (&["-on", "6", "-e", "$1=$2;$2=sqrt($1-5)"], text.as_bytes()),
+        (&["-e", "$1=select($1-6,1,2,3)"], text.as_bytes()),
+        (&["-id2", "-od", "-e", "$1=$1/$2;$2=$2"], &binary),
+    ];
+    for &(args, stdin) in cases {
+        let args: Vec<String> = args.iter().map(|&a| a.to_owned()).collect();
+        for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+            let want = run(&args, stdin, mode, Engine::Interp);
+            for after in 0..=12 {
+                let got = run_after(&args, stdin, mode, Engine::Jit, after);
+                assert_eq!(
+                    got,
+                    want,
+                    "{args:?} ({mode:?}), compiled after {after} records: {:?} {:?}, the \
+                     interpreter {:?} {:?}",
+                    String::from_utf8_lossy(&got.0),
+                    String::from_utf8_lossy(&got.1),
+                    String::from_utf8_lossy(&want.0),
+                    String::from_utf8_lossy(&want.1)
+                );
+            }
         }
     }
 }

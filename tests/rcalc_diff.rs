@@ -10,11 +10,12 @@
 //!   the number of cases; `RADCAL_DIFF_ONLY=<index>` runs one case and prints it;
 //!   `RADCAL_DIFF_REPORTS` sets how many mismatches are shrunk (5); `RADCAL_DIFF_VERBOSE`
 //!   prints statistics and examples of stderr differences.
-//!   Every fifth case runs radcal with `--interp` (the interpreter), the others with its
-//!   default engine.
+//!   Every fifth case runs radcal with `--interp` (the interpreter), every fifth with
+//!   `--jit-after=1` (native code from the second record on), the others with
+//!   `--jit-after=0` (native code for every record).
 //! * `documented_behaviours_match_rcalc`: a table of hand-written runs, mostly the verified
 //!   behaviours of section 7 of cal-language.md. Each must give the documented output in the
-//!   real rcalc, and the same output in radcal, with either engine.
+//!   real rcalc, and the same output in radcal, with each engine.
 //!
 //! `--ieee` because the reference binaries were built with -ffast-math: NaN and Inf pass
 //! through library functions and `^` without warnings.
@@ -115,27 +116,31 @@ fn radcal_bin() -> &'static Path {
     })
 }
 
-/// How radcal evaluates: its default (native code), or `--interp`.
+/// How radcal evaluates: native code from the first record, native code after the first
+/// record (the interpreter computes that one), or the interpreter alone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Engine {
-    Default,
+    Jit,
+    JitAfterOne,
     Interp,
 }
 
 impl Engine {
-    /// Every fifth generated case runs the interpreter.
+    /// Every fifth generated case runs the interpreter, and every fifth switches from it to
+    /// native code after its first record.
     fn for_case(i: usize) -> Engine {
-        if i % 5 == 4 {
-            Engine::Interp
-        } else {
-            Engine::Default
+        match i % 5 {
+            4 => Engine::Interp,
+            2 => Engine::JitAfterOne,
+            _ => Engine::Jit,
         }
     }
 
     /// The radcal arguments before rcalc's own.
     fn flags(self) -> &'static [&'static str] {
         match self {
-            Engine::Default => &["rcalc", "--ieee"],
+            Engine::Jit => &["rcalc", "--ieee", "--jit-after=0"],
+            Engine::JitAfterOne => &["rcalc", "--ieee", "--jit-after=1"],
             Engine::Interp => &["rcalc", "--ieee", "--interp"],
         }
     }
@@ -1606,12 +1611,13 @@ fn documented_behaviours_match_rcalc() {
         };
         (
             run(rcalc_command(), &h.args, &stdin),
-            run(radcal_command(Engine::Default), &h.args, &stdin),
+            run(radcal_command(Engine::Jit), &h.args, &stdin),
             run(radcal_command(Engine::Interp), &h.args, &stdin),
+            run(radcal_command(Engine::JitAfterOne), &h.args, &stdin),
         )
     });
     let mut failures = String::new();
-    for (h, (r, m, mi)) in cases.iter().zip(&results) {
+    for (h, (r, m, mi, ma)) in cases.iter().zip(&results) {
         let binary = h.args.iter().any(|a| a == "-od");
         let shown = format!(
             "{}rcalc {}",
@@ -1657,13 +1663,15 @@ fn documented_behaviours_match_rcalc() {
                 h.what
             );
         }
-        if r.status != mi.status || !same_stdout(binary, &r.stdout, &mi.stdout) {
-            let _ = write!(
-                failures,
-                "\n--- {}: radcal --interp differs from rcalc ---\n  {shown}\n{}",
-                h.what,
-                describe_run_raw(binary, r, mi)
-            );
+        for (ours, how) in [(mi, "--interp"), (ma, "--jit-after=1")] {
+            if r.status != ours.status || !same_stdout(binary, &r.stdout, &ours.stdout) {
+                let _ = write!(
+                    failures,
+                    "\n--- {}: radcal {how} differs from rcalc ---\n  {shown}\n{}",
+                    h.what,
+                    describe_run_raw(binary, r, ours)
+                );
+            }
         }
     }
     assert!(

@@ -47,7 +47,16 @@ pub struct Settings {
     /// Stack an evaluation may use (0: the library default); the CLI runs rcalc on a thread
     /// with a large stack and sets this to match.
     pub stack_budget: usize,
+    /// With the JIT, how many records the interpreter computes before the program is
+    /// compiled (0: compiled before the first record). A few records take less time to
+    /// interpret than the program takes to compile; `radcal rcalc` waits [`JIT_AFTER`].
+    pub jit_after: usize,
 }
+
+/// The records `radcal rcalc` interprets before it compiles the program: about as long as
+/// compiling a model takes (some 1-2 ms), so that a run of a few records is not slowed by
+/// the compilation and a long run loses at most that much.
+pub const JIT_AFTER: usize = 1024;
 
 /// What the tool ran into.
 #[derive(Debug)]
@@ -83,6 +92,9 @@ pub(crate) struct Rcalc {
     /// The outputs compiled as a batch over blocks of records, where nothing needs them one
     /// at a time (see [`Rcalc::batchable`]).
     pub batch: Option<crate::jit::Compiled>,
+    /// With the JIT, the records left to interpret before the program is compiled (`None`:
+    /// no compilation is due).
+    pub jit_due: Option<usize>,
 }
 
 /// Runs rcalc with `args` (without the program name); returns the exit status.
@@ -166,6 +178,7 @@ impl Rcalc {
             ipb: Lookahead::default(),
             compiled: None,
             batch: None,
+            jit_due: None,
         }
     }
 
@@ -282,19 +295,9 @@ impl Rcalc {
         }
         self.calc.optimize();
         if s.engine == Engine::Jit && self.outfmt.is_none() {
-            // What the JIT cannot compile runs in the interpreter, definition by definition;
-            // if code generation itself fails, that is a bug of ours: say so, and go on.
-            match crate::jit::Compiled::outputs(&self.calc) {
-                Ok(c) => self.compiled = Some(c),
-                Err(e) => self
-                    .calc
-                    .warn(&format!("radcal: {e}; using the interpreter")),
-            }
-            if self.compiled.is_some() && self.batchable() {
-                // Fields past the 4,096th are read one record at a time.
-                self.batch = crate::jit::Compiled::batch(&self.calc)
-                    .ok()
-                    .filter(|b| !b.reads_far_channels());
+            self.jit_due = Some(s.jit_after);
+            if s.jit_after == 0 {
+                self.compile_native();
             }
         }
         if i == args.len() {
@@ -330,6 +333,28 @@ impl Rcalc {
         }
     }
 
+    /// Compiles the program (see [`Settings::jit_after`]): a batch where records can be
+    /// computed a block at a time (every record goes through it then; fields past the
+    /// 4,096th are read one record at a time), else each output. What the JIT cannot compile
+    /// runs in the interpreter, definition by definition; if code generation itself fails,
+    /// that is a bug of ours: say so, and go on.
+    fn compile_native(&mut self) {
+        self.jit_due = None;
+        if self.batchable() {
+            self.batch = crate::jit::Compiled::batch(&self.calc)
+                .ok()
+                .filter(|b| !b.reads_far_channels());
+        }
+        if self.batch.is_none() {
+            match crate::jit::Compiled::outputs(&self.calc) {
+                Ok(c) => self.compiled = Some(c),
+                Err(e) => self
+                    .calc
+                    .warn(&format!("radcal: {e}; using the interpreter")),
+            }
+        }
+    }
+
     /// Whether records can be computed a block at a time: nothing reads the record number or
     /// the count of outputs, selects records (`cond`), reads fields by number at run time
     /// (`in()`), or needs a format, passive mode or unbuffered output.
@@ -351,7 +376,12 @@ impl Rcalc {
     /// read go into columns, the batch computes every output of every record, and the records
     /// are written in order. A fatal error stops after the records before it and the outputs
     /// of its own record before it, as rcalc stops.
-    fn execute_batch(&mut self, inp: &mut Input<'_>, out: &mut dyn Write) -> Result<(), Stop> {
+    fn execute_batch(
+        &mut self,
+        inp: &mut Input<'_>,
+        out: &mut dyn Write,
+        (mut nrecs, mut nout): (i64, i64),
+    ) -> Result<(), Stop> {
         const BLOCK: usize = 4096;
         let Some(code) = self.batch.take() else {
             return Ok(());
@@ -362,7 +392,6 @@ impl Rcalc {
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
         let mut raw: Vec<u8> = Vec::new();
-        let (mut nrecs, mut nout) = (0i64, 0i64);
         let result = (|| -> Result<(), Stop> {
             loop {
                 for c in &mut cols {
@@ -488,7 +517,7 @@ impl Rcalc {
     /// rcalc.c `execute`: processes one input.
     fn execute(&mut self, mut inp: Input<'_>, out: &mut dyn Write) -> Result<(), Stop> {
         if self.batch.is_some() {
-            return self.execute_batch(&mut inp, out);
+            return self.execute_batch(&mut inp, out, (0, 0));
         }
         let conditional = self.calc.vardefined("cond");
         let set_recno = self.calc.referenced("recno");
@@ -540,6 +569,17 @@ impl Rcalc {
             if (self.incnt != 0 && nrecs >= self.incnt) || (self.outcnt != 0 && nout >= self.outcnt)
             {
                 break;
+            }
+            if let Some(left) = self.jit_due {
+                if left > 1 {
+                    self.jit_due = Some(left - 1);
+                } else {
+                    // The rest of this input, and the inputs after it, in native code.
+                    self.compile_native();
+                    if self.batch.is_some() {
+                        return self.execute_batch(&mut inp, out, (nrecs, nout));
+                    }
+                }
             }
         }
         Ok(())
