@@ -169,3 +169,54 @@ fn compiling_after_some_records_changes_nothing() {
         }
     }
 }
+
+/// Runs long enough that blocks of records are computed on two threads, with warnings in
+/// both halves of blocks, fatal errors in the first and the second half of a block, and an
+/// output limit inside one: the same output, warnings (in order) and status as the
+/// interpreter.
+#[test]
+fn blocks_on_two_threads_match_the_interpreter() {
+    // Field 2 is 0 or negative now and then (warnings); field 3 is 1 or 2, and 9 where the
+    // record is to fail (an undefined variable is a fatal error).
+    let records = |fatal: Option<usize>| -> String {
+        (1..=12_000)
+            .map(|k: usize| {
+                let v = if k.is_multiple_of(997) { 0 } else { k % 50 + 1 };
+                let v = if k.is_multiple_of(1499) { -3 } else { v as i64 };
+                let pick = if Some(k) == fatal { 9 } else { 1 + k % 2 };
+                format!("{k} {v} {pick}\n")
+            })
+            .collect()
+    };
+    let program = "$1=$1/$2;$2=log($2);$3=select($3,$1,$2);$4=if($3-5,nosuch,$3)";
+    let cases: Vec<(Vec<&str>, String)> = vec![
+        (vec!["-e", program], records(None)),
+        // The second block (records 4,097 on) splits at 6,144.
+        (vec!["-e", program], records(Some(5_000))),
+        (vec!["-e", program], records(Some(7_000))),
+        (vec!["-on", "9000", "-e", program], records(None)),
+    ];
+    for (args, stdin) in &cases {
+        let args: Vec<String> = args.iter().map(|&a| a.to_owned()).collect();
+        for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+            let want = run(&args, stdin.as_bytes(), mode, Engine::Interp);
+            let got = run(&args, stdin.as_bytes(), mode, Engine::Jit);
+            assert!(
+                got == want,
+                "{args:?} ({mode:?}): {} bytes out, status {}, stderr {:?}; the interpreter {} \
+                 bytes, status {}, stderr {:?}",
+                got.0.len(),
+                got.2,
+                String::from_utf8_lossy(&got.1),
+                want.0.len(),
+                want.2,
+                String::from_utf8_lossy(&want.1)
+            );
+            if mode == ErrorMode::Source {
+                assert!(!want.1.is_empty(), "{args:?}: no warnings to compare");
+            }
+            let fails = stdin.contains(" 9\n");
+            assert_eq!(want.2 != 0, fails, "{args:?}: the exit status");
+        }
+    }
+}

@@ -9,8 +9,10 @@ mod input;
 use crate::ast::DefKind;
 use crate::calc::{Calc, ErrorMode, Fatal, Host};
 use crate::cfmt;
+use crate::crew::Crew;
 use crate::diag;
 use crate::env::Env;
+use crate::jit::BatchError;
 use crate::library::{Imp, LibFn, c_int};
 use format::{InField, Lookahead, OutField, StrVars};
 use input::{Input, RecordEnv};
@@ -392,26 +394,29 @@ impl Rcalc {
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
         let mut raw: Vec<u8> = Vec::new();
+        let mut twin: Option<Twin> = None;
         let result = (|| -> Result<(), Stop> {
             loop {
                 for c in &mut cols {
                     c.clear();
                 }
                 let mut rows = 0;
-                if self.env.nbicols > 0 {
-                    // Binary records: a block in one read, the columns decoded from it.
-                    let want = if self.incnt != 0 {
-                        usize::try_from(self.incnt - nrecs).unwrap_or(0).min(BLOCK)
+                // No more records than rcalc reads: it stops at the input and output limits
+                // (every record is output: nothing selects them), and computes nothing past.
+                let left = |cnt: i64, done: i64| {
+                    if cnt != 0 {
+                        usize::try_from(cnt - done).unwrap_or(0).min(BLOCK)
                     } else {
                         BLOCK
-                    };
+                    }
+                };
+                let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
+                if self.env.nbicols > 0 {
+                    // Binary records: a block in one read, the columns decoded from it.
                     rows = self.read_binary_block(inp, &mut raw, &mut cols, want)?;
                     nrecs += i64::try_from(rows).unwrap_or(0);
                 }
-                while self.env.nbicols == 0 && rows < BLOCK {
-                    if self.incnt != 0 && nrecs >= self.incnt {
-                        break;
-                    }
+                while self.env.nbicols == 0 && rows < want {
                     if !self.env.read_record(inp)? {
                         break;
                     }
@@ -430,10 +435,10 @@ impl Rcalc {
                     o.resize(rows, 0.0);
                 }
                 let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-                let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
-                let stop = code
-                    .run_batch_rows(&mut self.calc, &inputs, &mut slices)
-                    .err();
+                if twin.is_none() && rows == BLOCK && code.speculates() {
+                    twin = Twin::new(&self.calc);
+                }
+                let stop = self.run_block(&code, twin.as_mut(), &inputs, &mut outs);
                 let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
                 // The block's records, formatted into one buffer, written at once.
                 let limit = if self.outcnt != 0 {
@@ -474,6 +479,67 @@ impl Rcalc {
         })();
         self.batch = Some(code);
         result
+    }
+
+    /// One block of records through the batch: with a twin, its second half on the twin's
+    /// thread while this one computes the first. The error of the first failing record, as
+    /// computing the block in order gives it.
+    fn run_block(
+        &mut self,
+        code: &crate::jit::Compiled,
+        twin: Option<&mut Twin>,
+        inputs: &[&[f64]],
+        outs: &mut [Vec<f64>],
+    ) -> Option<BatchError> {
+        let rows = outs.first().map_or(0, Vec::len);
+        let Some(Twin {
+            calc: calc2,
+            warnings,
+            crew,
+        }) = twin.filter(|_| rows >= TWIN_ROWS)
+        else {
+            let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
+            return code
+                .run_batch_rows(&mut self.calc, inputs, &mut slices)
+                .err();
+        };
+        let h = rows / 2;
+        let (mut first, mut second): (Vec<&mut [f64]>, Vec<&mut [f64]>) =
+            outs.iter_mut().map(|o| o.split_at_mut(h)).unzip();
+        let (in_first, in_second): (Vec<&[f64]>, Vec<&[f64]>) =
+            inputs.iter().map(|c| c.split_at(h.min(c.len()))).unzip();
+        // The second half's records at the ticks they have in order (a record is a tick).
+        calc2.tick = self.calc.tick + h as u64;
+        calc2.errno = self.calc.errno;
+        calc2.flags = 0;
+        let mut later = None;
+        let job = || later = Some(code.run_batch_rows(calc2, &in_second, &mut second));
+        let sooner = crew.run(vec![Box::new(job)], || {
+            code.run_batch_rows(&mut self.calc, &in_first, &mut first)
+        });
+        let heard = std::mem::take(&mut *warnings.lock().unwrap_or_else(|e| e.into_inner()));
+        if let Err(e) = sooner {
+            // The records after it are not computed, nor their warnings said.
+            return Some(e);
+        }
+        for m in heard {
+            self.calc.warn(&m);
+        }
+        self.calc.tick = calc2.tick;
+        self.calc.errno = calc2.errno;
+        self.calc.flags += calc2.flags;
+        match later {
+            Some(Ok(())) => None,
+            Some(Err(mut e)) => {
+                e.row += h;
+                Some(e)
+            }
+            None => Some(BatchError {
+                row: h,
+                outputs: 0,
+                error: Fatal::runtime("radcal: a batch thread stopped"),
+            }),
+        }
     }
 
     /// Up to `want` binary records into `cols` (`$k` past the record's columns reads 0); how
@@ -618,6 +684,49 @@ impl Rcalc {
             out.flush()?;
         }
         Ok(())
+    }
+}
+
+/// Blocks of at least this many records are computed in two halves, one per thread.
+const TWIN_ROWS: usize = 512;
+
+/// A second calculator and a thread for the second half of each block of records. Only for
+/// batches that compute their rows speculatively: a record's values then depend on its
+/// fields alone (no `:` constant is frozen, no memo outlives its record), and the records
+/// computed again in the interpreter say their warnings to the twin, which keeps them until
+/// the first half has been computed, so they come out in the order of the records. (rcalc
+/// reads no error flag between records: the calculator is left with the flag of the last
+/// record.)
+struct Twin {
+    calc: Calc,
+    warnings: Arc<Mutex<Vec<String>>>,
+    crew: Crew,
+}
+
+impl Twin {
+    /// With a second core (none otherwise).
+    fn new(calc: &Calc) -> Option<Twin> {
+        if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+            return None;
+        }
+        let crew = Crew::new(1);
+        if crew.is_empty() {
+            return None;
+        }
+        let mut calc = calc.fork();
+        let warnings = Arc::new(Mutex::new(Vec::new()));
+        let heard = Arc::clone(&warnings);
+        calc.on_warning(move |m| {
+            heard
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .push(m.to_owned());
+        });
+        Some(Twin {
+            calc,
+            warnings,
+            crew,
+        })
     }
 }
 
