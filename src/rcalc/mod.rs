@@ -557,25 +557,22 @@ impl Rcalc {
         let rec = size * self.env.nbicols;
         raw.resize(rec * want, 0);
         let got = inp.read_upto(raw)? / rec;
+        let raw = &raw[..got * rec];
         for (k, c) in cols.iter_mut().enumerate() {
             if k >= self.env.nbicols {
                 c.resize(got, 0.0);
                 continue;
             }
-            c.extend((0..got).map(|row| {
-                let at = row * rec + k * size;
-                let b = &raw[at..at + size];
-                match (wide, swap) {
-                    (true, false) => f64::from_ne_bytes(b.try_into().unwrap_or([0; 8])),
-                    (true, true) => f64::from_bits(
-                        u64::from_ne_bytes(b.try_into().unwrap_or([0; 8])).swap_bytes(),
-                    ),
-                    (false, false) => f64::from(f32::from_ne_bytes(b.try_into().unwrap_or([0; 4]))),
-                    (false, true) => f64::from(f32::from_bits(
-                        u32::from_ne_bytes(b.try_into().unwrap_or([0; 4])).swap_bytes(),
-                    )),
-                }
-            }));
+            match (wide, swap) {
+                (true, false) => decode(c, raw, rec, k, f64::from_ne_bytes),
+                (true, true) => decode(c, raw, rec, k, |b| {
+                    f64::from_bits(u64::from_ne_bytes(b).swap_bytes())
+                }),
+                (false, false) => decode(c, raw, rec, k, |b| f64::from(f32::from_ne_bytes(b))),
+                (false, true) => decode(c, raw, rec, k, |b| {
+                    f64::from(f32::from_bits(u32::from_ne_bytes(b).swap_bytes()))
+                }),
+            }
         }
         Ok(got)
     }
@@ -687,6 +684,21 @@ impl Rcalc {
     }
 }
 
+/// Field `k` of each binary record of `rec` bytes in `raw`, appended to `col`.
+fn decode<const N: usize>(
+    col: &mut Vec<f64>,
+    raw: &[u8],
+    rec: usize,
+    k: usize,
+    value: impl Fn([u8; N]) -> f64,
+) {
+    col.extend(raw.chunks_exact(rec).map(|r| {
+        let mut b = [0; N];
+        b.copy_from_slice(&r[k * N..(k + 1) * N]);
+        value(b)
+    }));
+}
+
 /// Blocks of at least this many records are computed in two halves, one per thread.
 const TWIN_ROWS: usize = 512;
 
@@ -792,13 +804,54 @@ fn format_rows(
         }
         return Ok(());
     }
-    for row in rows {
-        let mut colpos = 0i32;
-        for (&n, col) in chans.iter().zip(outs) {
-            put_value(out, &mut colpos, (otype, sep), n, col[row])?;
-        }
+    // Binary: the fields `put_binary` pads with zeros before each channel, then one loop
+    // per type.
+    let mut colpos = 0i32;
+    let gaps: Vec<usize> = chans
+        .iter()
+        .map(|&n| {
+            let mut gap = 0;
+            loop {
+                colpos += 1;
+                if colpos >= n {
+                    break gap;
+                }
+                gap += 1;
+            }
+        })
+        .collect();
+    #[allow(clippy::cast_possible_truncation)]
+    match otype {
+        b'd' => binary_rows(out, &gaps, outs, rows, f64::to_ne_bytes),
+        b'D' => binary_rows(out, &gaps, outs, rows, |v| {
+            v.to_bits().swap_bytes().to_ne_bytes()
+        }),
+        b'f' => binary_rows(out, &gaps, outs, rows, |v| (v as f32).to_ne_bytes()),
+        _ => binary_rows(out, &gaps, outs, rows, |v| {
+            (v as f32).to_bits().swap_bytes().to_ne_bytes()
+        }),
     }
     Ok(())
+}
+
+/// Binary records, as [`put_binary`] writes them: `gaps[k]` zero fields before output `k`.
+fn binary_rows<const N: usize>(
+    out: &mut Vec<u8>,
+    gaps: &[usize],
+    outs: &[Vec<f64>],
+    rows: std::ops::Range<usize>,
+    bytes: impl Fn(f64) -> [u8; N],
+) {
+    let fields: usize = gaps.iter().sum::<usize>() + gaps.len();
+    out.reserve(rows.len() * fields * N);
+    for row in rows {
+        for (&gap, col) in gaps.iter().zip(outs) {
+            for _ in 0..gap {
+                out.extend_from_slice(&[0; N]);
+            }
+            out.extend_from_slice(&bytes(col[row]));
+        }
+    }
 }
 
 /// rcalc.c `bchanset`.
