@@ -220,3 +220,43 @@ fn blocks_on_two_threads_match_the_interpreter() {
         }
     }
 }
+
+/// Binary records in every format, read and written by the batch as the record-by-record
+/// interpreter reads and writes them: channels with gaps before them, and a last record cut
+/// short (dropped).
+#[test]
+fn binary_formats_match_the_interpreter() {
+    let values: Vec<f64> = (0..13).map(|k| f64::from(k) * 0.75 - 2.0).collect();
+    for (inp, size) in [("-id2", 8), ("-iD2", 8), ("-if2", 4), ("-iF2", 4)] {
+        let mut stdin: Vec<u8> = values
+            .iter()
+            .flat_map(|&v| {
+                #[allow(clippy::cast_possible_truncation)]
+                let f = v as f32;
+                match inp {
+                    "-id2" => v.to_ne_bytes().to_vec(),
+                    "-iD2" => v.to_bits().swap_bytes().to_ne_bytes().to_vec(),
+                    "-if2" => f.to_ne_bytes().to_vec(),
+                    _ => f.to_bits().swap_bytes().to_ne_bytes().to_vec(),
+                }
+            })
+            .collect();
+        // 13 values: six records and half of a seventh, then a few bytes more.
+        stdin.extend(std::iter::repeat_n(7u8, size / 2));
+        for out in ["-od", "-oD", "-of", "-oF"] {
+            let args: Vec<String> = [inp, out, "-e", "$2=$1*3;$5=$2-$1;$6=1/$1"]
+                .iter()
+                .map(|&a| a.to_owned())
+                .collect();
+            let want = run(&args, &stdin, ErrorMode::Ieee, Engine::Interp);
+            let got = run(&args, &stdin, ErrorMode::Ieee, Engine::Jit);
+            assert_eq!(got, want, "{args:?}");
+            let width = if matches!(out, "-od" | "-oD") { 8 } else { 4 };
+            assert_eq!(
+                want.0.len(),
+                6 * 6 * width,
+                "{args:?}: six records of six fields"
+            );
+        }
+    }
+}
