@@ -60,36 +60,6 @@ fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signa
     s
 }
 
-/// The math functions generated code calls (their value depends on their arguments alone).
-const MATH: [&str; 23] = [
-    "radcal_fast_floor",
-    "radcal_fast_ceil",
-    "sin",
-    "cos",
-    "tan",
-    "asin",
-    "acos",
-    "atan",
-    "exp",
-    "log",
-    "log10",
-    "floor",
-    "ceil",
-    "sqrt",
-    "ieee_acos",
-    "ieee_asin",
-    "ieee_exp",
-    "ieee_log",
-    "ieee_log10",
-    "atan2",
-    "pow",
-    "ieee_atan2",
-    "ieee_pow",
-];
-
-/// Those of [`MATH`] that take two arguments.
-const TWO_ARGUMENTS: [&str; 4] = ["atan2", "pow", "ieee_atan2", "ieee_pow"];
-
 fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, JitError> {
     let p = m.target_config().pointer_type();
     let (i32t, i64t, f64t) = (types::I32, types::I64, types::F64);
@@ -102,10 +72,8 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
     ];
     list.push(("radcal_rand", sig(m, &[f64t], Some(f64t))));
-    for name in MATH {
-        let two = TWO_ARGUMENTS.contains(&name);
-        let params: &[types::Type] = if two { &[f64t, f64t] } else { &[f64t] };
-        list.push((name, sig(m, params, Some(f64t))));
+    for (name, args, _) in super::math() {
+        list.push((name, sig(m, &[f64t, f64t][..args], Some(f64t))));
     }
     let mut ids = HashMap::new();
     for (name, s) in list {
@@ -1208,7 +1176,7 @@ impl T<'_, '_> {
 
     fn call1(&mut self, name: &str, args: &[Value]) -> Value {
         let f = self.func(name);
-        if !self.reuse_calls || !MATH.contains(&name) {
+        if !self.reuse_calls || !super::math().iter().any(|m| m.0 == name) {
             let c = self.b.ins().call(f, args);
             return self.b.inst_results(c)[0];
         }
