@@ -102,43 +102,80 @@ impl Crew {
         jobs: Vec<Box<dyn FnOnce() + Send + 'a>>,
         mine: impl FnOnce() -> R,
     ) -> R {
+        self.share(jobs, mine, false).0
+    }
+
+    /// Like [`Crew::run`], except that a job whose thread has not started it by the time
+    /// `mine` is done is taken back, not run: on a busy machine a thread may start long
+    /// after its job was posted, and waiting for it would cost more than the job. Says, for
+    /// each job, whether it ran (a job taken back must be done by the caller, if at all).
+    pub fn run_unless_late<'a, R>(
+        &self,
+        jobs: Vec<Box<dyn FnOnce() + Send + 'a>>,
+        mine: impl FnOnce() -> R,
+    ) -> (R, Vec<bool>) {
+        self.share(jobs, mine, true)
+    }
+
+    fn share<'a, R>(
+        &self,
+        jobs: Vec<Box<dyn FnOnce() + Send + 'a>>,
+        mine: impl FnOnce() -> R,
+        take_back: bool,
+    ) -> (R, Vec<bool>) {
         assert!(
             jobs.len() <= self.slots.len(),
             "more jobs than the crew's threads"
         );
-        // Waits for the jobs posted so far, whatever happens next (`mine` panics, say): no
-        // job outlives what it borrows.
+        // Waits for the jobs posted so far and not taken back, whatever happens next
+        // (`mine` panics, say): no job outlives what it borrows.
         struct Wait<'c> {
             slots: &'c [Arc<Slot>],
-            posted: usize,
+            /// Per job posted: whether it may still run (not taken back).
+            live: Vec<bool>,
         }
         impl Drop for Wait<'_> {
             fn drop(&mut self) {
-                for slot in &self.slots[..self.posted] {
-                    wait_for(slot);
+                for (slot, &live) in self.slots.iter().zip(&self.live) {
+                    if live {
+                        wait_for(slot);
+                    }
                 }
             }
         }
         let mut wait = Wait {
             slots: &self.slots,
-            posted: 0,
+            live: Vec::with_capacity(jobs.len()),
         };
         for (slot, job) in self.slots.iter().zip(jobs) {
             // SAFETY: the job is only lifted to 'static to cross into the thread; `wait`
-            // does not let this function return (or unwind) before the job has ended, so
-            // nothing it borrows ('a) goes while it runs.
+            // does not let this function return (or unwind) before the job has ended or
+            // has been taken back from the slot unstarted, so nothing it borrows ('a) goes
+            // while it can run.
             let job: Job =
                 unsafe { std::mem::transmute::<Box<dyn FnOnce() + Send + 'a>, Job>(job) };
             let mut held = slot.job.lock().unwrap_or_else(|e| e.into_inner());
             *held = Some(job);
             slot.posted.fetch_add(1, Ordering::Release);
-            wait.posted += 1;
+            wait.live.push(true);
             drop(held);
             slot.wake.notify_one();
         }
         let r = mine();
+        if take_back {
+            for (slot, live) in self.slots.iter().zip(&mut wait.live) {
+                // Under the lock the thread takes its job with: either it has it, or it
+                // never will (it finds the slot empty, and just counts the post).
+                let job = slot.job.lock().unwrap_or_else(|e| e.into_inner()).take();
+                if job.is_some() {
+                    *live = false;
+                }
+                drop(job);
+            }
+        }
+        let ran = wait.live.clone();
         drop(wait);
-        r
+        (r, ran)
     }
 }
 
@@ -239,6 +276,32 @@ mod tests {
                     (500..1000).sum::<u64>() * round
                 ]
             );
+        }
+    }
+
+    /// A job either ran, and is said to have, or was taken back unstarted: never both, never
+    /// neither; and the crew goes on serving after jobs taken back. (A sleeping thread with
+    /// no spin is often late; one spinning is not.)
+    #[test]
+    fn a_late_job_is_taken_back_and_said_not_to_have_run() {
+        for spin in [Duration::ZERO, SPIN] {
+            let crew = Crew::spinning(1, spin);
+            let mut taken_back = 0;
+            for round in 0..500 {
+                let mut runs = 0;
+                let jobs: Vec<Box<dyn FnOnce() + Send + '_>> = vec![Box::new(|| runs += 1)];
+                let (mine, ran) = crew.run_unless_late(jobs, || round);
+                assert_eq!(mine, round);
+                assert_eq!(ran, vec![runs == 1], "round {round}: ran {runs} times");
+                taken_back += usize::from(!ran[0]);
+                if round % 100 == 0 {
+                    // A job that must run, between ones that may not.
+                    let mut done = false;
+                    crew.run(vec![Box::new(|| done = true)], || ());
+                    assert!(done);
+                }
+            }
+            eprintln!("spin {spin:?}: {taken_back} of 500 taken back");
         }
     }
 

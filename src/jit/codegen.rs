@@ -124,7 +124,12 @@ pub(crate) fn compile_while<R>(
         .flatten()
         .and_then(|h| h.try_lock().ok());
     let r = match &crew {
-        Some(crew) => crew.run(vec![Box::new(|| shop.work(&*isa))], mine),
+        // The helper may start late (a busy second core): what it has not taken by the
+        // time this thread is done is done here.
+        Some(crew) => {
+            crew.run_unless_late(vec![Box::new(|| shop.work(&*isa))], mine)
+                .0
+        }
         None => mine(),
     };
     drop(crew);

@@ -496,7 +496,8 @@ impl Rcalc {
             calc: calc2,
             warnings,
             crew,
-        }) = twin.filter(|_| rows >= TWIN_ROWS)
+            slow,
+        }) = twin.filter(|t| rows >= TWIN_ROWS && t.slow < SLOW_BLOCKS)
         else {
             let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
             return code
@@ -514,13 +515,30 @@ impl Rcalc {
         calc2.flags = 0;
         let mut later = None;
         let job = || later = Some(code.run_batch_rows(calc2, &in_second, &mut second));
-        let sooner = crew.run(vec![Box::new(job)], || {
-            code.run_batch_rows(&mut self.calc, &in_first, &mut first)
+        let start = std::time::Instant::now();
+        let mut mine = std::time::Duration::ZERO;
+        let (sooner, ran) = crew.run_unless_late(vec![Box::new(job)], || {
+            let r = code.run_batch_rows(&mut self.calc, &in_first, &mut first);
+            mine = start.elapsed();
+            r
         });
+        // A twin whose thread keeps this one waiting longer than its own half, or has not
+        // started it at all, [`SLOW_BLOCKS`] blocks in a row (the other core is busy) is let
+        // go: the blocks are computed here alone from then on.
+        let late = !ran[0] || start.elapsed().saturating_sub(mine) > mine;
+        *slow = if late { *slow + 1 } else { 0 };
         let heard = std::mem::take(&mut *warnings.lock().unwrap_or_else(|e| e.into_inner()));
         if let Err(e) = sooner {
             // The records after it are not computed, nor their warnings said.
             return Some(e);
+        }
+        if !ran[0] {
+            // The twin's thread had not started: the second half here, after the first.
+            let r = code.run_batch_rows(&mut self.calc, &in_second, &mut second);
+            return r.err().map(|mut e| {
+                e.row += h;
+                e
+            });
         }
         for m in heard {
             self.calc.warn(&m);
@@ -713,7 +731,13 @@ struct Twin {
     calc: Calc,
     warnings: Arc<Mutex<Vec<String>>>,
     crew: Crew,
+    /// How many blocks in a row it has held up (or missed); at [`SLOW_BLOCKS`] it is no
+    /// longer used.
+    slow: usize,
 }
+
+/// See [`Twin::slow`].
+const SLOW_BLOCKS: usize = 4;
 
 impl Twin {
     /// With a second core (none otherwise).
@@ -738,6 +762,7 @@ impl Twin {
             calc,
             warnings,
             crew,
+            slow: 0,
         })
     }
 }
