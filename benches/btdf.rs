@@ -315,7 +315,7 @@ fn compile_20_definitions_one_thread(b: divan::Bencher) {
 
 /// The whole pipeline on 10^6 rows (the Phong lobe of `lobes.cal`): text in and out, or
 /// binary (`-id3 -od`), for the real rcalc and for `radcal rcalc`, as processes.
-#[divan::bench(args = ["rcalc text", "radcal text", "rcalc binary", "radcal binary"], sample_count = 3, sample_size = 1)]
+#[divan::bench(args = ["rcalc text", "radcal text", "rcalc binary", "radcal binary"], sample_count = 7, sample_size = 1)]
 fn end_to_end(b: divan::Bencher, which: &str) {
     let tool = if which.starts_with("rcalc") {
         let Some(r) = real_rcalc() else {
