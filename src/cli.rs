@@ -24,13 +24,15 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// A drop-in rcalc: `radcal rcalc [--ieee] [--interp] [rcalc options] [file ...]`.
+    /// A drop-in rcalc: `radcal rcalc [--ieee] [--interp] [--jit-after=N] [rcalc options]
+    /// [file ...]`.
     ///
     /// Takes rcalc's own options (-e -f -n -w -u -l -b -tS -s -i -o -id -if -iD -iF -od -of -oD
     /// -oF -in -on -p -P). `--ieee` lets NaN and Inf through, as the -ffast-math builds of
     /// Radiance do; the default follows Radiance's source (domain and range errors warn and
-    /// give 0). `--interp` evaluates with the interpreter instead of native code. `-f` files
-    /// are searched through RAYPATH.
+    /// give 0). `--interp` evaluates with the interpreter instead of native code;
+    /// `--jit-after=N` interprets the first N records (1,024) before it compiles the program
+    /// (0: compiled before the first). `-f` files are searched through RAYPATH.
     #[command(disable_help_flag = true)]
     Rcalc {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]

@@ -58,6 +58,16 @@ impl Crew {
     /// A crew of `n` threads that spin `spin` for their next job before they sleep (a
     /// crew whose jobs come seldom need not keep a core from others: zero).
     pub fn spinning(n: usize, spin: Duration) -> Crew {
+        Crew::start(n, spin, None)
+    }
+
+    /// A crew of `n` threads with stacks of `stack` bytes (for evaluations as deep as the
+    /// caller's thread allows).
+    pub fn with_stack(n: usize, stack: usize) -> Crew {
+        Crew::start(n, SPIN, Some(stack))
+    }
+
+    fn start(n: usize, spin: Duration, stack: Option<usize>) -> Crew {
         let mut crew = Crew {
             slots: Vec::new(),
             not_sync: std::marker::PhantomData,
@@ -74,9 +84,11 @@ impl Crew {
                 spin,
             });
             let mine = Arc::clone(&slot);
-            let started = std::thread::Builder::new()
-                .name(format!("radcal-crew-{k}"))
-                .spawn(move || serve(&mine));
+            let mut builder = std::thread::Builder::new().name(format!("radcal-crew-{k}"));
+            if let Some(bytes) = stack {
+                builder = builder.stack_size(bytes);
+            }
+            let started = builder.spawn(move || serve(&mine));
             match started {
                 Ok(_) => crew.slots.push(slot),
                 Err(_) => break,

@@ -1692,3 +1692,52 @@ fn describe_run_raw(binary: bool, reference: &Run, ours: &Run) -> String {
         show_stderr(&ours.stderr),
     )
 }
+
+/// Long runs (blocks of records split between two threads) whose rows go deep into calls:
+/// a chain of 6,000 functions that three records enter (rcalc says "depth level" at 100
+/// and at 1,000, once each), and one of 120. The same output, warnings and status as
+/// the real rcalc, compiled from the first record or after the interpreted ones. (A second
+/// thread with a small stack crashed on the deep rows; one with its own depth warnings said
+/// them again.)
+#[test]
+fn long_runs_with_deep_calls_match_rcalc() {
+    support::radiance();
+    let dir = work_dir();
+    // Three records go deep: the first warns, in the second block; the other two, in the
+    // third block (the warnings said), may go to a second thread.
+    let records: String = (1..=9000)
+        .map(|k| format!("{k} {}\n", u8::from([5001, 8300, 8800].contains(&k))))
+        .collect();
+    for depth in [120, 6000] {
+        let cal = dir.join(format!("deep{depth}.cal"));
+        let mut text: String = (1..=depth)
+            .map(|i| format!("f{i}(x)=f{}(x)+1;\n", i + 1))
+            .collect();
+        text.push_str(&format!(
+            "f{}(x)=sqrt(x);\n$1=if($2-.5,f1(-$1),0);\n",
+            depth + 1
+        ));
+        std::fs::write(&cal, text)
+            .unwrap_or_else(|e| panic!("cannot write {}: {e}", cal.display()));
+        let args = vec!["-f".to_owned(), cal.display().to_string()];
+        let want = run(rcalc_command(), &args, records.as_bytes());
+        assert_eq!(
+            want.status,
+            Some(0),
+            "{}: the reference rcalc fails",
+            cal.display()
+        );
+        for after in ["--jit-after=0", "--jit-after=1024"] {
+            let mut cmd = Command::new(radcal_bin());
+            cmd.env("RAYPATH", raypath())
+                .args(["rcalc", "--ieee", after]);
+            let got = run(cmd, &args, records.as_bytes());
+            assert!(
+                got.status == want.status && got.stdout == want.stdout && got.stderr == want.stderr,
+                "{} ({after}):\n{}",
+                cal.display(),
+                describe_run_raw(false, &want, &got)
+            );
+        }
+    }
+}

@@ -93,6 +93,16 @@ fn helper() -> Option<&'static Mutex<Crew>> {
         .as_ref()
 }
 
+/// The helper thread, unless another compilation holds it (or there is none).
+fn borrow_helper() -> Option<std::sync::MutexGuard<'static, Crew>> {
+    match helper()?.try_lock() {
+        Ok(held) => Some(held),
+        // A compilation that panicked held it: the helper is as good as before.
+        Err(std::sync::TryLockError::Poisoned(p)) => Some(p.into_inner()),
+        Err(std::sync::TryLockError::WouldBlock) => None,
+    }
+}
+
 /// Runs `translate`, which posts each function it translates, while the helper thread (where
 /// `functions`, how many it will post, is more than one) compiles those posted so far; then
 /// compiles those left, the largest first, on both threads, and defines every function in
@@ -120,9 +130,8 @@ pub(crate) fn compile_while<R>(
         r
     };
     let crew = (functions > 1 && HELPER_ON.load(Ordering::Relaxed))
-        .then(helper)
-        .flatten()
-        .and_then(|h| h.try_lock().ok());
+        .then(borrow_helper)
+        .flatten();
     let r = match &crew {
         // The helper may start late (a busy second core): what it has not taken by the
         // time this thread is done is done here.
@@ -306,6 +315,14 @@ mod tests {
             })
         }));
         assert!(r.is_err());
+        // The helper is still lent to compilations (another test may hold it a moment).
+        if helper().is_some() {
+            let t = std::time::Instant::now();
+            while borrow_helper().is_none() {
+                assert!(t.elapsed().as_secs() < 10, "the helper is gone");
+                std::thread::yield_now();
+            }
+        }
     }
 
     #[test]

@@ -415,6 +415,8 @@ pub struct Compiled {
     /// Whether the batch computes its rows speculatively (see [`BatchOptions::exact_rows`]),
     /// how many rows it ran so, and how many of those it computed again.
     speculative: bool,
+    /// See [`Compiled::call_depth`].
+    call_depth: i64,
     rows_run: std::sync::atomic::AtomicU64,
     rows_again: std::sync::atomic::AtomicU64,
     /// The batch with the error protocol in every row, compiled once rows computed again
@@ -490,6 +492,7 @@ impl Compiled {
             fallbacks: built.fallbacks,
             opts,
             speculative: built.speculative,
+            call_depth: built.call_depth,
             rows_run: 0.into(),
             rows_again: 0.into(),
             exact: std::sync::OnceLock::new(),
@@ -503,6 +506,14 @@ impl Compiled {
     /// its exact rows instead.)
     pub fn speculates(&self) -> bool {
         self.speculative
+    }
+
+    /// How deep in user-function calls a batch's code goes (0 for other code): where the
+    /// calculator's next "depth level" warning is due at that depth or less, the batch has the
+    /// interpreter compute its rows, so that the warning comes out; no row of a batch that
+    /// stays shallower can raise one.
+    pub fn call_depth(&self) -> i64 {
+        self.call_depth
     }
 
     /// The batch to run now: this one, or once rows computed again are frequent, the same

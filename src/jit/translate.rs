@@ -36,6 +36,8 @@ pub(crate) struct Built {
     pub reads: Vec<bool>,
     /// Whether a batch computes its rows speculatively (see [`BatchOptions::exact_rows`]).
     pub speculative: bool,
+    /// How deep in calls a batch's code goes (see [`Compiled::call_depth`]).
+    pub call_depth: i64,
 }
 
 /// Imported functions, by name.
@@ -48,6 +50,8 @@ struct Imports {
     /// The variables a speculative batch row expands with a memo: it is kept in SSA
     /// variables of the row (see [`T::row_memo`]).
     row_memo: Vec<DefId>,
+    /// The functions that can call themselves ([`recursive_functions`]).
+    recursive: std::collections::HashSet<VarId>,
 }
 
 /// A construct this translator leaves to the interpreter.
@@ -258,6 +262,7 @@ pub(crate) fn build(
         vars.insert(d, id);
     }
     let once = read_once(calc, &defs);
+    let recursive = recursive_functions(calc);
     let numbers = |d: DefId| matches!(calc.module.node(calc.module.def(d).body), Node::Num(_));
     // A speculative row calls nothing back: not a variable compiled as a function of its own
     // (whose memo is in memory), nor the host (for a channel past the columns, a host
@@ -266,7 +271,7 @@ pub(crate) fn build(
     let mut speculative = columns
         && !opts.exact_rows
         && !far_channels
-        && !calls_back(calc)
+        && !calls_back(calc, &recursive)
         && defs.iter().all(|&d| {
             let def = calc.module.def(d);
             numbers(d)
@@ -289,6 +294,7 @@ pub(crate) fn build(
         vars,
         once,
         row_memo,
+        recursive,
     };
     let unit = Unit {
         calc,
@@ -326,6 +332,7 @@ pub(crate) fn build(
         .collect();
     let mut fallbacks = Vec::new();
     let mut batch_fallbacks = Vec::new();
+    let mut call_depth = 0;
     let count = functions.len() + outs.len() + usize::from(columns);
     // The batch first: the largest, its machine code made while the rest is translated.
     let batch_id = codegen::compile_while(module, count, |module, post| {
@@ -354,7 +361,10 @@ pub(crate) fn build(
                     &interp,
                     speculative,
                 ) {
-                    Ok(()) => break,
+                    Ok(deepest) => {
+                        call_depth = deepest;
+                        break;
+                    }
                     Err(Failed::Output(k, Unsupported(why))) => {
                         // That output goes to the interpreter; the others are compiled again.
                         batch_fallbacks.push(format!("${}: {why}", outputs[k].0));
@@ -434,6 +444,7 @@ pub(crate) fn build(
         far_channels,
         reads,
         speculative,
+        call_depth,
     })
 }
 
@@ -508,53 +519,122 @@ fn memo_free(calc: &Calc, body: NodeId) -> bool {
     true
 }
 
-/// Whether the function in slot `v` can call itself (through calls by name, or functions
-/// passed by name as arguments).
-fn recursive(calc: &Calc, v: VarId) -> bool {
+/// The functions that can call themselves (through calls by name, or functions passed by
+/// name as arguments): those in a cycle of the graph whose edges go from a function to the
+/// functions its body names. Tarjan's strongly connected components, without recursion (a
+/// chain of functions may be thousands long).
+fn recursive_functions(calc: &Calc) -> std::collections::HashSet<VarId> {
     let m = &calc.module;
     let body_of = |s: VarId| {
         m.top(s)
             .filter(|&d| m.def(d).is_func())
             .map(|d| m.def(d).body)
     };
-    let mut seen = std::collections::HashSet::new();
-    let mut work: Vec<NodeId> = body_of(v).into_iter().collect();
-    while let Some(n) = work.pop() {
-        if !seen.insert(n) {
+    // The functions a body names (not followed into their bodies).
+    let named = |v: VarId| -> Vec<VarId> {
+        let mut out = Vec::new();
+        let mut work: Vec<NodeId> = body_of(v).into_iter().collect();
+        while let Some(n) = work.pop() {
+            if let Node::Call { func, args } = m.node(n) {
+                if let Callee::Var(s) = func {
+                    out.push(s);
+                }
+                for &a in m.items(args) {
+                    if let Node::Var(s) = m.node(a) {
+                        out.push(s);
+                    }
+                }
+            }
+            work.extend(m.kids(n));
+        }
+        out.retain(|&s| body_of(s).is_some());
+        out.sort_unstable_by_key(|s| std::cmp::Reverse(s.0));
+        out.dedup();
+        out
+    };
+    let mut tarjan = Tarjan::default();
+    for k in 0..m.slots.len() {
+        let Ok(root) = u32::try_from(k).map(VarId) else {
+            break;
+        };
+        if body_of(root).is_none() || tarjan.index.contains_key(&root) {
             continue;
         }
-        if let Node::Call { func, args } = m.node(n) {
-            let named = std::iter::once(func)
-                .filter_map(|f| {
-                    if let Callee::Var(s) = f {
-                        Some(s)
-                    } else {
-                        None
-                    }
-                })
-                .chain(m.items(args).iter().filter_map(|&a| {
-                    if let Node::Var(s) = m.node(a) {
-                        Some(s)
-                    } else {
-                        None
-                    }
-                }));
-            for s in named.collect::<Vec<_>>() {
-                if s == v {
-                    return true;
+        tarjan.enter(root, named(root));
+        while let Some((v, next)) = tarjan.frames.last_mut() {
+            let v = *v;
+            if let Some(w) = next.pop() {
+                match tarjan.index.get(&w).copied() {
+                    None => tarjan.enter(w, named(w)),
+                    Some((wi, _)) if tarjan.on_stack.contains(&w) => tarjan.lower(v, wi),
+                    Some(_) => {}
                 }
-                work.extend(body_of(s));
+            } else {
+                tarjan.leave(v);
             }
         }
-        work.extend(m.kids(n));
     }
-    false
+    tarjan.recursive
+}
+
+/// The state of [`recursive_functions`]'s walk.
+#[derive(Default)]
+struct Tarjan {
+    /// Per function visited: its index and its low link.
+    index: HashMap<VarId, (usize, usize)>,
+    on_stack: std::collections::HashSet<VarId>,
+    stack: Vec<VarId>,
+    /// The walk's path: each function with the callees it has left to visit.
+    frames: Vec<(VarId, Vec<VarId>)>,
+    recursive: std::collections::HashSet<VarId>,
+}
+
+impl Tarjan {
+    fn enter(&mut self, v: VarId, callees: Vec<VarId>) {
+        if callees.contains(&v) {
+            self.recursive.insert(v);
+        }
+        let k = self.index.len();
+        self.index.insert(v, (k, k));
+        self.stack.push(v);
+        self.on_stack.insert(v);
+        self.frames.push((v, callees));
+    }
+
+    fn lower(&mut self, v: VarId, to: usize) {
+        if let Some(e) = self.index.get_mut(&v) {
+            e.1 = e.1.min(to);
+        }
+    }
+
+    /// Every callee of `v` visited: its low link goes to its caller, and a component it
+    /// roots with more than one function is recursive.
+    fn leave(&mut self, v: VarId) {
+        self.frames.pop();
+        let (vi, vl) = self.index[&v];
+        if let Some(&(parent, _)) = self.frames.last() {
+            self.lower(parent, vl);
+        }
+        if vl == vi {
+            let mut component = Vec::new();
+            while let Some(w) = self.stack.pop() {
+                self.on_stack.remove(&w);
+                component.push(w);
+                if w == v {
+                    break;
+                }
+            }
+            if component.len() > 1 {
+                self.recursive.extend(component);
+            }
+        }
+    }
 }
 
 /// Whether the outputs' code, through the variables and functions it reaches, calls back
 /// into the host or the interpreter: a host function, a recursive function, a channel that
 /// is no column (`$0`).
-fn calls_back(calc: &Calc) -> bool {
+fn calls_back(calc: &Calc, recursive: &std::collections::HashSet<VarId>) -> bool {
     let m = &calc.module;
     let mut seen = std::collections::HashSet::new();
     let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
@@ -567,7 +647,7 @@ fn calls_back(calc: &Calc) -> bool {
             Node::Var(v) => work.extend(m.top(v).map(|d| m.def(d).body)),
             Node::Call { func, .. } => match func {
                 Callee::Var(v) if m.top(v).is_some_and(|d| m.def(d).is_func()) => {
-                    if recursive(calc, v) {
+                    if recursive.contains(&v) {
                         return true;
                     }
                     work.extend(m.top(v).map(|d| m.def(d).body));
@@ -603,7 +683,7 @@ fn fused_batch(
     outputs: &[(i32, NodeId)],
     interp: &std::collections::HashSet<usize>,
     speculate: bool,
-) -> Result<(), Failed> {
+) -> Result<i64, Failed> {
     let errno_column = unit.errno_column;
     let p = module.target_config().pointer_type();
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
@@ -785,6 +865,7 @@ fn fused_batch(
     if let Some(inst) = t.b.func.dfg.value_def(reach).inst() {
         t.b.func.replace(inst).iconst(types::I64, t.max_offset);
     }
+    let deepest = t.max_offset;
     t.b.switch_to_block(fail);
     let r =
         t.b.ins()
@@ -793,7 +874,7 @@ fn fused_batch(
     t.b.seal_all_blocks();
     let cfg = t.module.target_config();
     t.b.finalize(cfg);
-    Ok(())
+    Ok(deepest)
 }
 
 /// Why [`fused_batch`] failed.
@@ -1770,7 +1851,9 @@ impl T<'_, '_> {
         self.max_offset = self.max_offset.max(self.offset + 1);
         let m = &self.calc.module;
         if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
-            if self.inlining.contains(&v) || (self.cur.is_none() && recursive(self.calc, v)) {
+            if self.inlining.contains(&v)
+                || (self.cur.is_none() && self.imports.recursive.contains(&v))
+            {
                 return self.interpret(id, format!("{}() is recursive", m.slot(v).name));
             }
             let body = m.def(d).body;
@@ -1906,5 +1989,47 @@ impl T<'_, '_> {
         self.cur = cur;
         self.offset = offset;
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calc::Host;
+    use crate::env::Channels;
+
+    fn recursive_names(text: &str) -> Vec<String> {
+        let mut calc = Calc::new(Host::Rcalc);
+        calc.load(None, text, &mut Channels(vec![])).expect("loads");
+        let mut names: Vec<String> = recursive_functions(&calc)
+            .into_iter()
+            .map(|v| calc.module.slot(v).name.clone())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn recursive_functions_are_those_in_a_cycle_of_calls() {
+        assert_eq!(recursive_names("f(x)=if(x,f(x-1),0);$1=f(3)"), ["f"]);
+        assert_eq!(
+            recursive_names("a(x)=b(x)+1;b(x)=if(x,a(x-1),0);c(x)=a(x);$1=c(1)"),
+            ["a", "b"]
+        );
+        // Through a function passed by name (to one that names no function itself).
+        assert_eq!(
+            recursive_names("ap(f,x)=f(x);g(x)=if(x,ap(g,x-1),1);h(x)=ap(sqrt,x);$1=g(2)+h(4)"),
+            ["g"]
+        );
+        // A chain that ends in a cycle of two, and a long chain without one.
+        assert_eq!(
+            recursive_names("f1(x)=f2(x);f2(x)=f3(x)+1;f3(x)=if(x,f2(x-1),0);$1=f1(1)"),
+            ["f2", "f3"]
+        );
+        let chain: String = (1..=5000)
+            .map(|i| format!("g{i}(x)=g{}(x)+1;", i + 1))
+            .chain(["g5001(x)=x;$1=g1(0)".to_owned()])
+            .collect();
+        assert!(recursive_names(&chain).is_empty());
     }
 }

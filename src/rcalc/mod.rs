@@ -343,9 +343,12 @@ impl Rcalc {
     fn compile_native(&mut self) {
         self.jit_due = None;
         if self.batchable() {
-            self.batch = crate::jit::Compiled::batch(&self.calc)
-                .ok()
-                .filter(|b| !b.reads_far_channels());
+            match crate::jit::Compiled::batch(&self.calc) {
+                Ok(b) => self.batch = Some(b).filter(|b| !b.reads_far_channels()),
+                Err(e) => self
+                    .calc
+                    .warn(&format!("radcal: {e}; computing records one at a time")),
+            }
         }
         if self.batch.is_none() {
             match crate::jit::Compiled::outputs(&self.calc) {
@@ -497,7 +500,13 @@ impl Rcalc {
             warnings,
             crew,
             slow,
-        }) = twin.filter(|t| rows >= TWIN_ROWS && t.slow < SLOW_BLOCKS)
+        }) = twin.filter(|t| {
+            // (Rows deep enough for a "depth level" warning are computed in order: the
+            // warning is said once.)
+            rows >= TWIN_ROWS
+                && t.slow < SLOW_BLOCKS
+                && u64::try_from(code.call_depth()).unwrap_or(u64::MAX) < self.calc.next_dreport
+        })
         else {
             let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
             return code
@@ -512,6 +521,7 @@ impl Rcalc {
         // The second half's records at the ticks they have in order (a record is a tick).
         calc2.tick = self.calc.tick + h as u64;
         calc2.errno = self.calc.errno;
+        calc2.next_dreport = self.calc.next_dreport;
         calc2.flags = 0;
         let mut later = None;
         let job = || later = Some(code.run_batch_rows(calc2, &in_second, &mut second));
@@ -745,7 +755,9 @@ impl Twin {
         if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
             return None;
         }
-        let crew = Crew::new(1);
+        // A stack as deep as the evaluations the calculator allows, as the caller's is.
+        let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
+        let crew = Crew::with_stack(1, stack);
         if crew.is_empty() {
             return None;
         }
