@@ -1659,7 +1659,7 @@ fn documented_behaviours_match_rcalc() {
         if r.status != m.status || !same_stdout(binary, &r.stdout, &m.stdout) {
             let _ = write!(
                 failures,
-                "\n--- {}: radcal differs from rcalc ---\n  {shown}\n{details}",
+                "\n--- {}: radcal --jit-after=0 differs from rcalc ---\n  {shown}\n{details}",
                 h.what
             );
         }
