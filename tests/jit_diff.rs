@@ -195,6 +195,7 @@ fn blocks_on_two_threads_match_the_interpreter() {
         (vec!["-e", program], records(Some(5_000))),
         (vec!["-e", program], records(Some(7_000))),
         (vec!["-on", "9000", "-e", program], records(None)),
+        (vec!["-in", "7000", "-e", program], records(None)),
     ];
     for (args, stdin) in &cases {
         let args: Vec<String> = args.iter().map(|&a| a.to_owned()).collect();

@@ -380,56 +380,63 @@ impl Rcalc {
     /// `execute` a block of records at a time through the batch code: the fields the outputs
     /// read go into columns, the batch computes every output of every record, and the records
     /// are written in order. A fatal error stops after the records before it and the outputs
-    /// of its own record before it, as rcalc stops.
+    /// of its own record before it, as rcalc stops. With a second core, text records are read
+    /// a block ahead, while the block before is computed and formatted on another thread
+    /// ([`Pipe`]); binary ones, read at once, are computed in two halves ([`Twin`]).
     fn execute_batch(
         &mut self,
         inp: &mut Input<'_>,
         out: &mut dyn Write,
         (mut nrecs, mut nout): (i64, i64),
     ) -> Result<(), Stop> {
-        const BLOCK: usize = 4096;
         let Some(code) = self.batch.take() else {
             return Ok(());
         };
         let ncols = code.columns_read();
         let chans = code.channels();
-        let mut cols: Vec<Vec<f64>> = (0..ncols).map(|_| Vec::with_capacity(BLOCK)).collect();
+        let new_cols =
+            || -> Vec<Vec<f64>> { (0..ncols).map(|_| Vec::with_capacity(BLOCK)).collect() };
+        let (mut cols, mut spare) = (new_cols(), new_cols());
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
         let mut raw: Vec<u8> = Vec::new();
         let mut twin: Option<Twin> = None;
+        let mut pipe: Option<Pipe> = None;
+        // A block of text records read ahead into `spare`: how many, or what stopped the
+        // reading (said once the block before is written).
+        let mut ahead: Option<Result<usize, ReadStop>> = None;
         let result = (|| -> Result<(), Stop> {
-            loop {
-                for c in &mut cols {
-                    c.clear();
+            // No more records than rcalc reads: it stops at the input and output limits
+            // (every record is output: nothing selects them), and computes nothing past.
+            let left = |cnt: i64, done: i64| {
+                if cnt != 0 {
+                    usize::try_from(cnt - done).unwrap_or(0).min(BLOCK)
+                } else {
+                    BLOCK
                 }
-                let mut rows = 0;
-                // No more records than rcalc reads: it stops at the input and output limits
-                // (every record is output: nothing selects them), and computes nothing past.
-                let left = |cnt: i64, done: i64| {
-                    if cnt != 0 {
-                        usize::try_from(cnt - done).unwrap_or(0).min(BLOCK)
-                    } else {
-                        BLOCK
+            };
+            loop {
+                let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
+                let text = self.env.nbicols == 0;
+                let rows = match ahead.take() {
+                    Some(read) => {
+                        std::mem::swap(&mut cols, &mut spare);
+                        read.map_err(|e| e.stop(self))?
+                    }
+                    None => {
+                        for c in &mut cols {
+                            c.clear();
+                        }
+                        if text {
+                            read_text_block(&mut self.env, inp, &mut cols, want)
+                                .map_err(|e| e.stop(self))?
+                        } else {
+                            // Binary records: a block in one read, the columns decoded.
+                            self.read_binary_block(inp, &mut raw, &mut cols, want)?
+                        }
                     }
                 };
-                let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
-                if self.env.nbicols > 0 {
-                    // Binary records: a block in one read, the columns decoded from it.
-                    rows = self.read_binary_block(inp, &mut raw, &mut cols, want)?;
-                    nrecs += i64::try_from(rows).unwrap_or(0);
-                }
-                while self.env.nbicols == 0 && rows < want {
-                    if !self.env.read_record(inp)? {
-                        break;
-                    }
-                    self.env.new_record();
-                    self.env
-                        .push_columns(&mut cols)
-                        .map_err(|f| self.fatal(f))?;
-                    rows += 1;
-                    nrecs += 1;
-                }
+                nrecs += i64::try_from(rows).unwrap_or(0);
                 if rows == 0 {
                     return Ok(());
                 }
@@ -437,26 +444,78 @@ impl Rcalc {
                     o.clear();
                     o.resize(rows, 0.0);
                 }
-                let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-                if twin.is_none() && rows == BLOCK && code.speculates() {
+                if rows == BLOCK && text && pipe.is_none() {
+                    pipe = Pipe::new(&self.calc);
+                }
+                if rows == BLOCK && !text && twin.is_none() && code.speculates() {
                     twin = Twin::new(&self.calc);
                 }
-                let stop = self.run_block(&code, twin.as_mut(), &inputs, &mut outs);
+                let format = (self.otype, self.env.sepchar);
+                // How many of this block's records may be output.
+                let room = if self.outcnt != 0 {
+                    usize::try_from(self.outcnt - nout).unwrap_or(0)
+                } else {
+                    usize::MAX
+                };
+                let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                let (stop, limit) = match pipe
+                    .as_mut()
+                    .filter(|p| rows == BLOCK && p.slow < SLOW_BLOCKS)
+                {
+                    Some(p) => {
+                        // The next block is read here while this one is computed and
+                        // formatted there (with this calculator: in the records' order).
+                        let next = left(self.incnt, nrecs)
+                            .min(left(self.outcnt, nout + i64::try_from(rows).unwrap_or(0)));
+                        for c in &mut spare {
+                            c.clear();
+                        }
+                        let (calc, env) = (&mut self.calc, &mut self.env);
+                        let mut computed = None;
+                        let job = || {
+                            computed = Some(compute_block(
+                                &code, calc, &inputs, &mut outs, &mut bytes, &chans, format, room,
+                            ));
+                        };
+                        let (read, ran) = p.crew.run_unless_late(vec![Box::new(job)], || {
+                            read_text_block(env, inp, &mut spare, next)
+                        });
+                        p.slow = if ran[0] { 0 } else { p.slow + 1 };
+                        ahead = Some(read);
+                        match computed {
+                            Some(c) => c,
+                            // Its thread had not started: here, after the reading.
+                            None if !ran[0] => compute_block(
+                                &code,
+                                &mut self.calc,
+                                &inputs,
+                                &mut outs,
+                                &mut bytes,
+                                &chans,
+                                format,
+                                room,
+                            ),
+                            None => (
+                                Some(BatchError {
+                                    row: 0,
+                                    outputs: 0,
+                                    error: Fatal::runtime("radcal: a batch thread stopped"),
+                                }),
+                                0,
+                            ),
+                        }
+                    }
+                    None => {
+                        let stop = self.run_block(&code, twin.as_mut(), &inputs, &mut outs);
+                        let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+                        let limit = room.min(done);
+                        bytes.clear();
+                        format_rows(&mut bytes, format, &chans, &outs, 0..limit);
+                        (stop, limit)
+                    }
+                };
                 let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
                 // The block's records, formatted into one buffer, written at once.
-                let limit = if self.outcnt != 0 {
-                    usize::try_from(self.outcnt - nout).unwrap_or(0).min(done)
-                } else {
-                    done
-                };
-                bytes.clear();
-                format_rows(
-                    &mut bytes,
-                    (self.otype, self.env.sepchar),
-                    &chans,
-                    &outs,
-                    0..limit,
-                )?;
                 out.write_all(&bytes)?;
                 nout += i64::try_from(limit).unwrap_or(0);
                 if limit < done {
@@ -468,7 +527,6 @@ impl Rcalc {
                     if done < rows && !(self.outcnt != 0 && nout >= self.outcnt) {
                         let k = e.outputs.min(chans.len());
                         let mut colpos = 0;
-                        let format = (self.otype, self.env.sepchar);
                         for (&n, col) in chans[..k].iter().zip(&outs[..k]) {
                             put_value(out, &mut colpos, format, n, col[done])?;
                         }
@@ -779,6 +837,87 @@ impl Twin {
     }
 }
 
+/// Records per block of a batch.
+const BLOCK: usize = 4096;
+
+/// What stopped the reading of a block of text records.
+enum ReadStop {
+    Io(Stop),
+    Field(Fatal),
+}
+
+impl ReadStop {
+    fn stop(self, r: &Rcalc) -> Stop {
+        match self {
+            ReadStop::Io(s) => s,
+            ReadStop::Field(f) => r.fatal(f),
+        }
+    }
+}
+
+/// Up to `want` text records into `cols`; how many.
+fn read_text_block(
+    env: &mut RecordEnv,
+    inp: &mut Input<'_>,
+    cols: &mut [Vec<f64>],
+    want: usize,
+) -> Result<usize, ReadStop> {
+    let mut rows = 0;
+    while rows < want {
+        if !env.read_record(inp).map_err(ReadStop::Io)? {
+            break;
+        }
+        env.new_record();
+        env.push_columns(cols).map_err(ReadStop::Field)?;
+        rows += 1;
+    }
+    Ok(rows)
+}
+
+/// A block's records through the batch, and those that may be output (at most `room`)
+/// formatted into `bytes`: the error of the failing record, and how many were formatted.
+#[allow(clippy::too_many_arguments)]
+fn compute_block(
+    code: &crate::jit::Compiled,
+    calc: &mut Calc,
+    inputs: &[&[f64]],
+    outs: &mut [Vec<f64>],
+    bytes: &mut Vec<u8>,
+    chans: &[i32],
+    format: (u8, u8),
+    room: usize,
+) -> (Option<BatchError>, usize) {
+    let rows = outs.first().map_or(0, Vec::len);
+    let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
+    let stop = code.run_batch_rows(calc, inputs, &mut slices).err();
+    let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+    let limit = room.min(done);
+    bytes.clear();
+    format_rows(bytes, format, chans, outs, 0..limit);
+    (stop, limit)
+}
+
+/// A thread that computes and formats each block of text records while the caller's reads
+/// the next (records are computed with the caller's calculator, in their order). One whose
+/// thread has not started a block by the time the next is read, [`SLOW_BLOCKS`] blocks in a
+/// row, is no longer used.
+struct Pipe {
+    crew: Crew,
+    slow: usize,
+}
+
+impl Pipe {
+    /// With a second core (none otherwise).
+    fn new(calc: &Calc) -> Option<Pipe> {
+        if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+            return None;
+        }
+        let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
+        let crew = Crew::with_stack(1, stack);
+        (!crew.is_empty()).then_some(Pipe { crew, slow: 0 })
+    }
+}
+
 /// rcalc.c `chanset`.
 /// Output channel `n` of a record: as text (`otype` `a`, fields separated by `sep`) or binary.
 fn put_value(
@@ -814,7 +953,7 @@ fn format_rows(
     chans: &[i32],
     outs: &[Vec<f64>],
     rows: std::ops::Range<usize>,
-) -> std::io::Result<()> {
+) {
     if otype == b'a' {
         // Text, as `put_text` writes it, straight into the buffer.
         for row in rows {
@@ -839,7 +978,7 @@ fn format_rows(
                 out.push(b'\n');
             }
         }
-        return Ok(());
+        return;
     }
     // Binary: the fields `put_binary` pads with zeros before each channel, then one loop
     // per type.
@@ -868,7 +1007,6 @@ fn format_rows(
             (v as f32).to_bits().swap_bytes().to_ne_bytes()
         }),
     }
-    Ok(())
 }
 
 /// Binary records, as [`put_binary`] writes them: `gaps[k]` zero fields before output `k`.
