@@ -428,7 +428,8 @@ impl Rcalc {
                             c.clear();
                         }
                         if text {
-                            read_text_block(&mut self.env, inp, &mut cols, want)
+                            let go_on = std::sync::atomic::AtomicBool::new(false);
+                            read_text_block(&mut self.env, inp, &mut cols, want, &go_on)
                                 .map_err(|e| e.stop(self))?
                         } else {
                             // Binary records: a block in one read, the columns decoded.
@@ -471,14 +472,23 @@ impl Rcalc {
                             c.clear();
                         }
                         let (calc, env) = (&mut self.calc, &mut self.env);
+                        // (Nothing of the block before is left to be written twice.)
+                        bytes.clear();
                         let mut computed = None;
+                        // Set when the block fails: the reading stops at its next record
+                        // (rcalc reads nothing past a fatal error).
+                        let failed = std::sync::atomic::AtomicBool::new(false);
                         let job = || {
-                            computed = Some(compute_block(
+                            let c = compute_block(
                                 &code, calc, &inputs, &mut outs, &mut bytes, &chans, format, room,
-                            ));
+                            );
+                            if c.0.is_some() {
+                                failed.store(true, std::sync::atomic::Ordering::Release);
+                            }
+                            computed = Some(c);
                         };
                         let (read, ran) = p.crew.run_unless_late(vec![Box::new(job)], || {
-                            read_text_block(env, inp, &mut spare, next)
+                            read_text_block(env, inp, &mut spare, next, &failed)
                         });
                         p.slow = if ran[0] { 0 } else { p.slow + 1 };
                         ahead = Some(read);
@@ -495,14 +505,18 @@ impl Rcalc {
                                 format,
                                 room,
                             ),
-                            None => (
-                                Some(BatchError {
-                                    row: 0,
-                                    outputs: 0,
-                                    error: Fatal::runtime("radcal: a batch thread stopped"),
-                                }),
-                                0,
-                            ),
+                            None => {
+                                // It panicked: nothing of the block is written.
+                                bytes.clear();
+                                (
+                                    Some(BatchError {
+                                        row: 0,
+                                        outputs: 0,
+                                        error: Fatal::runtime("radcal: a batch thread stopped"),
+                                    }),
+                                    0,
+                                )
+                            }
                         }
                     }
                     None => {
@@ -855,15 +869,16 @@ impl ReadStop {
     }
 }
 
-/// Up to `want` text records into `cols`; how many.
+/// Up to `want` text records into `cols`, fewer once `stop` is set; how many.
 fn read_text_block(
     env: &mut RecordEnv,
     inp: &mut Input<'_>,
     cols: &mut [Vec<f64>],
     want: usize,
+    stop: &std::sync::atomic::AtomicBool,
 ) -> Result<usize, ReadStop> {
     let mut rows = 0;
-    while rows < want {
+    while rows < want && !stop.load(std::sync::atomic::Ordering::Acquire) {
         if !env.read_record(inp).map_err(ReadStop::Io)? {
             break;
         }
