@@ -13,6 +13,12 @@ use std::time::{Duration, Instant};
 /// between two evaluations of a fit, short enough not to keep a core from others for long.
 const SPIN: Duration = Duration::from_micros(300);
 
+/// How many threads the system can run at once (asked once: asking reads its files).
+pub fn cores() -> usize {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 /// A job with its lifetime taken away: [`Crew::run`] waits for it to end before the data
 /// it borrows can go.
 type Job = Box<dyn FnOnce() + Send + 'static>;

@@ -84,8 +84,7 @@ fn helper() -> Option<&'static Mutex<Crew>> {
     static HELPER: OnceLock<Option<Mutex<Crew>>> = OnceLock::new();
     HELPER
         .get_or_init(|| {
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            (cores > 1)
+            (crate::crew::cores() > 1)
                 .then(|| Crew::spinning(1, std::time::Duration::ZERO))
                 .filter(|crew| crew.len() == 1)
                 .map(Mutex::new)

@@ -824,15 +824,7 @@ const SLOW_BLOCKS: usize = 4;
 impl Twin {
     /// With a second core (none otherwise).
     fn new(calc: &Calc) -> Option<Twin> {
-        if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
-            return None;
-        }
-        // A stack as deep as the evaluations the calculator allows, as the caller's is.
-        let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
-        let crew = Crew::with_stack(1, stack);
-        if crew.is_empty() {
-            return None;
-        }
+        let crew = helper_for(calc)?;
         let mut calc = calc.fork();
         let warnings = Arc::new(Mutex::new(Vec::new()));
         let heard = Arc::clone(&warnings);
@@ -924,13 +916,21 @@ struct Pipe {
 impl Pipe {
     /// With a second core (none otherwise).
     fn new(calc: &Calc) -> Option<Pipe> {
-        if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
-            return None;
-        }
-        let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
-        let crew = Crew::with_stack(1, stack);
-        (!crew.is_empty()).then_some(Pipe { crew, slow: 0 })
+        Some(Pipe {
+            crew: helper_for(calc)?,
+            slow: 0,
+        })
     }
+}
+
+/// A thread for evaluations with `calc` (with a second core; none otherwise), its stack as
+/// deep as the evaluations the calculator allows, as the caller's is.
+fn helper_for(calc: &Calc) -> Option<Crew> {
+    if crate::crew::cores() < 2 {
+        return None;
+    }
+    let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
+    Some(Crew::with_stack(1, stack)).filter(|crew| !crew.is_empty())
 }
 
 /// rcalc.c `chanset`.

@@ -1297,7 +1297,5 @@ fn on_threads<I: Send, T: Send>(
 
 /// How many threads an evaluation uses.
 fn threads() -> usize {
-    // Asking the system reads its files each time: once is enough.
-    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(8)))
+    crate::crew::cores().min(8)
 }
