@@ -446,11 +446,46 @@ fn batch_run(c: &mut Calc, code: &Compiled, cols: &[Vec<f64>], outputs: usize) -
 /// code, to the same results.
 #[test]
 fn speculative_rows_match_the_exact_ones() {
+    speculation_matches_exact_rows(
+        "v = sqrt($1) + $2; f(x) = x / (v - 1) + log(x); \
+         $1 = if($1 - 1, f($2), v * f($1)); \
+         $2 = select(if($3 - 1e9, 4, if($3, $3, 0)), v, $1 ^ $2, exp($2 * 800)); \
+         $3 = $1 / $2 + atan2(v, $3)",
+    );
+}
+
+/// What a speculative row leaves out of what it tests, or computes once. Each program's
+/// outputs raise flags on rows of their own (a row computed again hides the rest).
+#[test]
+fn speculative_rows_that_test_less_match_the_exact_ones() {
+    for program in [
+        // A quotient whose infinity `exp` takes to 0, or that divides (an infinite divisor
+        // makes a quotient 0), stays tested; one whose NaN or infinity reaches a value tested
+        // after it (a product, a square root) need not be.
+        "$1 = cos($1) * exp(-1 / $1); $2 = sqrt(1 / $2 * 2) - $2 * (-1 / $2); \
+         $3 = 1 / (1 / $3) + $3",
+        // An `if` whose arms were both tested (or are numbers) is not tested again; one with
+        // an arm that was not is.
+        "k(a) = if(a, a * sqrt(a), -a) + a; $1 = k($1); $2 = if($2, 1 / $2, 0); \
+         $3 = if($3, log($3), 1 / $3)",
+        // A math call, a power, a function that calls them, with the same arguments again:
+        // computed once in a row (calcomp computes and warns again: so does the row computed
+        // again).
+        "g(a) = cos(a) * exp(a); $1 = sqrt($1) * sqrt($1) + $1 ^ 0.5 / $1 ^ 0.5; \
+         $2 = if(g($2), g($2), -g($2)); $3 = exp(1 / $3) + exp(1 / $3) ^ 2",
+        // Parameters computed at their first use, in an arm or before it.
+        "f(a, b) = if(a, a / b, b / a) + a * b; $1 = f($1 - 1, $2 + 1); $2 = f($2 * $3, $1); \
+         $3 = f($1 * $3, $3 - 2) * f($3, $1)",
+    ] {
+        speculation_matches_exact_rows(program);
+    }
+}
+
+/// Computes `program`'s three outputs over rows of special values (each combination of them,
+/// then as many calm rows), speculatively and with the error protocol in every row, in both
+/// error modes: the same values (bit for bit), warnings, flags, flagged rows and error column.
+fn speculation_matches_exact_rows(program: &str) {
     use radcal::jit::BatchOptions;
-    let program = "v = sqrt($1) + $2; f(x) = x / (v - 1) + log(x); \
-                   $1 = if($1 - 1, f($2), v * f($1)); \
-                   $2 = select(if($3 - 1e9, 4, if($3, $3, 0)), v, $1 ^ $2, exp($2 * 800)); \
-                   $3 = $1 / $2 + atan2(v, $3)";
     let specials = [
         0.0,
         -0.0,
@@ -497,12 +532,16 @@ fn speculative_rows_match_the_exact_ones() {
                 .collect::<Vec<Run>>()
         };
         let exact = run(true, 1).remove(0);
-        assert!(exact.2 > 0, "{mode:?}: the rows should raise flags");
+        assert!(
+            exact.2 > 0,
+            "{mode:?}: the rows of {program} should raise flags"
+        );
         for (time, got) in run(false, 3).iter().enumerate() {
             let first = got.1.iter().zip(&exact.1).position(|(a, b)| a != b);
             assert!(
                 got.1.len() == exact.1.len() && first.is_none(),
-                "{mode:?}, run {time}: {} warnings against {}, the first that differs: {:?}",
+                "{program}, {mode:?}, run {time}: {} warnings against {}, the first that \
+                 differs: {:?}",
                 got.1.len(),
                 exact.1.len(),
                 first.map(|k| (&got.1[k], &exact.1[k]))
@@ -514,7 +553,7 @@ fn speculative_rows_match_the_exact_ones() {
                     assert_eq!(
                         a[k].to_bits(),
                         b[k].to_bits(),
-                        "{mode:?}, run {time}, row {k} {:?}, output {o}",
+                        "{program}, {mode:?}, run {time}, row {k} {:?}, output {o}",
                         [cols[0][k], cols[1][k], cols[2][k]]
                     );
                 }

@@ -322,9 +322,11 @@ pub struct BatchOptions {
     pub reuse_calls: bool,
     /// Every row computed with calcomp's error protocol as it goes. By default a batch whose
     /// code allows it computes a row first without (each library call's, `if`'s and
-    /// quotient's value summed instead of tested, no memo but the row's) and, where that sum
-    /// is not finite or the row reaches an error, computes it again in the interpreter: the
-    /// same bits either way, faster where rows raise no error flag.
+    /// quotient's value summed instead of tested, but for values whose NaN or infinity
+    /// reaches one summed after them; a math call or a function repeated with the same
+    /// arguments computed once; no memo but the row's) and, where that sum is not finite or
+    /// the row reaches an error, computes it again in the interpreter: the same bits either
+    /// way, faster where rows raise no error flag.
     pub exact_rows: bool,
 }
 

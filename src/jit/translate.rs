@@ -756,6 +756,7 @@ fn fused_batch(
             let more = t.b.ins().icmp(IntCC::SignedLessThan, row, n);
             t.b.ins().brif(more, body, &[], done, &[]);
         }
+        t.b.seal_block(body);
         t.b.switch_to_block(body);
         let byte = t.b.ins().imul_imm_s(row, 8);
         t.colbase = Some((cols, byte));
@@ -819,6 +820,8 @@ fn fused_batch(
                     writes.store(&mut t, outputs.len(), clear);
                 }
             }
+            t.add_pending();
+            t.tested.clear();
             t.spec = None;
             t.row_values.clear();
             let s = t.b.use_var(sum);
@@ -1103,7 +1106,8 @@ struct T<'a, 'f> {
     /// the callee, the scope and the arguments' shape.
     known_calls: Vec<HashMap<String, Value>>,
     /// Whether a function's body is pure, by definition.
-    pure_defs: HashMap<DefId, bool>,
+    /// (In a speculative row, by definition and whether the code speculates.)
+    pure_defs: HashMap<(DefId, bool), bool>,
     ieee: bool,
     /// Channels are columns of a batch, read directly.
     columns: bool,
@@ -1127,10 +1131,16 @@ struct T<'a, 'f> {
     /// the sum of the values calcomp would test, and the block that computes the row again
     /// in the interpreter.
     spec: Option<(Variable, Block)>,
+    /// In a speculative row: the tested values not yet added to the sum, one list per open
+    /// branch (see [`T::speculate`]), and every value tested so far.
+    pending: Vec<Vec<Value>>,
+    tested: std::collections::HashSet<Value>,
     /// In a speculative batch: whether the error flag is clear after the rows so far (a
     /// speculative row that clears it, calling a library function, leaves it clear; a row
     /// computed again leaves it as the interpreter does, in memory).
     errno_clear: Option<Variable>,
+    /// The values of the two arms of the last [`T::branch`].
+    arms: Option<[Value; 2]>,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -1171,7 +1181,10 @@ impl<'a, 'f> T<'a, 'f> {
             row_memo: HashMap::new(),
             row_memo_used: std::collections::HashSet::new(),
             spec: None,
+            pending: vec![Vec::new()],
+            tested: std::collections::HashSet::new(),
             errno_clear: None,
+            arms: None,
             reuse_calls: in_loop && unit.reuse_calls,
         }
     }
@@ -1210,9 +1223,9 @@ impl T<'_, '_> {
 
     /// Whether `v` is the value of a load that may move (which Cranelift may then fold
     /// into a use; one that stays before a batch's loop, or at a speculative row's start
-    /// before a store, it cannot) or of a negation (which
-    /// its rewrites may take away): the first factor of a product that must keep calcomp's
-    /// 1·v.
+    /// before a store, it cannot): the first factor of a product that must keep calcomp's
+    /// 1·v. (Nor may an `fneg`, which Cranelift's rewrites may take away; the code makes
+    /// none, see [`T::negate`].)
     fn rewritable(&self, v: Value) -> bool {
         let dfg = &self.b.func.dfg;
         dfg.value_def(v)
@@ -1222,6 +1235,29 @@ impl T<'_, '_> {
                 Opcode::Load => dfg.insts[i].memflags_data(dfg).is_none_or(|f| f.can_move()),
                 _ => false,
             })
+    }
+
+    /// `−x`: its sign bit flipped, as an exclusive or with −0. Cranelift's `fneg` is the same
+    /// instructions on x86-64, but it rewrites `−x·−y` as `x·y` (whose NaN has the other
+    /// sign), so a product could not start from a negated first factor without calcomp's
+    /// `1·v`; from this one it can.
+    fn negate(&mut self, x: Value) -> Value {
+        let mask = self.b.ins().f64const(-0.0);
+        self.b.ins().bxor(x, mask)
+    }
+
+    /// Whether `v` is `−x` (see [`T::negate`]), and of which `x`.
+    fn negation(&self, v: Value) -> Option<Value> {
+        let dfg = &self.b.func.dfg;
+        let i = dfg.value_def(v).inst()?;
+        let [x, mask] = *dfg.inst_args(i) else {
+            return None;
+        };
+        (dfg.insts[i].opcode() == Opcode::Bxor
+            && self
+                .number(mask)
+                .is_some_and(|m| m.to_bits() == (-0.0f64).to_bits()))
+        .then_some(x)
     }
 
     /// The number `v` is, if it is one other than NaN.
@@ -1256,6 +1292,33 @@ impl T<'_, '_> {
     }
 
     fn call1(&mut self, name: &str, args: &[Value]) -> Value {
+        // In a speculative row a math function called again with the same arguments has the
+        // first call's value (the same bits; the error it may raise was tested there).
+        let key = (self.spec.is_some() && super::math().iter().any(|m| m.0 == name)).then(|| {
+            let mut k = format!("{name}(");
+            for &a in args {
+                match self.number(a) {
+                    Some(x) => k.push_str(&format!("#{:x},", x.to_bits())),
+                    None => k.push_str(&format!("{a},")),
+                }
+            }
+            k
+        });
+        if let Some(k) = &key
+            && let Some(&val) = self.known_calls.iter().rev().find_map(|m| m.get(k))
+        {
+            return val;
+        }
+        let v = self.call1_uncached(name, args);
+        if let Some(k) = key
+            && let Some(top) = self.known_calls.last_mut()
+        {
+            top.insert(k, v);
+        }
+        v
+    }
+
+    fn call1_uncached(&mut self, name: &str, args: &[Value]) -> Value {
         let f = self.func(name);
         if !self.reuse_calls || !super::math().iter().any(|m| m.0 == name) {
             let c = self.b.ins().call(f, args);
@@ -1361,14 +1424,77 @@ impl T<'_, '_> {
         }
     }
 
-    /// In a speculative row, `d` is added to the sum of tested values (a NaN or an infinity
-    /// anywhere leaves it NaN or infinite).
+    /// In a speculative row, `d` goes to the sum of tested values (a NaN or an infinity
+    /// anywhere leaves it NaN or infinite). It waits in the open branch's list until the
+    /// branch ends: a value that `d` is made from by operations that give a NaN or an
+    /// infinity whenever it is one (a sum, a difference, a product, a negation, a square
+    /// root, a quotient's numerator) is taken off that list, since `d` tells as much; the
+    /// rest is added as a tree (see [`T::add_pending`]), not in a chain that the row's end
+    /// would wait for.
     fn speculate(&mut self, d: Value) {
-        if let Some((sum, _)) = self.spec {
-            let s = self.b.use_var(sum);
-            let s = self.b.ins().fadd(s, d);
-            self.b.def_var(sum, s);
+        if self.spec.is_none() || self.tested.contains(&d) {
+            return;
         }
+        let mut pending = std::mem::take(self.pending.last_mut().expect("a branch's list"));
+        let dfg = &self.b.func.dfg;
+        let mut stack = vec![d];
+        let mut steps = 0;
+        while let Some(v) = stack.pop() {
+            if let Some(at) = pending.iter().position(|&p| p == v) {
+                pending.remove(at);
+                continue;
+            }
+            steps += 1;
+            if steps > 64 {
+                break;
+            }
+            let Some(inst) = dfg.value_def(v).inst() else {
+                continue;
+            };
+            let args = dfg.inst_args(inst);
+            match dfg.insts[inst].opcode() {
+                Opcode::Fadd | Opcode::Fsub | Opcode::Fmul => stack.extend_from_slice(args),
+                Opcode::Fdiv | Opcode::Fneg | Opcode::Fabs | Opcode::Sqrt => stack.push(args[0]),
+                Opcode::Bxor => stack.extend(self.negation(v)),
+                _ => {}
+            }
+        }
+        pending.push(d);
+        *self.pending.last_mut().expect("a branch's list") = pending;
+        self.tested.insert(d);
+    }
+
+    /// Adds the innermost list of tested values to the sum, pairwise, and clears it.
+    fn add_pending(&mut self) {
+        let Some((sum, _)) = self.spec else {
+            return;
+        };
+        let mut level = std::mem::take(self.pending.last_mut().expect("a branch's list"));
+        if level.is_empty() {
+            return;
+        }
+        while level.len() > 1 {
+            level = level
+                .chunks(2)
+                .map(|p| match *p {
+                    [a, b] => self.b.ins().fadd(a, b),
+                    _ => p[0],
+                })
+                .collect();
+        }
+        let s = self.b.use_var(sum);
+        // The row's sum starts from 0: the first values added are the sum.
+        let s = if self.number(s) == Some(0.0) {
+            level[0]
+        } else {
+            self.b.ins().fadd(s, level[0])
+        };
+        self.b.def_var(sum, s);
+    }
+
+    /// Whether a speculative row has tested `v` where it was made, or `v` is a number.
+    fn tested(&self, v: Value) -> bool {
+        self.tested.contains(&v) || self.number(v).is_some_and(f64::is_finite)
     }
 
     fn depth_here(&mut self) -> Value {
@@ -1389,23 +1515,39 @@ impl T<'_, '_> {
         );
         let out = self.b.append_block_param(join, types::F64);
         self.b.ins().brif(c, bt, &[], be, &[]);
+        // Each block has all its predecessors here: sealed, a variable read in it is the
+        // value that reaches it (not a block parameter to be removed later).
+        self.b.seal_block(bt);
+        self.b.seal_block(be);
         self.b.switch_to_block(bt);
-        // What an arm computes is known only inside that arm.
-        self.known.push(HashMap::new());
-        self.known_calls.push(HashMap::new());
-        let v = then(self);
-        self.known.pop();
-        self.known_calls.pop();
-        self.b.ins().jump(join, &[BlockArg::Value(v?)]);
+        let v = self.arm(then)?;
+        self.b.ins().jump(join, &[BlockArg::Value(v)]);
         self.b.switch_to_block(be);
+        let w = self.arm(other)?;
+        self.b.ins().jump(join, &[BlockArg::Value(w)]);
+        self.b.seal_block(join);
+        self.b.switch_to_block(join);
+        self.arms = Some([v, w]);
+        Ok(out)
+    }
+
+    /// One arm of [`T::branch`]: what it computes is known only inside it, and its tested
+    /// values are added to the sum before it ends.
+    fn arm(
+        &mut self,
+        code: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
+    ) -> Result<Value, Unsupported> {
         self.known.push(HashMap::new());
         self.known_calls.push(HashMap::new());
-        let w = other(self);
+        self.pending.push(Vec::new());
+        let v = code(self);
+        if v.is_ok() {
+            self.add_pending();
+        }
+        self.pending.pop();
         self.known.pop();
         self.known_calls.pop();
-        self.b.ins().jump(join, &[BlockArg::Value(w?)]);
-        self.b.switch_to_block(join);
-        Ok(out)
+        v
     }
 
     /// The end of calfunc.c `libfunc` (and of `epow`): in source semantics a NaN result is a
@@ -1541,7 +1683,7 @@ impl T<'_, '_> {
             Node::Call { func, args } => self.call(id, func, args),
             Node::Neg(a) => {
                 let x = self.expr(a)?;
-                Ok(self.b.ins().fneg(x))
+                Ok(self.negate(x))
             }
             Node::Sum(l) | Node::Prod(l) => {
                 let sum = matches!(m.node(id), Node::Sum(_));
@@ -1554,8 +1696,7 @@ impl T<'_, '_> {
                         // 1·v only quiets a signalling NaN, and on x86-64 the next product
                         // does (its NaN operand quieted, the first's when both are NaN). Not
                         // a load that may move, though (Cranelift could fold it into the next
-                        // product as its second operand, see below), nor a negation (it
-                        // rewrites −x·−y as x·y, whose NaN has the other sign).
+                        // product as its second operand, see below).
                         None if !sum
                             && items.len() > 1
                             && cfg!(target_arch = "x86_64")
@@ -1771,18 +1912,34 @@ impl T<'_, '_> {
             return self.in_caller(si, |t| t.expr(expr));
         }
         let (done, val) = self.scopes[si].slots[idx];
+        let compute = |t: &mut Self| {
+            let v = t.in_caller(si, |t| t.expr(expr))?;
+            t.b.def_var(val, v);
+            let one = t.b.ins().iconst(types::I8, 1);
+            t.b.def_var(done, one);
+            Ok(v)
+        };
         let have = self.b.use_var(done);
-        self.branch(
-            have,
-            |t| Ok(t.b.use_var(val)),
-            |t| {
-                let v = t.in_caller(si, |t| t.expr(expr))?;
-                t.b.def_var(val, v);
-                let one = t.b.ins().iconst(types::I8, 1);
-                t.b.def_var(done, one);
-                Ok(v)
-            },
-        )
+        // Where the code before says (the usual case: no branch since the slot was
+        // cleared, or since it was computed), no test.
+        match self.int_number(have) {
+            Some(0) => compute(self),
+            Some(_) => Ok(self.b.use_var(val)),
+            None => self.branch(have, |t| Ok(t.b.use_var(val)), compute),
+        }
+    }
+
+    /// The integer `v` is, if it is a constant.
+    fn int_number(&self, v: Value) -> Option<i64> {
+        let dfg = &self.b.func.dfg;
+        let i = dfg.value_def(v).inst()?;
+        match dfg.insts[i] {
+            InstructionData::UnaryImm {
+                opcode: Opcode::Iconst,
+                imm,
+            } => Some(imm.bits()),
+            _ => None,
+        }
     }
 
     /// Whether computing an argument again at each use is the same as computing it once: a
@@ -1902,24 +2059,29 @@ impl T<'_, '_> {
     }
 
     fn pure_def(&mut self, d: DefId, depth: u32) -> bool {
-        if let Some(&p) = self.pure_defs.get(&d) {
+        let key = (d, self.spec.is_some());
+        if let Some(&p) = self.pure_defs.get(&key) {
             return p;
         }
         // Recursion is not pure here (it is not inlined anyway).
-        self.pure_defs.insert(d, false);
+        self.pure_defs.insert(key, false);
         let body = self.calc.module.def(d).body;
         let p = depth < 32 && self.pure(body, depth + 1);
-        self.pure_defs.insert(d, p);
+        self.pure_defs.insert(key, p);
         p
     }
 
     fn pure(&mut self, id: NodeId, depth: u32) -> bool {
         let m = &self.calc.module;
         match m.node(id) {
-            // A `:` constant warns at each read where the host says so: not pure there.
+            // A `:` constant warns at each read where the host says so (unless it is a
+            // number): not pure there.
             Node::Var(v) => {
                 !(self.calc.features.rconst
-                    && m.top(v).is_some_and(|d| m.def(d).kind == DefKind::Const))
+                    && m.top(v).is_some_and(|d| {
+                        m.def(d).kind == DefKind::Const
+                            && !matches!(m.node(m.def(d).body), Node::Num(_))
+                    }))
             }
             Node::Num(_) | Node::Chan(_) | Node::Arg(_) => true,
             Node::Neg(a) => self.pure(a, depth),
@@ -1928,6 +2090,12 @@ impl T<'_, '_> {
                 items.into_iter().all(|k| self.pure(k, depth))
             }
             Node::Sub(a, b) => self.pure(a, depth) && self.pure(b, depth),
+            // In a speculative row an error is tested where it is raised (and the row then
+            // computed again): a division, a power or a call of the library gives a value,
+            // the same for the same operands.
+            Node::Div(a, b) | Node::Pow(a, b) if self.spec.is_some() => {
+                self.pure(a, depth) && self.pure(b, depth)
+            }
             Node::Div(a, b) => {
                 matches!(m.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) && self.pure(a, depth)
             }
@@ -1939,6 +2107,12 @@ impl T<'_, '_> {
                 Some(d) => {
                     let items = m.items(args).to_vec();
                     self.pure_def(d, depth) && items.into_iter().all(|k| self.pure(k, depth))
+                }
+                None if self.spec.is_some() => {
+                    let lib = m.slot(v).lib.map(|l| &self.calc.library[l].imp);
+                    let items = m.items(args).to_vec();
+                    matches!(lib, Some(Imp::Core(_)))
+                        && items.into_iter().all(|k| self.pure(k, depth))
                 }
                 None => false,
             },

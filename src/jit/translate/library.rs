@@ -24,7 +24,17 @@ impl T<'_, '_> {
                 let cond = self.lib_arg(args, 1, v)?;
                 let zero = self.b.ins().f64const(0.0);
                 let yes = self.b.ins().fcmp(FloatCC::GreaterThan, cond, zero);
-                self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?
+                let d = self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?;
+                if self.spec.is_some()
+                    && self
+                        .arms
+                        .is_some_and(|arms| arms.iter().all(|&a| self.tested(a)))
+                {
+                    // Each arm's value was tested where it was made (or is a number): so is
+                    // the result, whichever arm gave it.
+                    return Ok(d);
+                }
+                d
             }
             Core::Select => self.select(v, args)?,
             Core::Min | Core::Max => self.min_max(c == Core::Max, v, args)?,
