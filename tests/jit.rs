@@ -473,9 +473,10 @@ fn speculative_rows_that_test_less_match_the_exact_ones() {
         // again).
         "g(a) = cos(a) * exp(a); $1 = sqrt($1) * sqrt($1) + $1 ^ 0.5 / $1 ^ 0.5; \
          $2 = if(g($2), g($2), -g($2)); $3 = exp(1 / $3) + exp(1 / $3) ^ 2",
-        // Parameters computed at their first use, in an arm or before it.
+        // Parameters computed at their first use, in an arm or before it; a function called
+        // in its own argument (no recursion).
         "f(a, b) = if(a, a / b, b / a) + a * b; $1 = f($1 - 1, $2 + 1); $2 = f($2 * $3, $1); \
-         $3 = f($1 * $3, $3 - 2) * f($3, $1)",
+         $3 = f(f($1, $3), $3 - 2) * f($3, $1)",
     ] {
         speculation_matches_exact_rows(program);
     }

@@ -1097,7 +1097,6 @@ struct T<'a, 'f> {
     cur: Option<usize>,
     offset: i64,
     max_offset: i64,
-    inlining: Vec<VarId>,
     /// Variables being expanded in place (a cycle among them is called, not expanded).
     var_stack: Vec<DefId>,
     /// Values of variables already computed on the path to here, one map per open branch.
@@ -1166,7 +1165,6 @@ impl<'a, 'f> T<'a, 'f> {
             cur: None,
             offset: 0,
             max_offset: 0,
-            inlining: Vec::new(),
             var_stack: Vec::new(),
             known: vec![HashMap::new()],
             known_calls: vec![HashMap::new()],
@@ -2008,9 +2006,7 @@ impl T<'_, '_> {
         self.max_offset = self.max_offset.max(self.offset + 1);
         let m = &self.calc.module;
         if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
-            if self.inlining.contains(&v)
-                || (self.cur.is_none() && self.imports.recursive.contains(&v))
-            {
+            if self.calling(v) || (self.cur.is_none() && self.imports.recursive.contains(&v)) {
                 return self.interpret(id, format!("{}() is recursive", m.slot(v).name));
             }
             let body = m.def(d).body;
@@ -2144,6 +2140,20 @@ impl T<'_, '_> {
         (computed, value)
     }
 
+    /// Whether `v` is being expanded in the scope code is made in, or in a scope that calls
+    /// it: calling it again there is recursion. (An argument is computed in its caller's
+    /// scope: `f(f(x))` expands `f` twice, one after the other.)
+    fn calling(&self, v: VarId) -> bool {
+        let mut s = self.cur;
+        while let Some(k) = s {
+            if self.scopes[k].name == v {
+                return true;
+            }
+            s = self.scopes[k].parent;
+        }
+        false
+    }
+
     fn inline(&mut self, v: VarId, args: List, body: NodeId) -> Result<Value, Unsupported> {
         let n = (args.len as usize).min(ALIST);
         let slots = (0..n).map(|_| self.cleared_slot()).collect();
@@ -2157,9 +2167,7 @@ impl T<'_, '_> {
         let (cur, offset) = (self.cur, self.offset);
         self.cur = Some(self.scopes.len() - 1);
         self.offset += 1;
-        self.inlining.push(v);
         let r = self.expr(body);
-        self.inlining.pop();
         self.cur = cur;
         self.offset = offset;
         r
