@@ -18,11 +18,35 @@ pub fn isspace(c: u8) -> bool {
 /// A byte stream with C's `fgets`, `fread` and `getc`.
 pub struct Input<'a> {
     r: &'a mut dyn BufRead,
+    /// The descriptor under the stream, if reading it may wait (a pipe, a terminal).
+    fd: Option<i32>,
+    /// Bytes the stream holds that were seen and not yet taken (`None` after a `read`, which
+    /// does not say).
+    held: Option<usize>,
 }
 
 impl<'a> Input<'a> {
+    /// A stream that never makes its reader wait (a file, bytes in memory).
     pub fn new(r: &'a mut dyn BufRead) -> Input<'a> {
-        Input { r }
+        Input {
+            r,
+            fd: None,
+            held: Some(0),
+        }
+    }
+
+    /// A stream over descriptor `fd`, which may make its reader wait.
+    pub fn waiting_on(r: &'a mut dyn BufRead, fd: i32) -> Input<'a> {
+        Input {
+            fd: Some(fd),
+            ..Input::new(r)
+        }
+    }
+
+    /// Whether the next text read would wait for bytes that have not come yet: nothing
+    /// held, nothing ready on the descriptor. (After binary reads it cannot tell: `false`.)
+    pub fn would_wait(&self) -> bool {
+        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd))
     }
 
     /// `fgets(buf, INBSIZ, fp)`: up to `INBSIZ - 1` bytes, through the first newline, written
@@ -50,6 +74,7 @@ impl<'a> Input<'a> {
             let done = len + take == INBSIZ - 1 || avail[take - 1] == b'\n';
             buf[len..len + take].copy_from_slice(&avail[..take]);
             len += take;
+            self.held = Some(avail.len() - take);
             self.r.consume(take);
             if done {
                 buf[len] = 0;
@@ -61,6 +86,7 @@ impl<'a> Input<'a> {
     /// Reads exactly `buf.len()` bytes; `false` at the end of the stream (a partial record is
     /// dropped, as `fread` of whole items drops it).
     pub fn read_full(&mut self, buf: &mut [u8]) -> std::io::Result<bool> {
+        self.held = None;
         let mut got = 0;
         while got < buf.len() {
             match self.r.read(&mut buf[got..]) {
@@ -75,6 +101,7 @@ impl<'a> Input<'a> {
 
     /// Reads until `buf` is full or the stream ends; how many bytes it read.
     pub fn read_upto(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.held = None;
         let mut got = 0;
         while got < buf.len() {
             match self.r.read(&mut buf[got..]) {
@@ -94,6 +121,7 @@ impl<'a> Input<'a> {
                 Ok([]) => return Ok(-1),
                 Ok(b) => {
                     let c = i32::from(b[0]);
+                    self.held = Some(b.len() - 1);
                     self.r.consume(1);
                     return Ok(c);
                 }
@@ -102,6 +130,33 @@ impl<'a> Input<'a> {
             }
         }
     }
+}
+
+/// Whether descriptor `fd` has bytes (or its end, or an error) to read now.
+#[cfg(unix)]
+fn ready(fd: i32) -> bool {
+    #[repr(C)]
+    struct PollFd {
+        fd: i32,
+        events: i16,
+        revents: i16,
+    }
+    unsafe extern "C" {
+        fn poll(fds: *mut PollFd, nfds: std::ffi::c_ulong, timeout: i32) -> i32;
+    }
+    const POLLIN: i16 = 1;
+    let mut p = PollFd {
+        fd,
+        events: POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid `pollfd`, no wait. A failure says ready: the read will tell.
+    unsafe { poll(&raw mut p, 1, 0) != 0 }
+}
+
+#[cfg(not(unix))]
+fn ready(_fd: i32) -> bool {
+    true
 }
 
 /// The current record and how to read its columns: rcalc's `Env`.

@@ -303,13 +303,20 @@ impl Rcalc {
             }
         }
         if i == args.len() {
-            self.execute(Input::new(stdin), out)?;
+            self.execute(Input::waiting_on(stdin, 0), out)?;
         } else {
             for name in &args[i..] {
                 let f = std::fs::File::open(name)
                     .map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
+                #[cfg(unix)]
+                let fd = std::os::unix::io::AsRawFd::as_raw_fd(&f);
                 let mut r = std::io::BufReader::with_capacity(1 << 16, f);
-                self.execute(Input::new(&mut r), out)?;
+                // (A named pipe may make its reader wait too.)
+                #[cfg(unix)]
+                let input = Input::waiting_on(&mut r, fd);
+                #[cfg(not(unix))]
+                let input = Input::new(&mut r);
+                self.execute(input, out)?;
             }
         }
         Ok(())
@@ -418,6 +425,10 @@ impl Rcalc {
             loop {
                 let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
                 let text = self.env.nbicols == 0;
+                if text && ahead.is_none() && inp.would_wait() {
+                    // Everything read is written before the input is waited for.
+                    out.flush()?;
+                }
                 let rows = match ahead.take() {
                     Some(read) => {
                         std::mem::swap(&mut cols, &mut spare);
@@ -428,9 +439,11 @@ impl Rcalc {
                             c.clear();
                         }
                         if text {
+                            // (A block ends where the input pauses: what came is computed.)
                             let go_on = std::sync::atomic::AtomicBool::new(false);
-                            read_text_block(&mut self.env, inp, &mut cols, want, &go_on)
+                            read_text_block(&mut self.env, inp, &mut cols, (want, 1), &go_on)
                                 .map_err(|e| e.stop(self))?
+                                .0
                         } else {
                             // Binary records: a block in one read, the columns decoded.
                             self.read_binary_block(inp, &mut raw, &mut cols, want)?
@@ -487,11 +500,17 @@ impl Rcalc {
                             }
                             computed = Some(c);
                         };
+                        // The reading ahead stops where the input pauses, even before its
+                        // first record: this block is then written before the input is
+                        // waited for.
                         let (read, ran) = p.crew.run_unless_late(vec![Box::new(job)], || {
-                            read_text_block(env, inp, &mut spare, next, &failed)
+                            read_text_block(env, inp, &mut spare, (next, 0), &failed)
                         });
                         p.slow = if ran[0] { 0 } else { p.slow + 1 };
-                        ahead = Some(read);
+                        ahead = match read {
+                            Ok((0, true)) => None,
+                            read => Some(read.map(|(rows, _)| rows)),
+                        };
                         match computed {
                             Some(c) => c,
                             // Its thread had not started: here, after the reading.
@@ -693,6 +712,10 @@ impl Rcalc {
         }
         let (mut nrecs, mut nout) = (0i64, 0i64);
         loop {
+            if inp.would_wait() {
+                // What was read is computed and written before the input is waited for.
+                out.flush()?;
+            }
             let got = if self.inpfmt.is_some() {
                 self.getrec(&mut inp, out)?
             } else {
@@ -866,11 +889,14 @@ fn read_text_block(
     env: &mut RecordEnv,
     inp: &mut Input<'_>,
     cols: &mut [Vec<f64>],
-    want: usize,
+    (want, min): (usize, usize),
     stop: &std::sync::atomic::AtomicBool,
-) -> Result<usize, ReadStop> {
+) -> Result<(usize, bool), ReadStop> {
     let mut rows = 0;
     while rows < want && !stop.load(std::sync::atomic::Ordering::Acquire) {
+        if rows >= min && inp.would_wait() {
+            return Ok((rows, true));
+        }
         if !env.read_record(inp).map_err(ReadStop::Io)? {
             break;
         }
@@ -878,7 +904,7 @@ fn read_text_block(
         env.push_columns(cols).map_err(ReadStop::Field)?;
         rows += 1;
     }
-    Ok(rows)
+    Ok((rows, false))
 }
 
 /// A block's records through the batch, and those that may be output (at most `room`)
