@@ -563,6 +563,37 @@ fn speculation_matches_exact_rows(program: &str) {
     }
 }
 
+/// A parameter read again after a library call (whose test of the error flag branches) is the
+/// value computed before, not its argument computed again in a branch of its own: calls
+/// nested four deep make code for four bodies (each argument once), with the error protocol in
+/// every row and without. (Each reading of a parameter once made its argument's code again:
+/// code, and compile time, grew as the number of readings to the power of the depth.)
+#[test]
+fn nested_calls_make_code_in_proportion() {
+    use radcal::jit::BatchOptions;
+    let bodies: String = (1..=4)
+        .map(|k| format!("f{k}(a) = cos($2 * a) / cos($2 * a) * log10($2) * (cos($2 * a) + a); "))
+        .collect();
+    let size = |nested: &str, exact_rows: bool| {
+        let c = calc(ErrorMode::Source, &format!("{bodies}$1 = {nested}"));
+        let opts = BatchOptions {
+            exact_rows,
+            ..BatchOptions::default()
+        };
+        let code = Compiled::batch_with(&c, opts).unwrap();
+        assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
+        code.code_bytes()
+    };
+    for exact_rows in [false, true] {
+        let one = size("f1($1 + 1)", exact_rows);
+        let four = size("f1(f2(f3(f4($1 + 1))))", exact_rows);
+        assert!(
+            four < 6 * one,
+            "exact rows {exact_rows}: {four} bytes for four calls nested, {one} for one"
+        );
+    }
+}
+
 /// What a speculative row cannot do makes a batch compute every row with the error
 /// protocol: a variable compiled as a function of its own (its memo is in memory), a variable
 /// in a cycle (which reads its memo of an earlier row), an output the interpreter computes.

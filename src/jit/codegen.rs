@@ -105,12 +105,12 @@ fn borrow_helper() -> Option<std::sync::MutexGuard<'static, Crew>> {
 /// Runs `translate`, which posts each function it translates, while the helper thread (where
 /// `functions`, how many it will post, is more than one) compiles those posted so far; then
 /// compiles those left, the largest first, on both threads, and defines every function in
-/// `module`.
+/// `module`: what `translate` gave, and how many bytes of machine code were made.
 pub(crate) fn compile_while<R>(
     module: &mut JITModule,
     functions: usize,
     translate: impl FnOnce(&mut JITModule, &mut dyn FnMut(Pending)) -> Result<R, JitError>,
-) -> Result<R, JitError> {
+) -> Result<(R, usize), JitError> {
     let isa = isa()?;
     let shop = Shop::default();
     let mut ids = Vec::new();
@@ -145,6 +145,7 @@ pub(crate) fn compile_while<R>(
     let mut done = std::mem::take(&mut *lock(&shop.done));
     done.sort_by_key(|d| d.0);
     let mut done = done.into_iter().peekable();
+    let mut size = 0;
     for (k, id) in ids.into_iter().enumerate() {
         // A function with no code: the code generator panicked on the helper thread.
         let code = match done.next_if(|d| d.0 == k) {
@@ -155,11 +156,12 @@ pub(crate) fn compile_while<R>(
             let name = module.declarations().get_function_decl(id).linkage_name(id);
             JitError(format!("{name}: {e}"))
         })?;
+        size += code.bytes.len();
         module
             .define_function_bytes(id, code.align, &code.bytes, &code.relocs)
             .map_err(|e| JitError(e.to_string()))?;
     }
-    Ok(r)
+    Ok((r, size))
 }
 
 /// The functions of one compilation, from translation to machine code.
@@ -327,7 +329,7 @@ mod tests {
     #[test]
     fn every_function_is_defined_whichever_thread_compiles_it() {
         let mut module = new_module().expect("a module");
-        let ids = compile_while(&mut module, 9, |module, post| {
+        let (ids, size) = compile_while(&mut module, 9, |module, post| {
             let mut ids = Vec::new();
             for k in 0..9 {
                 let p = constant(module, k, false);
@@ -337,6 +339,7 @@ mod tests {
             Ok(ids)
         })
         .expect("compiles");
+        assert!(size > 0, "machine code made");
         module.finalize_definitions().expect("finalised");
         for (k, id) in ids.into_iter().enumerate() {
             // SAFETY: defined above as `extern "C" fn() -> i64`.

@@ -419,6 +419,8 @@ pub struct Compiled {
     speculative: bool,
     /// See [`Compiled::call_depth`].
     call_depth: i64,
+    /// See [`Compiled::code_bytes`].
+    code_bytes: usize,
     rows_run: std::sync::atomic::AtomicU64,
     rows_again: std::sync::atomic::AtomicU64,
     /// The batch with the error protocol in every row, compiled once rows computed again
@@ -495,6 +497,7 @@ impl Compiled {
             opts,
             speculative: built.speculative,
             call_depth: built.call_depth,
+            code_bytes: built.code_bytes,
             rows_run: 0.into(),
             rows_again: 0.into(),
             exact: std::sync::OnceLock::new(),
@@ -516,6 +519,12 @@ impl Compiled {
     /// stays shallower can raise one.
     pub fn call_depth(&self) -> i64 {
         self.call_depth
+    }
+
+    /// Bytes of machine code this compilation made (not counting a batch's variant with the
+    /// error protocol in every row, made later if its rows are computed again often).
+    pub fn code_bytes(&self) -> usize {
+        self.code_bytes
     }
 
     /// The batch to run now: this one, or once rows computed again are frequent, the same

@@ -38,6 +38,8 @@ pub(crate) struct Built {
     pub speculative: bool,
     /// How deep in calls a batch's code goes (see [`Compiled::call_depth`]).
     pub call_depth: i64,
+    /// Bytes of machine code made.
+    pub code_bytes: usize,
 }
 
 /// Imported functions, by name.
@@ -335,7 +337,7 @@ pub(crate) fn build(
     let mut call_depth = 0;
     let count = functions.len() + outs.len() + usize::from(columns);
     // The batch first: the largest, its machine code made while the rest is translated.
-    let batch_id = codegen::compile_while(module, count, |module, post| {
+    let (batch_id, code_bytes) = codegen::compile_while(module, count, |module, post| {
         let mut ctx = module.make_context();
         let mut fctx = FunctionBuilderContext::new();
         let batch_id = if columns {
@@ -445,6 +447,7 @@ pub(crate) fn build(
         reads,
         speculative,
         call_depth,
+        code_bytes,
     })
 }
 
@@ -950,10 +953,12 @@ impl Row<'_> {
         let raised = t.load(types::I64, RT_RAISED);
         let (report, next) = (t.b.create_block(), t.b.create_block());
         t.b.ins().brif(raised, report, &[], next, &[]);
+        t.b.seal_block(report);
         t.b.switch_to_block(report);
         let f = t.func("radcal_raised");
         t.b.ins().call(f, &[t.rt]);
         t.b.ins().jump(next, &[]);
+        t.b.seal_block(next);
         t.b.switch_to_block(next);
         Ok(())
     }
@@ -1348,6 +1353,8 @@ impl T<'_, '_> {
         );
         let out = self.b.append_block_param(join, types::F64);
         self.b.ins().brif(same, hit, &[], miss, &[]);
+        self.b.seal_block(hit);
+        self.b.seal_block(miss);
         self.b.switch_to_block(hit);
         let kept = self.b.use_var(last);
         self.b.ins().jump(join, &[BlockArg::Value(kept)]);
@@ -1361,6 +1368,7 @@ impl T<'_, '_> {
         }
         self.b.def_var(last, v);
         self.b.ins().jump(join, &[BlockArg::Value(v)]);
+        self.b.seal_block(join);
         self.b.switch_to_block(join);
         out
     }
@@ -1370,6 +1378,7 @@ impl T<'_, '_> {
         let f = self.load(types::I64, RT_FATAL);
         let cont = self.b.create_block();
         self.b.ins().brif(f, self.exit, &[], cont, &[]);
+        self.b.seal_block(cont);
         self.b.switch_to_block(cont);
     }
 
@@ -1386,6 +1395,7 @@ impl T<'_, '_> {
         self.b.ins().call(f, &[self.rt, w, i]);
         self.b.ins().jump(self.exit, &[]);
         let dead = self.b.create_block();
+        self.b.seal_block(dead);
         self.b.switch_to_block(dead);
         self.b.ins().f64const(0.0)
     }
@@ -1409,6 +1419,7 @@ impl T<'_, '_> {
         if let Some((_, again)) = self.spec {
             self.b.ins().jump(again, &[]);
             let dead = self.b.create_block();
+            self.b.seal_block(dead);
             self.b.switch_to_block(dead);
         }
     }
@@ -1572,11 +1583,15 @@ impl T<'_, '_> {
             // ±Inf): two tests that the usual case passes.
             let finite = self.b.create_block();
             self.b.ins().brif(e, bad, &[], finite, &[]);
+            self.b.seal_block(finite);
             self.b.switch_to_block(finite);
             let t = self.b.ins().fsub(d, d);
             let not_finite = self.b.ins().fcmp(FloatCC::Unordered, t, t);
             self.b.ins().brif(not_finite, bad, &[], join, &ok);
         }
+        // (Every block is sealed once its predecessors are there: a variable read after the
+        // test is then the value that reaches it, not a block parameter.)
+        self.b.seal_block(bad);
         self.b.switch_to_block(bad);
         if !self.ieee {
             // A flag already set stays; else NaN is a domain error, Inf a range one.
@@ -1595,6 +1610,7 @@ impl T<'_, '_> {
         self.warn(what, id);
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().jump(join, &[BlockArg::Value(zero)]);
+        self.b.seal_block(join);
         self.b.switch_to_block(join);
         Ok(out)
     }
