@@ -468,6 +468,10 @@ fn speculative_rows_that_test_less_match_the_exact_ones() {
         // an arm that was not is.
         "k(a) = if(a, a * sqrt(a), -a) + a; $1 = k($1); $2 = if($2, 1 / $2, 0); \
          $3 = if($3, log($3), 1 / $3)",
+        // A value tested in one arm (a lone `max`'s or `min`'s argument, a column) is not
+        // tested on the other arm's path, nor after the branch.
+        "$1 = if($2, max($1), 1) + max($1); $2 = if($3, min($2), min($2)); \
+         $3 = if($1, max($3), 1) + 1 / $3",
         // A math call, a power, a function that calls them, with the same arguments again:
         // computed once in a row (calcomp computes and warns again: so does the row computed
         // again).

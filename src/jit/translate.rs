@@ -1143,8 +1143,9 @@ struct T<'a, 'f> {
     /// speculative row that clears it, calling a library function, leaves it clear; a row
     /// computed again leaves it as the interpreter does, in memory).
     errno_clear: Option<Variable>,
-    /// The values of the two arms of the last [`T::branch`].
-    arms: Option<[Value; 2]>,
+    /// Whether the values of both arms of the last [`T::branch`] were tested in their arm
+    /// (or are numbers).
+    arms_tested: bool,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -1187,7 +1188,7 @@ impl<'a, 'f> T<'a, 'f> {
             pending: vec![Vec::new()],
             tested: std::collections::HashSet::new(),
             errno_clear: None,
-            arms: None,
+            arms_tested: false,
             reuse_calls: in_loop && unit.reuse_calls,
         }
     }
@@ -1529,34 +1530,38 @@ impl T<'_, '_> {
         self.b.seal_block(bt);
         self.b.seal_block(be);
         self.b.switch_to_block(bt);
-        let v = self.arm(then)?;
+        let (v, v_tested) = self.arm(then)?;
         self.b.ins().jump(join, &[BlockArg::Value(v)]);
         self.b.switch_to_block(be);
-        let w = self.arm(other)?;
+        let (w, w_tested) = self.arm(other)?;
         self.b.ins().jump(join, &[BlockArg::Value(w)]);
         self.b.seal_block(join);
         self.b.switch_to_block(join);
-        self.arms = Some([v, w]);
+        self.arms_tested = v_tested && w_tested;
         Ok(out)
     }
 
     /// One arm of [`T::branch`]: what it computes is known only inside it, and its tested
-    /// values are added to the sum before it ends.
+    /// values are added to the sum before it ends. Its value, and whether it was tested.
     fn arm(
         &mut self,
         code: impl FnOnce(&mut Self) -> Result<Value, Unsupported>,
-    ) -> Result<Value, Unsupported> {
+    ) -> Result<(Value, bool), Unsupported> {
         self.known.push(HashMap::new());
         self.known_calls.push(HashMap::new());
         self.pending.push(Vec::new());
+        // What the arm tests is tested on its path only.
+        let before = self.tested.clone();
         let v = code(self);
+        let tested = v.as_ref().is_ok_and(|&v| self.tested(v));
         if v.is_ok() {
             self.add_pending();
         }
+        self.tested = before;
         self.pending.pop();
         self.known.pop();
         self.known_calls.pop();
-        v
+        v.map(|v| (v, tested))
     }
 
     /// The end of calfunc.c `libfunc` (and of `epow`): in source semantics a NaN result is a

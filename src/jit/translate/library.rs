@@ -25,13 +25,9 @@ impl T<'_, '_> {
                 let zero = self.b.ins().f64const(0.0);
                 let yes = self.b.ins().fcmp(FloatCC::GreaterThan, cond, zero);
                 let d = self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?;
-                if self.spec.is_some()
-                    && self
-                        .arms
-                        .is_some_and(|arms| arms.iter().all(|&a| self.tested(a)))
-                {
-                    // Each arm's value was tested where it was made (or is a number): so is
-                    // the result, whichever arm gave it.
+                if self.spec.is_some() && self.arms_tested {
+                    // Each arm's value was tested in its arm (or is a number): so is the
+                    // result, whichever arm gave it.
                     return Ok(d);
                 }
                 d
