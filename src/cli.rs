@@ -240,6 +240,7 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
         raypath: std::env::var("RAYPATH").ok(),
         stack_budget: STACK - (8 << 20),
         jit_after: rcalc::JIT_AFTER,
+        stdin_fd: Some(0),
         ..rcalc::Settings::default()
     };
     let mut bad = None;

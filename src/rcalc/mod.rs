@@ -53,6 +53,10 @@ pub struct Settings {
     /// compiled (0: compiled before the first record). A few records take less time to
     /// interpret than the program takes to compile; `radcal rcalc` waits [`JIT_AFTER`].
     pub jit_after: usize,
+    /// The descriptor under the `stdin` stream (the CLI's 0), if reading it may wait: records
+    /// that came are then computed and written before more is waited for (`None`: a stream
+    /// that never waits, such as bytes in memory).
+    pub stdin_fd: Option<i32>,
 }
 
 /// The records `radcal rcalc` interprets before it compiles the program: about as long as
@@ -303,7 +307,11 @@ impl Rcalc {
             }
         }
         if i == args.len() {
-            self.execute(Input::waiting_on(stdin, 0), out)?;
+            let input = match s.stdin_fd {
+                Some(fd) => Input::waiting_on(stdin, fd),
+                None => Input::new(stdin),
+            };
+            self.execute(input, out)?;
         } else {
             for name in &args[i..] {
                 let f = std::fs::File::open(name)
