@@ -825,6 +825,7 @@ fn fused_batch(
             }
             t.add_pending();
             t.tested.clear();
+            t.tested_order.clear();
             t.spec = None;
             t.row_values.clear();
             let s = t.b.use_var(sum);
@@ -1136,9 +1137,11 @@ struct T<'a, 'f> {
     /// in the interpreter.
     spec: Option<(Variable, Block)>,
     /// In a speculative row: the tested values not yet added to the sum, one list per open
-    /// branch (see [`T::speculate`]), and every value tested so far.
+    /// branch (see [`T::speculate`]), and the values tested on the path to here, with the
+    /// order they were tested in (an arm takes its own off at its end).
     pending: Vec<Vec<Value>>,
     tested: std::collections::HashSet<Value>,
+    tested_order: Vec<Value>,
     /// In a speculative batch: whether the error flag is clear after the rows so far (a
     /// speculative row that clears it, calling a library function, leaves it clear; a row
     /// computed again leaves it as the interpreter does, in memory).
@@ -1187,6 +1190,7 @@ impl<'a, 'f> T<'a, 'f> {
             spec: None,
             pending: vec![Vec::new()],
             tested: std::collections::HashSet::new(),
+            tested_order: Vec::new(),
             errno_clear: None,
             arms_tested: false,
             reuse_calls: in_loop && unit.reuse_calls,
@@ -1472,6 +1476,7 @@ impl T<'_, '_> {
         pending.push(d);
         *self.pending.last_mut().expect("a branch's list") = pending;
         self.tested.insert(d);
+        self.tested_order.push(d);
     }
 
     /// Adds the innermost list of tested values to the sum, pairwise, and clears it.
@@ -1551,13 +1556,15 @@ impl T<'_, '_> {
         self.known_calls.push(HashMap::new());
         self.pending.push(Vec::new());
         // What the arm tests is tested on its path only.
-        let before = self.tested.clone();
+        let before = self.tested_order.len();
         let v = code(self);
         let tested = v.as_ref().is_ok_and(|&v| self.tested(v));
         if v.is_ok() {
             self.add_pending();
         }
-        self.tested = before;
+        for d in self.tested_order.drain(before..) {
+            self.tested.remove(&d);
+        }
         self.pending.pop();
         self.known.pop();
         self.known_calls.pop();
