@@ -598,6 +598,66 @@ fn nested_calls_make_code_in_proportion() {
     }
 }
 
+/// A parameter read on every path (here in both arms of an `if`) is computed once, at the
+/// call, in a speculative row: calls nested in such arguments make code in proportion to the
+/// depth, for one function nested in itself and for distinct ones, with the values of the
+/// exact rows. Where the row keeps the error protocol the argument is computed where calcomp
+/// computes it, in each arm, so the code doubles at each level: past a limit the output is
+/// left to the interpreter, which the compilation says (each arm once took the argument's
+/// code: 2^16 bodies for 16 levels, out of memory).
+#[test]
+fn arguments_read_in_both_arms_of_an_if_make_code_in_proportion() {
+    use radcal::jit::BatchOptions;
+    let program = |depth: usize, distinct: bool| {
+        let name = |k: usize| {
+            if distinct {
+                format!("f{k}")
+            } else {
+                "f".into()
+            }
+        };
+        let mut text = String::new();
+        let mut e = "$1".to_owned();
+        for k in 1..=depth {
+            if k == 1 || distinct {
+                let n = name(k);
+                text += &format!("{n}(a) = if($2 - {k}, sqrt(a) + {k}, a - 1 / $3); ");
+            }
+            e = format!("{}({e})", name(k));
+        }
+        // (Three outputs, as speculation_matches_exact_rows reads them.)
+        format!("{text}$1 = {e}; $2 = {}; $3 = $3", e.replace("$1", "$3"))
+    };
+    let compile = |text: &str, exact_rows: bool| {
+        let c = calc(ErrorMode::Source, text);
+        let opts = BatchOptions {
+            exact_rows,
+            ..BatchOptions::default()
+        };
+        Compiled::batch_with(&c, opts).unwrap()
+    };
+    for distinct in [false, true] {
+        let size = |depth| {
+            let code = compile(&program(depth, distinct), false);
+            assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
+            assert!(code.speculates());
+            code.code_bytes()
+        };
+        let (one, deep) = (size(1), size(16));
+        assert!(
+            deep < 24 * one,
+            "distinct {distinct}: {deep} bytes for 16 calls nested, {one} for one"
+        );
+        speculation_matches_exact_rows(&program(5, distinct));
+        let exact = compile(&program(16, distinct), true);
+        assert!(
+            exact.fallbacks().iter().any(|f| f.contains("larger than")),
+            "distinct {distinct}: {:?}",
+            exact.fallbacks()
+        );
+    }
+}
+
 /// What a speculative row cannot do makes a batch compute every row with the error
 /// protocol: a variable compiled as a function of its own (its memo is in memory), a variable
 /// in a cycle (which reads its memo of an earlier row), an output the interpreter computes.

@@ -8,7 +8,7 @@ use super::{
 use crate::ast::DefKind;
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
-use crate::library::Imp;
+use crate::library::{Core, Imp};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
     AbiParam, Block, BlockArg, FuncRef, InstBuilder, InstructionData, MemFlagsData, Opcode,
@@ -58,6 +58,12 @@ struct Imports {
 
 /// A construct this translator leaves to the interpreter.
 struct Unsupported(String);
+
+/// The most instructions the code of one definition (a batch's output) may have: beyond it
+/// the definition is left to the interpreter. (Calls are expanded in place, and a lazy argument is computed at each
+/// of its first reads: calls nested in arguments that are read in both arms of an `if` can
+/// make code that doubles at each level.)
+const MAX_INSTRUCTIONS: usize = 1 << 15;
 
 fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signature {
     let mut s = m.make_signature();
@@ -941,6 +947,7 @@ impl Row<'_> {
                 v
             } else {
                 // Every callback that can raise a fatal error is checked where it is called.
+                t.budget = t.b.func.dfg.num_insts() + MAX_INSTRUCTIONS;
                 t.expr(out).map_err(|e| Failed::Output(k, e))?
             };
             self.store(t, k, v);
@@ -1072,6 +1079,46 @@ fn define(
     Ok(())
 }
 
+/// Whether computing `id` reads parameter `k` of its scope on every path (calcomp computes
+/// a parameter at its first read): through operators, both arms of an `if`, the index of a
+/// `select`, the arguments of the other core functions, and the parameters a user function
+/// always reads (`depth` levels of such calls at most).
+fn always_reads(calc: &Calc, id: NodeId, k: u32, depth: u32) -> bool {
+    let m = &calc.module;
+    let reads = |e| always_reads(calc, e, k, depth);
+    match m.node(id) {
+        Node::Arg(j) => j == k,
+        Node::Num(_) | Node::Chan(_) | Node::Var(_) => false,
+        Node::Neg(a) => reads(a),
+        Node::Sum(l) | Node::Prod(l) => m.items(l).iter().any(|&e| reads(e)),
+        Node::Sub(a, b) | Node::Div(a, b) | Node::Pow(a, b) => reads(a) || reads(b),
+        Node::Call {
+            func: Callee::Var(v),
+            args,
+        } => {
+            let items = m.items(args);
+            if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
+                let body = m.def(d).body;
+                return depth < 4
+                    && items.iter().enumerate().any(|(i, &e)| {
+                        reads(e) && always_reads(calc, body, i as u32 + 1, depth + 1)
+                    });
+            }
+            let lib = m.slot(v).lib.map(|l| calc.library[l].imp);
+            match lib {
+                Some(Imp::Core(Core::If)) => {
+                    items.first().is_some_and(|&c| reads(c))
+                        || (items.len() == 3 && reads(items[1]) && reads(items[2]))
+                }
+                Some(Imp::Core(Core::Select)) => items.first().is_some_and(|&c| reads(c)),
+                Some(Imp::Core(_)) => items.iter().any(|&e| reads(e)),
+                _ => false,
+            }
+        }
+        Node::Call { .. } => false,
+    }
+}
+
 /// Memory that does not change while generated code runs (the inputs, the column table,
 /// the numbers hosts set between calls): its loads may be merged and moved out of loops.
 fn fixed() -> MemFlagsData {
@@ -1149,6 +1196,9 @@ struct T<'a, 'f> {
     /// Whether the values of both arms of the last [`T::branch`] were tested in their arm
     /// (or are numbers).
     arms_tested: bool,
+    /// The number of instructions past which the definition being translated is left to
+    /// the interpreter (see [`MAX_INSTRUCTIONS`]).
+    budget: usize,
 }
 
 impl<'a, 'f> T<'a, 'f> {
@@ -1194,6 +1244,7 @@ impl<'a, 'f> T<'a, 'f> {
             errno_clear: None,
             arms_tested: false,
             reuse_calls: in_loop && unit.reuse_calls,
+            budget: MAX_INSTRUCTIONS,
         }
     }
 }
@@ -1689,6 +1740,11 @@ impl T<'_, '_> {
     }
 
     fn expr(&mut self, id: NodeId) -> Result<Value, Unsupported> {
+        if self.b.func.dfg.num_insts() > self.budget {
+            return Err(Unsupported(format!(
+                "its code would be larger than {MAX_INSTRUCTIONS} instructions"
+            )));
+        }
         let m = &self.calc.module;
         match m.node(id) {
             Node::Num(x) => Ok(self.b.ins().f64const(x)),
@@ -2195,10 +2251,34 @@ impl T<'_, '_> {
         let (cur, offset) = (self.cur, self.offset);
         self.cur = Some(self.scopes.len() - 1);
         self.offset += 1;
-        let r = self.expr(body);
+        let r = self
+            .hoist_arguments(args, body)
+            .and_then(|()| self.expr(body));
         self.cur = cur;
         self.offset = offset;
         r
+    }
+
+    /// In a speculative row, the arguments the body reads on every path are computed at the
+    /// call, once, instead of at their first read. Where that read is in both arms of an
+    /// `if` each arm would compute the argument, and a call nested in such arguments would
+    /// make code twice as large at each level. The row computes the same values (an error is
+    /// tested where it is raised, and the row then computed again in the interpreter, which
+    /// keeps calcomp's order); with the error protocol in the row, an argument is computed
+    /// where calcomp computes it.
+    fn hoist_arguments(&mut self, args: List, body: NodeId) -> Result<(), Unsupported> {
+        if self.spec.is_none() {
+            return Ok(());
+        }
+        for idx in 0..(args.len as usize).min(ALIST) {
+            let Some(expr) = self.calc.module.item(args, idx) else {
+                break;
+            };
+            if !self.direct(expr) && always_reads(self.calc, body, idx as u32 + 1, 0) {
+                self.argument(idx as u32 + 1)?;
+            }
+        }
+        Ok(())
     }
 }
 
