@@ -147,7 +147,8 @@ pub(crate) fn compile_while<R>(
     let mut done = done.into_iter().peekable();
     let mut size = 0;
     for (k, id) in ids.into_iter().enumerate() {
-        // A function with no code: the code generator panicked on the helper thread.
+        // A function with no code: the helper thread stopped while it had it (a panic
+        // outside the code generator's, which `generate` makes an error).
         let code = match done.next_if(|d| d.0 == k) {
             Some((_, code)) => code,
             None => Err("the code generator stopped (it panicked)".into()),
@@ -238,8 +239,23 @@ impl Shop {
     }
 }
 
-/// One function's machine code, as `JITModule::define_function` makes it.
+/// One function's machine code, as `JITModule::define_function` makes it; a panic of the
+/// code generator (a bug of Cranelift's or of the IR given to it) is an error of this
+/// function's, on either thread, so that the compilation fails instead of the process.
 fn generate(isa: &dyn TargetIsa, p: &mut Pending) -> Result<Code, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| generate_code(isa, p))).unwrap_or_else(
+        |payload| {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_owned())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(format!("the code generator panicked: {what}"))
+        },
+    )
+}
+
+fn generate_code(isa: &dyn TargetIsa, p: &mut Pending) -> Result<Code, String> {
     let align = p
         .ctx
         .compile(isa, &mut ControlPlane::default())
@@ -324,6 +340,45 @@ mod tests {
                 std::thread::yield_now();
             }
         }
+    }
+
+    /// A panic of the code generator on the caller's thread (here: a call of a function
+    /// named in a way only Cranelift's own tests use, which the module cannot relocate)
+    /// fails the compilation, naming the function, as it does on the helper thread.
+    #[test]
+    fn a_code_generator_that_panics_fails_the_compilation() {
+        use cranelift_codegen::ir::{ExtFuncData, ExternalName, Signature};
+        let mut module = new_module().expect("a module");
+        let err = compile_while(&mut module, 1, |module, post| {
+            let mut ctx = module.make_context();
+            let id = module
+                .declare_function("calls_a_test_name", Linkage::Local, &ctx.func.signature)
+                .expect("declared");
+            let sig = ctx
+                .func
+                .import_signature(Signature::new(module.target_config().default_call_conv));
+            let callee = ctx.func.import_function(ExtFuncData {
+                name: ExternalName::testcase("elsewhere"),
+                signature: sig,
+                colocated: false,
+                patchable: false,
+            });
+            let mut fctx = FunctionBuilderContext::new();
+            let mut b = FunctionBuilder::new(&mut ctx.func, &mut fctx);
+            let entry = b.create_block();
+            b.switch_to_block(entry);
+            b.seal_block(entry);
+            b.ins().call(callee, &[]);
+            b.ins().return_(&[]);
+            b.finalize(module.target_config());
+            post(Pending { id, ctx });
+            Ok(())
+        })
+        .expect_err("refused");
+        assert!(
+            err.0.contains("calls_a_test_name") && err.0.contains("panicked"),
+            "{err}"
+        );
     }
 
     #[test]
