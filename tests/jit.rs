@@ -650,6 +650,12 @@ fn arguments_read_in_both_arms_of_an_if_make_code_in_proportion() {
         );
         speculation_matches_exact_rows(&program(5, distinct));
         let exact = compile(&program(16, distinct), true);
+        // (An argument a core function does not take, `sin`'s second, is not computed.)
+        let extra = |b: &str| {
+            let code = compile(&format!("f(a, b) = sin(a, b) + a; $1 = f($1, {b})"), false);
+            code.code_bytes()
+        };
+        assert_eq!(extra("0"), extra("exp($1) * cos($1) / (1 + tan($1 * $1))"));
         assert!(
             exact.fallbacks().iter().any(|f| f.contains("larger than")),
             "distinct {distinct}: {:?}",

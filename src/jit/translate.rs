@@ -1081,8 +1081,10 @@ fn define(
 
 /// Whether computing `id` reads parameter `k` of its scope on every path (calcomp computes
 /// a parameter at its first read): through operators, both arms of an `if`, the index of a
-/// `select`, the arguments of the other core functions, and the parameters a user function
-/// always reads (`depth` levels of such calls at most).
+/// `select`, the arguments the other core functions take, and the parameters a user
+/// function always reads (`depth` levels of such calls at most). (Where it says so wrongly,
+/// a speculative row computes an argument calcomp would not: the same values, or a row
+/// computed again.)
 fn always_reads(calc: &Calc, id: NodeId, k: u32, depth: u32) -> bool {
     let m = &calc.module;
     let reads = |e| always_reads(calc, e, k, depth);
@@ -1111,7 +1113,12 @@ fn always_reads(calc: &Calc, id: NodeId, k: u32, depth: u32) -> bool {
                         || (items.len() == 3 && reads(items[1]) && reads(items[2]))
                 }
                 Some(Imp::Core(Core::Select)) => items.first().is_some_and(|&c| reads(c)),
-                Some(Imp::Core(_)) => items.iter().any(|&e| reads(e)),
+                Some(Imp::Core(Core::Min | Core::Max)) => items.iter().any(|&e| reads(e)),
+                // The others read as many arguments as they take (calcomp leaves the rest).
+                Some(Imp::Core(c)) => {
+                    let n = if c == Core::Atan2 { 2 } else { 1 };
+                    items.iter().take(n).any(|&e| reads(e))
+                }
                 _ => false,
             }
         }
