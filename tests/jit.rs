@@ -608,6 +608,7 @@ fn nested_calls_make_code_in_proportion() {
 #[test]
 fn arguments_read_in_both_arms_of_an_if_make_code_in_proportion() {
     use radcal::jit::BatchOptions;
+    let nested = |depth: usize| (0..depth).fold("$1".to_owned(), |e, _| format!("f({e})"));
     let program = |depth: usize, distinct: bool| {
         let name = |k: usize| {
             if distinct {
@@ -650,6 +651,21 @@ fn arguments_read_in_both_arms_of_an_if_make_code_in_proportion() {
         );
         speculation_matches_exact_rows(&program(5, distinct));
         let exact = compile(&program(16, distinct), true);
+        // (The limit is each output's: 120 outputs of the depth above, whose code
+        // together is past it, still speculate.)
+        if !distinct {
+            let outputs: String = (2..=120)
+                .map(|o| {
+                    format!(
+                        "; ${o} = {}",
+                        nested(16).replace("$1", &format!("$1 * {o}"))
+                    )
+                })
+                .collect();
+            let many = compile(&format!("{}{outputs}", program(16, false)), false);
+            assert!(many.speculates() && many.fallbacks().is_empty());
+            assert!(many.code_bytes() > 30 * deep, "{} bytes", many.code_bytes());
+        }
         // (An argument a core function does not take, `sin`'s second, is not computed.)
         let extra = |b: &str| {
             let code = compile(&format!("f(a, b) = sin(a, b) + a; $1 = f($1, {b})"), false);

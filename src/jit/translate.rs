@@ -119,7 +119,9 @@ fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
     }
     let mut bodies = std::collections::HashSet::new();
     while let Some(n) = work.pop() {
-        if !seen.insert(n) {
+        // A variable is counted at each place that reads it: a node with two parents (a
+        // staged program shares its subtrees) is two reads.
+        if !seen.insert(n) && !matches!(m.node(n), Node::Var(_)) {
             continue;
         }
         match m.node(n) {
@@ -821,6 +823,7 @@ fn fused_batch(
                 t.store_errno(0);
             }
             for (k, &(_, out)) in outputs.iter().enumerate() {
+                t.budget = t.b.func.dfg.num_insts() + MAX_INSTRUCTIONS;
                 let v = t.expr(out).map_err(|_| Failed::Speculation)?;
                 writes.store(&mut t, k, v);
                 if errno_column && k == 0 {
@@ -1079,53 +1082,6 @@ fn define(
     Ok(())
 }
 
-/// Whether computing `id` reads parameter `k` of its scope on every path (calcomp computes
-/// a parameter at its first read): through operators, both arms of an `if`, the index of a
-/// `select`, the arguments the other core functions take, and the parameters a user
-/// function always reads (`depth` levels of such calls at most). (Where it says so wrongly,
-/// a speculative row computes an argument calcomp would not: the same values, or a row
-/// computed again.)
-fn always_reads(calc: &Calc, id: NodeId, k: u32, depth: u32) -> bool {
-    let m = &calc.module;
-    let reads = |e| always_reads(calc, e, k, depth);
-    match m.node(id) {
-        Node::Arg(j) => j == k,
-        Node::Num(_) | Node::Chan(_) | Node::Var(_) => false,
-        Node::Neg(a) => reads(a),
-        Node::Sum(l) | Node::Prod(l) => m.items(l).iter().any(|&e| reads(e)),
-        Node::Sub(a, b) | Node::Div(a, b) | Node::Pow(a, b) => reads(a) || reads(b),
-        Node::Call {
-            func: Callee::Var(v),
-            args,
-        } => {
-            let items = m.items(args);
-            if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
-                let body = m.def(d).body;
-                return depth < 4
-                    && items.iter().enumerate().any(|(i, &e)| {
-                        reads(e) && always_reads(calc, body, i as u32 + 1, depth + 1)
-                    });
-            }
-            let lib = m.slot(v).lib.map(|l| calc.library[l].imp);
-            match lib {
-                Some(Imp::Core(Core::If)) => {
-                    items.first().is_some_and(|&c| reads(c))
-                        || (items.len() == 3 && reads(items[1]) && reads(items[2]))
-                }
-                Some(Imp::Core(Core::Select)) => items.first().is_some_and(|&c| reads(c)),
-                Some(Imp::Core(Core::Min | Core::Max)) => items.iter().any(|&e| reads(e)),
-                // The others read as many arguments as they take (calcomp leaves the rest).
-                Some(Imp::Core(c)) => {
-                    let n = if c == Core::Atan2 { 2 } else { 1 };
-                    items.iter().take(n).any(|&e| reads(e))
-                }
-                _ => false,
-            }
-        }
-        Node::Call { .. } => false,
-    }
-}
-
 /// Memory that does not change while generated code runs (the inputs, the column table,
 /// the numbers hosts set between calls): its loads may be merged and moved out of loops.
 fn fixed() -> MemFlagsData {
@@ -1164,6 +1120,8 @@ struct T<'a, 'f> {
     /// Values of calls of pure functions (see [`T::pure`]) computed on the path to here, by
     /// the callee, the scope and the arguments' shape.
     known_calls: Vec<HashMap<String, Value>>,
+    /// Whether a function's body reads its parameter on every path ([`T::param_always_read`]).
+    reads_memo: HashMap<(DefId, u32), bool>,
     /// Whether a function's body is pure, by definition.
     /// (In a speculative row, by definition and whether the code speculates.)
     pure_defs: HashMap<(DefId, bool), bool>,
@@ -1235,6 +1193,7 @@ impl<'a, 'f> T<'a, 'f> {
             known: vec![HashMap::new()],
             known_calls: vec![HashMap::new()],
             pure_defs: HashMap::new(),
+            reads_memo: HashMap::new(),
             ieee: unit.calc.mode == ErrorMode::Ieee,
             columns: unit.columns,
             uniforms: unit.uniforms.clone(),
@@ -2220,6 +2179,72 @@ impl T<'_, '_> {
         Ok(v)
     }
 
+    /// Whether computing `id` reads parameter `k` of its scope on every path (calcomp
+    /// computes a parameter at its first read): through operators, both arms of an `if`, the
+    /// index of a `select`, the arguments the other core functions take, and the parameters
+    /// a user function always reads (once per function and parameter in a compilation; a
+    /// function on its own chain of calls reads nothing). (Where it says so wrongly, a
+    /// speculative row computes an argument calcomp would not: the same values, or a row
+    /// computed again.)
+    fn always_reads(&mut self, id: NodeId, k: u32) -> bool {
+        let m = &self.calc.module;
+        match m.node(id) {
+            Node::Arg(j) => j == k,
+            Node::Num(_) | Node::Chan(_) | Node::Var(_) => false,
+            Node::Neg(a) => self.always_reads(a, k),
+            Node::Sum(l) | Node::Prod(l) => {
+                let items = m.items(l).to_vec();
+                items.into_iter().any(|e| self.always_reads(e, k))
+            }
+            Node::Sub(a, b) | Node::Div(a, b) | Node::Pow(a, b) => {
+                self.always_reads(a, k) || self.always_reads(b, k)
+            }
+            Node::Call {
+                func: Callee::Var(v),
+                args,
+            } => {
+                let items = m.items(args).to_vec();
+                if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
+                    return (0..items.len()).any(|i| {
+                        self.always_reads(items[i], k) && self.param_always_read(d, i as u32 + 1)
+                    });
+                }
+                let lib = m.slot(v).lib.map(|l| self.calc.library[l].imp);
+                let taken = match lib {
+                    Some(Imp::Core(Core::If)) => {
+                        return items.first().is_some_and(|&c| self.always_reads(c, k))
+                            || (items.len() == 3
+                                && self.always_reads(items[1], k)
+                                && self.always_reads(items[2], k));
+                    }
+                    Some(Imp::Core(Core::Select)) => 1,
+                    Some(Imp::Core(Core::Min | Core::Max)) => items.len(),
+                    // The others read as many arguments as they take (calcomp leaves the rest).
+                    Some(Imp::Core(Core::Atan2)) => 2,
+                    Some(Imp::Core(_)) => 1,
+                    _ => 0,
+                };
+                items
+                    .into_iter()
+                    .take(taken)
+                    .any(|e| self.always_reads(e, k))
+            }
+            Node::Call { .. } => false,
+        }
+    }
+
+    /// Whether the body of function `d` reads its parameter `k` on every path (memoised).
+    fn param_always_read(&mut self, d: DefId, k: u32) -> bool {
+        if let Some(&r) = self.reads_memo.get(&(d, k)) {
+            return r;
+        }
+        // A call of `d` inside its own body reads nothing (it is not expanded anyway).
+        self.reads_memo.insert((d, k), false);
+        let r = self.always_reads(self.calc.module.def(d).body, k);
+        self.reads_memo.insert((d, k), r);
+        r
+    }
+
     /// A `(computed, value)` pair of SSA variables, not computed from here on.
     fn cleared_slot(&mut self) -> (Variable, Variable) {
         let computed = self.b.declare_var(types::I8);
@@ -2258,9 +2283,7 @@ impl T<'_, '_> {
         let (cur, offset) = (self.cur, self.offset);
         self.cur = Some(self.scopes.len() - 1);
         self.offset += 1;
-        let r = self
-            .hoist_arguments(args, body)
-            .and_then(|()| self.expr(body));
+        let r = self.hoist_arguments(v, args).and_then(|()| self.expr(body));
         self.cur = cur;
         self.offset = offset;
         r
@@ -2273,15 +2296,15 @@ impl T<'_, '_> {
     /// tested where it is raised, and the row then computed again in the interpreter, which
     /// keeps calcomp's order); with the error protocol in the row, an argument is computed
     /// where calcomp computes it.
-    fn hoist_arguments(&mut self, args: List, body: NodeId) -> Result<(), Unsupported> {
-        if self.spec.is_none() {
+    fn hoist_arguments(&mut self, v: VarId, args: List) -> Result<(), Unsupported> {
+        let Some(d) = self.calc.module.top(v).filter(|_| self.spec.is_some()) else {
             return Ok(());
-        }
+        };
         for idx in 0..(args.len as usize).min(ALIST) {
             let Some(expr) = self.calc.module.item(args, idx) else {
                 break;
             };
-            if !self.direct(expr) && always_reads(self.calc, body, idx as u32 + 1, 0) {
+            if !self.direct(expr) && self.param_always_read(d, idx as u32 + 1) {
                 self.argument(idx as u32 + 1)?;
             }
         }
