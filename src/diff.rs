@@ -46,16 +46,32 @@ pub struct Differ<'a> {
     /// Whether variables' bodies are expanded ([`crate::stage::inline`]) before they are
     /// differentiated, so that constant `select()`s and calls fold away.
     expand: bool,
+    /// The module's node count past which the derivative is given up (see [`MAX_NODES`]).
+    limit: usize,
+    /// The derivatives and copies made so far, by node (and the parameter count of the body
+    /// it is in): an expanded model shares its arguments (a parameter read twice is one
+    /// subtree with two parents), and walked as a tree it would take time, and make nodes,
+    /// in proportion to 2^depth of such calls. What is made is shared the same way.
+    tangents: HashMap<(NodeId, u32), Option<NodeId>>,
+    copies: HashMap<NodeId, NodeId>,
 }
+
+/// How many nodes a derivative may add to the module (a guard: a derivative is made in
+/// proportion to the model's expansion).
+const MAX_NODES: usize = 1_000_000;
 
 impl<'a> Differ<'a> {
     pub fn new(calc: &'a mut Calc, chan: i32) -> Differ<'a> {
+        let limit = calc.module.nodes.len() + MAX_NODES;
         Differ {
             calc,
             chan,
             vars: HashMap::new(),
             funcs: HashMap::new(),
             expand: false,
+            limit,
+            tangents: HashMap::new(),
+            copies: HashMap::new(),
         }
     }
 
@@ -68,7 +84,23 @@ impl<'a> Differ<'a> {
     /// The derivative of the expression at `id` (outside any function body), or `None` when
     /// it does not depend on the channel.
     pub fn derivative(&mut self, id: NodeId) -> R<Option<NodeId>> {
-        self.tangent(id, 0)
+        let t = self.tangent(id, 0)?;
+        self.within_limit()?;
+        Ok(t)
+    }
+
+    fn over_limit(&self) -> bool {
+        self.calc.module.nodes.len() > self.limit
+    }
+
+    fn within_limit(&self) -> R<()> {
+        if self.over_limit() {
+            return Err(DiffError(format!(
+                "the derivative grows past {MAX_NODES} nodes (calls nested in arguments \
+                 read more than once)"
+            )));
+        }
+        Ok(())
     }
 
     fn add(&mut self, n: Node) -> NodeId {
@@ -104,7 +136,20 @@ impl<'a> Differ<'a> {
     }
 
     /// A fresh copy of a tree (the copy holds its own links to the names it uses).
+    /// (Past the limit, the tree itself: the derivative is given up.)
     fn copy(&mut self, id: NodeId) -> NodeId {
+        if self.over_limit() {
+            return id;
+        }
+        if let Some(&c) = self.copies.get(&id) {
+            return c;
+        }
+        let c = self.copy_once(id);
+        self.copies.insert(id, c);
+        c
+    }
+
+    fn copy_once(&mut self, id: NodeId) -> NodeId {
         let n = self.calc.module.node(id);
         let link = |me: &mut Self, v: VarId| me.calc.module.slots[v.0 as usize].links += 1;
         let node = match n {
@@ -148,6 +193,16 @@ impl<'a> Differ<'a> {
     /// The derivative of `id` inside a body with `nparams` parameters (0 outside functions):
     /// parameter k's derivative is parameter `nparams + k` there.
     fn tangent(&mut self, id: NodeId, nparams: u32) -> R<Option<NodeId>> {
+        if let Some(&t) = self.tangents.get(&(id, nparams)) {
+            return Ok(t);
+        }
+        self.within_limit()?;
+        let t = self.tangent_once(id, nparams)?;
+        self.tangents.insert((id, nparams), t);
+        Ok(t)
+    }
+
+    fn tangent_once(&mut self, id: NodeId, nparams: u32) -> R<Option<NodeId>> {
         let m = &self.calc.module;
         Ok(match m.node(id) {
             Node::Num(_) => None,

@@ -301,6 +301,20 @@ pub struct Stager<'a> {
     shapes: Shapes,
     /// The subtrees computed once per evaluation (see [`Stager::lift_uniforms`]), in order.
     pub uniforms: Vec<NodeId>,
+    /// What each walk said of a node already: an expansion shares its arguments (a
+    /// parameter read twice is one subtree with two parents), so that a tree walked as a
+    /// tree would take time, and make nodes, in proportion to 2^depth of such calls.
+    seen: Seen,
+}
+
+#[derive(Default)]
+struct Seen {
+    depends: HashMap<NodeId, bool>,
+    per_sample: HashMap<NodeId, bool>,
+    hoisted: HashMap<NodeId, NodeId>,
+    lifted: HashMap<(NodeId, i32), NodeId>,
+    counted: std::collections::HashSet<NodeId>,
+    replaced: HashMap<NodeId, NodeId>,
 }
 
 impl<'a> Stager<'a> {
@@ -316,11 +330,21 @@ impl<'a> Stager<'a> {
             uniform_keys: HashMap::new(),
             shapes: Shapes::default(),
             uniforms: Vec::new(),
+            seen: Seen::default(),
         }
     }
 
     /// Whether the tree at `id` reads a parameter channel (through variables too).
     pub fn depends(&mut self, id: NodeId) -> bool {
+        if let Some(&d) = self.seen.depends.get(&id) {
+            return d;
+        }
+        let d = self.depends_once(id);
+        self.seen.depends.insert(id, d);
+        d
+    }
+
+    fn depends_once(&mut self, id: NodeId) -> bool {
         match self.calc.module.node(id) {
             Node::Chan(k) => self.params.contains(&k),
             Node::Var(v) => self.var_reads(v, Reads::Params),
@@ -413,18 +437,33 @@ impl<'a> Stager<'a> {
         if matches!(node, Node::Num(_) | Node::Chan(_)) {
             return id;
         }
-        if !self.depends(id) {
+        if let Some(&made) = self.seen.hoisted.get(&id) {
+            return made;
+        }
+        let made = if self.depends(id) {
+            self.rebuild(id, &mut |s, a| s.hoist(a))
+        } else {
             let k = self.shapes.id(self.calc, id);
             let col = intern(&mut self.columns, &mut self.hoisted, k, id);
             let chan = self.base + i32::try_from(col).unwrap_or(i32::MAX - self.base);
-            return add(self.calc, Node::Chan(chan));
-        }
-        self.rebuild(id, &mut |s, a| s.hoist(a))
+            add(self.calc, Node::Chan(chan))
+        };
+        self.seen.hoisted.insert(id, made);
+        made
     }
 
     /// Whether the tree at `id` reads a sample's channel (any but the parameters'), through
     /// variables too.
     fn per_sample(&mut self, id: NodeId) -> bool {
+        if let Some(&p) = self.seen.per_sample.get(&id) {
+            return p;
+        }
+        let p = self.per_sample_once(id);
+        self.seen.per_sample.insert(id, p);
+        p
+    }
+
+    fn per_sample_once(&mut self, id: NodeId) -> bool {
         match self.calc.module.node(id) {
             Node::Chan(k) => !self.params.contains(&k),
             Node::Num(_) => false,
@@ -468,6 +507,15 @@ impl<'a> Stager<'a> {
     /// terms that do not are grouped: the sum or product is taken in order, so the value is
     /// the same.
     pub fn lift_uniforms(&mut self, id: NodeId, ubase: i32) -> NodeId {
+        if let Some(&made) = self.seen.lifted.get(&(id, ubase)) {
+            return made;
+        }
+        let made = self.lift_once(id, ubase);
+        self.seen.lifted.insert((id, ubase), made);
+        made
+    }
+
+    fn lift_once(&mut self, id: NodeId, ubase: i32) -> NodeId {
         let node = self.calc.module.node(id);
         if matches!(node, Node::Num(_) | Node::Chan(_)) {
             return id;
@@ -523,10 +571,15 @@ impl<'a> Stager<'a> {
         )
     }
 
+    /// Counts each costly subtree once per place that reads it (a subtree with two parents
+    /// twice), and what is under it once.
     fn count(&mut self, id: NodeId, count: &mut HashMap<u32, usize>) {
         if self.costly(id) {
             let k = self.shapes.id(self.calc, id);
             *count.entry(k).or_default() += 1;
+        }
+        if !self.seen.counted.insert(id) {
+            return;
         }
         for c in self.calc.module.kids(id) {
             self.count(c, count);
@@ -534,6 +587,23 @@ impl<'a> Stager<'a> {
     }
 
     fn replace(
+        &mut self,
+        id: NodeId,
+        count: &HashMap<u32, usize>,
+        vars: &mut HashMap<u32, VarId>,
+    ) -> NodeId {
+        if let Some(&made) = self.seen.replaced.get(&id) {
+            if let Node::Var(v) = self.calc.module.node(made) {
+                link(self.calc, v);
+            }
+            return made;
+        }
+        let made = self.replace_once(id, count, vars);
+        self.seen.replaced.insert(id, made);
+        made
+    }
+
+    fn replace_once(
         &mut self,
         id: NodeId,
         count: &HashMap<u32, usize>,

@@ -186,6 +186,24 @@ fn a_lobe_on_both_sides_compiled_matches_interpreted() {
     check_text("both.cal", both, &reals, &[0, 1, 2, 3, 4, 5, 6]);
 }
 
+/// Calls nested in arguments that are read twice (in both arms of an `if`): the expansion
+/// shares each argument, and the derivatives and the staging keep it shared, so a model 24
+/// levels deep is staged and differentiated as the plain one (walked as a tree it made 2^24
+/// copies: out of memory).
+#[test]
+fn calls_nested_in_arguments_read_twice_are_staged() {
+    let mut calls = "alpha2 * Dz".to_owned();
+    for _ in 0..24 {
+        calls = format!("g({calls})");
+    }
+    let text = format!(
+        "alpha2 = A7 * A7;\ng(a) = if(Dz + 2, a * 1.25, a - 1);\n\
+         brtd(x,y,z) = A5 * exp(-{calls} * (1 - (x*Dx + y*Dy + z*Dz)));\n"
+    );
+    let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2];
+    check_text("nested.cal", &text, &reals, &[4, 6]);
+}
+
 #[test]
 fn trans_as_cal_compiled_matches_interpreted() {
     let reals = [1.0, 1.0, 1.0, 0.0348859, 0.8385432, 0.6247525, 0.2070709];
