@@ -615,6 +615,9 @@ impl<'a> Stager<'a> {
                 let v = match vars.get(&k) {
                     Some(&v) => v,
                     None => {
+                        // Its body shares what it repeats inside too (a tree under it can be
+                        // exponentially larger than its shared nodes).
+                        let body = self.rebuild(id, &mut |s, a| s.replace(a, count, vars));
                         // A name no definition has yet (the program may be staged twice).
                         let name = (vars.len()..)
                             .map(|i| format!("stage'{i}"))
@@ -624,7 +627,7 @@ impl<'a> Stager<'a> {
                             name: name.clone(),
                             kind: DefKind::Var,
                             lhs: Lhs::Var,
-                            body: id,
+                            body,
                             origin: Origin::default(),
                         };
                         self.calc.push_def(&name, def);

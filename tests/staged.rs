@@ -186,22 +186,33 @@ fn a_lobe_on_both_sides_compiled_matches_interpreted() {
     check_text("both.cal", both, &reals, &[0, 1, 2, 3, 4, 5, 6]);
 }
 
-/// Calls nested in arguments that are read twice (in both arms of an `if`): the expansion
-/// shares each argument, and the derivatives and the staging keep it shared, so a model 24
-/// levels deep is staged and differentiated as the plain one (walked as a tree it made 2^24
-/// copies: out of memory).
+/// Calls nested in arguments read more than once (in both arms of an `if`, and several times
+/// in one): the expansion shares each argument, and the derivatives and the staging keep it
+/// shared (a memoised variable's body too), so models 24 levels deep are staged,
+/// differentiated and compiled as the plain ones. Walked as trees they made 2^24 copies (out
+/// of memory), and a shared variable whose body repeated them was too large to compile
+/// (interpreted: two minutes for a fit 5 levels deep).
 #[test]
 fn calls_nested_in_arguments_read_twice_are_staged() {
     let mut calls = "alpha2 * Dz".to_owned();
     for _ in 0..24 {
         calls = format!("g({calls})");
     }
-    let text = format!(
-        "alpha2 = A7 * A7;\ng(a) = if(Dz + 2, a * 1.25, a - 1);\n\
-         brtd(x,y,z) = A5 * exp(-{calls} * (1 - (x*Dx + y*Dy + z*Dz)));\n"
-    );
-    let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2];
-    check_text("nested.cal", &text, &reals, &[4, 6]);
+    for g in ["a * 1.25, a - 1", "a * (a + 1) / (a * a + 1.5), a - 1"] {
+        let text = format!(
+            "alpha2 = A7 * A7;\ng(a) = if(Dz + 2, {g});\n\
+             brtd(x,y,z) = A5 * exp(-{calls} * (1 - (x*Dx + y*Dy + z*Dz)));\n"
+        );
+        let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2];
+        let staged = Staged::new("nested.cal", &text, "brtd", 7, &geometry(), &[4, 6], true)
+            .unwrap_or_else(|e| panic!("{g}: {e}"));
+        assert!(
+            staged.fallbacks().is_empty(),
+            "{g}: {:?}",
+            staged.fallbacks()
+        );
+        check_text("nested.cal", &text, &reals, &[4, 6]);
+    }
 }
 
 #[test]

@@ -112,18 +112,21 @@ fn calls_core(calc: &Calc, func: Callee) -> bool {
 fn read_once(calc: &Calc, defs: &[DefId]) -> std::collections::HashSet<DefId> {
     let m = &calc.module;
     let mut count: HashMap<DefId, usize> = HashMap::new();
-    let mut seen = std::collections::HashSet::new();
+    let mut seen = HashMap::new();
     let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
     for &d in defs {
         work.push(m.def(d).body);
     }
     let mut bodies = std::collections::HashSet::new();
     while let Some(n) = work.pop() {
-        // A variable is counted at each place that reads it: a node with two parents (a
-        // staged program shares its subtrees) is two reads.
-        if !seen.insert(n) && !matches!(m.node(n), Node::Var(_)) {
+        // A variable is counted at each place the code reads it: a node with two parents (a
+        // staged program shares its subtrees) is translated, and read, twice, and so is
+        // what is under it. Each node is counted up to twice (enough to tell "once").
+        let times = seen.entry(n).or_insert(0u8);
+        if *times >= 2 {
             continue;
         }
+        *times += 1;
         match m.node(n) {
             Node::Var(v) => {
                 if let Some(d) = m.top(v).filter(|&d| !m.def(d).is_func()) {
