@@ -37,6 +37,8 @@ use std::collections::HashMap;
 const MAX_DEPTH: usize = 24;
 /// How many nodes an expansion may make before giving up.
 const MAX_NODES: usize = 200_000;
+/// The size of a tree of arithmetic that [`Stager::share`] gives a variable where it repeats.
+const LARGE_TREE: u64 = 32;
 
 fn add(calc: &mut Calc, n: Node) -> NodeId {
     calc.module.add(n, Span::UNDEFINED)
@@ -315,6 +317,7 @@ struct Seen {
     lifted: HashMap<(NodeId, i32), NodeId>,
     counted: std::collections::HashSet<NodeId>,
     replaced: HashMap<NodeId, NodeId>,
+    tree_size: HashMap<NodeId, u64>,
 }
 
 impl<'a> Stager<'a> {
@@ -564,11 +567,33 @@ impl<'a> Stager<'a> {
             .collect()
     }
 
-    fn costly(&self, id: NodeId) -> bool {
-        matches!(
-            self.calc.module.node(id),
-            Node::Call { .. } | Node::Pow(..) | Node::Div(..)
-        )
+    /// Whether a subtree repeated is worth a variable: a call, a power, a quotient, or
+    /// arithmetic whose tree is large (under shared nodes, a tree can be exponentially
+    /// larger than its nodes: `sq(a) = a*a` nested).
+    fn costly(&mut self, id: NodeId) -> bool {
+        match self.calc.module.node(id) {
+            Node::Call { .. } | Node::Pow(..) | Node::Div(..) => true,
+            Node::Sum(_) | Node::Prod(_) | Node::Sub(..) | Node::Neg(_) => {
+                self.tree_size(id) > LARGE_TREE
+            }
+            _ => false,
+        }
+    }
+
+    /// How many nodes the tree at `id` has, counting a shared node at each place (at most
+    /// `u64::MAX`).
+    fn tree_size(&mut self, id: NodeId) -> u64 {
+        if let Some(&n) = self.seen.tree_size.get(&id) {
+            return n;
+        }
+        let n = self
+            .calc
+            .module
+            .kids(id)
+            .into_iter()
+            .fold(1u64, |n, k| n.saturating_add(self.tree_size(k)));
+        self.seen.tree_size.insert(id, n);
+        n
     }
 
     /// Counts each costly subtree once per place that reads it (a subtree with two parents

@@ -186,21 +186,26 @@ fn a_lobe_on_both_sides_compiled_matches_interpreted() {
     check_text("both.cal", both, &reals, &[0, 1, 2, 3, 4, 5, 6]);
 }
 
-/// Calls nested in arguments read more than once (in both arms of an `if`, and several times
-/// in one): the expansion shares each argument, and the derivatives and the staging keep it
-/// shared (a memoised variable's body too), so models 24 levels deep are staged,
-/// differentiated and compiled as the plain ones. Walked as trees they made 2^24 copies (out
-/// of memory), and a shared variable whose body repeated them was too large to compile
-/// (interpreted: two minutes for a fit 5 levels deep).
+/// Calls nested in arguments read more than once (in both arms of an `if`, several times in
+/// one, in a product): the expansion shares each argument, and the derivatives and the
+/// staging keep it shared (a memoised variable's body too, and a large repeated tree of
+/// arithmetic gets a variable), so models 24 levels deep are staged, differentiated and
+/// compiled as the plain ones. Walked as trees they made 2^24 copies (out of memory), and
+/// what repeated them was too large to compile (interpreted: minutes for a fit 5 to 10
+/// levels deep).
 #[test]
 fn calls_nested_in_arguments_read_twice_are_staged() {
     let mut calls = "alpha2 * Dz".to_owned();
     for _ in 0..24 {
         calls = format!("g({calls})");
     }
-    for g in ["a * 1.25, a - 1", "a * (a + 1) / (a * a + 1.5), a - 1"] {
+    for g in [
+        "if(Dz + 2, a * 1.25, a - 1)",
+        "if(Dz + 2, a * (a + 1) / (a * a + 1.5), a - 1)",
+        "a * a * 0.5 + 0.1",
+    ] {
         let text = format!(
-            "alpha2 = A7 * A7;\ng(a) = if(Dz + 2, {g});\n\
+            "alpha2 = A7 * A7;\ng(a) = {g};\n\
              brtd(x,y,z) = A5 * exp(-{calls} * (1 - (x*Dx + y*Dy + z*Dz)));\n"
         );
         let reals = [0.9, 1.0, 1.1, 0.03, 0.82, 0.656, 0.2];
