@@ -666,6 +666,22 @@ fn arguments_read_in_both_arms_of_an_if_make_code_in_proportion() {
             assert!(many.speculates() && many.fallbacks().is_empty());
             assert!(many.code_bytes() > 30 * deep, "{} bytes", many.code_bytes());
         }
+        // (So do the items of a `select`.)
+        let select = |depth| {
+            let text = format!(
+                "f(a) = select($2, sqrt(a) + 1, a - 1 / $3); $1 = {}",
+                nested(depth)
+            );
+            let code = compile(&text, false);
+            assert!(code.fallbacks().is_empty(), "{:?}", code.fallbacks());
+            code.code_bytes()
+        };
+        assert!(select(16) < 24 * select(1));
+        speculation_matches_exact_rows(
+            // (An index from an `if`: a negative one is a fatal error, which stops the batch.)
+            "f(a) = select(if($2, 1, 2), sqrt(a) + 1, a - 1 / $3); $1 = f(f(f($1))); \
+             $2 = f(f($3)); $3 = $3",
+        );
         // (An argument a core function does not take, `sin`'s second, is not computed.)
         let extra = |b: &str| {
             let code = compile(&format!("f(a, b) = sin(a, b) + a; $1 = f($1, {b})"), false);

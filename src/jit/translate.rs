@@ -2184,7 +2184,7 @@ impl T<'_, '_> {
 
     /// Whether computing `id` reads parameter `k` of its scope on every path (calcomp
     /// computes a parameter at its first read): through operators, both arms of an `if`, the
-    /// index of a `select`, the arguments the other core functions take, and the parameters
+    /// index or every item of a `select`, the arguments the other core functions take, and the parameters
     /// a user function always reads (once per function and parameter in a compilation; a
     /// function on its own chain of calls reads nothing). (Where it says so wrongly, a
     /// speculative row computes an argument calcomp would not: the same values, or a row
@@ -2220,7 +2220,14 @@ impl T<'_, '_> {
                                 && self.always_reads(items[1], k)
                                 && self.always_reads(items[2], k));
                     }
-                    Some(Imp::Core(Core::Select)) => 1,
+                    // The index, or every item (a row whose index is out of range is
+                    // computed again; one whose index is 0 reads no item, and computes its
+                    // argument for nothing).
+                    Some(Imp::Core(Core::Select)) => {
+                        return items.first().is_some_and(|&c| self.always_reads(c, k))
+                            || (items.len() > 1
+                                && items[1..].iter().all(|&e| self.always_reads(e, k)));
+                    }
                     Some(Imp::Core(Core::Min | Core::Max)) => items.len(),
                     // The others read as many arguments as they take (calcomp leaves the rest).
                     Some(Imp::Core(Core::Atan2)) => 2,
