@@ -309,6 +309,9 @@ pub struct Stager<'a> {
     seen: Seen,
 }
 
+/// By node: the answers of [`Stager::depends`] and [`Stager::per_sample`], the trees
+/// [`Stager::hoist`], [`Stager::lift_uniforms`] and `replace` made, the nodes `count` went
+/// under, and [`Stager::tree_size`]'s sizes.
 #[derive(Default)]
 struct Seen {
     depends: HashMap<NodeId, bool>,

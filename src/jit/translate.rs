@@ -60,9 +60,9 @@ struct Imports {
 struct Unsupported(String);
 
 /// The most instructions the code of one definition (a batch's output) may have: beyond it
-/// the definition is left to the interpreter. (Calls are expanded in place, and a lazy argument is computed at each
-/// of its first reads: calls nested in arguments that are read in both arms of an `if` can
-/// make code that doubles at each level.)
+/// the definition is left to the interpreter. (Calls are expanded in place, and a lazy
+/// argument is computed at each of its first reads: calls nested in arguments that are read
+/// in both arms of an `if` can make code that doubles at each level.)
 const MAX_INSTRUCTIONS: usize = 1 << 15;
 
 fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signature {
@@ -2184,11 +2184,11 @@ impl T<'_, '_> {
 
     /// Whether computing `id` reads parameter `k` of its scope on every path (calcomp
     /// computes a parameter at its first read): through operators, both arms of an `if`, the
-    /// index or every item of a `select`, the arguments the other core functions take, and the parameters
-    /// a user function always reads (once per function and parameter in a compilation; a
-    /// function on its own chain of calls reads nothing). (Where it says so wrongly, a
-    /// speculative row computes an argument calcomp would not: the same values, or a row
-    /// computed again.)
+    /// index or every item of a `select`, the arguments the other core functions take, and
+    /// the parameters a user function always reads (once per function and parameter in a
+    /// compilation; a function on its own chain of calls reads nothing). (Where it says so
+    /// wrongly, a speculative row computes an argument calcomp would not: the same values,
+    /// or a row computed again.)
     fn always_reads(&mut self, id: NodeId, k: u32) -> bool {
         let m = &self.calc.module;
         match m.node(id) {
