@@ -826,7 +826,7 @@ fn fused_batch(
                 t.store_errno(0);
             }
             for (k, &(_, out)) in outputs.iter().enumerate() {
-                t.budget = t.b.func.dfg.num_insts() + MAX_INSTRUCTIONS;
+                t.start_budget();
                 let v = t.expr(out).map_err(|_| Failed::Speculation)?;
                 writes.store(&mut t, k, v);
                 if errno_column && k == 0 {
@@ -953,7 +953,7 @@ impl Row<'_> {
                 v
             } else {
                 // Every callback that can raise a fatal error is checked where it is called.
-                t.budget = t.b.func.dfg.num_insts() + MAX_INSTRUCTIONS;
+                t.start_budget();
                 t.expr(out).map_err(|e| Failed::Output(k, e))?
             };
             self.store(t, k, v);
@@ -1708,6 +1708,11 @@ impl T<'_, '_> {
         )
     }
 
+    /// Starts the instruction budget of a definition (an output) here.
+    fn start_budget(&mut self) {
+        self.budget = self.b.func.dfg.num_insts() + MAX_INSTRUCTIONS;
+    }
+
     fn expr(&mut self, id: NodeId) -> Result<Value, Unsupported> {
         if self.b.func.dfg.num_insts() > self.budget {
             return Err(Unsupported(format!(
@@ -2212,8 +2217,9 @@ impl T<'_, '_> {
                         self.always_reads(items[i], k) && self.param_always_read(d, i as u32 + 1)
                     });
                 }
-                let lib = m.slot(v).lib.map(|l| self.calc.library[l].imp);
-                let taken = match lib {
+                let lib = m.slot(v).lib.map(|l| &self.calc.library[l]);
+                let declared = lib.map_or(0, |f| f.nargs);
+                let taken = match lib.map(|f| f.imp) {
                     Some(Imp::Core(Core::If)) => {
                         return items.first().is_some_and(|&c| self.always_reads(c, k))
                             || (items.len() == 3
@@ -2229,9 +2235,8 @@ impl T<'_, '_> {
                                 && items[1..].iter().all(|&e| self.always_reads(e, k)));
                     }
                     Some(Imp::Core(Core::Min | Core::Max)) => items.len(),
-                    // The others read as many arguments as they take (calcomp leaves the rest).
-                    Some(Imp::Core(Core::Atan2)) => 2,
-                    Some(Imp::Core(_)) => 1,
+                    // The others read the arguments they declare (calcomp leaves the rest).
+                    Some(Imp::Core(_)) => declared,
                     _ => 0,
                 };
                 items
