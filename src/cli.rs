@@ -274,7 +274,8 @@ fn rcalc_main(mut args: Vec<String>) -> ExitCode {
     }
     let _ = before;
     let stdin = std::io::stdin();
-    let mut input = stdin.lock();
+    // (As a named file is read: 64 KB at a time.)
+    let mut input = std::io::BufReader::with_capacity(1 << 16, stdin.lock());
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
     let stderr: rcalc::Stderr = Arc::new(Mutex::new(std::io::stderr()));

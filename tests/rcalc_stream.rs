@@ -13,9 +13,14 @@ const PATIENCE: Duration = Duration::from_secs(60);
 const ENGINES: [&[&str]; 3] = [&["--interp"], &["--jit-after=0"], &[]];
 
 fn spawn(engine: &[&str], program: &str) -> Child {
+    spawn_with(engine, &[], program)
+}
+
+fn spawn_with(engine: &[&str], options: &[&str], program: &str) -> Child {
     Command::new(env!("CARGO_BIN_EXE_radcal"))
         .arg("rcalc")
         .args(engine)
+        .args(options)
         .args(["-e", program])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -35,11 +40,14 @@ fn feed(child: &mut Child, n: usize) -> std::process::ChildStdin {
 
 #[test]
 fn what_came_is_written_before_more_is_waited_for() {
-    // Past the interpreter's first 1,024 records, one block of 4,096 and part of the next.
+    // Past the interpreter's first 1,024 records, one block of 4,096 and part of the next;
+    // then part of a line, which waits for its end.
     const N: usize = 6000;
     for engine in ENGINES {
         let mut child = spawn(engine, "$1=$1*2");
-        let stdin = feed(&mut child, N);
+        let mut stdin = feed(&mut child, N);
+        stdin.write_all(b"60").expect("part of a line goes in");
+        stdin.flush().expect("flushed");
         let stdout = child.stdout.take().expect("piped");
         let (tx, rx) = mpsc::channel();
         std::thread::spawn(move || {
@@ -71,6 +79,15 @@ fn what_came_is_written_before_more_is_waited_for() {
                 "{engine:?}, record {}",
                 k + 1
             );
+        }
+        stdin.write_all(b"01\n").expect("the line's end goes in");
+        stdin.flush().expect("flushed");
+        match rx.recv_timeout(PATIENCE) {
+            Ok(line) => assert_eq!(line, "12002", "{engine:?}"),
+            Err(_) => {
+                let _ = child.kill();
+                panic!("{engine:?}: the last record not written");
+            }
         }
         drop(stdin);
         let status = child.wait().expect("radcal ends");
@@ -113,5 +130,66 @@ fn a_fatal_error_stops_without_waiting_for_more_input() {
             .expect("text");
         let want: String = (1..=2000).map(|k| format!("{k}\t{k}\n")).collect();
         assert_eq!(out, format!("{want}2001"), "{engine:?}");
+    }
+}
+
+/// Reads `n` doubles from `out` within [`PATIENCE`], or says how many came.
+fn doubles(rx: &mpsc::Receiver<f64>, child: &mut Child, n: usize, what: &str) -> Vec<f64> {
+    let deadline = Instant::now() + PATIENCE;
+    let mut got = Vec::new();
+    while got.len() < n {
+        let wait = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(wait) {
+            Ok(v) => got.push(v),
+            Err(_) => {
+                let _ = child.kill();
+                panic!(
+                    "{what}: {} of {n} records written while the input waits for more",
+                    got.len()
+                );
+            }
+        }
+    }
+    got
+}
+
+#[test]
+fn binary_records_that_came_are_written_before_more_are_waited_for() {
+    // Past the interpreter's first 1,024 records, one block of 4,096 and part of the next;
+    // then half a record, which waits for its other half.
+    const N: usize = 6000;
+    for engine in ENGINES {
+        let mut child = spawn_with(engine, &["-id1", "-od"], "$1=$1*2");
+        let mut stdin = child.stdin.take().expect("piped");
+        let mut bytes: Vec<u8> = (1..=N).flat_map(|k| (k as f64).to_ne_bytes()).collect();
+        let last = ((N + 1) as f64).to_ne_bytes();
+        bytes.extend_from_slice(&last[..3]);
+        stdin.write_all(&bytes).expect("the records go in");
+        stdin.flush().expect("flushed");
+        let mut stdout = child.stdout.take().expect("piped");
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut b = [0u8; 8];
+            while stdout.read_exact(&mut b).is_ok() {
+                if tx.send(f64::from_ne_bytes(b)).is_err() {
+                    break;
+                }
+            }
+        });
+        let got = doubles(&rx, &mut child, N, &format!("{engine:?}"));
+        for (k, v) in got.iter().enumerate() {
+            assert_eq!(*v, 2.0 * (k + 1) as f64, "{engine:?}, record {}", k + 1);
+        }
+        stdin.write_all(&last[3..]).expect("the rest goes in");
+        stdin.flush().expect("flushed");
+        let got = doubles(&rx, &mut child, 1, &format!("{engine:?}, the last record"));
+        assert_eq!(got, [2.0 * (N + 1) as f64], "{engine:?}");
+        drop(stdin);
+        let status = child.wait().expect("radcal ends");
+        assert!(status.success(), "{engine:?}: {status}");
+        assert!(
+            rx.recv_timeout(PATIENCE).is_err(),
+            "{engine:?}: more output"
+        );
     }
 }

@@ -15,6 +15,25 @@ pub fn isspace(c: u8) -> bool {
     matches!(c, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
 }
 
+/// What a read of [`Input`] returns where the stream would wait in the middle of a record:
+/// the bytes read of it are kept, and the next read starts with them (and waits). The
+/// caller writes what it has computed first.
+#[derive(Debug)]
+pub struct Paused;
+
+impl std::fmt::Display for Paused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the input paused within a record")
+    }
+}
+
+impl std::error::Error for Paused {}
+
+/// Whether `e` is [`Paused`].
+pub fn paused(e: &std::io::Error) -> bool {
+    e.get_ref().is_some_and(|e| e.is::<Paused>())
+}
+
 /// A byte stream with C's `fgets`, `fread` and `getc`.
 pub struct Input<'a> {
     r: &'a mut dyn BufRead,
@@ -23,6 +42,11 @@ pub struct Input<'a> {
     /// Bytes the stream holds that were seen and not yet taken (`None` after a `read`, which
     /// does not say).
     held: Option<usize>,
+    /// The start of a record whose rest had not come when the input paused: read before
+    /// the stream.
+    part: Vec<u8>,
+    /// [`Paused`] was said, and no byte has come since: the next read waits.
+    told: bool,
 }
 
 impl<'a> Input<'a> {
@@ -32,33 +56,77 @@ impl<'a> Input<'a> {
             r,
             fd: None,
             held: Some(0),
+            part: Vec::new(),
+            told: false,
         }
     }
 
-    /// A stream over descriptor `fd`, which may make its reader wait.
+    /// A stream over descriptor `fd`, which may make its reader wait (unless it is a regular
+    /// file).
     pub fn waiting_on(r: &'a mut dyn BufRead, fd: i32) -> Input<'a> {
         Input {
-            fd: Some(fd),
+            fd: may_wait(fd).then_some(fd),
             ..Input::new(r)
         }
     }
 
-    /// Whether the next text read would wait for bytes that have not come yet: nothing
-    /// held, nothing ready on the descriptor. (After binary reads it cannot tell: `false`.)
+    /// Whether the next read would wait for bytes that have not come yet: nothing held,
+    /// nothing ready on the descriptor.
     pub fn would_wait(&self) -> bool {
-        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd))
+        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd, 0))
+    }
+
+    /// Whether the input pauses: the next read would wait, and more than [`PAUSE_MS`] (a
+    /// writer that is only a little behind does not cut the blocks of records short).
+    pub fn pauses(&self) -> bool {
+        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd, PAUSE_MS))
+    }
+
+    /// Where the stream would wait with `got` bytes of a record read (from `buf`): keeps
+    /// them and says [`Paused`], once a pause.
+    fn pause(&mut self, buf: &[u8], got: usize) -> std::io::Result<()> {
+        if got > 0 && !self.told && self.pauses() {
+            self.part.extend_from_slice(&buf[..got]);
+            self.told = true;
+            return Err(std::io::Error::other(Paused));
+        }
+        Ok(())
+    }
+
+    /// The bytes kept by a pause, at the start of `buf`; how many.
+    fn resume(&mut self, buf: &mut [u8]) -> usize {
+        let got = self.part.len().min(buf.len());
+        buf[..got].copy_from_slice(&self.part[..got]);
+        self.part.drain(..got);
+        got
+    }
+
+    /// The stream's next bytes (waiting for them), or none at its end.
+    fn fill(&mut self) -> std::io::Result<&[u8]> {
+        let n = loop {
+            match self.r.fill_buf() {
+                Ok(b) => break b.len(),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        };
+        if n == 0 {
+            // (Not read again: a terminal's end of input is said once.)
+            return Ok(&[]);
+        }
+        self.told = false;
+        // The bytes just filled, without reading.
+        self.r.fill_buf()
     }
 
     /// `fgets(buf, INBSIZ, fp)`: up to `INBSIZ - 1` bytes, through the first newline, written
     /// over the start of `buf` and ended with a NUL; the length, or `None` at the end.
+    /// [`Paused`] where the stream would wait within the line.
     pub fn fgets(&mut self, buf: &mut [u8]) -> std::io::Result<Option<usize>> {
-        let mut len = 0;
+        let mut len = self.resume(buf);
         loop {
-            let avail = match self.r.fill_buf() {
-                Ok(b) => b,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e),
-            };
+            self.pause(buf, len)?;
+            let avail = self.fill()?;
             if avail.is_empty() {
                 if len > 0 {
                     buf[len] = 0;
@@ -84,32 +152,63 @@ impl<'a> Input<'a> {
     }
 
     /// Reads exactly `buf.len()` bytes; `false` at the end of the stream (a partial record is
-    /// dropped, as `fread` of whole items drops it).
+    /// dropped, as `fread` of whole items drops it). [`Paused`] where the stream would wait
+    /// within the record.
     pub fn read_full(&mut self, buf: &mut [u8]) -> std::io::Result<bool> {
-        self.held = None;
-        let mut got = 0;
-        while got < buf.len() {
-            match self.r.read(&mut buf[got..]) {
-                Ok(0) => return Ok(false),
-                Ok(n) => got += n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok(true)
+        Ok(self.read_records(buf, buf.len())? == buf.len())
     }
 
-    /// Reads until `buf` is full or the stream ends; how many bytes it read.
-    pub fn read_upto(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        self.held = None;
-        let mut got = 0;
-        while got < buf.len() {
-            match self.r.read(&mut buf[got..]) {
-                Ok(0) => break,
-                Ok(n) => got += n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e),
+    /// Reads records of `rec` bytes until `buf` is full or the stream ends; how many bytes
+    /// it read. Where the stream would wait, it stops after the last whole record read (the
+    /// bytes past it are kept for the next read), or says [`Paused`] within the first: what
+    /// came can be computed before more is waited for.
+    pub fn read_records(&mut self, buf: &mut [u8], rec: usize) -> std::io::Result<usize> {
+        let mut got = self.resume(buf);
+        if self.fd.is_none() {
+            // Nothing to wait for: large reads, past the stream's buffer.
+            self.held = None;
+            while got < buf.len() {
+                match self.r.read(&mut buf[got..]) {
+                    Ok(0) => break,
+                    Ok(n) => got += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e),
+                }
             }
+            return Ok(got);
+        }
+        while got < buf.len() {
+            if got >= rec && self.pauses() {
+                let whole = got - got % rec;
+                self.part.extend_from_slice(&buf[whole..got]);
+                return Ok(whole);
+            }
+            self.pause(buf, got)?;
+            if self.held == Some(0)
+                && let Some(fd) = self.fd
+                && let Some(read) = read_fd(fd, &mut buf[got..])
+            {
+                // The stream's buffer is empty: as much as the descriptor has, at once.
+                match read {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        got += n;
+                        self.told = false;
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e),
+                }
+                continue;
+            }
+            let avail = self.fill()?;
+            if avail.is_empty() {
+                break;
+            }
+            let take = avail.len().min(buf.len() - got);
+            buf[got..got + take].copy_from_slice(&avail[..take]);
+            self.held = Some(avail.len() - take);
+            self.r.consume(take);
+            got += take;
         }
         Ok(got)
     }
@@ -132,9 +231,13 @@ impl<'a> Input<'a> {
     }
 }
 
-/// Whether descriptor `fd` has bytes (or its end, or an error) to read now.
+/// How long the input may keep its reader waiting before it [`pauses`](Input::pauses).
+const PAUSE_MS: i32 = 1;
+
+/// Whether descriptor `fd` has bytes (or its end, or an error) to read now, or within
+/// `wait_ms` milliseconds.
 #[cfg(unix)]
-fn ready(fd: i32) -> bool {
+fn ready(fd: i32, wait_ms: i32) -> bool {
     #[repr(C)]
     struct PollFd {
         fd: i32,
@@ -150,12 +253,46 @@ fn ready(fd: i32) -> bool {
         events: POLLIN,
         revents: 0,
     };
-    // SAFETY: one valid `pollfd`, no wait. A failure says ready: the read will tell.
-    unsafe { poll(&raw mut p, 1, 0) != 0 }
+    // SAFETY: one valid `pollfd`. A failure says ready: the read will tell.
+    unsafe { poll(&raw mut p, 1, wait_ms) != 0 }
 }
 
 #[cfg(not(unix))]
-fn ready(_fd: i32) -> bool {
+fn ready(_fd: i32, _wait_ms: i32) -> bool {
+    true
+}
+
+/// Whether reading descriptor `fd` may wait: not for a regular file (nor for a descriptor
+/// that cannot be looked at, which is read as the stream reads it, to its end).
+#[cfg(unix)]
+fn may_wait(fd: i32) -> bool {
+    use std::os::fd::BorrowedFd;
+    // SAFETY: `fd` is open while the stream over it lives, and is borrowed only here.
+    let fd = unsafe { BorrowedFd::borrow_raw(fd) };
+    fd.try_clone_to_owned()
+        .map(std::fs::File::from)
+        .and_then(|f| f.metadata())
+        .is_ok_and(|m| !m.is_file())
+}
+
+/// `read(2)` of descriptor `fd`, under the stream over it (whose buffer is empty).
+#[cfg(unix)]
+fn read_fd(fd: i32, buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+    use std::io::Read;
+    use std::os::fd::FromRawFd;
+    // SAFETY: `fd` is open while the stream over it lives; the `File` is never dropped, so
+    // the descriptor stays the stream's.
+    let mut f = std::mem::ManuallyDrop::new(unsafe { std::fs::File::from_raw_fd(fd) });
+    Some(f.read(buf))
+}
+
+#[cfg(not(unix))]
+fn read_fd(_fd: i32, _buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+    None
+}
+
+#[cfg(not(unix))]
+fn may_wait(_fd: i32) -> bool {
     true
 }
 

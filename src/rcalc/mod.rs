@@ -433,25 +433,24 @@ impl Rcalc {
             loop {
                 let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
                 let text = self.env.nbicols == 0;
-                if text && ahead.is_none() && inp.would_wait() {
+                if ahead.is_none() && inp.would_wait() {
                     // Everything read is written before the input is waited for.
                     out.flush()?;
                 }
-                let rows = match ahead.take() {
+                let (rows, paused) = match ahead.take() {
                     Some(read) => {
                         std::mem::swap(&mut cols, &mut spare);
-                        read.map_err(|e| e.stop(self))?
+                        (read.map_err(|e| e.stop(self))?, false)
                     }
                     None => {
                         for c in &mut cols {
                             c.clear();
                         }
+                        // (A block ends where the input pauses: what came is computed.)
                         if text {
-                            // (A block ends where the input pauses: what came is computed.)
                             let go_on = std::sync::atomic::AtomicBool::new(false);
                             read_text_block(&mut self.env, inp, &mut cols, (want, 1), &go_on)
                                 .map_err(|e| e.stop(self))?
-                                .0
                         } else {
                             // Binary records: a block in one read, the columns decoded.
                             self.read_binary_block(inp, &mut raw, &mut cols, want)?
@@ -459,6 +458,12 @@ impl Rcalc {
                     }
                 };
                 nrecs += i64::try_from(rows).unwrap_or(0);
+                if rows == 0 && paused {
+                    // Within the first record: what was written goes out before its rest
+                    // is waited for.
+                    out.flush()?;
+                    continue;
+                }
                 if rows == 0 {
                     return Ok(());
                 }
@@ -469,7 +474,7 @@ impl Rcalc {
                 if rows == BLOCK && text && pipe.is_none() {
                     pipe = Pipe::new(&self.calc);
                 }
-                if rows == BLOCK && !text && twin.is_none() && code.speculates() {
+                if rows >= TWIN_ROWS && !text && twin.is_none() && code.speculates() {
                     twin = Twin::new(&self.calc);
                 }
                 let format = (self.otype, self.env.sepchar);
@@ -670,20 +675,25 @@ impl Rcalc {
     }
 
     /// Up to `want` binary records into `cols` (`$k` past the record's columns reads 0); how
-    /// many. A partial record at the end is dropped, as `fread` of whole items drops it.
+    /// many, and whether the input paused within the first. A partial record at the end is
+    /// dropped, as `fread` of whole items drops it.
     fn read_binary_block(
         &mut self,
         inp: &mut Input<'_>,
         raw: &mut Vec<u8>,
         cols: &mut [Vec<f64>],
         want: usize,
-    ) -> Result<usize, Stop> {
+    ) -> Result<(usize, bool), Stop> {
         let wide = matches!(self.env.itype, b'd' | b'D');
         let swap = matches!(self.env.itype, b'D' | b'F');
         let size = if wide { 8 } else { 4 };
         let rec = size * self.env.nbicols;
         raw.resize(rec * want, 0);
-        let got = inp.read_upto(raw)? / rec;
+        let got = match inp.read_records(raw, rec) {
+            Ok(n) => n / rec,
+            Err(e) if input::paused(&e) => return Ok((0, true)),
+            Err(e) => return Err(e.into()),
+        };
         let raw = &raw[..got * rec];
         for (k, c) in cols.iter_mut().enumerate() {
             if k >= self.env.nbicols {
@@ -701,7 +711,7 @@ impl Rcalc {
                 }),
             }
         }
-        Ok(got)
+        Ok((got, false))
     }
 
     /// rcalc.c `execute`: processes one input.
@@ -727,7 +737,14 @@ impl Rcalc {
             let got = if self.inpfmt.is_some() {
                 self.getrec(&mut inp, out)?
             } else {
-                self.env.read_record(&mut inp)?
+                match self.env.read_record(&mut inp) {
+                    Err(Stop::Io(e)) if input::paused(&e) => {
+                        // The same, before the rest of a record is waited for.
+                        out.flush()?;
+                        continue;
+                    }
+                    got => got?,
+                }
             };
             if !got {
                 break;
@@ -902,11 +919,14 @@ fn read_text_block(
 ) -> Result<(usize, bool), ReadStop> {
     let mut rows = 0;
     while rows < want && !stop.load(std::sync::atomic::Ordering::Acquire) {
-        if rows >= min && inp.would_wait() {
+        if rows >= min && inp.pauses() {
             return Ok((rows, true));
         }
-        if !env.read_record(inp).map_err(ReadStop::Io)? {
-            break;
+        match env.read_record(inp) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(Stop::Io(e)) if input::paused(&e) => return Ok((rows, true)),
+            Err(e) => return Err(ReadStop::Io(e)),
         }
         env.new_record();
         env.push_columns(cols).map_err(ReadStop::Field)?;
