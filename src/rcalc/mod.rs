@@ -1086,15 +1086,17 @@ fn binary_rows<const N: usize>(
     rows: std::ops::Range<usize>,
     bytes: impl Fn(f64) -> [u8; N],
 ) {
-    let fields: usize = gaps.iter().sum::<usize>() + gaps.len();
-    out.reserve(rows.len() * fields * N);
-    for row in rows {
-        for (&gap, col) in gaps.iter().zip(outs) {
-            for _ in 0..gap {
-                out.extend_from_slice(&[0; N]);
-            }
-            out.extend_from_slice(&bytes(col[row]));
+    let size = (gaps.iter().sum::<usize>() + gaps.len()) * N;
+    let start = out.len();
+    out.resize(start + rows.len() * size, 0);
+    // One output at a time, into its place in every record (the gaps stay zero).
+    let mut at = 0;
+    for (&gap, col) in gaps.iter().zip(outs) {
+        at += gap * N;
+        for (rec, &v) in out[start..].chunks_exact_mut(size).zip(&col[rows.clone()]) {
+            rec[at..at + N].copy_from_slice(&bytes(v));
         }
+        at += N;
     }
 }
 
