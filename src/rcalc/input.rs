@@ -185,10 +185,12 @@ impl<'a> Input<'a> {
             }
             self.pause(buf, got)?;
             if self.held == Some(0)
+                && buf.len() - got >= DIRECT
                 && let Some(fd) = self.fd
                 && let Some(read) = read_fd(fd, &mut buf[got..])
             {
-                // The stream's buffer is empty: as much as the descriptor has, at once.
+                // The stream's buffer is empty, and much is wanted: as much as the
+                // descriptor has, at once.
                 match read {
                     Ok(0) => break,
                     Ok(n) => {
@@ -230,6 +232,10 @@ impl<'a> Input<'a> {
         }
     }
 }
+
+/// The least a binary read takes straight from the descriptor (less goes through the
+/// stream's buffer: a record at a time would be a system call each).
+const DIRECT: usize = 1 << 14;
 
 /// How long the input may keep its reader waiting before it [`pauses`](Input::pauses).
 const PAUSE_MS: i32 = 1;
