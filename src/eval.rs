@@ -28,7 +28,7 @@ pub(crate) fn mul(p: f64, x: f64) -> f64 {
     if p.is_nan() { p + 0.0 } else { p * x }
 }
 
-fn stack_pointer() -> usize {
+pub(crate) fn stack_pointer() -> usize {
     let marker = 0u8;
     std::hint::black_box(&raw const marker) as usize
 }
@@ -434,6 +434,49 @@ impl Calc {
         env: &mut dyn Env,
     ) -> Result<f64, Fatal> {
         self.enter_at(depth, |calc| calc.eval(id, env))
+    }
+
+    /// A call of the user function in slot `v` made by compiled code at call depth `depth`,
+    /// with its parameters' values (computed by the caller), evaluated by the interpreter:
+    /// the native function's entry found a "depth level" warning or the recursion limit
+    /// within reach. The stack is measured from `base`, where the compiled code's run
+    /// started.
+    pub(crate) fn jit_fcall(
+        &mut self,
+        v: VarId,
+        depth: i64,
+        (args, base): (&[f64], usize),
+        env: &mut dyn Env,
+    ) -> Result<f64, Fatal> {
+        let mut vals = [0.0; ALIST];
+        vals[..args.len()].copy_from_slice(args);
+        let an = (1u64 << args.len()) - 1;
+        let outermost = self.stack_base == 0;
+        if outermost {
+            self.stack_base = base;
+        }
+        let r = self.enter_at(depth, |calc| {
+            calc.push_act(Act {
+                name: ActName::Slot(v),
+                prev: None,
+                vals,
+                an,
+                fun: None,
+            })?;
+            let r = match calc.func_def(v) {
+                Some(d) => calc.eval(calc.module.def(d).body, env),
+                None => Err(Fatal::runtime(format!(
+                    "{}(): undefined function",
+                    calc.module.slot(v).name
+                ))),
+            };
+            calc.pop_act();
+            r
+        });
+        if outermost {
+            self.stack_base = 0;
+        }
+        r
     }
 
     fn enter_at(

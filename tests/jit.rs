@@ -103,6 +103,158 @@ fn recursion_inside_a_function_is_left_to_the_interpreter() {
     assert_eq!(got, vec![(1, 121.0), (2, 120.0)]);
 }
 
+/// The interpreter's run of `cols`, a row a tick, as [`batch_run`] gives it (no flagged
+/// rows), or the first fatal error's message.
+fn interpreted_run(c: &mut Calc, cols: &[Vec<f64>], outputs: usize) -> Result<Run, String> {
+    let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink = lines.clone();
+    c.on_warning(move |w| sink.lock().unwrap().push(w.to_owned()));
+    c.flags = 0;
+    let mut outs = vec![Vec::new(); outputs];
+    for row in 0..cols[0].len() {
+        let mut env = Channels(cols.iter().map(|col| col[row]).collect());
+        c.advance();
+        let mut k = 0;
+        c.chanout(&mut env, &mut |_, v| {
+            outs[k].push(v);
+            k += 1;
+        })
+        .map_err(|e| e.to_string())?;
+    }
+    let warned = lines.lock().unwrap().clone();
+    Ok((outs, warned, c.flags, Vec::new()))
+}
+
+/// Recursive functions are native functions of their own, called with their arguments'
+/// values where computing those before the call makes no difference calcomp could show:
+/// the same bits, warnings (a library call's error inside the recursion, "depth level"
+/// warnings, which the interpreter says: it takes the call over at that depth) and flags as
+/// the interpreter, in both error modes, with mutual recursion and several parameters.
+#[test]
+fn recursive_functions_are_native_functions_of_their_own() {
+    let programs = [
+        "fact(n) = if(n - 0.5, n * fact(n - 1), 1); $1 = fact($1); $2 = fact($2) / fact($1)",
+        "fib(n) = if(n - 1.5, fib(n - 1) + fib(n - 2), n); $1 = fib($1) + fib($2 - 1)",
+        "pw(x, n) = if(n - 0.5, x * pw(x, n - 1), 1); $1 = pw($3, $1); $2 = pw(-$3 * 2, $2)",
+        "ev(n) = if(n - 0.5, od(n - 1), 1); od(n) = if(n - 0.5, ev(n - 1), 0); \
+         $1 = ev($1) + 2 * od($2)",
+        "s(n, x) = if(n - 0.5, sqrt(x - n) + log(x) / s(n - 1, x * 0.5), x); $1 = s($1, $3)",
+        "d(n) = if(n - 0.5, 1 + d(n - 1), 0); $1 = d($1 * 15); $2 = d($2 * 13) + d($1)",
+    ];
+    let specials = [0.0, -0.0, 1.0, 2.0, 3.0, 4.5, 7.0, -1.0, f64::NAN];
+    let mut cols = vec![Vec::new(); 3];
+    for &a in &specials {
+        for &b in &specials {
+            for &c in &[0.5, -2.0, 1e300, f64::NAN, f64::INFINITY, 3.0] {
+                cols[0].push(a);
+                cols[1].push(b);
+                cols[2].push(c);
+            }
+        }
+    }
+    for program in programs {
+        for mode in [ErrorMode::Source, ErrorMode::Ieee] {
+            let mut c = calc(mode, program);
+            let outputs = c.module.outputs.len();
+            let code = Compiled::batch(&c).unwrap();
+            assert!(
+                code.fallbacks().is_empty(),
+                "{program}: {:?}",
+                code.fallbacks()
+            );
+            let got = batch_run(&mut c, &code, &cols, outputs);
+            let mut i = calc(mode, program);
+            let want = interpreted_run(&mut i, &cols, outputs).unwrap();
+            assert_eq!(got.1, want.1, "{program}, {mode:?}: warnings");
+            assert_eq!(got.2, want.2, "{program}, {mode:?}: flags");
+            for (o, (a, b)) in got.0.iter().zip(&want.0).enumerate() {
+                for k in 0..a.len() {
+                    assert!(
+                        same(a[k], b[k]),
+                        "{program}, {mode:?}, row {k}, output {o}: {} against {}",
+                        a[k],
+                        b[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Recursion past the interpreter's limit of calls stops with its error, at the same depth,
+/// after the same "depth level" warnings. A recursive call whose argument calcomp would
+/// compute lazily in the callee (a library call's value) leaves the function to the
+/// interpreter, as before.
+#[test]
+fn native_recursion_stops_at_the_interpreters_limit() {
+    let big = std::thread::Builder::new().stack_size(1 << 30);
+    let h = big
+        .spawn(|| {
+            let program = "d(n) = if(n - 0.5, 1 + d(n - 1), 0); $1 = d($1)";
+            let cols = vec![vec![150.0, 250_000.0, 3.0]];
+            let mut c = calc(ErrorMode::Source, program);
+            c.stack_budget = (1 << 30) - (16 << 20);
+            let code = Compiled::batch(&c).unwrap();
+            let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+            let mut outs = vec![Vec::new()];
+            let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+            let sink = lines.clone();
+            c.on_warning(move |w| sink.lock().unwrap().push(w.to_owned()));
+            let got = code.run_batch(&mut c, &inputs, &mut outs).unwrap_err();
+            let mut i = calc(ErrorMode::Source, program);
+            i.stack_budget = c.stack_budget;
+            let want = interpreted_run(&mut i, &cols, 1).unwrap_err();
+            assert_eq!(got.to_string(), want);
+            assert!(want.contains("recursion too deep (200001 levels"), "{want}");
+            let warned = lines.lock().unwrap().clone();
+            assert_eq!(
+                warned,
+                [
+                    "if(): depth level at 100",
+                    "if(): depth level at 1000",
+                    "if(): depth level at 10000",
+                    "if(): depth level at 100000"
+                ]
+            );
+            let program = "d(n) = if(n - 0.5, 1 + d(floor(n - 1)), 0); $1 = d($1)";
+            let mut lazy = calc(ErrorMode::Source, program);
+            let code = Compiled::batch(&lazy).unwrap();
+            assert_eq!(code.fallbacks(), ["d(): d() is recursive".to_owned()]);
+            let cols = vec![vec![3.0, 50.0, f64::NAN]];
+            let got = batch_run(&mut lazy, &code, &cols, 1);
+            let mut i = calc(ErrorMode::Source, program);
+            assert_eq!(got.0, interpreted_run(&mut i, &cols, 1).unwrap().0);
+        })
+        .unwrap();
+    h.join().unwrap();
+}
+
+/// Native recursion keeps to the calculator's stack budget (here the default, on a test
+/// thread's stack): where the stack runs low it hands the call to the interpreter, which
+/// measures its budget from where the run started and stops with its error. (The depth it
+/// stops at is not the interpreter's own, whose frames are larger.)
+#[test]
+fn native_recursion_keeps_to_the_stack_budget() {
+    let mut c = calc(
+        ErrorMode::Source,
+        "d(n) = if(n - 0.5, 1 + d(n - 1), 0); $1 = d($1)",
+    );
+    let code = Compiled::batch(&c).unwrap();
+    let mut depths = Vec::new();
+    for _ in 0..5 {
+        let mut outs = vec![Vec::new()];
+        let e = code
+            .run_batch(&mut c, &[&[1e6][..]], &mut outs)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("(): recursion too deep ("), "{e}");
+        depths.push(e);
+    }
+    // The first run's call goes to the interpreter at the first "depth level" warning, the
+    // later ones recurse natively further down.
+    assert_ne!(depths[0], depths[4]);
+}
+
 #[test]
 fn batches_match_the_interpreter_row_by_row() {
     for mode in [ErrorMode::Source, ErrorMode::Ieee] {

@@ -9,9 +9,13 @@
 //! so that repeated loads merge. User functions are inlined at their call sites, with lazy,
 //! cached arguments: each argument is computed at its first use, in the caller's context.
 //! Library calls clear and check the error flag as calfunc.c does; `^`, `if` and `select` are
-//! real branches. What cannot be compiled (a recursive function, a host library function
-//! inside a function body) is left to the interpreter, for that definition only: its native
-//! function is a thunk into the interpreter. See [`Compiled::fallbacks`].
+//! real branches. A recursive function is a native function of its own, called with its
+//! arguments' values where they are silent (computing them first makes no difference); its
+//! entry hands the call to the interpreter where a "depth level" warning or the recursion
+//! limit is within reach. What cannot be compiled (a recursive call with an argument that is
+//! not silent, a host library function inside a function body) is left to the interpreter,
+//! for that definition only: its native function is a thunk into the interpreter. See
+//! [`Compiled::fallbacks`].
 
 mod codegen;
 pub use codegen::set_helper_thread;
@@ -66,6 +70,12 @@ pub(crate) struct Rt {
     pub raised: u64,
     /// Offset 96: rows of a speculative batch computed again with the error protocol.
     pub again: u64,
+    /// Offset 104: the stack pointer where the run started (the interpreter measures its
+    /// recursion limit from there).
+    pub stack_base: u64,
+    /// Offset 112: the stack pointer below which a native recursive function leaves its call
+    /// to the interpreter (which then stops at its recursion limit).
+    pub stack_limit: u64,
     calc: *mut Calc,
     env: *mut dyn Env,
     error: Option<Fatal>,
@@ -82,6 +92,23 @@ pub(crate) const RT_OUTS: i32 = 64;
 pub(crate) const RT_OUTPUT: i32 = 72;
 pub(crate) const RT_RAISED: i32 = 88;
 pub(crate) const RT_AGAIN: i32 = 96;
+pub(crate) const RT_STACK_LIMIT: i32 = 112;
+
+/// Stack kept below a native recursive function's limit for the interpreter it hands over to:
+/// enough for it to reach its own limit and say so.
+const STACK_SLACK: usize = 256 << 10;
+
+/// `(stack_base, stack_limit)` of a run of compiled code for `calc`.
+fn stack_bounds(calc: &Calc) -> (u64, u64) {
+    let base = match calc.stack_base {
+        0 => crate::eval::stack_pointer(),
+        b => b,
+    };
+    let limit = base
+        .saturating_sub(calc.stack_budget)
+        .saturating_add(STACK_SLACK.min(calc.stack_budget / 2));
+    (base as u64, limit as u64)
+}
 
 fn errno_code(e: Errno) -> u64 {
     match e {
@@ -184,6 +211,20 @@ extern "C" fn cb_var(rt: *mut Rt, def: u32, depth: i64) -> f64 {
     unsafe { with_host(rt, |calc, env| calc.jit_def_value(DefId(def), depth, env)) }
 }
 
+extern "C" fn cb_fcall(rt: *mut Rt, slot: u32, depth: i64, args: *const f64, n: u32) -> f64 {
+    // SAFETY: called by generated code with its own `rt`, and `n` values at `args` (a stack
+    // slot of the caller's).
+    let args = unsafe { std::slice::from_raw_parts(args, n as usize) };
+    // SAFETY: as above.
+    let base = unsafe { (*rt).stack_base } as usize;
+    // SAFETY: as above.
+    unsafe {
+        with_host(rt, |calc, env| {
+            calc.jit_fcall(crate::ir::VarId(slot), depth, (args, base), env)
+        })
+    }
+}
+
 extern "C" fn cb_node(rt: *mut Rt, node: u32, depth: i64) -> f64 {
     // SAFETY: called by generated code with its own `rt`.
     unsafe { with_host(rt, |calc, env| calc.jit_eval_node(NodeId(node), depth, env)) }
@@ -265,6 +306,7 @@ fn symbols() -> Vec<(&'static str, *const u8)> {
         ("radcal_chan", cb_chan as *const u8),
         ("radcal_var", cb_var as *const u8),
         ("radcal_node", cb_node as *const u8),
+        ("radcal_fcall", cb_fcall as *const u8),
         ("radcal_warn", cb_warn as *const u8),
         ("radcal_raised", cb_raised as *const u8),
         ("radcal_die", cb_die as *const u8),
@@ -694,6 +736,7 @@ impl Compiled {
             rt: std::ptr::null(),
             uniforms: self.uniforms.clone(),
         };
+        let (stack_base, stack_limit) = stack_bounds(calc);
         let mut rt = Rt {
             errno: errno_code(calc.errno),
             fatal: 0,
@@ -708,6 +751,8 @@ impl Compiled {
             quiet: u64::from(!calc.warns()),
             raised: 0,
             again: 0,
+            stack_base,
+            stack_limit,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::null_mut::<ColumnsEnv>(),
             error: None,
@@ -814,6 +859,7 @@ impl Compiled {
     }
 
     fn run_output(f: NativeFn, calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
+        let (stack_base, stack_limit) = stack_bounds(calc);
         let mut rt = Rt {
             errno: errno_code(calc.errno),
             fatal: 0,
@@ -828,6 +874,8 @@ impl Compiled {
             quiet: 0,
             raised: 0,
             again: 0,
+            stack_base,
+            stack_limit,
             calc: std::ptr::from_mut(calc),
             env: std::ptr::from_mut(env),
             error: None,

@@ -1,12 +1,13 @@
-//! IR to Cranelift: one native function per variable and per output, user functions inlined.
+//! IR to Cranelift: one native function per variable, per output and per recursive function,
+//! the other user functions inlined.
 
 use super::codegen::{self, Pending};
 use super::{
     BatchFn, BatchOptions, Die, JitError, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO,
-    RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_TICK, Warn,
+    RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_STACK_LIMIT, RT_TICK, Warn,
 };
 use crate::ast::DefKind;
-use crate::calc::{ALIST, Calc, ErrorMode, FROZEN};
+use crate::calc::{ALIST, Calc, ErrorMode, FROZEN, MAX_DEPTH};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
 use crate::library::{Core, Imp};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
@@ -54,6 +55,9 @@ struct Imports {
     row_memo: Vec<DefId>,
     /// The functions that can call themselves ([`recursive_functions`]).
     recursive: std::collections::HashSet<VarId>,
+    /// Those compiled as native functions of their own, `(rt, depth, parameters) -> value`,
+    /// with their number of parameters: see [`T::native_call`].
+    funcs: HashMap<VarId, (FuncId, usize)>,
 }
 
 /// A construct this translator leaves to the interpreter.
@@ -79,6 +83,10 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_chan", sig(m, &[p, i32t], Some(f64t))),
         ("radcal_var", sig(m, &[p, i32t, i64t], Some(f64t))),
         ("radcal_node", sig(m, &[p, i32t, i64t], Some(f64t))),
+        (
+            "radcal_fcall",
+            sig(m, &[p, i32t, i64t, p, i32t], Some(f64t)),
+        ),
         ("radcal_warn", sig(m, &[p, i32t, i32t], None)),
         ("radcal_raised", sig(m, &[p], None)),
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
@@ -276,6 +284,31 @@ pub(crate) fn build(
     }
     let once = read_once(calc, &defs);
     let recursive = recursive_functions(calc);
+    // Each recursive function with no more parameters than a call keeps values for is a
+    // native function of its own; its parameters are values (see [`T::native_call`]).
+    let mut funcs = HashMap::new();
+    let mut rec_sorted: Vec<VarId> = recursive.iter().copied().collect();
+    rec_sorted.sort_by_key(|v| v.0);
+    for &v in &rec_sorted {
+        let m = &calc.module;
+        let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) else {
+            continue;
+        };
+        let crate::ir::Lhs::Func { params } = &m.def(d).lhs else {
+            continue;
+        };
+        let n = params.len();
+        if n > ALIST {
+            continue;
+        }
+        let mut args = vec![p, types::I64];
+        args.extend(std::iter::repeat_n(types::F64, n));
+        let fsig = sig(module, &args, Some(types::F64));
+        let id = module
+            .declare_function(&format!("fn{}", v.0), Linkage::Local, &fsig)
+            .map_err(|e| jerr(&e))?;
+        funcs.insert(v, (id, n));
+    }
     let numbers = |d: DefId| matches!(calc.module.node(calc.module.def(d).body), Node::Num(_));
     // A speculative row calls nothing back: not a variable compiled as a function of its own
     // (whose memo is in memory), nor the host (for a channel past the columns, a host
@@ -308,6 +341,7 @@ pub(crate) fn build(
         once,
         row_memo,
         recursive,
+        funcs,
     };
     let unit = Unit {
         calc,
@@ -346,7 +380,7 @@ pub(crate) fn build(
     let mut fallbacks = Vec::new();
     let mut batch_fallbacks = Vec::new();
     let mut call_depth = 0;
-    let count = functions.len() + outs.len() + usize::from(columns);
+    let count = functions.len() + outs.len() + rec_sorted.len() + usize::from(columns);
     // The batch first: the largest, its machine code made while the rest is translated.
     let (batch_id, code_bytes) = codegen::compile_while(module, count, |module, post| {
         let mut ctx = module.make_context();
@@ -413,6 +447,28 @@ pub(crate) fn build(
                 id: imports.vars[&d],
                 ctx,
             });
+        }
+        for &v in &rec_sorted {
+            let Some(&(id, n)) = imports.funcs.get(&v) else {
+                continue;
+            };
+            let m = &calc.module;
+            let Some(d) = m.top(v) else { continue };
+            let mut args = vec![p, types::I64];
+            args.extend(std::iter::repeat_n(types::F64, n));
+            let fsig = sig(module, &args, Some(types::F64));
+            let kind = Kind::Func(v);
+            ctx.func.signature = fsig.clone();
+            let body = m.def(d).body;
+            if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
+                fallbacks.push(format!("{}(): {why}", m.slot(v).name));
+                module.clear_context(&mut ctx);
+                fctx = FunctionBuilderContext::new();
+                ctx.func.signature = fsig;
+                thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
+            }
+            let ctx = std::mem::replace(&mut ctx, module.make_context());
+            post(Pending { id, ctx });
         }
         for &(chan, body, id) in &outs {
             ctx.func.signature = native.clone();
@@ -680,6 +736,19 @@ fn calls_back(calc: &Calc, recursive: &std::collections::HashSet<VarId>) -> bool
 enum Kind {
     Var(DefId),
     Output,
+    /// A recursive function.
+    Func(VarId),
+}
+
+impl Kind {
+    /// The callback by which the interpreter computes it all.
+    fn interpreter(self) -> &'static str {
+        match self {
+            Kind::Var(_) => "radcal_var",
+            Kind::Output => "radcal_node",
+            Kind::Func(_) => "radcal_fcall",
+        }
+    }
 }
 
 /// The loop of a batch: per row, advance the tick, compute every output into its column
@@ -991,18 +1060,54 @@ fn thunk(
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
     b.switch_to_block(entry);
-    let (rt, depth) = (b.block_params(entry)[0], b.block_params(entry)[1]);
-    let (name, id) = match kind {
-        Kind::Var(d) => ("radcal_var", d.0),
-        Kind::Output => ("radcal_node", body.0),
-    };
-    let f = module.declare_func_in_func(imports.ids[name], b.func);
-    let idv = b.ins().iconst(types::I32, i64::from(id));
-    let call = b.ins().call(f, &[rt, idv, depth]);
-    let v = b.inst_results(call)[0];
+    let params = b.block_params(entry).to_vec();
+    let f = module.declare_func_in_func(imports.ids[kind.interpreter()], b.func);
+    let p = module.target_config().pointer_type();
+    let v = interpreted(&mut b, (f, p), kind, body, &params);
     b.ins().return_(&[v]);
     b.seal_all_blocks();
     b.finalize(module.target_config());
+}
+
+/// The interpreter computing all of `kind` (`body`) for a function whose parameters are
+/// `params` (the runtime, the call depth, and a recursive function's own): a call of `f`,
+/// the callback [`Kind::interpreter`] names (`p` is the pointer type).
+fn interpreted(
+    b: &mut FunctionBuilder<'_>,
+    (f, p): (FuncRef, types::Type),
+    kind: Kind,
+    body: NodeId,
+    params: &[Value],
+) -> Value {
+    let (rt, depth, args) = (params[0], params[1], &params[2..]);
+    let id = match kind {
+        Kind::Var(d) => d.0,
+        Kind::Output => body.0,
+        Kind::Func(v) => v.0,
+    };
+    let idv = b.ins().iconst(types::I32, i64::from(id));
+    if !matches!(kind, Kind::Func(_)) {
+        let call = b.ins().call(f, &[rt, idv, depth]);
+        return b.inst_results(call)[0];
+    }
+    // A recursive function's values go in a stack slot.
+    let size = u32::try_from(8 * args.len().max(1)).expect("at most ALIST values");
+    let slot = b.create_sized_stack_slot(cranelift_codegen::ir::StackSlotData::new(
+        cranelift_codegen::ir::StackSlotKind::ExplicitSlot,
+        size,
+        3,
+    ));
+    for (k, &a) in args.iter().enumerate() {
+        let at = i32::try_from(8 * k).expect("at most ALIST values");
+        b.ins().stack_store(p, a, slot, at);
+    }
+    let addr = b.ins().stack_addr(p, slot, 0);
+    let n = b.ins().iconst(
+        types::I32,
+        i64::try_from(args.len()).expect("at most ALIST values"),
+    );
+    let call = b.ins().call(f, &[rt, idv, depth, addr, n]);
+    b.inst_results(call)[0]
 }
 
 /// Translates a variable or output into the function in `ctx`.
@@ -1034,7 +1139,8 @@ fn define(
     let mut b = FunctionBuilder::new(&mut ctx.func, fctx);
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
-    let (rt, depth) = (b.block_params(entry)[0], b.block_params(entry)[1]);
+    let params = b.block_params(entry).to_vec();
+    let (rt, depth) = (params[0], params[1]);
     let exit = b.create_block();
     let fast = b.create_block();
     let mut t = T::new(b, module, unit, (rt, depth, exit), false);
@@ -1045,20 +1151,29 @@ fn define(
     let due = t.load(types::I64, RT_DREPORT);
     let reach = t.b.ins().iconst(types::I64, 0);
     let deepest = t.b.ins().iadd(depth, reach);
-    let slow_needed =
+    let mut slow_needed =
         t.b.ins()
             .icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
+    if let Kind::Func(..) = kind {
+        // A recursive function also leaves its call to the interpreter where the recursion
+        // limit is within reach, by depth or by stack (which it then reports).
+        let limit = i64::try_from(MAX_DEPTH).unwrap_or(i64::MAX);
+        let too_deep =
+            t.b.ins()
+                .icmp_imm_s(IntCC::SignedGreaterThan, deepest, limit);
+        let p = t.module.target_config().pointer_type();
+        let sp = t.b.ins().get_stack_pointer(p);
+        let floor = t.load(p, RT_STACK_LIMIT);
+        let low = t.b.ins().icmp(IntCC::UnsignedLessThan, sp, floor);
+        let either = t.b.ins().bor(too_deep, low);
+        slow_needed = t.b.ins().bor(slow_needed, either);
+    }
     let slow = t.b.create_block();
     t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
     t.b.switch_to_block(slow);
-    let (name, id) = match kind {
-        Kind::Var(d) => ("radcal_var", d.0),
-        Kind::Output => ("radcal_node", body.0),
-    };
-    let f = t.func(name);
-    let idv = t.b.ins().iconst(types::I32, i64::from(id));
-    let call = t.b.ins().call(f, &[rt, idv, depth]);
-    let v = t.b.inst_results(call)[0];
+    let f = t.func(kind.interpreter());
+    let p = t.module.target_config().pointer_type();
+    let v = interpreted(&mut t.b, (f, p), kind, body, &params);
     t.b.ins().return_(&[v]);
     t.b.switch_to_block(fast);
     if columns {
@@ -1071,6 +1186,7 @@ fn define(
     let value = match kind {
         Kind::Var(d) => t.var_body(d, body)?,
         Kind::Output => t.expr(body)?,
+        Kind::Func(v) => t.native_body(v, body, &params[2..])?,
     };
     t.b.ins().return_(&[value]);
     if let Some(inst) = t.b.func.dfg.value_def(reach).inst() {
@@ -1101,6 +1217,8 @@ struct Scope {
     offset: i64,
     /// `(computed, value)` for the first [`ALIST`] arguments.
     slots: Vec<(Variable, Variable)>,
+    /// In a native recursive function's own scope: its parameters' values.
+    values: Option<Vec<Value>>,
 }
 
 struct T<'a, 'f> {
@@ -1961,6 +2079,12 @@ impl T<'_, '_> {
         };
         let (args, name) = (self.scopes[si].args, self.scopes[si].name);
         let idx = k as usize - 1;
+        if let Some(values) = &self.scopes[si].values {
+            return Ok(match values.get(idx) {
+                Some(&v) => v,
+                None => self.die(Die::TooFewArguments, name.0),
+            });
+        }
         let Some(expr) = self.calc.module.item(args, idx) else {
             return Ok(self.die(Die::TooFewArguments, name.0));
         };
@@ -2034,6 +2158,11 @@ impl T<'_, '_> {
                     "a function parameter outside a function".into(),
                 ));
             };
+            if self.scopes[si].values.is_some() {
+                return Err(Unsupported(
+                    "a recursive function called with a function".into(),
+                ));
+            }
             let (args, name, parent) = (
                 self.scopes[si].args,
                 self.scopes[si].name,
@@ -2062,6 +2191,9 @@ impl T<'_, '_> {
             },
         };
         self.max_offset = self.max_offset.max(self.offset + 1);
+        if let Some(r) = self.native_call(v, args)? {
+            return Ok(r);
+        }
         let m = &self.calc.module;
         if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
             if self.calling(v) || (self.cur.is_none() && self.imports.recursive.contains(&v)) {
@@ -2294,6 +2426,7 @@ impl T<'_, '_> {
             parent: self.cur,
             offset: self.offset,
             slots,
+            values: None,
         });
         let (cur, offset) = (self.cur, self.offset);
         self.cur = Some(self.scopes.len() - 1);
@@ -2302,6 +2435,103 @@ impl T<'_, '_> {
         self.cur = cur;
         self.offset = offset;
         r
+    }
+
+    /// The body of the native recursive function `v`, whose parameters are `values`: in a
+    /// scope of its own, one call deep.
+    fn native_body(
+        &mut self,
+        v: VarId,
+        body: NodeId,
+        values: &[Value],
+    ) -> Result<Value, Unsupported> {
+        self.scopes.push(Scope {
+            name: v,
+            args: List { start: 0, len: 0 },
+            parent: None,
+            offset: 0,
+            slots: Vec::new(),
+            values: Some(values.to_vec()),
+        });
+        self.cur = Some(self.scopes.len() - 1);
+        self.offset = 1;
+        self.max_offset = 1;
+        let r = self.expr(body);
+        self.cur = None;
+        self.offset = 0;
+        r
+    }
+
+    /// A call of a recursive function compiled as a native function of its own, where every
+    /// parameter has an argument that can be computed before the call without a difference
+    /// calcomp could show ([`T::silent`]: it raises no flag, reads nothing that could fail,
+    /// calls nothing, and gives the same value at any time in the call): its arguments are
+    /// computed in the caller, in order, and passed as values. `None` for any other call.
+    fn native_call(&mut self, v: VarId, args: List) -> Result<Option<Value>, Unsupported> {
+        let Some(&(id, n)) = self.imports.funcs.get(&v) else {
+            return Ok(None);
+        };
+        let m = &self.calc.module;
+        if (args.len as usize) < n {
+            return Ok(None);
+        }
+        let items: Vec<NodeId> = m.items(args)[..n].to_vec();
+        if !items.iter().all(|&e| self.silent(e, self.cur, 0)) {
+            return Ok(None);
+        }
+        self.not_speculative()?;
+        let mut vals = vec![self.rt, self.depth_here()];
+        for e in items {
+            vals.push(self.expr(e)?);
+        }
+        let f = self.func_id(id);
+        let call = self.b.ins().call(f, &vals);
+        let r = self.b.inst_results(call)[0];
+        self.check_fatal();
+        Ok(Some(r))
+    }
+
+    /// Whether computing `id` in scope `scope` raises no error flag and no fatal error, calls
+    /// nothing, and gives the same value whenever it is computed in the same evaluation:
+    /// numbers, columns of a batch, numbers kept in variables, parameters that are values
+    /// (or are computed already, or whose arguments are silent in their turn), and sums,
+    /// differences, products and negations of those. (A quotient may divide by zero; a
+    /// power clears the error flag.)
+    fn silent(&mut self, id: NodeId, scope: Option<usize>, depth: u32) -> bool {
+        let m = &self.calc.module;
+        match m.node(id) {
+            Node::Num(_) => true,
+            Node::Chan(c) => self.columns && (1..=MAX_COLUMN).contains(&c),
+            Node::Var(v) => m.top(v).is_some_and(|d| {
+                let d = m.def(d);
+                !d.is_func() && matches!(m.node(d.body), Node::Num(_))
+            }),
+            Node::Neg(a) => self.silent(a, scope, depth),
+            Node::Sub(a, b) => self.silent(a, scope, depth) && self.silent(b, scope, depth),
+            Node::Sum(l) | Node::Prod(l) => {
+                let items = m.items(l).to_vec();
+                items.into_iter().all(|e| self.silent(e, scope, depth))
+            }
+            Node::Arg(k) => {
+                let Some(si) = scope else { return false };
+                let idx = k as usize - 1;
+                if let Some(values) = &self.scopes[si].values {
+                    return idx < values.len();
+                }
+                if let Some(&(done, _)) = self.scopes[si].slots.get(idx) {
+                    let have = self.b.use_var(done);
+                    if self.int_number(have).is_some_and(|c| c != 0) {
+                        return true;
+                    }
+                }
+                let parent = self.scopes[si].parent;
+                match self.calc.module.item(self.scopes[si].args, idx) {
+                    Some(e) if depth < 8 => self.silent(e, parent, depth + 1),
+                    _ => false,
+                }
+            }
+            Node::Div(..) | Node::Pow(..) | Node::Call { .. } => false,
+        }
     }
 
     /// In a speculative row, the arguments the body reads on every path are computed at the
