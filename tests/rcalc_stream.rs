@@ -57,21 +57,7 @@ fn what_came_is_written_before_more_is_waited_for() {
                 }
             }
         });
-        let deadline = Instant::now() + PATIENCE;
-        let mut lines = Vec::new();
-        while lines.len() < N {
-            let wait = deadline.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(wait) {
-                Ok(line) => lines.push(line),
-                Err(_) => {
-                    let _ = child.kill();
-                    panic!(
-                        "{engine:?}: {} of {N} records written while the input waits for more",
-                        lines.len()
-                    );
-                }
-            }
-        }
+        let lines = receive(&rx, &mut child, N, &format!("{engine:?}"));
         for (k, line) in lines.iter().enumerate() {
             assert_eq!(
                 line,
@@ -133,8 +119,8 @@ fn a_fatal_error_stops_without_waiting_for_more_input() {
     }
 }
 
-/// Reads `n` doubles from `out` within [`PATIENCE`], or says how many came.
-fn doubles(rx: &mpsc::Receiver<f64>, child: &mut Child, n: usize, what: &str) -> Vec<f64> {
+/// `n` records (lines, doubles) from `rx` within [`PATIENCE`], or says how many came.
+fn receive<T>(rx: &mpsc::Receiver<T>, child: &mut Child, n: usize, what: &str) -> Vec<T> {
     let deadline = Instant::now() + PATIENCE;
     let mut got = Vec::new();
     while got.len() < n {
@@ -176,13 +162,13 @@ fn binary_records_that_came_are_written_before_more_are_waited_for() {
                 }
             }
         });
-        let got = doubles(&rx, &mut child, N, &format!("{engine:?}"));
+        let got = receive(&rx, &mut child, N, &format!("{engine:?}"));
         for (k, v) in got.iter().enumerate() {
             assert_eq!(*v, 2.0 * (k + 1) as f64, "{engine:?}, record {}", k + 1);
         }
         stdin.write_all(&last[3..]).expect("the rest goes in");
         stdin.flush().expect("flushed");
-        let got = doubles(&rx, &mut child, 1, &format!("{engine:?}, the last record"));
+        let got = receive(&rx, &mut child, 1, &format!("{engine:?}, the last record"));
         assert_eq!(got, [2.0 * (N + 1) as f64], "{engine:?}");
         drop(stdin);
         let status = child.wait().expect("radcal ends");
