@@ -47,6 +47,10 @@ pub struct Input<'a> {
     part: Vec<u8>,
     /// [`Paused`] was said, and no byte has come since: the next read waits.
     told: bool,
+    /// The records of the block being read so far (see [`Input::pauses`]).
+    rows: usize,
+    /// The stream has ended: it is not read again (a terminal's end of input is said once).
+    ended: bool,
 }
 
 impl<'a> Input<'a> {
@@ -58,6 +62,8 @@ impl<'a> Input<'a> {
             held: Some(0),
             part: Vec::new(),
             told: false,
+            rows: 0,
+            ended: false,
         }
     }
 
@@ -76,16 +82,25 @@ impl<'a> Input<'a> {
         self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd, 0))
     }
 
-    /// Whether the input pauses: the next read would wait, and more than [`PAUSE_MS`] (a
-    /// writer that is only a little behind does not cut the blocks of records short).
-    pub fn pauses(&self) -> bool {
-        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd, PAUSE_MS))
+    /// Whether the input pauses where a block holds `rows` records: the next read would
+    /// wait, and, past [`PATIENT_ROWS`] records, more than [`PAUSE_MS`] (a writer that is
+    /// only a little behind does not cut a large block short; a few records, such as a
+    /// question that waits for its answer, are answered at once).
+    pub fn pauses(&self, rows: usize) -> bool {
+        let wait = if rows >= PATIENT_ROWS { PAUSE_MS } else { 0 };
+        self.held == Some(0) && self.fd.is_some_and(|fd| !ready(fd, wait))
+    }
+
+    /// Says how many records the block being read holds so far (for a pause within the
+    /// next one: see [`Input::pauses`]).
+    pub fn block_rows(&mut self, rows: usize) {
+        self.rows = rows;
     }
 
     /// Where the stream would wait with `got` bytes of a record read (from `buf`): keeps
     /// them and says [`Paused`], once a pause.
     fn pause(&mut self, buf: &[u8], got: usize) -> std::io::Result<()> {
-        if got > 0 && !self.told && self.pauses() {
+        if got > 0 && !self.told && self.pauses(self.rows) {
             self.part.extend_from_slice(&buf[..got]);
             self.told = true;
             return Err(std::io::Error::other(Paused));
@@ -103,6 +118,9 @@ impl<'a> Input<'a> {
 
     /// The stream's next bytes (waiting for them), or none at its end.
     fn fill(&mut self) -> std::io::Result<&[u8]> {
+        if self.ended {
+            return Ok(&[]);
+        }
         let n = loop {
             match self.r.fill_buf() {
                 Ok(b) => break b.len(),
@@ -111,7 +129,7 @@ impl<'a> Input<'a> {
             }
         };
         if n == 0 {
-            // (Not read again: a terminal's end of input is said once.)
+            self.ended = true;
             return Ok(&[]);
         }
         self.told = false;
@@ -167,9 +185,9 @@ impl<'a> Input<'a> {
         if self.fd.is_none() {
             // Nothing to wait for: large reads, past the stream's buffer.
             self.held = None;
-            while got < buf.len() {
+            while got < buf.len() && !self.ended {
                 match self.r.read(&mut buf[got..]) {
-                    Ok(0) => break,
+                    Ok(0) => self.ended = true,
                     Ok(n) => got += n,
                     Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                     Err(e) => return Err(e),
@@ -177,13 +195,14 @@ impl<'a> Input<'a> {
             }
             return Ok(got);
         }
-        while got < buf.len() {
-            if got >= rec && self.pauses() {
+        while got < buf.len() && !self.ended {
+            if got < rec {
+                self.pause(buf, got)?;
+            } else if self.pauses(got / rec) {
                 let whole = got - got % rec;
                 self.part.extend_from_slice(&buf[whole..got]);
                 return Ok(whole);
             }
-            self.pause(buf, got)?;
             if self.held == Some(0)
                 && buf.len() - got >= DIRECT
                 && let Some(fd) = self.fd
@@ -192,7 +211,7 @@ impl<'a> Input<'a> {
                 // The stream's buffer is empty, and much is wanted: as much as the
                 // descriptor has, at once.
                 match read {
-                    Ok(0) => break,
+                    Ok(0) => self.ended = true,
                     Ok(n) => {
                         got += n;
                         self.told = false;
@@ -217,19 +236,13 @@ impl<'a> Input<'a> {
 
     /// `getc`: the next byte, or -1 at the end.
     pub fn getc(&mut self) -> std::io::Result<i32> {
-        loop {
-            match self.r.fill_buf() {
-                Ok([]) => return Ok(-1),
-                Ok(b) => {
-                    let c = i32::from(b[0]);
-                    self.held = Some(b.len() - 1);
-                    self.r.consume(1);
-                    return Ok(c);
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e),
-            }
-        }
+        let b = self.fill()?;
+        let Some(&c) = b.first() else {
+            return Ok(-1);
+        };
+        self.held = Some(b.len() - 1);
+        self.r.consume(1);
+        Ok(i32::from(c))
     }
 }
 
@@ -237,8 +250,12 @@ impl<'a> Input<'a> {
 /// stream's buffer: a record at a time would be a system call each).
 const DIRECT: usize = 1 << 14;
 
-/// How long the input may keep its reader waiting before it [`pauses`](Input::pauses).
+/// How long the input may keep the reader of a large block waiting before it
+/// [`pauses`](Input::pauses).
 const PAUSE_MS: i32 = 1;
+
+/// The records a block holds before a pause is waited out a little (see [`PAUSE_MS`]).
+const PATIENT_ROWS: usize = 512;
 
 /// Whether descriptor `fd` has bytes (or its end, or an error) to read now, or within
 /// `wait_ms` milliseconds.
@@ -556,5 +573,51 @@ impl Env for RecordEnv {
 
     fn as_any(&mut self) -> &mut dyn std::any::Any {
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read;
+
+    /// A terminal: each read gives the next piece typed (an empty one is an end of input),
+    /// and what is typed after an end of input is read only if the reader reads again.
+    struct Terminal(std::collections::VecDeque<&'static [u8]>);
+
+    impl Read for Terminal {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let Some(piece) = self.0.pop_front() else {
+                return Ok(0);
+            };
+            buf[..piece.len()].copy_from_slice(piece);
+            Ok(piece.len())
+        }
+    }
+
+    #[test]
+    fn an_end_of_input_is_read_once() {
+        let pieces = [&b"1\n2"[..], b"", b"3\n"];
+        let mut tty = std::io::BufReader::new(Terminal(pieces.into_iter().collect()));
+        let mut inp = Input::new(&mut tty);
+        let mut buf = vec![0u8; INBSIZ];
+        let mut lines = Vec::new();
+        while let Some(n) = inp.fgets(&mut buf).unwrap() {
+            lines.push(buf[..n].to_vec());
+        }
+        assert_eq!(lines, [b"1\n".to_vec(), b"2".to_vec()]);
+        assert_eq!(inp.fgets(&mut buf).unwrap(), None);
+        assert_eq!(inp.getc().unwrap(), -1);
+
+        let pieces = [&[7u8; 12][..], b"", &[8u8; 8]];
+        let mut tty = std::io::BufReader::new(Terminal(pieces.into_iter().collect()));
+        let mut inp = Input::new(&mut tty);
+        let mut rec = [0u8; 8];
+        assert!(inp.read_full(&mut rec).unwrap());
+        assert!(!inp.read_full(&mut rec).unwrap());
+        assert!(
+            !inp.read_full(&mut rec).unwrap(),
+            "read past the end of input"
+        );
     }
 }

@@ -919,10 +919,13 @@ fn read_text_block(
 ) -> Result<(usize, bool), ReadStop> {
     let mut rows = 0;
     while rows < want && !stop.load(std::sync::atomic::Ordering::Acquire) {
-        if rows >= min && inp.pauses() {
+        if rows >= min && inp.pauses(rows) {
             return Ok((rows, true));
         }
-        match env.read_record(inp) {
+        inp.block_rows(rows);
+        let read = env.read_record(inp);
+        inp.block_rows(0);
+        match read {
             Ok(true) => {}
             Ok(false) => break,
             Err(Stop::Io(e)) if input::paused(&e) => return Ok((rows, true)),
