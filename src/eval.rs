@@ -439,23 +439,18 @@ impl Calc {
     /// A call of the user function in slot `v` made by compiled code at call depth `depth`,
     /// with its parameters' values (computed by the caller), evaluated by the interpreter:
     /// the native function's entry found a "depth level" warning or the recursion limit
-    /// within reach. The stack is measured from `base`, where the compiled code's run
-    /// started.
+    /// within reach.
     pub(crate) fn jit_fcall(
         &mut self,
         v: VarId,
         depth: i64,
-        (args, base): (&[f64], usize),
+        args: &[f64],
         env: &mut dyn Env,
     ) -> Result<f64, Fatal> {
         let mut vals = [0.0; ALIST];
         vals[..args.len()].copy_from_slice(args);
         let an = (1u64 << args.len()) - 1;
-        let outermost = self.stack_base == 0;
-        if outermost {
-            self.stack_base = base;
-        }
-        let r = self.enter_at(depth, |calc| {
+        self.enter_at(depth, |calc| {
             calc.push_act(Act {
                 name: ActName::Slot(v),
                 prev: None,
@@ -472,11 +467,7 @@ impl Calc {
             };
             calc.pop_act();
             r
-        });
-        if outermost {
-            self.stack_base = 0;
-        }
-        r
+        })
     }
 
     fn enter_at(

@@ -190,6 +190,23 @@ fn native_recursion_stops_at_the_interpreters_limit() {
     let big = std::thread::Builder::new().stack_size(1 << 30);
     let h = big
         .spawn(|| {
+            // A variable compiled as a function of its own, read at the bottom of native
+            // recursion, stops at the limit too.
+            let program = "h(x) = sqrt(x) + log(x + 1); v = h($2) + h($2 * 2) * 3 + h($2 + 5); \
+                           f(n) = if(n - 0.5, f(n - 1), v); $1 = f($1); $2 = v";
+            let cols = vec![vec![100_001.0, 199_998.0], vec![1.0, 1.0]];
+            let mut c = calc(ErrorMode::Source, program);
+            c.stack_budget = (1 << 30) - (16 << 20);
+            let code = Compiled::batch(&c).unwrap();
+            let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+            let mut outs = vec![Vec::new(); 2];
+            let got = code.run_batch(&mut c, &inputs, &mut outs).unwrap_err();
+            let mut i = calc(ErrorMode::Source, program);
+            i.stack_budget = c.stack_budget;
+            assert_eq!(
+                got.to_string(),
+                interpreted_run(&mut i, &cols, 2).unwrap_err()
+            );
             let program = "d(n) = if(n - 0.5, 1 + d(n - 1), 0); $1 = d($1)";
             let cols = vec![vec![150.0, 250_000.0, 3.0]];
             let mut c = calc(ErrorMode::Source, program);
@@ -253,6 +270,54 @@ fn native_recursion_keeps_to_the_stack_budget() {
     // The first run's call goes to the interpreter at the first "depth level" warning, the
     // later ones recurse natively further down.
     assert_ne!(depths[0], depths[4]);
+}
+
+/// The interpreter called back from deep native recursion (a variable compiled as a
+/// function of its own, itself recursive) measures its stack budget from where the run
+/// started: on a thread of 512 KiB with a budget of 400 KiB it stops with its error, where
+/// it measured from the callback and overflowed the stack.
+#[test]
+fn callbacks_from_deep_native_recursion_keep_to_the_budget() {
+    let h = std::thread::Builder::new()
+        .stack_size(512 << 10)
+        .spawn(|| {
+            let program = "g(m) = if(m, 1 + g((m - 1) / $3), 0); v = g($2 / $3) + $4 * $2; \
+                           f(n) = if(n, f(n - 1), v); $1 = f($1); $2 = v; $3 = v + 1";
+            let mut c = calc(ErrorMode::Source, program);
+            c.stack_budget = 400 << 10;
+            let code = Compiled::batch(&c).unwrap();
+            let cols = [
+                vec![150.0, 1e6, 3000.0],
+                vec![0.0, 0.0, 1e6],
+                vec![1.0; 3],
+                vec![1.0; 3],
+            ];
+            for _ in 0..3 {
+                let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+                let mut outs = vec![Vec::new(); 3];
+                let e = code.run_batch(&mut c, &inputs, &mut outs).unwrap_err();
+                assert!(e.to_string().contains("recursion too deep"), "{e}");
+            }
+        })
+        .unwrap();
+    h.join().unwrap();
+}
+
+/// A recursive function that calls a function passed as a parameter is left to the
+/// interpreter (a call with values has no chain of calls to find it by), even where its
+/// arguments are silent: a number kept in a variable named like a library function.
+#[test]
+fn recursion_through_a_function_parameter_is_interpreted() {
+    let program = "r(fn, m) = if(m - 0.5, fn(m) + r(fn, m - 1), 0); sqrt = 3; \
+                   $1 = r(sqrt, $1); $2 = sqrt";
+    let cols = vec![vec![4.0, 9.0, 0.0]];
+    let mut c = calc(ErrorMode::Source, program);
+    let code = Compiled::batch(&c).unwrap();
+    let got = batch_run(&mut c, &code, &cols, 2);
+    let mut i = calc(ErrorMode::Source, program);
+    let want = interpreted_run(&mut i, &cols, 2).unwrap();
+    assert_eq!(got.0, want.0);
+    assert_eq!(got.1, want.1);
 }
 
 #[test]

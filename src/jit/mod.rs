@@ -70,8 +70,8 @@ pub(crate) struct Rt {
     pub raised: u64,
     /// Offset 96: rows of a speculative batch computed again with the error protocol.
     pub again: u64,
-    /// Offset 104: the stack pointer where the run started (the interpreter measures its
-    /// recursion limit from there).
+    /// Offset 104: the stack pointer where the run started (the interpreter's callbacks
+    /// measure their stack budget from there).
     pub stack_base: u64,
     /// Offset 112: the stack pointer below which a native recursive function leaves its call
     /// to the interpreter (which then stops at its recursion limit).
@@ -175,7 +175,16 @@ unsafe fn with_host(
     calc.next_dreport = rt.next_dreport;
     calc.tick = rt.tick;
     let flags = calc.flags;
+    // The interpreter measures its stack budget from where the run started, not from here
+    // (which may be deep in native recursion).
+    let outermost = calc.stack_base == 0;
+    if outermost {
+        calc.stack_base = usize::try_from(rt.stack_base).unwrap_or(usize::MAX);
+    }
     let r = f(calc, env);
+    if outermost {
+        calc.stack_base = 0;
+    }
     if calc.flags != flags {
         note_row(calc, rt.row);
     }
@@ -216,11 +225,9 @@ extern "C" fn cb_fcall(rt: *mut Rt, slot: u32, depth: i64, args: *const f64, n: 
     // slot of the caller's).
     let args = unsafe { std::slice::from_raw_parts(args, n as usize) };
     // SAFETY: as above.
-    let base = unsafe { (*rt).stack_base } as usize;
-    // SAFETY: as above.
     unsafe {
         with_host(rt, |calc, env| {
-            calc.jit_fcall(crate::ir::VarId(slot), depth, (args, base), env)
+            calc.jit_fcall(crate::ir::VarId(slot), depth, args, env)
         })
     }
 }

@@ -298,7 +298,9 @@ pub(crate) fn build(
             continue;
         };
         let n = params.len();
-        if n > ALIST {
+        // (A function passed as a parameter is found through the chain of calls, which a
+        // call with values does not have.)
+        if n > ALIST || calls_a_parameter(calc, m.def(d).body) {
             continue;
         }
         let mut args = vec![p, types::I64];
@@ -699,6 +701,36 @@ impl Tarjan {
             }
         }
     }
+}
+
+/// Whether the code of `body`, through the functions it calls, calls a function passed as
+/// a parameter.
+fn calls_a_parameter(calc: &Calc, body: NodeId) -> bool {
+    let m = &calc.module;
+    let mut seen = std::collections::HashSet::new();
+    let mut work = vec![body];
+    while let Some(n) = work.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        match m.node(n) {
+            Node::Call {
+                func: Callee::Arg(_),
+                ..
+            } => return true,
+            Node::Call {
+                func: Callee::Var(v),
+                ..
+            } => work.extend(
+                m.top(v)
+                    .filter(|&d| m.def(d).is_func())
+                    .map(|d| m.def(d).body),
+            ),
+            _ => {}
+        }
+        work.extend(m.kids(n));
+    }
+    false
 }
 
 /// Whether the outputs' code, through the variables and functions it reaches, calls back
@@ -1151,22 +1183,22 @@ fn define(
     let due = t.load(types::I64, RT_DREPORT);
     let reach = t.b.ins().iconst(types::I64, 0);
     let deepest = t.b.ins().iadd(depth, reach);
-    let mut slow_needed =
+    let due_here =
         t.b.ins()
             .icmp(IntCC::SignedGreaterThanOrEqual, deepest, due);
+    // So does the recursion limit (native recursion reaches any depth), which the
+    // interpreter then reports; and for a recursive function, the end of the stack budget.
+    let limit = i64::try_from(MAX_DEPTH).unwrap_or(i64::MAX);
+    let too_deep =
+        t.b.ins()
+            .icmp_imm_s(IntCC::SignedGreaterThan, deepest, limit);
+    let mut slow_needed = t.b.ins().bor(due_here, too_deep);
     if let Kind::Func(..) = kind {
-        // A recursive function also leaves its call to the interpreter where the recursion
-        // limit is within reach, by depth or by stack (which it then reports).
-        let limit = i64::try_from(MAX_DEPTH).unwrap_or(i64::MAX);
-        let too_deep =
-            t.b.ins()
-                .icmp_imm_s(IntCC::SignedGreaterThan, deepest, limit);
         let p = t.module.target_config().pointer_type();
         let sp = t.b.ins().get_stack_pointer(p);
         let floor = t.load(p, RT_STACK_LIMIT);
         let low = t.b.ins().icmp(IntCC::UnsignedLessThan, sp, floor);
-        let either = t.b.ins().bor(too_deep, low);
-        slow_needed = t.b.ins().bor(slow_needed, either);
+        slow_needed = t.b.ins().bor(slow_needed, low);
     }
     let slow = t.b.create_block();
     t.b.ins().brif(slow_needed, slow, &[], fast, &[]);
