@@ -438,8 +438,8 @@ impl Calc {
 
     /// A call of the user function in slot `v` made by compiled code at call depth `depth`,
     /// with its parameters' values (computed by the caller), evaluated by the interpreter:
-    /// the native function's entry found a "depth level" warning or the recursion limit
-    /// within reach.
+    /// the native function's entry found a "depth level" warning, the recursion limit or the
+    /// end of the stack budget within reach (or its body could not be compiled).
     pub(crate) fn jit_fcall(
         &mut self,
         v: VarId,
