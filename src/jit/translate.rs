@@ -76,6 +76,14 @@ fn sig(m: &JITModule, params: &[types::Type], ret: Option<types::Type>) -> Signa
     s
 }
 
+/// The signature of a native recursive function of `n` parameters:
+/// `(rt, depth, parameters) -> value`.
+fn func_sig(m: &JITModule, n: usize) -> Signature {
+    let mut args = vec![m.target_config().pointer_type(), types::I64];
+    args.extend(std::iter::repeat_n(types::F64, n));
+    sig(m, &args, Some(types::F64))
+}
+
 fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, JitError> {
     let p = m.target_config().pointer_type();
     let (i32t, i64t, f64t) = (types::I32, types::I64, types::F64);
@@ -303,9 +311,7 @@ pub(crate) fn build(
         if n > ALIST || calls_a_parameter(calc, m.def(d).body) {
             continue;
         }
-        let mut args = vec![p, types::I64];
-        args.extend(std::iter::repeat_n(types::F64, n));
-        let fsig = sig(module, &args, Some(types::F64));
+        let fsig = func_sig(module, n);
         let id = module
             .declare_function(&format!("fn{}", v.0), Linkage::Local, &fsig)
             .map_err(|e| jerr(&e))?;
@@ -456,9 +462,7 @@ pub(crate) fn build(
             };
             let m = &calc.module;
             let Some(d) = m.top(v) else { continue };
-            let mut args = vec![p, types::I64];
-            args.extend(std::iter::repeat_n(types::F64, n));
-            let fsig = sig(module, &args, Some(types::F64));
+            let fsig = func_sig(module, n);
             let kind = Kind::Func(v);
             ctx.func.signature = fsig.clone();
             let body = m.def(d).body;
@@ -703,21 +707,22 @@ impl Tarjan {
     }
 }
 
-/// Whether the code of `body`, through the functions it calls, calls a function passed as
-/// a parameter.
-fn calls_a_parameter(calc: &Calc, body: NodeId) -> bool {
+/// Whether `hit` holds for a node of the code of `roots`, through the functions it calls
+/// (and, with `vars`, the variables it reads).
+fn reaches(calc: &Calc, roots: Vec<NodeId>, vars: bool, hit: impl Fn(Node) -> bool) -> bool {
     let m = &calc.module;
     let mut seen = std::collections::HashSet::new();
-    let mut work = vec![body];
+    let mut work = roots;
     while let Some(n) = work.pop() {
         if !seen.insert(n) {
             continue;
         }
-        match m.node(n) {
-            Node::Call {
-                func: Callee::Arg(_),
-                ..
-            } => return true,
+        let node = m.node(n);
+        if hit(node) {
+            return true;
+        }
+        match node {
+            Node::Var(v) if vars => work.extend(m.top(v).map(|d| m.def(d).body)),
             Node::Call {
                 func: Callee::Var(v),
                 ..
@@ -733,35 +738,40 @@ fn calls_a_parameter(calc: &Calc, body: NodeId) -> bool {
     false
 }
 
+/// Whether the code of `body`, through the functions it calls, calls a function passed as
+/// a parameter.
+fn calls_a_parameter(calc: &Calc, body: NodeId) -> bool {
+    reaches(calc, vec![body], false, |n| {
+        matches!(
+            n,
+            Node::Call {
+                func: Callee::Arg(_),
+                ..
+            }
+        )
+    })
+}
+
 /// Whether the outputs' code, through the variables and functions it reaches, calls back
 /// into the host or the interpreter: a host function, a recursive function, a channel that
 /// is no column (`$0`).
 fn calls_back(calc: &Calc, recursive: &std::collections::HashSet<VarId>) -> bool {
     let m = &calc.module;
-    let mut seen = std::collections::HashSet::new();
-    let mut work: Vec<NodeId> = m.outputs.iter().map(|o| o.body).collect();
-    while let Some(n) = work.pop() {
-        if !seen.insert(n) {
-            continue;
+    let roots = m.outputs.iter().map(|o| o.body).collect();
+    reaches(calc, roots, true, |n| match n {
+        Node::Chan(c) => c < 1,
+        Node::Call {
+            func: func @ Callee::Var(v),
+            ..
+        } => {
+            if m.top(v).is_some_and(|d| m.def(d).is_func()) {
+                recursive.contains(&v)
+            } else {
+                !calls_core(calc, func)
+            }
         }
-        match m.node(n) {
-            Node::Chan(c) if c < 1 => return true,
-            Node::Var(v) => work.extend(m.top(v).map(|d| m.def(d).body)),
-            Node::Call { func, .. } => match func {
-                Callee::Var(v) if m.top(v).is_some_and(|d| m.def(d).is_func()) => {
-                    if recursive.contains(&v) {
-                        return true;
-                    }
-                    work.extend(m.top(v).map(|d| m.def(d).body));
-                }
-                Callee::Var(_) if !calls_core(calc, func) => return true,
-                _ => {}
-            },
-            _ => {}
-        }
-        work.extend(m.kids(n));
-    }
-    false
+        _ => false,
+    })
 }
 
 #[derive(Clone, Copy)]
