@@ -6,9 +6,9 @@
 //! `cargo bench --bench btdf`. The real rcalc is taken from `target/radiance-ref` (the tests
 //! install it there) or from `RADCAL_RCALC`; without it that row is skipped, with a note.
 
-use radcal::ast::DefKind;
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
+use radcal::syntax::ast::DefKind;
 use radcal::{Calc, Host};
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -78,7 +78,7 @@ fn calc(model: &str) -> Calc {
 /// result for one argument in a few thousand, and another speed). `exp` is `f64::exp`, which
 /// is glibc's.
 fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
-    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::library::libm::pow);
+    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::calc::library::libm::pow);
     let a = param(model);
     for (k, o) in out.iter_mut().enumerate() {
         let (x, y, z) = (cols[0][k], cols[1][k], cols[2][k]);
@@ -111,7 +111,7 @@ fn hand(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
 /// as the model computes it; no error flag is tested. What any compiler keeping calcomp's
 /// bits could do at best, here LLVM's.
 fn as_calcomp(model: &str, cols: &[Vec<f64>], out: &mut [f64]) {
-    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::library::libm::pow);
+    let pow: extern "C" fn(f64, f64) -> f64 = black_box(radcal::calc::library::libm::pow);
     let a = param(model);
     let (nx, ny, nz) = black_box((0.0, 0.0, -1.0));
     for (k, o) in out.iter_mut().enumerate() {

@@ -10,8 +10,8 @@
 //! use (`python3 -m venv` and `pip install numpy scipy`).
 
 use radcal::fit::{self, Model, Objective, Setup};
-use radcal::model::CalModel;
-use radcal::synth::{Plan, Source, synth};
+use radcal::material::CalModel;
+use radcal::material::synth::{Plan, Source, synth};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;

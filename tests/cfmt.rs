@@ -1,11 +1,11 @@
-//! The fast `%.9g` and `atof` of `radcal::cfmt` give exactly what glibc's `snprintf` and
+//! The fast `%.9g` and `atof` of `radcal::util::cfmt` give exactly what glibc's `snprintf` and
 //! `strtod` give: random bit patterns, exact ties, `%g` thresholds, long and junk-suffixed
 //! decimal strings, checked against the C library itself.
 
 use std::ffi::{CString, c_char};
 
 use proptest::prelude::*;
-use radcal::cfmt;
+use radcal::util::cfmt;
 
 unsafe extern "C" {
     fn strtod(s: *const c_char, end: *mut *mut c_char) -> f64;

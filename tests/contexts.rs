@@ -1,7 +1,7 @@
 //! Contexts (the backquote), as rtrace uses them for each function file: definitions go into
 //! the file's context, references bind at parse time to the most qualified name that exists.
 
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::{Calc, Host};
 
 fn calc() -> (Calc, Channels) {

@@ -3,7 +3,7 @@
 
 mod support;
 
-use radcal::parser::parse;
+use radcal::syntax::parser::parse;
 
 #[test]
 fn radiance_library_parses_and_round_trips() {

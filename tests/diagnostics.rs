@@ -1,6 +1,6 @@
 //! Rendered syntax diagnostics (code frames with caret and span) for broken inputs.
 
-use radcal::parser::parse;
+use radcal::syntax::parser::parse;
 
 /// Every syntax error of `src`, rendered as `radcal lint --syntax-only` prints them.
 fn check(name: &str, src: &str) -> String {
@@ -48,8 +48,12 @@ fn radiance_style_caret() {
     let src = "\tb = 2 +* 3;\n";
     let p = parse(src);
     let d = &p.errors[0];
-    let text =
-        radcal::diag::radiance_syntax(Some("./bad.cal"), src, d.span.start as usize, &d.message);
+    let text = radcal::syntax::diag::radiance_syntax(
+        Some("./bad.cal"),
+        src,
+        d.span.start as usize,
+        &d.message,
+    );
     assert_eq!(
         text,
         "./bad.cal, line 1:\n\tb = 2 +* 3;\n\t       ^ unexpected character\n"

@@ -3,9 +3,9 @@
 //! central difference of the program, and the JIT computes it bit for bit as the interpreter.
 
 use proptest::prelude::*;
-use radcal::diff::Differ;
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
+use radcal::transform::autodiff::Differ;
 use radcal::{Calc, Host};
 
 /// Smooth expressions of `$1` (differentiated) and `$2` (held fixed), with safe domains.
@@ -51,8 +51,10 @@ fn program(e: &str) -> Calc {
     let body = calc.module.outputs[0].body;
     let d = Differ::new(&mut calc, 1).derivative(body).unwrap();
     let d = d.unwrap_or_else(|| {
-        calc.module
-            .add(radcal::ir::Node::Num(0.0), radcal::span::Span::UNDEFINED)
+        calc.module.add(
+            radcal::ir::Node::Num(0.0),
+            radcal::syntax::span::Span::UNDEFINED,
+        )
     });
     calc.set_output(2, d);
     calc

@@ -1,8 +1,8 @@
 //! The JIT's API: what it compiles, what it leaves to the interpreter, batches, threads.
 
-use radcal::ast::DefKind;
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
+use radcal::syntax::ast::DefKind;
 use radcal::{Calc, ErrorMode, Host};
 
 const LOBES: &str = include_str!("../calfiles/lobes.cal");

@@ -104,7 +104,7 @@ fn library_findings_are_all_reviewed() {
                 context: context.clone(),
             },
         );
-        let index = radcal::span::LineIndex::new(&src);
+        let index = radcal::syntax::span::LineIndex::new(&src);
         for d in &found {
             let ((l, c), _) = d.position(&index);
             listing.push_str(&format!(
@@ -113,7 +113,7 @@ fn library_findings_are_all_reviewed() {
                 d.code,
                 d.message
             ));
-            if d.code == radcal::diag::SYNTAX {
+            if d.code == radcal::syntax::diag::SYNTAX {
                 problems.push(format!("{name}:{l}:{c}: syntax error: {}", d.message));
                 continue;
             }

@@ -1,6 +1,6 @@
 //! The parse-time rewrites and the optimiser, seen on the IR they leave (cal-language.md §3.3).
 
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::{Calc, ErrorMode, Host};
 
 /// The IR of each output channel after loading `src` (as rcalc would, with folding unless

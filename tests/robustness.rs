@@ -2,7 +2,7 @@
 //! interpreter: every input ends in a value, a diagnostic or a fatal error.
 
 use proptest::prelude::*;
-use radcal::env::Channels;
+use radcal::calc::env::Channels;
 use radcal::lint::LintHost;
 use radcal::{Calc, ErrorMode, Host};
 
@@ -24,8 +24,8 @@ fn exercise(src: &str) {
         );
     }
     let _ = radcal::lint::material::parse_scene(src);
-    let _ = radcal::parser::parse(src);
-    let _ = radcal::parser::parse_expr(src);
+    let _ = radcal::syntax::parser::parse(src);
+    let _ = radcal::syntax::parser::parse_expr(src);
     for mode in [ErrorMode::Source, ErrorMode::Ieee] {
         for host in [Host::Rcalc, Host::Rtrace, Host::Icalc, Host::Ev] {
             let mut calc = Calc::new(host);

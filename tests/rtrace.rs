@@ -10,7 +10,7 @@
 
 mod support;
 
-use radcal::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
+use radcal::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 use std::path::Path;
 use support::{material_reals as reals, radcal};
 

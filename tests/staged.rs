@@ -2,8 +2,8 @@
 //! (JIT) BTDF equals `CalModel::bsdf` bit for bit at every sample, and its forward-mode
 //! derivatives agree with central differences of the interpreted model.
 
-use radcal::model::{CalModel, Geometry, direction};
-use radcal::staged::Staged;
+use radcal::fit::compiled::Staged;
+use radcal::material::{CalModel, Geometry, direction};
 
 fn geometry() -> Vec<Geometry> {
     let mut out = Vec::new();
@@ -30,7 +30,7 @@ fn model(file: &str) -> String {
 
 /// Noise-free transmission samples of the `.cal` model `text` (at 0° and 30°, a 10° grid).
 fn samples(name: &str, text: &str, truth: &[f64]) -> Vec<radcal::fit::Point> {
-    use radcal::synth::{Plan, Source, synth};
+    use radcal::material::synth::{Plan, Source, synth};
     let plan = Plan {
         source: Source::Cal {
             name: name.into(),
@@ -520,7 +520,7 @@ fn moments_match(name: &str, text: &str) {
             }
         }
     }
-    let sum = |f: &dyn Fn(&radcal::staged::Sums) -> f64| f(&sums);
+    let sum = |f: &dyn Fn(&radcal::fit::compiled::Sums) -> f64| f(&sums);
     let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale.max(1e-300);
     assert!(close(sum(&|p| p.cost), cost, cost), "{name}: cost");
     let big = jtj.iter().fold(0.0f64, |a, v| a.max(v.abs()));

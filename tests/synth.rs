@@ -1,8 +1,8 @@
 //! `radcal synth`: synthetic scans from the built-in trans and from .cal models.
 
 use radcal::data;
-use radcal::model::TransVersion;
-use radcal::synth::{Plan, Source, synth};
+use radcal::material::TransVersion;
+use radcal::material::synth::{Plan, Source, synth};
 
 fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
     Plan {

@@ -8,7 +8,7 @@
 //! caller's thread alone.
 
 use super::JitError;
-use crate::crew::Crew;
+use crate::util::crew::Crew;
 use cranelift_codegen::Context;
 use cranelift_codegen::control::ControlPlane;
 use cranelift_codegen::isa::{OwnedTargetIsa, TargetIsa};
@@ -84,7 +84,7 @@ fn helper() -> Option<&'static Mutex<Crew>> {
     static HELPER: OnceLock<Option<Mutex<Crew>>> = OnceLock::new();
     HELPER
         .get_or_init(|| {
-            (crate::crew::cores() > 1)
+            (crate::util::crew::cores() > 1)
                 .then(|| Crew::spinning(1, std::time::Duration::ZERO))
                 .filter(|crew| crew.len() == 1)
                 .map(Mutex::new)

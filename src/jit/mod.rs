@@ -21,10 +21,10 @@ mod codegen;
 pub use codegen::set_helper_thread;
 mod translate;
 
+use crate::calc::env::Env;
+use crate::calc::library;
 use crate::calc::{Calc, Errno, Fatal, Memo};
-use crate::env::Env;
 use crate::ir::{DefId, NodeId};
-use crate::library;
 use cranelift_jit::JITModule;
 
 /// Why code could not be generated at all.
@@ -101,7 +101,7 @@ const STACK_SLACK: usize = 256 << 10;
 /// `(stack_base, stack_limit)` of a run of compiled code for `calc`.
 fn stack_bounds(calc: &Calc) -> (u64, u64) {
     let base = match calc.stack_base {
-        0 => crate::eval::stack_pointer(),
+        0 => crate::calc::eval::stack_pointer(),
         b => b,
     };
     let limit = base

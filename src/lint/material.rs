@@ -3,9 +3,9 @@
 //! result (cal-language.md §6).
 
 use super::{Context, LintHost, Settings, key};
-use crate::ast::ExprKind;
-use crate::diag::Diagnostic;
-use crate::span::Span;
+use crate::syntax::ast::ExprKind;
+use crate::syntax::diag::Diagnostic;
+use crate::syntax::span::Span;
 use std::path::{Path, PathBuf};
 
 /// The code of every material check.
@@ -353,7 +353,7 @@ pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report
             ),
             None => Vec::new(),
         };
-        let parsed = crate::parser::parse(cal);
+        let parsed = crate::syntax::parser::parse(cal);
         let cx = Context::new(cal, &parsed.program, LintHost::Rtrace);
         let mut seeds = Vec::new();
         for p in &f.users {
@@ -434,7 +434,7 @@ fn expression_checks(
             (span.start + inner.end) as usize,
         )
     };
-    let e = match crate::parser::parse_expr(s) {
+    let e = match crate::syntax::parser::parse_expr(s) {
         Ok(e) => e,
         Err(d) => {
             on_scene.push(Diagnostic::error(
@@ -569,7 +569,7 @@ fn function_checks(
 }
 
 /// The real argument a node reads (`An` not defined in the file, `arg(n)` with a literal n).
-fn real_argument(e: &crate::ast::Expr, cx: &Context<'_>) -> Option<usize> {
+fn real_argument(e: &crate::syntax::ast::Expr, cx: &Context<'_>) -> Option<usize> {
     match &e.kind {
         ExprKind::Name(name) if cx.last(name).is_none() => name
             .strip_prefix('A')
@@ -578,7 +578,7 @@ fn real_argument(e: &crate::ast::Expr, cx: &Context<'_>) -> Option<usize> {
         ExprKind::Call { func, args } if func.name == "arg" => {
             match args.first().map(|a| &a.kind) {
                 Some(ExprKind::Num(x)) if *x >= 0.5 => {
-                    Some(crate::library::c_int(*x + 0.5) as usize)
+                    Some(crate::calc::library::c_int(*x + 0.5) as usize)
                 }
                 _ => None,
             }

@@ -8,12 +8,12 @@
 pub mod material;
 pub mod rules;
 
-use crate::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
-use crate::diag::{Diagnostic, Severity};
+use crate::calc::library;
 use crate::ir::truncate;
-use crate::library;
-use crate::parser;
-use crate::span::LineIndex;
+use crate::syntax::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
+use crate::syntax::diag::{Diagnostic, Severity};
+use crate::syntax::parser;
+use crate::syntax::span::LineIndex;
 use std::collections::{HashMap, HashSet};
 
 /// The program that will load the file, which decides what names exist beside its own.
@@ -292,7 +292,7 @@ impl<'a> Context<'a> {
     }
 
     /// Every expression of the file with the parameters in scope there.
-    pub fn bodies(&self) -> impl Iterator<Item = (&'a Expr, &'a [crate::ast::Ident])> + '_ {
+    pub fn bodies(&self) -> impl Iterator<Item = (&'a Expr, &'a [crate::syntax::ast::Ident])> + '_ {
         self.program.stmts.iter().map(|s| match s {
             Stmt::Def(d) => (&d.body, d.params.as_deref().unwrap_or(&[])),
             Stmt::Chan(c) => (&c.body, &[][..]),
@@ -300,7 +300,7 @@ impl<'a> Context<'a> {
     }
 
     /// Every call of the file to something other than a parameter, as `(call, name, args)`.
-    pub fn calls(&self, f: &mut impl FnMut(&'a Expr, &'a crate::ast::Ident, &'a [Expr])) {
+    pub fn calls(&self, f: &mut impl FnMut(&'a Expr, &'a crate::syntax::ast::Ident, &'a [Expr])) {
         for (body, params) in self.bodies() {
             body.walk(&mut |e| {
                 if let ExprKind::Call { func, args } = &e.kind
@@ -358,7 +358,7 @@ pub fn library_nargs(name: &str) -> Option<usize> {
 }
 
 /// Names a tree reads as values or calls (parameters excluded).
-pub fn references<'a>(e: &'a Expr, params: &[crate::ast::Ident]) -> Vec<&'a str> {
+pub fn references<'a>(e: &'a Expr, params: &[crate::syntax::ast::Ident]) -> Vec<&'a str> {
     let is_param = |n: &str| params.iter().any(|p| p.name == n);
     let mut out = Vec::new();
     e.walk(&mut |x| match &x.kind {
@@ -464,7 +464,7 @@ pub fn is_const(d: &Def) -> bool {
 }
 
 /// Indices of the parameters a function body reads.
-pub fn walk_params(body: &Expr, params: &[crate::ast::Ident]) -> HashSet<usize> {
+pub fn walk_params(body: &Expr, params: &[crate::syntax::ast::Ident]) -> HashSet<usize> {
     let mut used = HashSet::new();
     body.walk(&mut |e| {
         let n = match &e.kind {

@@ -3,10 +3,10 @@
 
 use super::input::{Input, isspace};
 use super::{INBSIZ, Rcalc, Stop};
-use crate::ast::DefKind;
-use crate::cfmt;
-use crate::diag;
 use crate::ir::NodeId;
+use crate::syntax::ast::DefKind;
+use crate::syntax::diag;
+use crate::util::cfmt;
 use std::io::Write;
 
 const EOF: i32 = -1;
@@ -556,7 +556,7 @@ impl Rcalc {
                         format!(".{}e", n - 5)
                     };
                     if av < 2_147_483_648.0 {
-                        let iv = f64::from(crate::library::c_int(av + 0.5));
+                        let iv = f64::from(crate::calc::library::c_int(av + 0.5));
                         if iv != 0.0 && (av - iv).abs() <= av * 1e-14 {
                             typ = ".0f".to_owned();
                         }

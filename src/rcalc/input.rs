@@ -3,8 +3,8 @@
 
 use super::{INBSIZ, Stop};
 use crate::calc::Fatal;
-use crate::cfmt;
-use crate::env::Env;
+use crate::calc::env::Env;
+use crate::util::cfmt;
 use std::io::BufRead;
 
 /// Columns remembered per record (rcalc.c `MAXCOL`).

@@ -6,14 +6,14 @@
 mod format;
 mod input;
 
-use crate::ast::DefKind;
+use crate::calc::env::Env;
+use crate::calc::library::{Imp, LibFn, c_int};
 use crate::calc::{Calc, ErrorMode, Fatal, Host};
-use crate::cfmt;
-use crate::crew::Crew;
-use crate::diag;
-use crate::env::Env;
 use crate::jit::BatchError;
-use crate::library::{Imp, LibFn, c_int};
+use crate::syntax::ast::DefKind;
+use crate::syntax::diag;
+use crate::util::cfmt;
+use crate::util::crew::Crew;
 use format::{InField, Lookahead, OutField, StrVars};
 use input::{Input, RecordEnv};
 use std::io::{BufRead, Write};
@@ -983,10 +983,13 @@ impl Pipe {
 /// A thread for evaluations with `calc` (with a second core; none otherwise), its stack as
 /// deep as the evaluations the calculator allows, as the caller's is.
 fn helper_for(calc: &Calc) -> Option<Crew> {
-    if crate::crew::cores() < 2 {
+    if crate::util::crew::cores() < 2 {
         return None;
     }
-    let stack = calc.stack_budget.max(crate::eval::DEFAULT_STACK_BUDGET) + (8 << 20);
+    let stack = calc
+        .stack_budget
+        .max(crate::calc::eval::DEFAULT_STACK_BUDGET)
+        + (8 << 20);
     Some(Crew::with_stack(1, stack)).filter(|crew| !crew.is_empty())
 }
 

@@ -2,9 +2,9 @@
 //! protocol of `libfunc` and the comparisons of the error mode.
 
 use super::{T, Unsupported};
+use crate::calc::library::Core;
 use crate::ir::{List, VarId};
 use crate::jit::{Die, Warn};
-use crate::library::Core;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 

@@ -1,6 +1,6 @@
-use crate::ast::ExprKind;
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, key};
+use crate::syntax::ast::ExprKind;
+use crate::syntax::diag::Diagnostic;
 use std::collections::HashSet;
 
 pub const RULE: Rule = Rule {

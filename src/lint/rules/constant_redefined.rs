@@ -1,5 +1,5 @@
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule};
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL006",
@@ -40,7 +40,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     // function file defines its own in its context; pcomb sets PI after loading its files.
     if cx.host == crate::lint::LintHost::Rcalc {
         for d in cx.definitions() {
-            let pi = matches!(d.body.kind, crate::ast::ExprKind::Num(x)
+            let pi = matches!(d.body.kind, crate::syntax::ast::ExprKind::Num(x)
                 if (x / std::f64::consts::PI - 1.0).abs() <= 1e-12);
             if d.name.name == "PI" && !(pi && crate::lint::is_const(d)) {
                 out.push(Diagnostic::warning(

@@ -1,6 +1,6 @@
-use crate::ast::{BinOp, ExprKind};
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule};
+use crate::syntax::ast::{BinOp, ExprKind};
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL009",
@@ -17,7 +17,7 @@ Example:
     check,
 };
 
-fn zero(e: &crate::ast::Expr) -> bool {
+fn zero(e: &crate::syntax::ast::Expr) -> bool {
     match &e.kind {
         ExprKind::Num(x) => *x == 0.0,
         ExprKind::Neg(inner) => zero(inner),

@@ -1,6 +1,6 @@
-use crate::ast::ExprKind;
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, calls_parameter};
+use crate::syntax::ast::ExprKind;
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL013",

@@ -1,7 +1,7 @@
-use crate::ast::ExprKind;
-use crate::diag::Diagnostic;
 use crate::ir::MAX_NAME;
 use crate::lint::{Context, Rule};
+use crate::syntax::ast::ExprKind;
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL004",

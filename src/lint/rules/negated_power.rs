@@ -1,6 +1,6 @@
-use crate::ast::{BinOp, ExprKind};
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule};
+use crate::syntax::ast::{BinOp, ExprKind};
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL010",

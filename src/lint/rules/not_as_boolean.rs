@@ -1,6 +1,6 @@
-use crate::ast::{Expr, ExprKind};
-use crate::diag::Diagnostic;
 use crate::lint::{Context, LintHost, Rule};
+use crate::syntax::ast::{Expr, ExprKind};
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL012",

@@ -1,5 +1,5 @@
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, library_nargs};
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL002",

@@ -1,6 +1,6 @@
-use crate::ast::Stmt;
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, key, reachable, references};
+use crate::syntax::ast::Stmt;
+use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
     code: "CAL011",

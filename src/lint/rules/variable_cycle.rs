@@ -1,5 +1,5 @@
-use crate::diag::Diagnostic;
 use crate::lint::{Context, Rule, key, variable_refs};
+use crate::syntax::diag::Diagnostic;
 use std::collections::HashSet;
 
 pub const RULE: Rule = Rule {

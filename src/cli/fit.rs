@@ -2,7 +2,7 @@
 //! (Part of the command line: it prints and picks the exit status.)
 
 use crate::fit::{self, Model, Outcome, Setup};
-use crate::model::{CalModel, TransVersion};
+use crate::material::{CalModel, TransVersion};
 use std::fmt::Write as _;
 use std::process::ExitCode;
 
@@ -582,11 +582,11 @@ fn write_outputs(
         r.model.rsplit('/').next().unwrap_or(&r.model),
         o.rms_per_point
     );
-    crate::plot::write(
+    crate::fit::plot::write(
         &r.out.join("plot.png"),
         &r.out.join("plot.svg"),
         &title,
-        &crate::plot::panels(pts, &o.model),
+        &crate::fit::plot::panels(pts, &o.model),
     )?;
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! Diagnostics: what a stage found wrong, with spans, and one renderer for all of them.
 
-use crate::span::{LineIndex, Span};
+use crate::syntax::span::{LineIndex, Span};
 use codespan_reporting::diagnostic as cs;
 use codespan_reporting::files::SimpleFile;
 use codespan_reporting::term;

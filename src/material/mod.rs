@@ -7,13 +7,15 @@
 //! the surface (so for transmission the viewer is on the far side and `view` continues toward
 //! the light side).
 
-use crate::ast::DefKind;
+pub mod synth;
+
+use crate::calc::env::Env;
+use crate::calc::library::{Imp, LibFn, c_int};
 use crate::calc::{Calc, Errno, Fatal, Host};
-use crate::env::Env;
-use crate::library::{Imp, LibFn, c_int};
+use crate::syntax::ast::DefKind;
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
-pub const PRELUDE: &str = include_str!("../calfiles/prelude.cal");
+pub const PRELUDE: &str = include_str!("../../calfiles/prelude.cal");
 
 /// One evaluation's geometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,7 +154,7 @@ pub struct CalModel {
     context: String,
     func: String,
     env: RayEnv,
-    /// The file's name and text, to compile it again (see [`crate::staged`]).
+    /// The file's name and text, to compile it again (see [`crate::fit::compiled`]).
     name: String,
     text: String,
 }
@@ -465,7 +467,7 @@ mod tests {
 
     #[test]
     fn the_trans_head_cal_model_renders_as_the_built_in_trans() {
-        let text = include_str!("../calfiles/trans_head.cal");
+        let text = include_str!("../../calfiles/trans_head.cal");
         let reals = vec![1.0, 1.0, 1.0, 0.0348859, 0.8385432, 0.6247525, 0.2070709];
         let mut m = CalModel::new("trans_head.cal", text, "brtd", reals).unwrap();
         let args = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];

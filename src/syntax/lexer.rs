@@ -8,7 +8,7 @@
 //! The lexer never fails: a bad character or a malformed number becomes [`Tok::Bad`], and the
 //! reason is recorded beside it, so the parser can recover at the next `;`.
 
-use crate::span::Span;
+use crate::syntax::span::Span;
 use logos::Logos;
 
 /// What went wrong with a piece of text that is not a token.

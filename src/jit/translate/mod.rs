@@ -6,10 +6,10 @@ use super::{
     BatchFn, BatchOptions, Die, JitError, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO,
     RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_STACK_LIMIT, RT_TICK, Warn,
 };
-use crate::ast::DefKind;
+use crate::calc::library::{Core, Imp};
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN, MAX_DEPTH};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
-use crate::library::{Core, Imp};
+use crate::syntax::ast::DefKind;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
     AbiParam, Block, BlockArg, FuncRef, InstBuilder, InstructionData, MemFlagsData, Opcode,
@@ -2247,7 +2247,7 @@ impl T<'_, '_> {
             let key = self.pure_call(d, args).then(|| {
                 let mut k = format!("{}@{:?}(", v.0, self.cur);
                 for &a in self.calc.module.items(args) {
-                    crate::stage::key(self.calc, a, &mut k);
+                    crate::transform::stage::key(self.calc, a, &mut k);
                     k.push(',');
                 }
                 k
@@ -2603,7 +2603,7 @@ impl T<'_, '_> {
 mod tests {
     use super::*;
     use crate::calc::Host;
-    use crate::env::Channels;
+    use crate::calc::env::Channels;
 
     fn recursive_names(text: &str) -> Vec<String> {
         let mut calc = Calc::new(Host::Rcalc);

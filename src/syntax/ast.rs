@@ -2,7 +2,7 @@
 //!
 //! `Display` prints a tree back as `.cal` source that parses to the same tree (spans aside).
 
-use crate::span::Span;
+use crate::syntax::span::Span;
 use std::fmt;
 
 /// A parsed text: its statements in order (empty statements are dropped).

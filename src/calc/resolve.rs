@@ -5,11 +5,11 @@
 //! Radiance's recursive-descent parser applies them, because folding evaluates constants and
 //! constant functions against whatever is defined at that moment.
 
-use crate::ast::{self, BinOp, DefKind, ExprKind};
+use crate::calc::env::Env;
 use crate::calc::{Calc, Errno, Fatal};
-use crate::env::Env;
 use crate::ir::{CNTXMARK, Callee, Def, Lhs, Node, NodeId, Origin, Slot, VarId, truncate};
-use crate::span::Span;
+use crate::syntax::ast::{self, BinOp, DefKind, ExprKind};
+use crate::syntax::span::Span;
 
 impl Calc {
     /// The qualified form of `name` at context level `lvl` (caldefn.c `qualname`), or `None`

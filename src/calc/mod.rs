@@ -4,12 +4,18 @@
 //! Statements are loaded one at a time, as Radiance loads them, because the parse-time
 //! rewrites depend on what is defined when a statement is read.
 
-use crate::ast::{DefKind, Stmt};
-use crate::env::Env;
+pub mod env;
+pub(crate) mod eval;
+pub mod library;
+mod optimize;
+mod resolve;
+
+use crate::calc::env::Env;
+use crate::calc::library::LibFn;
 use crate::ir::{DefId, Lhs, Module, NodeId, Origin, Source, VarId};
-use crate::library::{self, LibFn};
-use crate::parser;
-use crate::span::Span;
+use crate::syntax::ast::{DefKind, Stmt};
+use crate::syntax::parser;
+use crate::syntax::span::Span;
 
 /// Which parts of the language a host supports (calcomp.h `esupport`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,11 +150,12 @@ impl Fatal {
     pub fn located(&self, file: &str, text: &str) -> String {
         match self.at {
             Some((_, offset)) if offset <= text.len() => {
-                let (l, c) = crate::span::LineIndex::new(text).line_col(offset);
+                let (l, c) = crate::syntax::span::LineIndex::new(text).line_col(offset);
                 format!(
                     "{file}:{l}:{c}: {}\n{}",
                     self.message,
-                    crate::diag::radiance_syntax(None, text, offset, &self.message).trim_end()
+                    crate::syntax::diag::radiance_syntax(None, text, offset, &self.message)
+                        .trim_end()
                 )
             }
             _ => self.message.clone(),
@@ -268,7 +275,7 @@ impl Calc {
             next_dreport: 100,
             nowarn: false,
             generation: fresh_generation(),
-            stack_budget: crate::eval::DEFAULT_STACK_BUDGET,
+            stack_budget: crate::calc::eval::DEFAULT_STACK_BUDGET,
             stack_base: 0,
             sink: None,
             flags: 0,

@@ -5,8 +5,8 @@
 //! every caller; a slot holds a stack of definitions (a `=` on top of a `:`) beside the library
 //! entry of the same name. Interpreter and JIT see only this, never the syntax tree.
 
-use crate::ast::DefKind;
-use crate::span::Span;
+use crate::syntax::ast::DefKind;
+use crate::syntax::span::Span;
 
 /// Longest name Radiance keeps (calcomp.h `RMAXWORD`); longer names are cut, silently.
 pub const MAX_NAME: usize = 127;
@@ -252,7 +252,7 @@ fn num(x: f64) -> String {
     struct N(f64);
     impl std::fmt::Display for N {
         fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-            crate::ast::fmt_number(self.0, f)
+            crate::syntax::ast::fmt_number(self.0, f)
         }
     }
     N(x).to_string()

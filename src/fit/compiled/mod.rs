@@ -2,14 +2,14 @@
 //! the model's function and its exact derivatives in the real arguments compiled by the JIT
 //! into one batch over all samples.
 //!
-//! The program is the one [`crate::model::CalModel`] interprets, with the host's parts made
+//! The program is the one [`crate::material::CalModel`] interprets, with the host's parts made
 //! columns so that one compiled batch serves every iteration of a fit:
 //! * `$1..$27`: the ray channels of each sample (rtrace's, as `CalModel` sets them);
 //! * `$28..$31`: the light direction and the source's solid angle, `brtd`'s arguments;
 //! * `$32..`: the material's real arguments, read through `arg(n)`: uniforms of the batch
 //!   (one value each, see [`crate::jit::BatchOptions`]);
 //! * then the columns staging computes once per sample, then the uniforms it computes once
-//!   per evaluation from the reals ([`crate::stage`]);
+//!   per evaluation from the reals ([`crate::transform::stage`]);
 //! * `NxP NyP NzP RdotP CrP CgP CbP`, which the material sets in the file's context, are
 //!   those same channels.
 //!
@@ -20,21 +20,21 @@
 //!
 //! The outputs are `brtd(...)`, the error flag after it (a material drops a value computed
 //! with an error), and for each real argument asked for, the derivative of `brtd` with
-//! respect to it ([`crate::diff`]).
+//! respect to it ([`crate::transform::autodiff`]).
 
 mod transfunc;
 
 use transfunc::{Block, NONE, Transfunc, assemble, lit_behind, transmission_moments};
 pub use transfunc::{MOMENTS, Sums};
 
+use crate::calc::env::Channels;
 use crate::calc::{Calc, Fatal, Host};
-use crate::crew::Crew;
-use crate::diff::Differ;
-use crate::env::Channels;
 use crate::jit::{BatchOptions, Compiled};
-use crate::model::{
+use crate::material::{
     Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind, ray_channel_value,
 };
+use crate::transform::autodiff::Differ;
+use crate::util::crew::Crew;
 
 /// First channel of the light direction.
 const LIGHT: i32 = 28;
@@ -158,7 +158,11 @@ pub struct Evaluation {
 fn program(name: &str, text: &str, func: &str, nreals: usize) -> Result<Calc, String> {
     let mut calc = Calc::new(Host::Rtrace);
     calc.features.outchan = true;
-    calc.varset("PI", crate::ast::DefKind::Const, std::f64::consts::PI);
+    calc.varset(
+        "PI",
+        crate::syntax::ast::DefKind::Const,
+        std::f64::consts::PI,
+    );
     let mut env = Channels::default();
     let reals: Vec<String> = (0..nreals)
         .map(|k| format!("${}", REALS + i32::try_from(k).unwrap_or(0)))
@@ -209,7 +213,7 @@ fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
                 args,
             } if Some(v) == arg => {
                 let k = match m.item(args, 0).map(|a| m.node(a)) {
-                    Some(Node::Num(x)) => crate::library::c_int(x + 0.5),
+                    Some(Node::Num(x)) => crate::calc::library::c_int(x + 0.5),
                     _ => return Err("arg() with a computed index".into()),
                 };
                 if usize::try_from(k).map_or(true, |k| k > nreals) {
@@ -338,7 +342,7 @@ impl Staged {
     /// An error says why the model cannot be compiled (the caller then interprets it).
     ///
     /// The function's calls are expanded and what does not depend on the reals is computed
-    /// here, once per sample ([`crate::stage`]); where the expansion is not possible (a
+    /// here, once per sample ([`crate::transform::stage`]); where the expansion is not possible (a
     /// recursive function, a function passed as an argument), the whole function runs at every
     /// evaluation, with derivatives through tangent functions.
     pub fn new(
@@ -444,7 +448,7 @@ impl Staged {
         let params: Vec<i32> = (0..nreals).map(chan).collect();
         let body = calc.module.outputs[0].body;
         let inlined = if stage {
-            crate::stage::inline(&mut calc, body, &[], 0)
+            crate::transform::stage::inline(&mut calc, body, &[], 0)
         } else {
             Err("staging off".to_owned())
         };
@@ -465,7 +469,7 @@ impl Staged {
                         compiled.push(j);
                     }
                 }
-                let mut stager = crate::stage::Stager::new(&mut calc, params, last_real);
+                let mut stager = crate::transform::stage::Stager::new(&mut calc, params, last_real);
                 let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
                 let ubase = last_real + i32::try_from(stager.columns.len()).unwrap_or(0);
                 let lifted: Vec<_> = hoisted
@@ -477,7 +481,8 @@ impl Staged {
                 let lifted_uniforms = std::mem::take(&mut stager.uniforms);
                 // The first program: the hoisted subtrees, once per sample (what they repeat,
                 // once per sample too).
-                let columns = crate::stage::Stager::new(&mut calc, Vec::new(), 0).share(&columns);
+                let columns =
+                    crate::transform::stage::Stager::new(&mut calc, Vec::new(), 0).share(&columns);
                 calc.clear_outputs();
                 for (k, &c) in columns.iter().enumerate() {
                     calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, c);
@@ -692,7 +697,7 @@ impl Staged {
     /// Whether computing those raised an error flag.
     fn set_reals(&mut self, reals: &[f64]) -> Result<bool, Fatal> {
         // A real that is not finite, where a `select` gave way to its channel, is a flag the
-        // staged code does not raise (see crate::stage): every sample is checked then.
+        // staged code does not raise (see crate::transform::stage): every sample is checked then.
         let odd = reals.iter().any(|x| !x.is_finite());
         for k in 0..self.nreals {
             self.cols[31 + k][0] = reals.get(k).copied().unwrap_or(0.0);
@@ -718,7 +723,7 @@ impl Staged {
 
     /// The grey BSDF rtrace renders at each sample (the BTDF, or the BRDF with the light on
     /// the viewer's side) for the real arguments `reals` (m_brdf.c's
-    /// transfunc arithmetic, as [`crate::model::CalModel::bsdf`]), and its derivatives in the
+    /// transfunc arithmetic, as [`crate::material::CalModel::bsdf`]), and its derivatives in the
     /// reals (`wanted`, 0-based): exact, through the compiled derivatives of the function.
     pub fn evaluate(&mut self, reals: &[f64], wanted: &[usize]) -> Result<Evaluation, Fatal> {
         let n = self.cos_light.len();
@@ -980,7 +985,7 @@ impl Staged {
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is
     /// gives (bit for bit, error flags included): staging computes parts of the function where
-    /// the program would not (see [`crate::stage`]). Also false when samples need the whole
+    /// the program would not (see [`crate::transform::stage`]). Also false when samples need the whole
     /// program and it cannot be compiled. `geometry`: the samples the model was staged over.
     pub fn check(&mut self, reals: &[f64], geometry: &[Geometry]) -> Result<bool, Fatal> {
         let staged = self.evaluate(reals, &[])?.values;
@@ -1008,7 +1013,7 @@ impl Staged {
             )));
         }
         // A sample's geometry that is not finite is, like a real, a flag the staged code may
-        // not raise (see crate::stage): every sample is checked then.
+        // not raise (see crate::transform::stage): every sample is checked then.
         let rows: Vec<usize> = match &self.flagged {
             Some(f) if f.reals == bits(reals) && !f.all && self.finite => {
                 let mut rows: Vec<usize> =
@@ -1297,5 +1302,5 @@ fn on_threads<I: Send, T: Send>(
 
 /// How many threads an evaluation uses.
 fn threads() -> usize {
-    crate::crew::cores().min(8)
+    crate::util::crew::cores().min(8)
 }

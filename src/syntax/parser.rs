@@ -1,9 +1,9 @@
 //! Parsing: text to [`ast::Program`] plus diagnostics. Parsing never fails.
 
-use crate::ast::{Expr, Program};
-use crate::diag::{Diagnostic, SYNTAX};
-use crate::lexer::{self, LexErrorKind, Tok};
-use crate::span::Span;
+use crate::syntax::ast::{Expr, Program};
+use crate::syntax::diag::{Diagnostic, SYNTAX};
+use crate::syntax::lexer::{self, LexErrorKind, Tok};
+use crate::syntax::span::Span;
 use lalrpop_util::{ErrorRecovery, ParseError};
 
 lalrpop_util::lalrpop_mod!(

@@ -3,7 +3,7 @@
 //! whether the lobe is on), its derivatives in the real arguments, and the least-squares
 //! moments of a block of samples from which [`super::Staged::fold_sums`] forms JᵀJ and Jᵀr.
 
-use crate::model::FTINY;
+use crate::material::FTINY;
 
 /// Each sample's case in m_brdf.c's transfunc arithmetic: none of the two sides (NONE), or
 /// the side (REFLECTED or not) and whether the lobe is on (ACTIVE).

@@ -5,11 +5,11 @@
 //! the body runs, so a cycle reads the stale value); arguments are lazy and kept once computed
 //! (the first ten); library calls and `^` clear the error flag first and check it after.
 
-use crate::ast::DefKind;
+use crate::calc::env::Env;
+use crate::calc::library::{self, Imp};
 use crate::calc::{ALIST, Act, ActName, Calc, Errno, ErrorMode, FROZEN, Fatal, MAX_DEPTH};
-use crate::env::Env;
 use crate::ir::{Callee, DefId, Node, NodeId, VarId};
-use crate::library::{self, Imp};
+use crate::syntax::ast::DefKind;
 
 /// Stack a single evaluation may use before it stops with an error, unless
 /// [`Calc::stack_budget`] says otherwise.

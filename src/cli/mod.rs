@@ -1,5 +1,7 @@
 //! The command line: the only place that prints to the terminal or decides the exit status.
 
+mod fit;
+
 use crate::lint;
 use crate::rcalc;
 use clap::{Parser, Subcommand};
@@ -42,7 +44,7 @@ enum Command {
     ///
     /// Writes DIR/material.rad, DIR/report.txt, DIR/report.json and, for a .cal model, a
     /// copy of the .cal file that material.rad names.
-    Fit(crate::fitcli::Request),
+    Fit(crate::cli::fit::Request),
     /// Synthetic measurements from a model, as PAB-Opto DSF files (one per incidence) of the
     /// transmission hemisphere.
     Synth {
@@ -165,7 +167,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
-        Command::Fit(request) => crate::fitcli::run(&request),
+        Command::Fit(request) => crate::cli::fit::run(&request),
         Command::Synth {
             model,
             params,
@@ -342,7 +344,7 @@ fn lint_main(
     let mut out = std::io::stdout().lock();
     // A broken -e or -f source is an error of its own (rcalc would stop there).
     for (name, text) in &sources {
-        let errors = crate::parser::parse(text).errors;
+        let errors = crate::syntax::parser::parse(text).errors;
         if !errors.is_empty() {
             status = 1;
         }
@@ -607,8 +609,8 @@ fn synth_main(
     (grid, noise, seed, omega, reflection): (f64, f64, u64, f64, bool),
     out: &std::path::Path,
 ) -> ExitCode {
-    use crate::model::TransVersion;
-    use crate::synth::{Plan, Source, synth};
+    use crate::material::TransVersion;
+    use crate::material::synth::{Plan, Source, synth};
     let source = match model {
         "trans" => Source::Trans(TransVersion::Head),
         "trans-4.0" => Source::Trans(TransVersion::V40),

@@ -1,7 +1,7 @@
 //! Staging a model for a fit: what does not depend on the fitted parameters is computed once
 //! per sample, not at every iteration.
 //!
-//! The parameters are input channels (see [`crate::staged`]). On the resolved IR:
+//! The parameters are input channels (see [`crate::fit::compiled`]). On the resolved IR:
 //! 1. [`inline`]: user function calls are expanded in place (the arguments substituted for the
 //!    parameters), so that what a function computes from the sample's geometry alone becomes
 //!    visible at the call site;
@@ -24,13 +24,13 @@
 //! there no longer drops the value), and a shared variable is not cleared and set again where
 //! the program would call the library a second time. The fitter therefore checks the staged
 //! values against the whole program at the result, at the samples where a flag was raised
-//! (see [`crate::staged::Staged::check_values`]), and fits again without staging where they
+//! (see [`crate::fit::compiled::Staged::check_values`]), and fits again without staging where they
 //! differ.
 
-use crate::ast::DefKind;
 use crate::calc::Calc;
 use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
-use crate::span::Span;
+use crate::syntax::ast::DefKind;
+use crate::syntax::span::Span;
 use std::collections::HashMap;
 
 /// How deep calls are expanded before giving up (a recursive function, say).
@@ -115,7 +115,7 @@ pub fn inline(
                         && let Some(&n) = expanded.first()
                         && let Node::Num(x) = calc.module.node(n)
                     {
-                        let k = crate::library::c_int(x + 0.5);
+                        let k = crate::calc::library::c_int(x + 0.5);
                         if let Some(&item) = usize::try_from(k)
                             .ok()
                             .filter(|&k| k >= 1)

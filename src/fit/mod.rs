@@ -1,14 +1,19 @@
 //! Fitting a BTDF model to measured samples (both hemispheres): the objectives (the seed's
 //! Σ((data − model)·cos θi)², Ngan et al.'s solid-angle weights, relative error), the argmin
-//! problem with the model compiled and differentiated exactly ([`crate::staged`]; `trans` by
+//! problem with the model compiled and differentiated exactly ([`crate::fit::compiled`]; `trans` by
 //! its own formula; an interpreted model by central differences), bounded Levenberg–Marquardt
 //! as an argmin solver, several starts (argmin's particle swarm, a Halton sequence), standard
 //! errors and correlations, and the parameters the data cannot tell apart.
 
+pub mod compiled;
+pub mod plot;
+
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
-use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient};
-use crate::staged::{BLOCK, Lights, Staged};
+use crate::fit::compiled::{BLOCK, Lights, Staged};
+use crate::material::{
+    CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient,
+};
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
@@ -924,7 +929,7 @@ pub fn fit(
     };
     let (prepared, (geometry, lights), (omega, weights)) = match &source {
         Some((name, text, func)) => {
-            let model = crate::staged::Model {
+            let model = crate::fit::compiled::Model {
                 name,
                 text,
                 func,
@@ -1282,7 +1287,7 @@ fn statistics(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::{Plan, Source, synth};
+    use crate::material::synth::{Plan, Source, synth};
 
     #[test]
     fn normal_equations_are_those_of_the_residuals() {

@@ -2,7 +2,7 @@
 
 use crate::calc::Fatal;
 use crate::data::{Kind, Sample, Scan};
-use crate::model::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
+use crate::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 
 /// The model to sample.
 pub enum Source {

@@ -7,8 +7,8 @@
 // NaN must go the way Radiance's builds send it, so negated comparisons are deliberate here.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use crate::calc::env::Env;
 use crate::calc::{Calc, ErrorMode, Fatal};
-use crate::env::Env;
 
 /// glibc's libm, called directly (not through Rust's intrinsics, which LLVM may fold with its
 /// own implementation).

@@ -15,10 +15,10 @@
 //! a host function other than the core library) is an error, and the fitter falls back to
 //! finite differences.
 
-use crate::ast::DefKind;
 use crate::calc::Calc;
 use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
-use crate::span::Span;
+use crate::syntax::ast::DefKind;
+use crate::syntax::span::Span;
 use std::collections::HashMap;
 
 /// Why a derivative cannot be built.
@@ -43,7 +43,7 @@ pub struct Differ<'a> {
     vars: HashMap<VarId, Option<VarId>>,
     /// Tangent functions made so far.
     funcs: HashMap<VarId, VarId>,
-    /// Whether variables' bodies are expanded ([`crate::stage::inline`]) before they are
+    /// Whether variables' bodies are expanded ([`crate::transform::stage::inline`]) before they are
     /// differentiated, so that constant `select()`s and calls fold away.
     expand: bool,
     /// The module's node count past which the derivative is given up (see [`MAX_NODES`]).
@@ -322,7 +322,7 @@ impl<'a> Differ<'a> {
         // derivative flows around the cycle.
         self.vars.insert(v, None);
         let body = if self.expand {
-            crate::stage::inline(self.calc, def.body, &[], 0).unwrap_or(def.body)
+            crate::transform::stage::inline(self.calc, def.body, &[], 0).unwrap_or(def.body)
         } else {
             def.body
         };

@@ -1,0 +1,6 @@
+//! Text to tree: byte spans, diagnostics, the lexer, the syntax tree and the parser.
+pub mod ast;
+pub mod diag;
+pub mod lexer;
+pub mod parser;
+pub mod span;
