@@ -12,4 +12,7 @@ pub mod syntax;
 pub mod transform;
 pub mod util;
 
-pub use calc::{Calc, ErrorMode, Fatal, Host};
+pub mod host;
+
+pub use calc::{Calc, ErrorMode, Fatal};
+pub use host::Host;

@@ -1,7 +1,7 @@
 //! What a host gives the evaluator: its channels (`$N`) and, through downcasting, the state its
 //! own library functions need. This replaces calcomp's link-time `chanvalue()` hook.
 
-use crate::calc::Fatal;
+use super::error::Fatal;
 use std::any::Any;
 
 pub trait Env: Any {

@@ -7,8 +7,9 @@
 // NaN must go the way Radiance's builds send it, so negated comparisons are deliberate here.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use super::Calc;
+use super::error::Fatal;
 use crate::calc::env::Env;
-use crate::calc::{Calc, ErrorMode, Fatal};
 
 /// glibc's libm, called directly (not through Rust's intrinsics, which LLVM may fold with its
 /// own implementation).
@@ -246,28 +247,6 @@ pub fn c_int(x: f64) -> i32 {
     }
 }
 
-/// Runs a core function, reading its arguments lazily through the calculator.
-pub fn call_core(c: Core, calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
-    let ieee = calc.mode == ErrorMode::Ieee;
-    match c {
-        Core::If => {
-            if calc.argument(1, env)? > 0.0 {
-                calc.argument(2, env)
-            } else {
-                calc.argument(3, env)
-            }
-        }
-        Core::Select => select(calc, env, ieee),
-        Core::Max | Core::Min => min_max(c == Core::Max, calc, env, ieee),
-        Core::Atan2 => {
-            // gcc evaluates atan2()'s arguments right to left (verified).
-            let x = calc.argument(2, env)?;
-            Ok(atan2(calc.argument(1, env)?, x, ieee))
-        }
-        _ => Ok(unary(c, calc.argument(1, env)?, ieee)),
-    }
-}
-
 /// A one-argument core function on a value.
 pub fn unary(c: Core, x: f64, ieee: bool) -> f64 {
     match c {
@@ -293,42 +272,6 @@ pub fn unary(c: Core, x: f64, ieee: bool) -> f64 {
         Core::Log10 => libm::log10(x),
         Core::If | Core::Select | Core::Min | Core::Max | Core::Atan2 => f64::NAN,
     }
-}
-
-fn select(calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> {
-    let narg = calc.nargum();
-    let a1 = calc.argument(1, env)?;
-    let n = c_int(a1 + 0.5);
-    // The fast-math build tests `a1 < -.5` so that NaN counts as below.
-    let below = if ieee { !(a1 >= -0.5) } else { a1 < -0.5 };
-    if below || i64::from(n) >= narg {
-        calc.set_domain_error();
-        return Ok(0.0);
-    }
-    if n == 0 {
-        #[allow(clippy::cast_precision_loss)]
-        return Ok((narg - 1) as f64);
-    }
-    calc.argument(i64::from(n) + 1, env)
-}
-
-fn min_max(max: bool, calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> {
-    let mut n = calc.nargum();
-    let mut best = calc.argument(1, env)?;
-    while n > 1 {
-        let v = calc.argument(n, env)?;
-        n -= 1;
-        // C: `if (vmax < v) vmax = v;` -- the fast-math build uses maxsd/minsd, which keep
-        // the second operand when either is NaN and when both are zeros.
-        best = match (max, ieee) {
-            (true, false) if best < v => v,
-            (false, false) if best > v => v,
-            (true, true) if !(best > v) => v,
-            (false, true) if !(best < v) => v,
-            _ => best,
-        };
-    }
-    Ok(best)
 }
 
 #[cfg(test)]

@@ -5,163 +5,21 @@
 //! rewrites depend on what is defined when a statement is read.
 
 pub mod env;
+mod error;
 pub(crate) mod eval;
 pub mod library;
 mod optimize;
 mod resolve;
 
+pub use error::{Errno, ErrorMode, Fatal, FatalInfo};
+
 use crate::calc::env::Env;
 use crate::calc::library::LibFn;
+use crate::host::{Features, Host};
 use crate::ir::{DefId, Lhs, Module, NodeId, Origin, Source, VarId};
 use crate::syntax::ast::{DefKind, Stmt};
 use crate::syntax::parser;
 use crate::syntax::span::Span;
-
-/// Which parts of the language a host supports (calcomp.h `esupport`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Features {
-    pub variables: bool,
-    pub functions: bool,
-    /// `$N` in expressions.
-    pub inchan: bool,
-    /// `$N = e` statements.
-    pub outchan: bool,
-    /// Parse-time rewrites (constant folding and the rest of cal-language.md §3.3).
-    pub rconst: bool,
-    /// `NAME: redefined` warnings.
-    pub redefw: bool,
-}
-
-/// The hosts of cal-language.md §0, with their feature sets.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Host {
-    Rcalc,
-    Icalc,
-    Ev,
-    Rtrace,
-    Pcomb,
-}
-
-impl Host {
-    pub fn features(self) -> Features {
-        let all = Features {
-            variables: true,
-            functions: true,
-            inchan: true,
-            outchan: false,
-            rconst: true,
-            redefw: false,
-        };
-        match self {
-            Host::Rcalc => Features {
-                outchan: true,
-                ..all
-            },
-            Host::Icalc => Features {
-                rconst: false,
-                ..all
-            },
-            Host::Ev => Features {
-                variables: false,
-                inchan: false,
-                rconst: false,
-                ..all
-            },
-            Host::Rtrace => Features {
-                redefw: true,
-                ..all
-            },
-            Host::Pcomb => Features {
-                inchan: false,
-                ..all
-            },
-        }
-    }
-}
-
-/// What happens on a domain or range error (cal-language.md §0, §3.8).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ErrorMode {
-    /// Radiance's source: NaN or Inf from a library call or `^` warns and gives 0.
-    #[default]
-    Source,
-    /// The wheel's `-ffast-math` binaries: NaN and Inf pass through (and their other quirks).
-    Ieee,
-}
-
-/// calcomp's error flag (`cal_errno`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Errno {
-    #[default]
-    None,
-    Domain,
-    Range,
-}
-
-/// An error that ends evaluation (Radiance exits with status 1). Boxed, so that results
-/// stay two words wide on the interpreter's hot path.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Fatal(Box<FatalInfo>);
-
-/// What a [`Fatal`] error says and where.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct FatalInfo {
-    /// Radiance's message, without the final newline.
-    pub message: String,
-    /// For syntax errors: the source and the byte offset of the caret.
-    pub at: Option<(Option<u32>, usize)>,
-}
-
-impl std::ops::Deref for Fatal {
-    type Target = FatalInfo;
-
-    fn deref(&self) -> &FatalInfo {
-        &self.0
-    }
-}
-
-impl Fatal {
-    pub fn runtime(message: impl Into<String>) -> Fatal {
-        Fatal(Box::new(FatalInfo {
-            message: message.into(),
-            at: None,
-        }))
-    }
-
-    pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
-        Fatal(Box::new(FatalInfo {
-            message: message.into(),
-            at: Some((source, offset)),
-        }))
-    }
-}
-
-impl std::fmt::Display for Fatal {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for Fatal {}
-
-impl Fatal {
-    /// The message, with `file:line:column:` in front when the error has a place in `text`
-    /// (the source it was read from), and Radiance's caret rendering under it.
-    pub fn located(&self, file: &str, text: &str) -> String {
-        match self.at {
-            Some((_, offset)) if offset <= text.len() => {
-                let (l, c) = crate::syntax::span::LineIndex::new(text).line_col(offset);
-                format!(
-                    "{file}:{l}:{c}: {}\n{}",
-                    self.message,
-                    crate::syntax::diag::radiance_syntax(None, text, offset, &self.message)
-                        .trim_end()
-                )
-            }
-            _ => self.message.clone(),
-        }
-    }
-}
 
 /// The per-definition cache of a `=` variable (and the freeze of a `:` one).
 #[derive(Debug, Clone, Copy, Default)]
@@ -180,6 +38,10 @@ pub(crate) const ALIST: usize = 10;
 /// Deepest call nesting before evaluation stops with an error (Radiance itself crashes near
 /// 10^5).
 pub const MAX_DEPTH: u64 = 200_000;
+
+/// Stack a single evaluation may use before it stops with an error, unless
+/// [`Calc::stack_budget`] says otherwise.
+pub const DEFAULT_STACK_BUDGET: usize = 1 << 20;
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum ActName {
@@ -275,7 +137,7 @@ impl Calc {
             next_dreport: 100,
             nowarn: false,
             generation: fresh_generation(),
-            stack_budget: crate::calc::eval::DEFAULT_STACK_BUDGET,
+            stack_budget: DEFAULT_STACK_BUDGET,
             stack_base: 0,
             sink: None,
             flags: 0,

@@ -7,8 +7,9 @@
 
 use crate::calc::env::Env;
 use crate::calc::{Calc, Errno, Fatal};
-use crate::ir::{CNTXMARK, Callee, Def, Lhs, Node, NodeId, Origin, Slot, VarId, truncate};
+use crate::ir::{Callee, Def, Lhs, Node, NodeId, Origin, Slot, VarId};
 use crate::syntax::ast::{self, BinOp, DefKind, ExprKind};
+use crate::syntax::names::{CNTXMARK, truncate};
 use crate::syntax::span::Span;
 
 impl Calc {

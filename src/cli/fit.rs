@@ -221,7 +221,7 @@ pub fn run(r: &Request) -> ExitCode {
         "trans-4.0" => (Model::Trans(TransVersion::V40), None),
         file => {
             let raypath = std::env::var("RAYPATH").ok();
-            let Some(path) = crate::rcalc::find_file(file, raypath.as_deref()) else {
+            let Some(path) = crate::host::raypath::find_file(file, raypath.as_deref()) else {
                 return fail(format!("cannot find file '{file}'"));
             };
             let text = match std::fs::read(&path) {

@@ -324,7 +324,7 @@ fn lint_main(
     let mut sources: Vec<(String, String)> =
         context.drain(..).map(|e| ("-e".to_owned(), e)).collect();
     for f in load {
-        let Some(path) = crate::rcalc::find_file(f, raypath.as_deref()) else {
+        let Some(path) = crate::host::raypath::find_file(f, raypath.as_deref()) else {
             eprintln!("radcal lint: cannot find file \"{f}\"");
             return ExitCode::from(2);
         };
@@ -616,7 +616,7 @@ fn synth_main(
         "trans-4.0" => Source::Trans(TransVersion::V40),
         file => {
             let raypath = std::env::var("RAYPATH").ok();
-            let Some(path) = rcalc::find_file(file, raypath.as_deref()) else {
+            let Some(path) = crate::host::raypath::find_file(file, raypath.as_deref()) else {
                 eprintln!("radcal synth: cannot find file '{file}'");
                 return ExitCode::from(2);
             };

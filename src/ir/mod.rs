@@ -5,14 +5,10 @@
 //! every caller; a slot holds a stack of definitions (a `=` on top of a `:`) beside the library
 //! entry of the same name. Interpreter and JIT see only this, never the syntax tree.
 
+pub(crate) mod shape;
+
 use crate::syntax::ast::DefKind;
 use crate::syntax::span::Span;
-
-/// Longest name Radiance keeps (calcomp.h `RMAXWORD`); longer names are cut, silently.
-pub const MAX_NAME: usize = 127;
-
-/// The context mark.
-pub const CNTXMARK: char = '`';
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct NodeId(pub u32);
@@ -256,12 +252,4 @@ fn num(x: f64) -> String {
         }
     }
     N(x).to_string()
-}
-
-/// Cuts a name to the [`MAX_NAME`] characters Radiance keeps.
-pub fn truncate(name: &str) -> &str {
-    match name.char_indices().nth(MAX_NAME) {
-        Some((i, _)) => &name[..i],
-        None => name,
-    }
 }

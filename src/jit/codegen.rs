@@ -41,7 +41,7 @@ fn isa() -> Result<OwnedTargetIsa, JitError> {
 
 pub(crate) fn new_module() -> Result<JITModule, JitError> {
     let mut jb = JITBuilder::with_isa(isa()?, default_libcall_names());
-    jb.symbols(super::symbols());
+    jb.symbols(super::runtime::symbols());
     Ok(JITModule::new(jb))
 }
 

@@ -250,7 +250,7 @@ fn find(file: &str, scene: &Path, raypath: Option<&str>) -> Option<(PathBuf, boo
     if near.is_file() {
         return Some((near, true));
     }
-    crate::rcalc::find_file(file, raypath).map(|p| (p, false))
+    crate::host::raypath::find_file(file, raypath).map(|p| (p, false))
 }
 
 /// Findings for the scene file and for each function file it names, as `(file, text, found)`.

@@ -9,9 +9,9 @@ pub mod material;
 pub mod rules;
 
 use crate::calc::library;
-use crate::ir::truncate;
 use crate::syntax::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
 use crate::syntax::diag::{Diagnostic, Severity};
+use crate::syntax::names::truncate;
 use crate::syntax::parser;
 use crate::syntax::span::LineIndex;
 use std::collections::{HashMap, HashSet};
@@ -346,7 +346,9 @@ impl<'a> Context<'a> {
 
 /// A name as Radiance compares it: cut at 127 characters, context marks at the ends dropped.
 pub fn key(name: &str) -> String {
-    truncate(name).trim_matches(crate::ir::CNTXMARK).to_owned()
+    truncate(name)
+        .trim_matches(crate::syntax::names::CNTXMARK)
+        .to_owned()
 }
 
 /// Declared arity of a core library function (`None` if it is not one).

@@ -11,7 +11,8 @@ pub mod synth;
 
 use crate::calc::env::Env;
 use crate::calc::library::{Imp, LibFn, c_int};
-use crate::calc::{Calc, Errno, Fatal, Host};
+use crate::calc::{Calc, Errno, Fatal};
+use crate::host::Host;
 use crate::syntax::ast::DefKind;
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.

@@ -8,7 +8,8 @@ mod input;
 
 use crate::calc::env::Env;
 use crate::calc::library::{Imp, LibFn, c_int};
-use crate::calc::{Calc, ErrorMode, Fatal, Host};
+use crate::calc::{Calc, ErrorMode, Fatal};
+use crate::host::Host;
 use crate::jit::BatchError;
 use crate::syntax::ast::DefKind;
 use crate::syntax::diag;
@@ -222,7 +223,8 @@ impl Rcalc {
                 b's' => self.svars.preset(&next(&mut i)?),
                 b'f' => {
                     let name = next(&mut i)?;
-                    let Some(path) = find_file(&name, s.raypath.as_deref()) else {
+                    let Some(path) = crate::host::raypath::find_file(&name, s.raypath.as_deref())
+                    else {
                         return Err(Stop::Fatal(format!("{argv0}: cannot find file '{name}'")));
                     };
                     let text = std::fs::read(&path)
@@ -986,10 +988,7 @@ fn helper_for(calc: &Calc) -> Option<Crew> {
     if crate::util::crew::cores() < 2 {
         return None;
     }
-    let stack = calc
-        .stack_budget
-        .max(crate::calc::eval::DEFAULT_STACK_BUDGET)
-        + (8 << 20);
+    let stack = calc.stack_budget.max(crate::calc::DEFAULT_STACK_BUDGET) + (8 << 20);
     Some(Crew::with_stack(1, stack)).filter(|crew| !crew.is_empty())
 }
 
@@ -1145,31 +1144,4 @@ fn atol(s: &str) -> i64 {
         n = n.wrapping_mul(10).wrapping_add(i64::from(d - b'0'));
     }
     if neg { -n } else { n }
-}
-
-/// Radiance's `getpath` for `-f`: absolute names, and names starting with `.` or `~`, are used
-/// as they are; others are tried in each `RAYPATH` directory in turn (empty = current).
-pub fn find_file(name: &str, raypath: Option<&str>) -> Option<std::path::PathBuf> {
-    use std::path::{Path, PathBuf};
-    if let Some(rest) = name.strip_prefix('~') {
-        let home = std::env::var_os("HOME")?;
-        let p = PathBuf::from(home).join(rest.trim_start_matches('/'));
-        return p.is_file().then_some(p);
-    }
-    if name.starts_with('/') || name.starts_with('.') {
-        let p = PathBuf::from(name);
-        return p.is_file().then_some(p);
-    }
-    let path = raypath.unwrap_or(":/usr/local/lib/ray");
-    for dir in path.split(':') {
-        let p = if dir.is_empty() {
-            Path::new(name).to_path_buf()
-        } else {
-            Path::new(dir).join(name)
-        };
-        if p.is_file() {
-            return Some(p);
-        }
-    }
-    None
 }

@@ -2,5 +2,6 @@
 pub mod ast;
 pub mod diag;
 pub mod lexer;
+pub mod names;
 pub mod parser;
 pub mod span;

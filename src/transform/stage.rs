@@ -28,6 +28,7 @@
 //! differ.
 
 use crate::calc::Calc;
+use crate::ir::shape::Shapes;
 use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
 use crate::syntax::ast::DefKind;
 use crate::syntax::span::Span;
@@ -152,112 +153,6 @@ pub fn inline(
         Node::Pow(a, b) => Node::Pow(inline(calc, a, args, depth)?, inline(calc, b, args, depth)?),
     };
     Ok(add(calc, made))
-}
-
-/// A structural key of a tree: equal keys, equal values (numbers by their bits).
-pub(crate) fn key(calc: &Calc, id: NodeId, out: &mut String) {
-    use std::fmt::Write as _;
-    let m = &calc.module;
-    match m.node(id) {
-        Node::Num(x) => {
-            let _ = write!(out, "n{:x}", x.to_bits());
-        }
-        Node::Chan(k) => {
-            let _ = write!(out, "c{k}");
-        }
-        Node::Var(v) => {
-            let _ = write!(out, "v{}", v.0);
-        }
-        Node::Arg(k) => {
-            let _ = write!(out, "a{k}");
-        }
-        Node::Call { func, args } => {
-            match func {
-                Callee::Var(v) => {
-                    let _ = write!(out, "f{}(", v.0);
-                }
-                Callee::Arg(k) => {
-                    let _ = write!(out, "F{k}(");
-                }
-            }
-            for &a in m.items(args) {
-                key(calc, a, out);
-                out.push(',');
-            }
-            out.push(')');
-        }
-        Node::Neg(a) => {
-            out.push_str("-(");
-            key(calc, a, out);
-            out.push(')');
-        }
-        Node::Sum(l) | Node::Prod(l) => {
-            out.push_str(if matches!(m.node(id), Node::Sum(_)) {
-                "+("
-            } else {
-                "*("
-            });
-            for &a in m.items(l) {
-                key(calc, a, out);
-                out.push(',');
-            }
-            out.push(')');
-        }
-        Node::Sub(a, b) | Node::Div(a, b) | Node::Pow(a, b) => {
-            out.push_str(match m.node(id) {
-                Node::Sub(..) => "s(",
-                Node::Div(..) => "d(",
-                _ => "p(",
-            });
-            key(calc, a, out);
-            out.push(',');
-            key(calc, b, out);
-            out.push(')');
-        }
-    }
-}
-
-/// Structural identities of trees, as [`key`] gives them but as numbers: equal ids, equal
-/// trees (numbers by their bits); each node's id is computed once, from its children's.
-#[derive(Default)]
-pub(crate) struct Shapes {
-    of: HashMap<NodeId, u32>,
-    ids: HashMap<(u8, u64, Vec<u32>), u32>,
-}
-
-impl Shapes {
-    pub(crate) fn id(&mut self, calc: &Calc, id: NodeId) -> u32 {
-        if let Some(&s) = self.of.get(&id) {
-            return s;
-        }
-        let m = &calc.module;
-        let wide = |k: i32| u64::from(k.cast_unsigned());
-        let (tag, x, kids): (u8, u64, Vec<NodeId>) = match m.node(id) {
-            Node::Num(x) => (0, x.to_bits(), Vec::new()),
-            Node::Chan(k) => (1, wide(k), Vec::new()),
-            Node::Var(v) => (2, u64::from(v.0), Vec::new()),
-            Node::Arg(k) => (3, u64::from(k), Vec::new()),
-            Node::Call {
-                func: Callee::Var(v),
-                args,
-            } => (4, u64::from(v.0), m.items(args).to_vec()),
-            Node::Call {
-                func: Callee::Arg(k),
-                args,
-            } => (5, u64::from(k), m.items(args).to_vec()),
-            Node::Neg(a) => (6, 0, vec![a]),
-            Node::Sum(l) => (7, 0, m.items(l).to_vec()),
-            Node::Prod(l) => (8, 0, m.items(l).to_vec()),
-            Node::Sub(a, b) => (9, 0, vec![a, b]),
-            Node::Div(a, b) => (10, 0, vec![a, b]),
-            Node::Pow(a, b) => (11, 0, vec![a, b]),
-        };
-        let kids: Vec<u32> = kids.into_iter().map(|k| self.id(calc, k)).collect();
-        let fresh = u32::try_from(self.ids.len()).unwrap_or(u32::MAX);
-        let s = *self.ids.entry((tag, x, kids)).or_insert(fresh);
-        self.of.insert(id, s);
-        s
-    }
 }
 
 /// The index in `list` of the tree of shape `shape` (`id`, added if it is the first).
@@ -449,7 +344,7 @@ impl<'a> Stager<'a> {
         let made = if self.depends(id) {
             self.rebuild(id, &mut |s, a| s.hoist(a))
         } else {
-            let k = self.shapes.id(self.calc, id);
+            let k = self.shapes.id(&self.calc.module, id);
             let col = intern(&mut self.columns, &mut self.hoisted, k, id);
             let chan = self.base + i32::try_from(col).unwrap_or(i32::MAX - self.base);
             add(self.calc, Node::Chan(chan))
@@ -500,7 +395,7 @@ impl<'a> Stager<'a> {
 
     /// The channel of a uniform for the subtree `id`, made on first use.
     fn uniform(&mut self, id: NodeId, ubase: i32) -> NodeId {
-        let k = self.shapes.id(self.calc, id);
+        let k = self.shapes.id(&self.calc.module, id);
         let u = intern(&mut self.uniforms, &mut self.uniform_keys, k, id);
         let chan = ubase + i32::try_from(u).unwrap_or(i32::MAX - ubase);
         add(self.calc, Node::Chan(chan))
@@ -603,7 +498,7 @@ impl<'a> Stager<'a> {
     /// twice), and what is under it once.
     fn count(&mut self, id: NodeId, count: &mut HashMap<u32, usize>) {
         if self.costly(id) {
-            let k = self.shapes.id(self.calc, id);
+            let k = self.shapes.id(&self.calc.module, id);
             *count.entry(k).or_default() += 1;
         }
         if !self.seen.counted.insert(id) {
@@ -638,7 +533,7 @@ impl<'a> Stager<'a> {
         vars: &mut HashMap<u32, VarId>,
     ) -> NodeId {
         if self.costly(id) {
-            let k = self.shapes.id(self.calc, id);
+            let k = self.shapes.id(&self.calc.module, id);
             if count.get(&k).copied().unwrap_or(0) > 1 {
                 let v = match vars.get(&k) {
                     Some(&v) => v,

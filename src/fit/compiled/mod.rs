@@ -28,7 +28,8 @@ use transfunc::{Block, NONE, Transfunc, assemble, lit_behind, transmission_momen
 pub use transfunc::{MOMENTS, Sums};
 
 use crate::calc::env::Channels;
-use crate::calc::{Calc, Fatal, Host};
+use crate::calc::{Calc, Fatal};
+use crate::host::Host;
 use crate::jit::{BatchOptions, Compiled};
 use crate::material::{
     Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind, ray_channel_value,

@@ -4,7 +4,7 @@
 use super::{T, Unsupported};
 use crate::calc::library::Core;
 use crate::ir::{List, VarId};
-use crate::jit::{Die, Warn};
+use crate::jit::runtime::{Die, Warn};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 

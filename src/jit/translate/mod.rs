@@ -2,10 +2,11 @@
 //! the other user functions inlined.
 
 use super::codegen::{self, Pending};
-use super::{
-    BatchFn, BatchOptions, Die, JitError, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO,
-    RT_FATAL, RT_MEMO, RT_OUTPUT, RT_OUTS, RT_RAISED, RT_ROW, RT_STACK_LIMIT, RT_TICK, Warn,
+use super::runtime::{
+    BatchFn, Die, NativeFn, RT_AGAIN, RT_COLS, RT_DREPORT, RT_ERRNO, RT_FATAL, RT_MEMO, RT_OUTPUT,
+    RT_OUTS, RT_RAISED, RT_ROW, RT_STACK_LIMIT, RT_TICK, Warn,
 };
+use super::{BatchOptions, JitError};
 use crate::calc::library::{Core, Imp};
 use crate::calc::{ALIST, Calc, ErrorMode, FROZEN, MAX_DEPTH};
 use crate::ir::{Callee, DefId, List, Node, NodeId, VarId};
@@ -100,7 +101,7 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
     ];
     list.push(("radcal_rand", sig(m, &[f64t], Some(f64t))));
-    for (name, args, _) in super::math() {
+    for (name, args, _) in super::runtime::math() {
         list.push((name, sig(m, &[f64t, f64t][..args], Some(f64t))));
     }
     let mut ids = HashMap::new();
@@ -1482,16 +1483,18 @@ impl T<'_, '_> {
     fn call1(&mut self, name: &str, args: &[Value]) -> Value {
         // In a speculative row a math function called again with the same arguments has the
         // first call's value (the same bits; the error it may raise was tested there).
-        let key = (self.spec.is_some() && super::math().iter().any(|m| m.0 == name)).then(|| {
-            let mut k = format!("{name}(");
-            for &a in args {
-                match self.number(a) {
-                    Some(x) => k.push_str(&format!("#{:x},", x.to_bits())),
-                    None => k.push_str(&format!("{a},")),
+        let key = (self.spec.is_some() && super::runtime::math().iter().any(|m| m.0 == name)).then(
+            || {
+                let mut k = format!("{name}(");
+                for &a in args {
+                    match self.number(a) {
+                        Some(x) => k.push_str(&format!("#{:x},", x.to_bits())),
+                        None => k.push_str(&format!("{a},")),
+                    }
                 }
-            }
-            k
-        });
+                k
+            },
+        );
         if let Some(k) = &key
             && let Some(&val) = self.known_calls.iter().rev().find_map(|m| m.get(k))
         {
@@ -1508,7 +1511,7 @@ impl T<'_, '_> {
 
     fn call1_uncached(&mut self, name: &str, args: &[Value]) -> Value {
         let f = self.func(name);
-        if !self.reuse_calls || !super::math().iter().any(|m| m.0 == name) {
+        if !self.reuse_calls || !super::runtime::math().iter().any(|m| m.0 == name) {
             let c = self.b.ins().call(f, args);
             return self.b.inst_results(c)[0];
         }
@@ -2247,7 +2250,7 @@ impl T<'_, '_> {
             let key = self.pure_call(d, args).then(|| {
                 let mut k = format!("{}@{:?}(", v.0, self.cur);
                 for &a in self.calc.module.items(args) {
-                    crate::transform::stage::key(self.calc, a, &mut k);
+                    crate::ir::shape::key(&self.calc.module, a, &mut k);
                     k.push(',');
                 }
                 k
@@ -2602,8 +2605,8 @@ impl T<'_, '_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calc::Host;
     use crate::calc::env::Channels;
+    use crate::host::Host;
 
     fn recursive_names(text: &str) -> Vec<String> {
         let mut calc = Calc::new(Host::Rcalc);

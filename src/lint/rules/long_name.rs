@@ -1,7 +1,7 @@
-use crate::ir::MAX_NAME;
 use crate::lint::{Context, Rule};
 use crate::syntax::ast::ExprKind;
 use crate::syntax::diag::Diagnostic;
+use crate::syntax::names::MAX_NAME;
 
 pub const RULE: Rule = Rule {
     code: "CAL004",
