@@ -16,3 +16,6 @@ pub mod host;
 
 pub use calc::{Calc, ErrorMode, Fatal};
 pub use host::Host;
+
+#[cfg(test)]
+mod layers;

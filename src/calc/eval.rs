@@ -513,6 +513,8 @@ pub(crate) fn call_core(c: Core, calc: &mut Calc, env: &mut dyn Env) -> Result<f
     }
 }
 
+// NaN must go the way Radiance's builds send it: the negated comparisons are deliberate.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn select(calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> {
     let narg = calc.nargum();
     let a1 = calc.argument(1, env)?;
@@ -530,6 +532,7 @@ fn select(calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> 
     calc.argument(i64::from(n) + 1, env)
 }
 
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn min_max(max: bool, calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> {
     let mut n = calc.nargum();
     let mut best = calc.argument(1, env)?;

@@ -1,14 +1,14 @@
 //! Library calls in generated code: the core functions of calfunc.c, with the error-flag
 //! protocol of `libfunc` and the comparisons of the error mode.
 
-use super::{T, Unsupported};
+use super::{Translator, Unsupported};
 use crate::calc::library::Core;
 use crate::ir::{List, VarId};
 use crate::jit::runtime::{Die, Warn};
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 
-impl T<'_, '_> {
+impl Translator<'_, '_> {
     /// Argument `k` (1-based) of a library call, or a fatal "too few arguments".
     fn lib_arg(&mut self, args: List, k: usize, name: VarId) -> Result<Value, Unsupported> {
         match self.calc.module.item(args, k - 1) {
@@ -22,8 +22,8 @@ impl T<'_, '_> {
         let d = match c {
             Core::If => {
                 let cond = self.lib_arg(args, 1, v)?;
-                let zero = self.b.ins().f64const(0.0);
-                let yes = self.b.ins().fcmp(FloatCC::GreaterThan, cond, zero);
+                let zero = self.builder.ins().f64const(0.0);
+                let yes = self.builder.ins().fcmp(FloatCC::GreaterThan, cond, zero);
                 let d = self.branch(yes, |t| t.lib_arg(args, 2, v), |t| t.lib_arg(args, 3, v))?;
                 if self.spec.is_some() && self.arms_tested {
                     // Each arm's value was tested in its arm (or is a number): so is the
@@ -49,9 +49,9 @@ impl T<'_, '_> {
 
     fn unary(&mut self, c: Core, x: Value) -> Value {
         let name = match c {
-            Core::Floor if !self.ieee => return self.b.ins().floor(x),
-            Core::Ceil if !self.ieee => return self.b.ins().ceil(x),
-            Core::Sqrt => return self.b.ins().sqrt(x),
+            Core::Floor if !self.ieee => return self.builder.ins().floor(x),
+            Core::Ceil if !self.ieee => return self.builder.ins().ceil(x),
+            Core::Sqrt => return self.builder.ins().sqrt(x),
             Core::Floor => "radcal_fast_floor",
             Core::Ceil => "radcal_fast_ceil",
             Core::Rand => "radcal_rand",
@@ -75,47 +75,50 @@ impl T<'_, '_> {
 
     /// C's `(int)x` as x86-64 converts it: NaN and out-of-range values give `INT_MIN`.
     fn c_int(&mut self, x: Value) -> Value {
-        let lo = self.b.ins().f64const(-2_147_483_649.0);
-        let hi = self.b.ins().f64const(2_147_483_648.0);
-        let above = self.b.ins().fcmp(FloatCC::GreaterThan, x, lo);
-        let below = self.b.ins().fcmp(FloatCC::LessThan, x, hi);
-        let inside = self.b.ins().band(above, below);
-        let n = self.b.ins().fcvt_to_sint_sat(types::I32, x);
-        let min = self.b.ins().iconst(types::I32, i64::from(i32::MIN));
-        self.b.ins().select(inside, n, min)
+        let lo = self.builder.ins().f64const(-2_147_483_649.0);
+        let hi = self.builder.ins().f64const(2_147_483_648.0);
+        let above = self.builder.ins().fcmp(FloatCC::GreaterThan, x, lo);
+        let below = self.builder.ins().fcmp(FloatCC::LessThan, x, hi);
+        let inside = self.builder.ins().band(above, below);
+        let n = self.builder.ins().fcvt_to_sint_sat(types::I32, x);
+        let min = self.builder.ins().iconst(types::I32, i64::from(i32::MIN));
+        self.builder.ins().select(inside, n, min)
     }
 
     fn select(&mut self, v: VarId, args: List) -> Result<Value, Unsupported> {
         let narg = i64::from(args.len);
         let a1 = self.lib_arg(args, 1, v)?;
-        let half = self.b.ins().f64const(0.5);
-        let s = self.b.ins().fadd(a1, half);
+        let half = self.builder.ins().f64const(0.5);
+        let s = self.builder.ins().fadd(a1, half);
         let n = self.c_int(s);
-        let mhalf = self.b.ins().f64const(-0.5);
+        let mhalf = self.builder.ins().f64const(-0.5);
         let below = if self.ieee {
-            let ge = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, a1, mhalf);
-            self.b.ins().bxor_imm_s(ge, 1)
+            let ge = self
+                .builder
+                .ins()
+                .fcmp(FloatCC::GreaterThanOrEqual, a1, mhalf);
+            self.builder.ins().bxor_imm_s(ge, 1)
         } else {
-            self.b.ins().fcmp(FloatCC::LessThan, a1, mhalf)
+            self.builder.ins().fcmp(FloatCC::LessThan, a1, mhalf)
         };
         let over = self
-            .b
+            .builder
             .ins()
             .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, n, narg);
-        let bad = self.b.ins().bor(below, over);
+        let bad = self.builder.ins().bor(below, over);
         self.branch(
             bad,
             |t| {
                 t.store_errno(1);
-                Ok(t.b.ins().f64const(0.0))
+                Ok(t.builder.ins().f64const(0.0))
             },
             |t| {
-                let count = t.b.ins().icmp_imm_s(IntCC::Equal, n, 0);
+                let count = t.builder.ins().icmp_imm_s(IntCC::Equal, n, 0);
                 #[allow(clippy::cast_precision_loss)]
                 let nm1 = (narg - 1) as f64;
                 t.branch(
                     count,
-                    |t| Ok(t.b.ins().f64const(nm1)),
+                    |t| Ok(t.builder.ins().f64const(nm1)),
                     |t| t.select_arg(v, args, n, 1),
                 )
             },
@@ -134,7 +137,7 @@ impl T<'_, '_> {
         if from >= i64::from(args.len) {
             return Ok(self.die(Die::BadArgument, v.0));
         }
-        let is = self.b.ins().icmp_imm_s(IntCC::Equal, n, from);
+        let is = self.builder.ins().icmp_imm_s(IntCC::Equal, n, from);
         let k = usize::try_from(from).unwrap_or(0) + 1;
         self.branch(
             is,
@@ -149,18 +152,18 @@ impl T<'_, '_> {
             let x = self.lib_arg(args, k, v)?;
             // Source: `if (best < x) best = x`; fast-math: maxsd/minsd keep x on NaN.
             let take = match (max, self.ieee) {
-                (true, false) => self.b.ins().fcmp(FloatCC::LessThan, best, x),
-                (false, false) => self.b.ins().fcmp(FloatCC::GreaterThan, best, x),
+                (true, false) => self.builder.ins().fcmp(FloatCC::LessThan, best, x),
+                (false, false) => self.builder.ins().fcmp(FloatCC::GreaterThan, best, x),
                 (true, true) => {
-                    let keep = self.b.ins().fcmp(FloatCC::GreaterThan, best, x);
-                    self.b.ins().bxor_imm_s(keep, 1)
+                    let keep = self.builder.ins().fcmp(FloatCC::GreaterThan, best, x);
+                    self.builder.ins().bxor_imm_s(keep, 1)
                 }
                 (false, true) => {
-                    let keep = self.b.ins().fcmp(FloatCC::LessThan, best, x);
-                    self.b.ins().bxor_imm_s(keep, 1)
+                    let keep = self.builder.ins().fcmp(FloatCC::LessThan, best, x);
+                    self.builder.ins().bxor_imm_s(keep, 1)
                 }
             };
-            best = self.b.ins().select(take, x, best);
+            best = self.builder.ins().select(take, x, best);
         }
         Ok(best)
     }
