@@ -1,0 +1,473 @@
+//! The least-squares problem: the objectives' weights, the model's values and derivatives at
+//! every sample (compiled, `trans`'s formula, or interpreted), the normal equations, and the
+//! problem as argmin's operator, Jacobian and cost.
+
+use super::points::cosines;
+use super::*;
+
+/// What the fit minimises: Σ (w_k·(data_k − model_k))².
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Objective {
+    /// The seed's: w = cos θi.
+    #[default]
+    Seed,
+    /// Ngan et al. (2005): w = cos θi·√ω_k, ω_k the solid angle each sample stands for.
+    Ngan,
+    /// Relative error: w = 1 / max(data, 0.001·the incidence's peak).
+    Relative,
+}
+
+impl Objective {
+    pub fn parse(s: &str) -> Option<Objective> {
+        match s {
+            "seed" => Some(Objective::Seed),
+            "ngan" => Some(Objective::Ngan),
+            "relative" => Some(Objective::Relative),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Seed => "seed",
+            Objective::Ngan => "ngan",
+            Objective::Relative => "relative",
+        }
+    }
+
+    /// The formula, for reports.
+    pub fn formula(self) -> &'static str {
+        match self {
+            Objective::Seed => "sum of ((data - model) cos theta_in)^2",
+            Objective::Ngan => {
+                "sum of omega_k ((data - model) cos theta_in)^2, omega_k the solid angle of sample k (Ngan et al. 2005)"
+            }
+            Objective::Relative => {
+                "sum of ((data - model) / max(data, 0.001 peak of its incidence))^2"
+            }
+        }
+    }
+
+    /// The weight of each point; `omega`: the points' [`solid_angles`].
+    pub fn weights(self, pts: &[Point], omega: &[f64]) -> Vec<f64> {
+        let cos_in = cosines(pts.iter().map(|p| p.theta_in));
+        match self {
+            Objective::Seed => cos_in,
+            Objective::Ngan => cos_in
+                .iter()
+                .zip(omega)
+                .map(|(c, w)| c * w.sqrt())
+                .collect(),
+            Objective::Relative => {
+                let mut peak: Vec<(f64, f64, f64)> = Vec::new();
+                for p in pts {
+                    match peak
+                        .iter_mut()
+                        .find(|e| e.0 == p.theta_in && e.1 == p.phi_in)
+                    {
+                        Some(e) => e.2 = e.2.max(p.btdf),
+                        None => peak.push((p.theta_in, p.phi_in, p.btdf)),
+                    }
+                }
+                pts.iter()
+                    .map(|p| {
+                        let top = peak
+                            .iter()
+                            .find(|e| e.0 == p.theta_in && e.1 == p.phi_in)
+                            .map_or(1.0, |e| e.2);
+                        1.0 / p.btdf.max(1e-3 * top).max(f64::MIN_POSITIVE)
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// How a fit evaluates the model: values at every sample and their derivatives in the reals.
+pub(super) enum Evaluator<'m> {
+    Trans(TransVersion),
+    /// Interpreted, derivatives by central differences (a model the JIT or the forward-mode
+    /// differentiation cannot take).
+    Interp(&'m mut CalModel),
+    /// Compiled over the staged samples, with exact derivatives.
+    Compiled(Box<Staged>),
+}
+
+/// The least-squares problem at a point, as the solver uses it: the cost Σ r_k² of the
+/// residuals r_k = w_k·(data_k − model_k), and the normal equations of its linearisation,
+/// JᵀJ and Jᵀr (J = ∂r/∂x in the free parameters; empty when not computed).
+#[derive(Debug, Clone)]
+pub struct NormalEquations {
+    pub cost: f64,
+    pub jtj: DMatrix<f64>,
+    pub jtr: DVector<f64>,
+}
+
+impl NormalEquations {
+    pub(super) fn has_jacobian(&self) -> bool {
+        self.jtj.nrows() > 0
+    }
+
+    /// The sums over one block of samples: `data`, `weights`, the model's values `f` and its
+    /// derivatives in the free parameters `df` (one column each; none: no Jacobian). One
+    /// pass over the samples, each sum taken in sample order.
+    pub(super) fn block(
+        data: &[f64],
+        weights: &[f64],
+        f: &[f64],
+        df: &[&[f64]],
+    ) -> NormalEquations {
+        match df.len() {
+            0 => NormalEquations::block_of::<0>(data, weights, f, df),
+            1 => NormalEquations::block_of::<1>(data, weights, f, df),
+            2 => NormalEquations::block_of::<2>(data, weights, f, df),
+            3 => NormalEquations::block_of::<3>(data, weights, f, df),
+            4 => NormalEquations::block_of::<4>(data, weights, f, df),
+            _ => NormalEquations::block_any(data, weights, f, df),
+        }
+    }
+
+    /// [`NormalEquations::block`] for `K` free parameters (the loops over them unrolled).
+    pub(super) fn block_of<const K: usize>(
+        data: &[f64],
+        weights: &[f64],
+        f: &[f64],
+        df: &[&[f64]],
+    ) -> NormalEquations {
+        let n = f.len();
+        let (data, weights) = (&data[..n], &weights[..n]);
+        let cols: [&[f64]; K] = std::array::from_fn(|c| &df[c][..n]);
+        let mut cost = 0.0;
+        let mut jtr = [0.0; K];
+        let mut jtj = [[0.0; K]; K];
+        for k in 0..n {
+            let w = weights[k];
+            let r = w * (data[k] - f[k]);
+            cost += r * r;
+            // ∂r/∂A = −w·∂f/∂A.
+            let j: [f64; K] = std::array::from_fn(|c| -w * cols[c][k]);
+            for c1 in 0..K {
+                jtr[c1] += j[c1] * r;
+                for c2 in 0..=c1 {
+                    jtj[c1][c2] += j[c1] * j[c2];
+                }
+            }
+        }
+        NormalEquations {
+            cost,
+            jtj: DMatrix::from_fn(K, K, |a, b| if b <= a { jtj[a][b] } else { 0.0 }),
+            jtr: DVector::from_row_slice(&jtr),
+        }
+    }
+
+    /// [`NormalEquations::block`] for any number of free parameters: the same sums, in the same order.
+    pub(super) fn block_any(
+        data: &[f64],
+        weights: &[f64],
+        f: &[f64],
+        df: &[&[f64]],
+    ) -> NormalEquations {
+        let n = f.len();
+        let nf = df.len();
+        let mut cost = 0.0;
+        let mut jtr = DVector::zeros(nf);
+        let mut jtj = DMatrix::zeros(nf, nf);
+        let mut j = vec![0.0; nf];
+        for k in 0..n {
+            let w = weights[k];
+            let r = w * (data[k] - f[k]);
+            cost += r * r;
+            for (c, d) in df.iter().enumerate() {
+                j[c] = -w * d[k];
+            }
+            for c1 in 0..nf {
+                jtr[c1] += j[c1] * r;
+                for c2 in 0..=c1 {
+                    jtj[(c1, c2)] += j[c1] * j[c2];
+                }
+            }
+        }
+        NormalEquations { cost, jtj, jtr }
+    }
+
+    /// The sums of blocks, in their order (JᵀJ made symmetric).
+    pub(super) fn sum(
+        parts: impl IntoIterator<Item = NormalEquations>,
+        nf: usize,
+    ) -> NormalEquations {
+        let mut total = NormalEquations {
+            cost: 0.0,
+            jtj: DMatrix::zeros(nf, nf),
+            jtr: DVector::zeros(nf),
+        };
+        for p in parts {
+            total.cost += p.cost;
+            if p.jtj.nrows() == nf {
+                total.jtj += p.jtj;
+                total.jtr += p.jtr;
+            }
+        }
+        for c1 in 0..nf {
+            for c2 in 0..c1 {
+                total.jtj[(c2, c1)] = total.jtj[(c1, c2)];
+            }
+        }
+        total
+    }
+
+    /// The sums over every sample, a [`BLOCK`] at a time (as the compiled engine takes them).
+    pub(super) fn of(
+        data: &[f64],
+        weights: &[f64],
+        f: &[f64],
+        df: &DMatrix<f64>,
+    ) -> NormalEquations {
+        let n = f.len();
+        let nf = if df.nrows() == n { df.ncols() } else { 0 };
+        let cols: Vec<&[f64]> = (0..nf)
+            .map(|c| &df.as_slice()[c * n..(c + 1) * n])
+            .collect();
+        let parts = (0..n.div_ceil(BLOCK)).map(|b| {
+            let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+            let d: Vec<&[f64]> = cols.iter().map(|c| &c[r.clone()]).collect();
+            NormalEquations::block(&data[r.clone()], &weights[r.clone()], &f[r.clone()], &d)
+        });
+        let mut total = NormalEquations::sum(parts, nf);
+        if nf == 0 {
+            total.jtj = DMatrix::zeros(0, 0);
+            total.jtr = DVector::zeros(0);
+        }
+        total
+    }
+}
+
+/// A point of the free parameters, the sums there and the model's values there.
+pub(super) type Evaluated = (Vec<f64>, NormalEquations, DVector<f64>);
+
+/// The least-squares problem argmin sees, in the free parameters: the residuals
+/// w_k·(data_k − model_k), through their cost and normal equations ([`NormalEquations`]).
+pub struct Problem<'m> {
+    pub(super) engine: RefCell<Evaluator<'m>>,
+    pub(super) geometry: Vec<Geometry>,
+    pub(super) data: DVector<f64>,
+    pub(super) weights: DVector<f64>,
+    /// All reals; the free ones are replaced by the parameter vector.
+    pub(super) template: Vec<f64>,
+    pub(super) free: Vec<usize>,
+    pub(super) lower: Vec<f64>,
+    pub(super) upper: Vec<f64>,
+    /// The last point evaluated, its sums and the model's values there (the solver asks for
+    /// the cost, then the rest; the fit ends where it last evaluated, as a rule).
+    pub(super) last: RefCell<Option<Evaluated>>,
+    pub(super) evaluations: Cell<usize>,
+}
+
+impl std::fmt::Debug for Problem<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Problem")
+            .field("samples", &self.geometry.len())
+            .field("free", &self.free)
+            .finish_non_exhaustive()
+    }
+}
+
+pub(super) fn error(e: impl std::fmt::Display) -> argmin::core::Error {
+    argmin::core::Error::msg(e.to_string())
+}
+
+impl Problem<'_> {
+    /// The reals for a vector of free values, clamped into their bounds.
+    pub(super) fn reals(&self, x: &[f64]) -> Vec<f64> {
+        let mut a = self.template.clone();
+        for (k, &i) in self.free.iter().enumerate() {
+            a[i] = x[k].clamp(self.lower[i], self.upper[i]);
+        }
+        a
+    }
+
+    /// The model at every sample and its derivatives in the free reals (rows: samples).
+    /// `jacobian: false` asks for the values only: the interpreted engine then skips its
+    /// central differences (the others get derivatives at little cost and return them).
+    pub(super) fn model(
+        &self,
+        a: &[f64],
+        jacobian: bool,
+    ) -> Result<(DVector<f64>, DMatrix<f64>), Fatal> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let n = self.geometry.len();
+        let mut f = DVector::zeros(n);
+        let interp = matches!(&*self.engine.borrow(), Evaluator::Interp(_));
+        let rows = if interp && !jacobian { 0 } else { n };
+        let mut j = DMatrix::zeros(rows, self.free.len());
+        match &mut *self.engine.borrow_mut() {
+            Evaluator::Trans(version) => {
+                let args: [f64; 7] =
+                    a.get(..7).and_then(|s| s.try_into().ok()).ok_or_else(|| {
+                        Fatal::runtime(format!("trans takes 7 real arguments, not {}", a.len()))
+                    })?;
+                for (k, g) in self.geometry.iter().enumerate() {
+                    let v = trans_bsdf(&args, *version, g);
+                    f[k] = (v[0] + v[1] + v[2]) / 3.0;
+                    let grad = trans_bsdf_gradient(&args, *version, g);
+                    for (c, &i) in self.free.iter().enumerate() {
+                        j[(k, c)] = grad[i];
+                    }
+                }
+            }
+            Evaluator::Interp(m) => {
+                let mut eval = |a: &[f64], out: &mut DVector<f64>| -> Result<(), Fatal> {
+                    m.set_reals(a);
+                    for (k, g) in self.geometry.iter().enumerate() {
+                        let v = m.bsdf(g)?;
+                        out[k] = (v[0] + v[1] + v[2]) / 3.0;
+                    }
+                    Ok(())
+                };
+                eval(a, &mut f)?;
+                let (mut fu, mut fd) = (DVector::zeros(n), DVector::zeros(n));
+                for (c, &i) in self.free.iter().enumerate().filter(|_| jacobian) {
+                    let h = 1e-6 * a[i].abs().max(1e-3);
+                    let (mut up, mut dn) = (a.to_vec(), a.to_vec());
+                    up[i] = (a[i] + h).min(self.upper[i]);
+                    dn[i] = (a[i] - h).max(self.lower[i]);
+                    eval(&up, &mut fu)?;
+                    eval(&dn, &mut fd)?;
+                    j.set_column(c, &((&fu - &fd) / (up[i] - dn[i])));
+                }
+            }
+            Evaluator::Compiled(s) => {
+                // The Jacobian's storage is column-major: one column per free real.
+                let mut cols: Vec<&mut [f64]> = j.as_mut_slice().chunks_mut(n.max(1)).collect();
+                s.evaluate_into(a, &self.free, f.as_mut_slice(), &mut cols)?;
+            }
+        }
+        Ok((f, j))
+    }
+
+    /// The cost and normal equations at `x` (cached for the last `x`); `jacobian: false`
+    /// lets the interpreted engine skip its derivatives (the others compute them anyway).
+    pub(super) fn normal(&self, x: &[f64], jacobian: bool) -> Result<NormalEquations, Fatal> {
+        if let Some((at, ne, _)) = &*self.last.borrow()
+            && at == x
+            && (ne.has_jacobian() || !jacobian || self.free.is_empty())
+        {
+            return Ok(ne.clone());
+        }
+        let a = self.reals(x);
+        let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
+        let compiled = match &mut *self.engine.borrow_mut() {
+            Evaluator::Compiled(s) => {
+                self.evaluations.set(self.evaluations.get() + 1);
+                let nf = self.free.len();
+                // The last evaluation's column takes this one's values (it is replaced).
+                let mut values = self
+                    .last
+                    .borrow_mut()
+                    .take()
+                    .map(|l| l.2)
+                    .filter(|f| f.len() == data.len())
+                    .unwrap_or_else(|| DVector::zeros(data.len()));
+                let sums =
+                    match s.fold_sums(&a, &self.free, data, weights, values.as_mut_slice())? {
+                        Some(sums) => vec![NormalEquations {
+                            cost: sums.cost,
+                            jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
+                            jtr: DVector::from_vec(sums.jtr),
+                        }],
+                        None => {
+                            let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
+                                let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
+                                (
+                                    NormalEquations::block(&data[r.clone()], &weights[r], f, &d),
+                                    f.to_vec(),
+                                )
+                            })?;
+                            let mut sums = Vec::with_capacity(parts.len());
+                            let mut k = 0;
+                            for (ne, f) in parts {
+                                sums.push(ne);
+                                values.as_mut_slice()[k..k + f.len()].copy_from_slice(&f);
+                                k += f.len();
+                            }
+                            sums
+                        }
+                    };
+                Some((NormalEquations::sum(sums, nf), values))
+            }
+            _ => None,
+        };
+        let (ne, f) = match compiled {
+            Some(done) => done,
+            // The other engines give whole columns.
+            None => {
+                let (f, j) = self.model(&a, jacobian)?;
+                (NormalEquations::of(data, weights, f.as_slice(), &j), f)
+            }
+        };
+        *self.last.borrow_mut() = Some((x.to_vec(), ne.clone(), f));
+        Ok(ne)
+    }
+
+    /// [`Problem::normal`] and the model's values at `x`.
+    pub(super) fn at(
+        &self,
+        x: &[f64],
+        jacobian: bool,
+    ) -> Result<(NormalEquations, DVector<f64>), Fatal> {
+        let ne = self.normal(x, jacobian)?;
+        let f = self.last.borrow().as_ref().map(|l| l.2.clone());
+        Ok((ne, f.unwrap_or_default()))
+    }
+
+    /// The cost at `x` from the model's values alone (for searches that need no derivatives).
+    pub(super) fn cost(&self, x: &[f64]) -> Result<f64, Fatal> {
+        if let Some((at, ne, _)) = &*self.last.borrow()
+            && at == x
+        {
+            return Ok(ne.cost);
+        }
+        let a = self.reals(x);
+        let values = match &mut *self.engine.borrow_mut() {
+            Evaluator::Compiled(s) => {
+                self.evaluations.set(self.evaluations.get() + 1);
+                Some(s.values(&a)?)
+            }
+            _ => None,
+        };
+        let f = match values {
+            Some(v) => DVector::from_vec(v),
+            None => self.model(&a, false)?.0,
+        };
+        Ok((&self.data - f).component_mul(&self.weights).norm_squared())
+    }
+}
+
+/// The problem as argmin's executors take it (they own what they run).
+pub(super) struct Ls<'p, 'm>(pub(super) &'p Problem<'m>);
+
+impl argmin::core::Operator for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = NormalEquations;
+
+    fn apply(&self, x: &Vec<f64>) -> Result<NormalEquations, argmin::core::Error> {
+        self.0.normal(x, false).map_err(error)
+    }
+}
+
+impl argmin::core::Jacobian for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Jacobian = NormalEquations;
+
+    fn jacobian(&self, x: &Vec<f64>) -> Result<NormalEquations, argmin::core::Error> {
+        self.0.normal(x, true).map_err(error)
+    }
+}
+
+impl argmin::core::CostFunction for Ls<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        self.0.cost(x).map_err(error)
+    }
+}

@@ -1,0 +1,123 @@
+//! Standard errors, correlations, and the free parameters the data cannot tell apart.
+
+use super::points::Cosine;
+use super::*;
+
+pub(super) type Stats = (Vec<Param>, Vec<(usize, usize, f64)>, Vec<String>);
+
+/// Standard errors and correlations from (JᵀJ)⁻¹·s², and what the data cannot determine.
+pub(super) fn statistics(
+    a: &[f64],
+    pts: &[Point],
+    setup: &Setup,
+    free: &[usize],
+    cost: f64,
+    jtj: &DMatrix<f64>,
+) -> Stats {
+    let mut params: Vec<Param> = a
+        .iter()
+        .zip(&setup.free)
+        .map(|(&v, &f)| Param {
+            value: v,
+            stderr: None,
+            free: f,
+        })
+        .collect();
+    let mut correlations = Vec::new();
+    let mut unidentified = Vec::new();
+    if free.is_empty() {
+        return (params, correlations, unidentified);
+    }
+    let dof = pts.len().saturating_sub(free.len()).max(1);
+    #[allow(clippy::cast_precision_loss)]
+    let s2 = cost / dof as f64;
+    let svd = jtj.clone().svd(false, false);
+    let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
+    let singular = smin.is_nan() || smin <= smax * 1e-10;
+    let inverse = if singular {
+        None
+    } else {
+        jtj.clone().try_inverse()
+    };
+    match inverse {
+        Some(inv) => {
+            for (c, &i) in free.iter().enumerate() {
+                params[i].stderr = Some((inv[(c, c)] * s2).max(0.0).sqrt());
+            }
+            for (c1, &i1) in free.iter().enumerate() {
+                for (c2, &i2) in free.iter().enumerate().skip(c1 + 1) {
+                    let rho = inv[(c1, c2)] / (inv[(c1, c1)] * inv[(c2, c2)]).sqrt();
+                    correlations.push((i1, i2, rho));
+                    if rho.abs() > 0.999 {
+                        unidentified.push(format!(
+                            "A{} and A{} are correlated at {rho:.4}: the data determine a combination of them, not each",
+                            i1 + 1,
+                            i2 + 1
+                        ));
+                    }
+                }
+            }
+        }
+        None => unidentified.push(format!(
+            "JᵀJ is singular (condition {:.3e}): the free parameters are not all determined by these data",
+            smax / smin.max(f64::MIN_POSITIVE)
+        )),
+    }
+    (params, correlations, unidentified)
+}
+
+/// The seed's error measure, whatever was minimised, over all and per incidence, with the
+/// direct-hemispherical transmittance and reflectance of data and model (`f`, the model at
+/// each point; `omega`, each point's solid angle): one pass.
+pub(super) fn measures(pts: &[Point], f: &[f64], omega: &[f64]) -> (f64, Vec<Incidence>) {
+    let (mut cos_in, mut cos_out) = (Cosine::new(), Cosine::new());
+    let mut total = 0.0;
+    let mut per_incidence: Vec<Incidence> = Vec::new();
+    let mut i = 0;
+    for (k, p) in pts.iter().enumerate() {
+        let same = |e: &Incidence| e.theta_in == p.theta_in && e.phi_in == p.phi_in;
+        // Points come grouped by incidence: the one before's is the first guess.
+        i = match per_incidence
+            .get(i)
+            .filter(|e| same(e))
+            .map(|_| i)
+            .or_else(|| per_incidence.iter().position(same))
+        {
+            Some(i) => i,
+            None => {
+                per_incidence.push(Incidence {
+                    theta_in: p.theta_in,
+                    phi_in: p.phi_in,
+                    points: 0,
+                    rms: 0.0,
+                    tau_data: 0.0,
+                    tau_model: 0.0,
+                    rho_data: 0.0,
+                    rho_model: 0.0,
+                });
+                per_incidence.len() - 1
+            }
+        };
+        let r = (p.btdf - f[k]) * cos_in.of(p.theta_in);
+        total += r * r;
+        let e = &mut per_incidence[i];
+        e.points += 1;
+        e.rms += r * r;
+        let w = cos_out.of(p.theta_out).abs() * omega[k];
+        if is_reflection(p) {
+            e.rho_data += p.btdf * w;
+            e.rho_model += f[k] * w;
+        } else {
+            e.tau_data += p.btdf * w;
+            e.tau_model += f[k] * w;
+        }
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let rms = (total / pts.len() as f64).sqrt();
+    for e in &mut per_incidence {
+        #[allow(clippy::cast_precision_loss)]
+        let m = e.points as f64;
+        e.rms = (e.rms / m).sqrt();
+    }
+    (rms, per_incidence)
+}
