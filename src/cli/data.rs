@@ -1,0 +1,193 @@
+//! `radcal data info` and `radcal data convert`.
+
+use super::*;
+
+pub(super) fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCode {
+    let mut status = 0u8;
+    let mut objects = Vec::new();
+    let mut out = std::io::stdout().lock();
+    for f in files {
+        match crate::data::read_any(f) {
+            Ok(scans) => {
+                for scan in &scans {
+                    let info = crate::data::info(scan);
+                    if json {
+                        objects.push(info.to_json());
+                    } else {
+                        let _ = write!(out, "{}", info.to_text());
+                    }
+                }
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                status = 1;
+            }
+        }
+    }
+    if json {
+        let _ = writeln!(
+            out,
+            "[{}]",
+            objects
+                .iter()
+                .map(|o| o.trim_end())
+                .collect::<Vec<_>>()
+                .join(",\n")
+        );
+    }
+    ExitCode::from(status)
+}
+
+pub(super) fn data_convert_main(
+    to: &str,
+    beam: Option<&std::path::Path>,
+    beam_flux: Option<f64>,
+    hemisphere: &str,
+    grid: Option<(f64, bool)>,
+    out: &std::path::Path,
+    files: &[std::path::PathBuf],
+) -> ExitCode {
+    use crate::data::Side;
+    let sides: &[Side] = match hemisphere {
+        "transmission" => &[Side::Transmission],
+        "reflection" => &[Side::Reflection],
+        "both" => &[Side::Reflection, Side::Transmission],
+        _ => {
+            eprintln!(
+                "radcal data convert: --hemisphere {hemisphere}: expected transmission, reflection or both"
+            );
+            return ExitCode::from(2);
+        }
+    };
+    let ext = match to {
+        "dsf" => "dsf",
+        "btdf" => "btdf",
+        "table" => "txt",
+        _ => {
+            eprintln!("radcal data convert: --to {to}: expected dsf, btdf or table");
+            return ExitCode::from(2);
+        }
+    };
+    let flux = match (beam, beam_flux) {
+        (Some(b), _) => match crate::data::read(b).and_then(|s| crate::data::beam_flux(&s)) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        (None, f) => f,
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("{}: cannot create: {e}", out.display());
+        return ExitCode::from(2);
+    }
+    let mut status = 0u8;
+    for f in files {
+        let file_stem = f
+            .file_stem()
+            .map_or_else(|| "data".into(), |s| s.to_string_lossy().into_owned());
+        let scans = match crate::data::read_any(f) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{e}");
+                status = 1;
+                continue;
+            }
+        };
+        let several = scans.len() > 1;
+        for scan in scans {
+            let stem = if several {
+                format!("{file_stem}_{}", scan.theta_in)
+            } else {
+                file_stem.clone()
+            };
+            let scan = match (scan.kind.is_raw(), flux) {
+                (true, Some(flux)) => crate::data::normalise(&scan, flux),
+                (true, None) => Err(crate::data::DataError::new(
+                    &scan.file,
+                    0,
+                    None,
+                    "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
+                )),
+                (false, _) => Ok(scan),
+            };
+            let scan = match scan {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("{e}");
+                    status = 1;
+                    continue;
+                }
+            };
+            let counts = scan.hemisphere_counts();
+            if counts.grazing > 0 {
+                eprintln!(
+                    "{}: {} samples at theta = 90 belong to neither hemisphere and are not written",
+                    scan.file, counts.grazing
+                );
+            }
+            let present: Vec<Side> = sides
+                .iter()
+                .copied()
+                .filter(|&s| scan.hemisphere(s).next().is_some())
+                .collect();
+            for &side in &present {
+                let mut part = scan.only(side);
+                if let Some((step, isotropic)) = grid {
+                    match crate::data::resample(&part, step, isotropic) {
+                        Ok(r) => {
+                            if let Some(w) = r.narrow_peak {
+                                eprintln!(
+                                    "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
+                                    scan.file
+                                );
+                            }
+                            part = r.scan;
+                        }
+                        Err(e) => {
+                            eprintln!("{e}");
+                            status = 1;
+                            continue;
+                        }
+                    }
+                }
+                let name = if present.len() > 1 {
+                    format!(
+                        "{stem}_{}.{ext}",
+                        if side == Side::Reflection {
+                            "reflection"
+                        } else {
+                            "transmission"
+                        }
+                    )
+                } else {
+                    format!("{stem}.{ext}")
+                };
+                let text = match to {
+                    "dsf" => crate::data::write_dsf(&part),
+                    "btdf" => crate::data::write_btdf(&part),
+                    _ => crate::data::write_table(&part),
+                };
+                let dest = out.join(name);
+                match text {
+                    Ok(text) => {
+                        if let Err(e) = std::fs::write(&dest, text) {
+                            eprintln!("{}: cannot write: {e}", dest.display());
+                            status = 1;
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("{e}");
+                        status = 1;
+                    }
+                }
+            }
+            if present.is_empty() {
+                eprintln!("{}: no samples in the {hemisphere} hemisphere", scan.file);
+                status = 1;
+            }
+        }
+    }
+    ExitCode::from(status)
+}
