@@ -1,6 +1,7 @@
 //! `radcal fit`: reading the data, setting up the model, writing the material and reports.
 //! (Part of the command line: it prints and picks the exit status.)
 
+use crate::fit::setup::{self, Said};
 use crate::fit::{self, Model, Outcome, Setup};
 use crate::material::{CalModel, TransVersion};
 use std::fmt::Write as _;
@@ -52,107 +53,9 @@ pub struct Request {
     pub out: std::path::PathBuf,
 }
 
-/// `An` as an index (0-based).
-fn index(name: &str) -> Option<usize> {
-    name.trim()
-        .strip_prefix('A')?
-        .parse::<usize>()
-        .ok()
-        .filter(|&k| k >= 1)
-        .map(|k| k - 1)
-}
-
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("radcal fit: {msg}");
     ExitCode::FAILURE
-}
-
-/// One line of a fit file.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FitLine {
-    /// 0-based.
-    pub index: usize,
-    pub value: f64,
-    pub free: Option<bool>,
-    pub bounds: Option<(f64, f64)>,
-}
-
-/// Reads a fit file: `An value [free|fixed] [lower upper]` per line (an `=` after `An` is
-/// allowed), `#` to the end of a line is a comment. Errors name the file, line and column.
-pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
-    let mut out: Vec<FitLine> = Vec::new();
-    for (k, raw) in text.lines().enumerate() {
-        let line = raw.split('#').next().unwrap_or("");
-        let mut words: Vec<(usize, &str)> = Vec::new();
-        let mut at = 0;
-        for w in line.split_whitespace() {
-            let pos = line[at..].find(w).map_or(at, |p| p + at);
-            words.push((pos + 1, w));
-            at = pos + w.len();
-        }
-        words.retain(|w| w.1 != "=");
-        if words.is_empty() {
-            continue;
-        }
-        let err = |col: usize, msg: String| format!("{file}:{}:{col}: {msg}", k + 1);
-        let (c0, name) = words[0];
-        let name = name.trim_end_matches('=');
-        let Some(index) = index(name) else {
-            return Err(err(
-                c0,
-                format!("`{name}` is not a real argument (A1, A2, ...)"),
-            ));
-        };
-        let number = |i: usize| -> Result<f64, String> {
-            let (c, w) = words
-                .get(i)
-                .copied()
-                .ok_or_else(|| err(line.len() + 1, "expected a number".into()))?;
-            w.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| err(c, format!("`{w}` is not a number")))
-        };
-        let value = number(1)?;
-        let mut next = 2;
-        let free = match words.get(2).map(|w| w.1) {
-            Some("free") => {
-                next = 3;
-                Some(true)
-            }
-            Some("fixed") => {
-                next = 3;
-                Some(false)
-            }
-            _ => None,
-        };
-        let bounds = if words.len() > next {
-            let (lo, hi) = (number(next)?, number(next + 1)?);
-            if lo > hi {
-                return Err(err(
-                    words[next].0,
-                    format!("lower bound {lo} above upper {hi}"),
-                ));
-            }
-            if words.len() > next + 2 {
-                let (c, w) = words[next + 2];
-                return Err(err(c, format!("unexpected `{w}`")));
-            }
-            Some((lo, hi))
-        } else {
-            None
-        };
-        if out.iter().any(|l| l.index == index) {
-            return Err(err(c0, format!("{name} is set twice")));
-        }
-        out.push(FitLine {
-            index,
-            value,
-            free,
-            bounds,
-        });
-    }
-    Ok(out)
 }
 
 pub fn run(r: &Request) -> ExitCode {
@@ -178,44 +81,24 @@ pub fn run(r: &Request) -> ExitCode {
                 Ok(t) => t,
                 Err(e) => return fail(format!("{name}: {e}")),
             };
-            match parse_fit_file(&text, &name) {
+            match setup::parse_fit_file(&text, &name) {
                 Ok(l) => l,
                 Err(e) => return fail(e),
             }
         }
         None => Vec::new(),
     };
-    let mut start = r.params.clone();
-    if start.is_empty() && !lines.is_empty() {
-        let n = lines.iter().map(|l| l.index + 1).max().unwrap_or(0);
-        start = vec![f64::NAN; n];
-        for l in &lines {
-            start[l.index] = l.value;
-        }
-        if let Some(k) = start.iter().position(|x| x.is_nan()) {
-            return fail(format!("the fit file gives no value for A{}", k + 1));
-        }
-    } else {
-        for l in &lines {
-            match start.get_mut(l.index) {
-                Some(x) => *x = l.value,
-                None => {
-                    return fail(format!(
-                        "the fit file sets A{} but --params has {} values",
-                        l.index + 1,
-                        start.len()
-                    ));
-                }
-            }
-        }
-    }
-    if let Some(k) = start.iter().position(|x| !x.is_finite()) {
-        return fail(format!(
-            "A{} = {}: not a number a material can hold",
-            k + 1,
-            start[k]
-        ));
-    }
+    let said = Said {
+        params: &r.params,
+        lines: &lines,
+        free: &r.free,
+        fix: &r.fix,
+        bounds: &r.bounds,
+    };
+    let mut start = match setup::start_values(&said) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
     let (mut model, cal) = match r.model.as_str() {
         "trans" => (Model::Trans(TransVersion::Head), None),
         "trans-4.0" => (Model::Trans(TransVersion::V40), None),
@@ -241,101 +124,12 @@ pub fn run(r: &Request) -> ExitCode {
         if cal.is_some() {
             return fail("a .cal model needs --params with the starting real arguments A1,A2,...");
         }
-        start = vec![1.0, 1.0, 1.0, 0.05, 0.1, 0.8, 0.5];
+        start = setup::TRANS_START.to_vec();
     }
-    let n = start.len();
-    let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
-    for l in &lines {
-        if let (Some(f), true) = (l.free, l.index < n) {
-            free[l.index] = f;
-        }
-    }
-    if !r.free.is_empty() {
-        free = vec![false; n];
-        for f in &r.free {
-            match index(f).filter(|&i| i < n) {
-                Some(i) => free[i] = true,
-                None => return fail(format!("--free {f}: not one of A1..A{n}")),
-            }
-        }
-    }
-    for f in &r.fix {
-        let Some((k, v)) = f.split_once('=') else {
-            return fail(format!("--fix {f}: expected An=value"));
-        };
-        let (Some(i), Some(v)) = (
-            index(k).filter(|&i| i < n),
-            v.trim().parse::<f64>().ok().filter(|v| v.is_finite()),
-        ) else {
-            return fail(format!(
-                "--fix {f}: expected An=value with n in 1..{n} and a finite value"
-            ));
-        };
-        start[i] = v;
-        free[i] = false;
-    }
-    let trans_like = cal.is_none();
-    // Colours and fractions lie in [0, 1] (trans's roughness too, above 0); a .cal model's
-    // own arguments (A7 on) only need to stay positive.
-    let lower: Vec<f64> = (0..n)
-        .map(|i| if trans_like && i == 4 { 1e-3 } else { 0.0 })
-        .collect();
-    let mut lower = lower;
-    let mut upper: Vec<f64> = (0..n)
-        .map(|i| {
-            if i < 6 || (trans_like && i == 6) {
-                1.0
-            } else {
-                1e6
-            }
-        })
-        .collect();
-    for l in &lines {
-        if let (Some((lo, hi)), true) = (l.bounds, l.index < n) {
-            lower[l.index] = lo;
-            upper[l.index] = hi;
-        }
-    }
-    for b in &r.bounds {
-        let parsed = b.split_once('=').and_then(|(k, v)| {
-            let (lo, hi) = v.split_once(':')?;
-            Some((
-                index(k)?,
-                lo.trim().parse::<f64>().ok()?,
-                hi.trim().parse::<f64>().ok()?,
-            ))
-        });
-        match parsed {
-            Some((i, lo, hi)) if i < n && lo <= hi => {
-                lower[i] = lo;
-                upper[i] = hi;
-            }
-            _ => {
-                return fail(format!(
-                    "--bounds {b}: expected An=lower:upper with n in 1..{n} and lower <= upper"
-                ));
-            }
-        }
-    }
-    for i in 0..n {
-        if free[i] && lower[i] == upper[i] {
-            return fail(format!(
-                "A{}: the bounds [{}, {}] leave it no room; fix it instead",
-                i + 1,
-                lower[i],
-                upper[i]
-            ));
-        }
-        if free[i] && !(lower[i]..=upper[i]).contains(&start[i]) {
-            return fail(format!(
-                "A{} starts at {}, outside its bounds [{}, {}]",
-                i + 1,
-                start[i],
-                lower[i],
-                upper[i]
-            ));
-        }
-    }
+    let mut reals = match setup::reals(&said, start, cal.is_none()) {
+        Ok(r) => r,
+        Err(e) => return fail(e),
+    };
     let mut scans = Vec::new();
     for f in &r.data {
         match crate::data::read_any(f) {
@@ -350,42 +144,21 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(e),
     };
-    // Reflection data separate rspec (A4) from the transmittance: free it by default then
-    // (unless the command line or the fit file says what A4 is).
-    let a4_said = r
-        .fix
-        .iter()
-        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3))
-        || lines.iter().any(|l| l.index == 3 && l.free.is_some());
-    if r.free.is_empty() && !a4_said && n > 3 && pts.iter().any(fit::is_reflection) {
-        free[3] = true;
-        if !(lower[3]..=upper[3]).contains(&start[3]) {
-            return fail(format!(
-                "A4 starts at {}, outside its bounds [{}, {}]",
-                start[3], lower[3], upper[3]
-            ));
-        }
+    if let Err(e) = setup::free_rspec(&mut reals, &said, pts.iter().any(fit::is_reflection)) {
+        return fail(e);
     }
     let setup = Setup {
-        start,
-        free,
-        lower,
-        upper,
+        start: reals.start,
+        free: reals.free,
+        lower: reals.lower,
+        upper: reals.upper,
         omega: r.omega,
         max_iterations: 200,
         objective,
         starts: r.starts,
     };
     let started = std::time::Instant::now();
-    let bar = indicatif::ProgressBar::new(r.starts as u64);
-    if r.starts > 1 {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("fit {bar:30} {pos}/{len} starts {elapsed}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
+    let bar = progress_bar(r.starts);
     let mut progress = |done: usize, _of: usize| bar.set_position(done as u64);
     let result = fit::fit(&mut model, &pts, &setup, &mut progress);
     bar.finish_and_clear();
@@ -399,6 +172,20 @@ pub fn run(r: &Request) -> ExitCode {
     }
     print!("{}", report_text(r, &outcome, seconds));
     ExitCode::SUCCESS
+}
+
+/// The bar shown while the starts run (hidden for one start).
+fn progress_bar(starts: usize) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(starts as u64);
+    if starts > 1 {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("fit {bar:30} {pos}/{len} starts {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar
 }
 
 fn material(r: &Request, o: &Outcome, cal: Option<&(String, String)>) -> String {

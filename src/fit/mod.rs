@@ -10,6 +10,7 @@ mod lm;
 pub mod plot;
 mod points;
 mod problem;
+pub mod setup;
 mod starts;
 mod stats;
 

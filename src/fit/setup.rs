@@ -1,0 +1,411 @@
+//! A fit's setup from what the user says: `--params`, a fit file, `--free`, `--fix` and
+//! `--bounds` merged into the starting reals, the free set and the bounds, with the defaults
+//! (trans's start, bounds by the meaning of each real) and their checks. Errors are messages
+//! for the user, naming the option or the fit file's line.
+
+/// `An` as an index (0-based).
+pub fn index(name: &str) -> Option<usize> {
+    name.trim()
+        .strip_prefix('A')?
+        .parse::<usize>()
+        .ok()
+        .filter(|&k| k >= 1)
+        .map(|k| k - 1)
+}
+
+/// One line of a fit file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitLine {
+    /// 0-based.
+    pub index: usize,
+    pub value: f64,
+    pub free: Option<bool>,
+    pub bounds: Option<(f64, f64)>,
+}
+
+/// Reads a fit file: `An value [free|fixed] [lower upper]` per line (an `=` after `An` is
+/// allowed), `#` to the end of a line is a comment. Errors name the file, line and column.
+pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
+    let mut out: Vec<FitLine> = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = raw.split('#').next().unwrap_or("");
+        let mut words: Vec<(usize, &str)> = Vec::new();
+        let mut at = 0;
+        for w in line.split_whitespace() {
+            let pos = line[at..].find(w).map_or(at, |p| p + at);
+            words.push((pos + 1, w));
+            at = pos + w.len();
+        }
+        words.retain(|w| w.1 != "=");
+        if words.is_empty() {
+            continue;
+        }
+        let err = |col: usize, msg: String| format!("{file}:{}:{col}: {msg}", k + 1);
+        let (c0, name) = words[0];
+        let name = name.trim_end_matches('=');
+        let Some(index) = index(name) else {
+            return Err(err(
+                c0,
+                format!("`{name}` is not a real argument (A1, A2, ...)"),
+            ));
+        };
+        let number = |i: usize| -> Result<f64, String> {
+            let (c, w) = words
+                .get(i)
+                .copied()
+                .ok_or_else(|| err(line.len() + 1, "expected a number".into()))?;
+            w.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| err(c, format!("`{w}` is not a number")))
+        };
+        let value = number(1)?;
+        let mut next = 2;
+        let free = match words.get(2).map(|w| w.1) {
+            Some("free") => {
+                next = 3;
+                Some(true)
+            }
+            Some("fixed") => {
+                next = 3;
+                Some(false)
+            }
+            _ => None,
+        };
+        let bounds = if words.len() > next {
+            let (lo, hi) = (number(next)?, number(next + 1)?);
+            if lo > hi {
+                return Err(err(
+                    words[next].0,
+                    format!("lower bound {lo} above upper {hi}"),
+                ));
+            }
+            if words.len() > next + 2 {
+                let (c, w) = words[next + 2];
+                return Err(err(c, format!("unexpected `{w}`")));
+            }
+            Some((lo, hi))
+        } else {
+            None
+        };
+        if out.iter().any(|l| l.index == index) {
+            return Err(err(c0, format!("{name} is set twice")));
+        }
+        out.push(FitLine {
+            index,
+            value,
+            free,
+            bounds,
+        });
+    }
+    Ok(out)
+}
+
+/// `trans`'s starting reals where none are given.
+pub const TRANS_START: [f64; 7] = [1.0, 1.0, 1.0, 0.05, 0.1, 0.8, 0.5];
+
+/// What the command line and a fit file say of the reals.
+#[derive(Debug, Clone, Copy)]
+pub struct Said<'a> {
+    /// `--params`.
+    pub params: &'a [f64],
+    /// The fit file's lines.
+    pub lines: &'a [FitLine],
+    /// `--free An`: only these are free.
+    pub free: &'a [String],
+    /// `--fix An=value`.
+    pub fix: &'a [String],
+    /// `--bounds An=lower:upper`.
+    pub bounds: &'a [String],
+}
+
+/// The reals of a fit: where they start, which are free, their bounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reals {
+    pub start: Vec<f64>,
+    pub free: Vec<bool>,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
+/// The starting reals: `--params` with the fit file's values over them, or the fit file's
+/// alone (empty when neither gives any).
+pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, String> {
+    let lines = said.lines;
+    let mut start = said.params.to_vec();
+    if start.is_empty() && !lines.is_empty() {
+        let n = lines.iter().map(|l| l.index + 1).max().unwrap_or(0);
+        start = vec![f64::NAN; n];
+        for l in lines {
+            start[l.index] = l.value;
+        }
+        if let Some(k) = start.iter().position(|x| x.is_nan()) {
+            return Err(format!("the fit file gives no value for A{}", k + 1));
+        }
+    } else {
+        for l in lines {
+            match start.get_mut(l.index) {
+                Some(x) => *x = l.value,
+                None => {
+                    return Err(format!(
+                        "the fit file sets A{} but --params has {} values",
+                        l.index + 1,
+                        start.len()
+                    ));
+                }
+            }
+        }
+    }
+    if let Some(k) = start.iter().position(|x| !x.is_finite()) {
+        return Err(format!(
+            "A{} = {}: not a number a material can hold",
+            k + 1,
+            start[k]
+        ));
+    }
+    Ok(start)
+}
+
+/// The bounds of `n` reals by what they mean: colours and fractions lie in [0, 1] (trans's
+/// roughness too, above 0); a `.cal` model's own arguments (A7 on) only need to stay
+/// positive.
+pub fn default_bounds(n: usize, trans_like: bool) -> (Vec<f64>, Vec<f64>) {
+    let lower = (0..n)
+        .map(|i| if trans_like && i == 4 { 1e-3 } else { 0.0 })
+        .collect();
+    let upper = (0..n)
+        .map(|i| {
+            if i < 6 || (trans_like && i == 6) {
+                1.0
+            } else {
+                1e6
+            }
+        })
+        .collect();
+    (lower, upper)
+}
+
+/// The free set and the bounds of reals starting at `start` (trans's A5-A7, a `.cal`
+/// model's A5 on, are free unless said otherwise; `trans_like` for `trans`'s own meaning of
+/// A7), checked: a free real has room within its bounds and starts inside them.
+pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals, String> {
+    let mut start = start;
+    let n = start.len();
+    let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
+    for l in said.lines {
+        if let (Some(f), true) = (l.free, l.index < n) {
+            free[l.index] = f;
+        }
+    }
+    if !said.free.is_empty() {
+        free = vec![false; n];
+        for f in said.free {
+            match index(f).filter(|&i| i < n) {
+                Some(i) => free[i] = true,
+                None => return Err(format!("--free {f}: not one of A1..A{n}")),
+            }
+        }
+    }
+    for f in said.fix {
+        let Some((k, v)) = f.split_once('=') else {
+            return Err(format!("--fix {f}: expected An=value"));
+        };
+        let (Some(i), Some(v)) = (
+            index(k).filter(|&i| i < n),
+            v.trim().parse::<f64>().ok().filter(|v| v.is_finite()),
+        ) else {
+            return Err(format!(
+                "--fix {f}: expected An=value with n in 1..{n} and a finite value"
+            ));
+        };
+        start[i] = v;
+        free[i] = false;
+    }
+    let (mut lower, mut upper) = default_bounds(n, trans_like);
+    for l in said.lines {
+        if let (Some((lo, hi)), true) = (l.bounds, l.index < n) {
+            lower[l.index] = lo;
+            upper[l.index] = hi;
+        }
+    }
+    for b in said.bounds {
+        let parsed = b.split_once('=').and_then(|(k, v)| {
+            let (lo, hi) = v.split_once(':')?;
+            Some((
+                index(k)?,
+                lo.trim().parse::<f64>().ok()?,
+                hi.trim().parse::<f64>().ok()?,
+            ))
+        });
+        match parsed {
+            Some((i, lo, hi)) if i < n && lo <= hi => {
+                lower[i] = lo;
+                upper[i] = hi;
+            }
+            _ => {
+                return Err(format!(
+                    "--bounds {b}: expected An=lower:upper with n in 1..{n} and lower <= upper"
+                ));
+            }
+        }
+    }
+    for i in 0..n {
+        if free[i] && lower[i] == upper[i] {
+            return Err(format!(
+                "A{}: the bounds [{}, {}] leave it no room; fix it instead",
+                i + 1,
+                lower[i],
+                upper[i]
+            ));
+        }
+        if free[i] && !(lower[i]..=upper[i]).contains(&start[i]) {
+            return Err(format!(
+                "A{} starts at {}, outside its bounds [{}, {}]",
+                i + 1,
+                start[i],
+                lower[i],
+                upper[i]
+            ));
+        }
+    }
+    Ok(Reals {
+        start,
+        free,
+        lower,
+        upper,
+    })
+}
+
+/// Frees rspec (A4) where reflection data separate it from the transmittance, unless the
+/// command line or the fit file says what A4 is.
+pub fn free_rspec(reals: &mut Reals, said: &Said<'_>, reflection: bool) -> Result<(), String> {
+    let n = reals.start.len();
+    let a4_said = said
+        .fix
+        .iter()
+        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3))
+        || said.lines.iter().any(|l| l.index == 3 && l.free.is_some());
+    if said.free.is_empty() && !a4_said && n > 3 && reflection {
+        reals.free[3] = true;
+        if !(reals.lower[3]..=reals.upper[3]).contains(&reals.start[3]) {
+            return Err(format!(
+                "A4 starts at {}, outside its bounds [{}, {}]",
+                reals.start[3], reals.lower[3], reals.upper[3]
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn said<'a>(params: &'a [f64], lines: &'a [FitLine], opts: [&'a [String]; 3]) -> Said<'a> {
+        Said {
+            params,
+            lines,
+            free: opts[0],
+            fix: opts[1],
+            bounds: opts[2],
+        }
+    }
+
+    fn strings(s: &[&str]) -> Vec<String> {
+        s.iter().map(|s| (*s).to_owned()).collect()
+    }
+
+    #[test]
+    fn the_fit_file_sets_values_over_params_and_alone() {
+        let lines = parse_fit_file("A2 0.5 free\nA1 = 0.25 # comment\n", "f").unwrap();
+        let none: &[String] = &[];
+        let over = start_values(&said(&[1.0, 1.0, 1.0], &lines, [none; 3])).unwrap();
+        assert_eq!(over, vec![0.25, 0.5, 1.0]);
+        let alone = start_values(&said(&[], &lines, [none; 3])).unwrap();
+        assert_eq!(alone, vec![0.25, 0.5]);
+        let gap = parse_fit_file("A3 1\n", "f").unwrap();
+        assert_eq!(
+            start_values(&said(&[], &gap, [none; 3])).unwrap_err(),
+            "the fit file gives no value for A1"
+        );
+        assert_eq!(
+            start_values(&said(&[1.0], &gap, [none; 3])).unwrap_err(),
+            "the fit file sets A3 but --params has 1 values"
+        );
+    }
+
+    #[test]
+    fn fit_file_errors_name_line_and_column() {
+        assert_eq!(
+            parse_fit_file("A1 1\n  B2 3\n", "x.fit").unwrap_err(),
+            "x.fit:2:3: `B2` is not a real argument (A1, A2, ...)"
+        );
+        assert_eq!(
+            parse_fit_file("A1 1 free 2 1\n", "x.fit").unwrap_err(),
+            "x.fit:1:11: lower bound 2 above upper 1"
+        );
+    }
+
+    #[test]
+    fn free_fix_and_bounds_merge_in_order() {
+        let none: &[String] = &[];
+        let lines = parse_fit_file("A6 0.8 fixed\nA7 0.5 free 0.1 0.9\n", "f").unwrap();
+        let r = reals(&said(&[], &lines, [none; 3]), TRANS_START.to_vec(), true).unwrap();
+        assert_eq!(r.free, vec![false, false, false, false, true, false, true]);
+        assert_eq!((r.lower[4], r.upper[6]), (1e-3, 0.9));
+        assert_eq!((r.lower[6], r.upper[5]), (0.1, 1.0));
+        let free = strings(&["A1"]);
+        let fix = strings(&["A5=0.2"]);
+        let bounds = strings(&["A1=0:2"]);
+        let r = reals(
+            &said(&[], &[], [&free, &fix, &bounds]),
+            TRANS_START.to_vec(),
+            true,
+        )
+        .unwrap();
+        assert_eq!(r.free.iter().filter(|f| **f).count(), 1);
+        assert!(r.free[0]);
+        assert_eq!((r.start[4], r.upper[0]), (0.2, 2.0));
+        // A .cal model's own reals are bounded only below.
+        let (lower, upper) = default_bounds(8, false);
+        assert_eq!((lower[4], upper[6], upper[7]), (0.0, 1e6, 1e6));
+    }
+
+    #[test]
+    fn bad_settings_are_refused_with_the_option() {
+        let none: &[String] = &[];
+        let bad = strings(&["A9"]);
+        let e = reals(
+            &said(&[], &[], [&bad, none, none]),
+            TRANS_START.to_vec(),
+            true,
+        );
+        assert_eq!(e.unwrap_err(), "--free A9: not one of A1..A7");
+        let narrow = strings(&["A5=0.3:0.3"]);
+        let e = reals(
+            &said(&[], &[], [none, none, &narrow]),
+            TRANS_START.to_vec(),
+            true,
+        );
+        assert_eq!(
+            e.unwrap_err(),
+            "A5: the bounds [0.3, 0.3] leave it no room; fix it instead"
+        );
+    }
+
+    #[test]
+    fn reflection_data_free_rspec_unless_said() {
+        let none: &[String] = &[];
+        let s = said(&[], &[], [none; 3]);
+        let mut r = reals(&s, TRANS_START.to_vec(), true).unwrap();
+        free_rspec(&mut r, &s, false).unwrap();
+        assert!(!r.free[3]);
+        free_rspec(&mut r, &s, true).unwrap();
+        assert!(r.free[3]);
+        let fix = strings(&["A4=0.1"]);
+        let s = said(&[], &[], [none, &fix, none]);
+        let mut r = reals(&s, TRANS_START.to_vec(), true).unwrap();
+        free_rspec(&mut r, &s, true).unwrap();
+        assert!(!r.free[3]);
+    }
+}
