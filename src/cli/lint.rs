@@ -56,21 +56,18 @@ pub(super) fn lint_main(
         }
     }
     let mut status = 0u8;
-    let mut objects = Vec::new();
-    let mut out = std::io::stdout().lock();
+    let mut report = Report {
+        json,
+        objects: Vec::new(),
+        out: std::io::stdout().lock(),
+    };
     // A broken -e or -f source is an error of its own (rcalc would stop there).
     for (name, text) in &sources {
         let errors = crate::syntax::parser::parse(text).errors;
         if !errors.is_empty() {
             status = 1;
         }
-        if json {
-            objects.extend(crate::lint::json_objects(name, text, &errors));
-        } else {
-            for d in &errors {
-                let _ = write!(out, "{}", d.render(name, text));
-            }
-        }
+        report.add(name, text, &errors);
     }
     context = sources.into_iter().map(|(_, t)| t).collect();
     let settings = crate::lint::Settings {
@@ -92,13 +89,7 @@ pub(super) fn lint_main(
             if crate::lint::has_errors(&found) {
                 status = 1;
             }
-            if json {
-                objects.extend(crate::lint::json_objects(&name, &src, &found));
-            } else {
-                for d in &found {
-                    let _ = write!(out, "{}", d.render(&name, &src));
-                }
-            }
+            report.add(&name, &src, &found);
         }
     }
     for f in files {
@@ -115,16 +106,31 @@ pub(super) fn lint_main(
         if crate::lint::has_errors(&found) && status == 0 {
             status = 1;
         }
-        if json {
-            objects.extend(crate::lint::json_objects(&name, &text, &found));
+        report.add(&name, &text, &found);
+    }
+    if report.json {
+        let _ = write!(report.out, "{}", crate::lint::to_json(&report.objects));
+    }
+    ExitCode::from(status)
+}
+
+/// Where findings go: JSON objects kept for the end, or text written as they come.
+struct Report<'o> {
+    json: bool,
+    objects: Vec<String>,
+    out: std::io::StdoutLock<'o>,
+}
+
+impl Report<'_> {
+    /// The findings of the source `text` named `name`.
+    fn add(&mut self, name: &str, text: &str, found: &[crate::syntax::diag::Diagnostic]) {
+        if self.json {
+            self.objects
+                .extend(crate::lint::json_objects(name, text, found));
         } else {
-            for d in &found {
-                let _ = write!(out, "{}", d.render(&name, &text));
+            for d in found {
+                let _ = write!(self.out, "{}", d.render(name, text));
             }
         }
     }
-    if json {
-        let _ = write!(out, "{}", crate::lint::to_json(&objects));
-    }
-    ExitCode::from(status)
 }

@@ -25,7 +25,7 @@ use stats::{measures, statistics};
 
 use crate::calc::Fatal;
 use crate::data::{Scan, Side};
-use crate::fit::compiled::{BLOCK, Lights, Staged};
+use crate::fit::compiled::{BLOCK_SAMPLES, Lights, Staged};
 use crate::material::{
     CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient,
 };
@@ -147,7 +147,7 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
     };
     let (prepared, (geometry, lights), (omega, weights)) = match &source {
         Some((name, text, func)) => {
-            let model = crate::fit::compiled::Model {
+            let model = crate::fit::compiled::Spec {
                 name,
                 text,
                 func,
@@ -334,7 +334,7 @@ mod tests {
     #[test]
     fn normal_equations_are_those_of_the_residuals() {
         // More samples than a block, and a last block that is not full.
-        let n = 2 * BLOCK + 37;
+        let n = 2 * BLOCK_SAMPLES + 37;
         #[allow(clippy::cast_precision_loss)]
         let x = |k: usize| k as f64 / n as f64;
         let data: Vec<f64> = (0..n).map(|k| (3.0 * x(k)).sin()).collect();

@@ -215,7 +215,7 @@ impl NormalEquations {
         total
     }
 
-    /// The sums over every sample, a [`BLOCK`] at a time (as the compiled engine takes them).
+    /// The sums over every sample, a [`BLOCK_SAMPLES`] at a time (as the compiled engine takes them).
     pub(super) fn of(
         data: &[f64],
         weights: &[f64],
@@ -227,8 +227,8 @@ impl NormalEquations {
         let cols: Vec<&[f64]> = (0..nf)
             .map(|c| &df.as_slice()[c * n..(c + 1) * n])
             .collect();
-        let parts = (0..n.div_ceil(BLOCK)).map(|b| {
-            let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+        let parts = (0..n.div_ceil(BLOCK_SAMPLES)).map(|b| {
+            let r = b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(n);
             let d: Vec<&[f64]> = cols.iter().map(|c| &c[r.clone()]).collect();
             NormalEquations::block(&data[r.clone()], &weights[r.clone()], &f[r.clone()], &d)
         });

@@ -65,8 +65,11 @@ impl Rcalc {
         };
         let ncols = code.columns_read();
         let chans = code.channels();
-        let new_cols =
-            || -> Vec<Vec<f64>> { (0..ncols).map(|_| Vec::with_capacity(BLOCK)).collect() };
+        let new_cols = || -> Vec<Vec<f64>> {
+            (0..ncols)
+                .map(|_| Vec::with_capacity(BLOCK_RECORDS))
+                .collect()
+        };
         let (mut cols, mut spare) = (new_cols(), new_cols());
         let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
         let mut bytes: Vec<u8> = Vec::new();
@@ -81,9 +84,9 @@ impl Rcalc {
             // (every record is output: nothing selects them), and computes nothing past.
             let left = |cnt: i64, done: i64| {
                 if cnt != 0 {
-                    usize::try_from(cnt - done).unwrap_or(0).min(BLOCK)
+                    usize::try_from(cnt - done).unwrap_or(0).min(BLOCK_RECORDS)
                 } else {
-                    BLOCK
+                    BLOCK_RECORDS
                 }
             };
             loop {
@@ -127,7 +130,7 @@ impl Rcalc {
                     o.clear();
                     o.resize(rows, 0.0);
                 }
-                if rows == BLOCK && text && pipe.is_none() {
+                if rows == BLOCK_RECORDS && text && pipe.is_none() {
                     pipe = Pipe::new(&self.calc);
                 }
                 if rows >= TWIN_ROWS && !text && twin.is_none() && code.speculates() {
@@ -143,7 +146,7 @@ impl Rcalc {
                 let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
                 let (stop, limit) = match pipe
                     .as_mut()
-                    .filter(|p| rows == BLOCK && p.slow < SLOW_BLOCKS)
+                    .filter(|p| rows == BLOCK_RECORDS && p.slow < SLOW_BLOCKS)
                 {
                     Some(p) => {
                         // The next block is read here while this one is computed and
@@ -431,7 +434,7 @@ impl Twin {
 }
 
 /// Records per block of a batch.
-pub(super) const BLOCK: usize = 4096;
+pub(super) const BLOCK_RECORDS: usize = 4096;
 
 /// What stopped the reading of a block of text records.
 pub(super) enum ReadStop {

@@ -129,7 +129,7 @@ impl Staged {
     }
 
     /// The grey BSDF and its derivatives in the reals `wanted` (as [`Staged::evaluate`]),
-    /// a block of [`BLOCK`] samples at a time, each block handed to `f` (its range of
+    /// a block of [`BLOCK_SAMPLES`] samples at a time, each block handed to `f` (its range of
     /// samples, the values, one column of derivatives per real) while it is still in the
     /// cache: what `f` returns, in block order. The blocks are shared among the threads, and
     /// their order is kept, so that sums over the results do not depend on how many ran.
@@ -151,7 +151,7 @@ impl Staged {
 
     /// The least-squares sums of the residuals w_k·(d_k − BSDF_k) ([`Sums`], with their
     /// derivatives in the reals `wanted`), and the BSDF into `values`: `data`, `weights` and
-    /// `values` one per sample. The Jacobian is never formed: a block of [`BLOCK`] samples at
+    /// `values` one per sample. The Jacobian is never formed: a block of [`BLOCK_SAMPLES`] samples at
     /// a time, per case of the transfunc arithmetic, the weighted moments of the lobe and its
     /// compiled derivatives, added in block order (so the result does not depend on the
     /// threads), of which JᵀJ and Jᵀr are sums. None where the function has more compiled
@@ -177,7 +177,7 @@ impl Staged {
                 let m = range.len();
                 let flags = (outs[0], outs[derivs.len() + 1]);
                 let dv = &outs[1..=derivs.len()];
-                if tf.transmits_behind(behind.get(range.start / BLOCK) == Some(&true)) {
+                if tf.transmits_behind(behind.get(range.start / BLOCK_SAMPLES) == Some(&true)) {
                     let dw = (&data[range.clone()], &weights[range]);
                     return match derivs.len() {
                         0 => transmission_moments::<2>(&tf, flags, dv, dw, values),
@@ -220,7 +220,7 @@ impl Staged {
         Ok(Some(total.sums(&tf, &coef)))
     }
 
-    /// Runs the compiled function a block of [`BLOCK`] samples at a time, each block's
+    /// Runs the compiled function a block of [`BLOCK_SAMPLES`] samples at a time, each block's
     /// outputs (with its range, its samples' cosines and the reals whose derivatives are
     /// compiled) handed to `g` while they are in the cache: what `g` returns, in block order.
     /// `out`: a column of one value per sample (or none, empty), of which `g` gets its block's
@@ -235,7 +235,7 @@ impl Staged {
         self.flagged = None;
         let all = self.set_reals(reals)?;
         let n = self.cos_light.len();
-        let nblocks = n.div_ceil(BLOCK);
+        let nblocks = n.div_ceil(BLOCK_SAMPLES);
         let inputs: Vec<&[f64]> = self.cols.iter().map(Vec::as_slice).collect();
         let mut calcs: Vec<&mut Calc> = std::iter::once(&mut self.calc)
             .chain(self.forks.iter_mut())
@@ -250,7 +250,9 @@ impl Staged {
         let nout = 2 + derivs.len();
         // Each block's part of `out` (none without it), for the thread that takes the block.
         let parts: Vec<std::sync::Mutex<&mut [f64]>> = if out.len() == n {
-            out.chunks_mut(BLOCK).map(std::sync::Mutex::new).collect()
+            out.chunks_mut(BLOCK_SAMPLES)
+                .map(std::sync::Mutex::new)
+                .collect()
         } else {
             Vec::new()
         };
@@ -259,12 +261,12 @@ impl Staged {
         // block that failed, and why.
         let work = |w: usize, calc: &mut Calc| -> Worked<(usize, T)> {
             let mut flagged = Vec::new();
-            let mut outs = vec![vec![0.0; BLOCK]; nout];
+            let mut outs = vec![vec![0.0; BLOCK_SAMPLES]; nout];
             let mut res = Vec::new();
             let mut last = None;
             while let Some(b) = blocks.take(w, last) {
                 last = Some(b);
-                let range = b * BLOCK..((b + 1) * BLOCK).min(n);
+                let range = b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(n);
                 let m = range.len();
                 let ins = rows_of(&inputs, n, &range);
                 let mut o: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..m]).collect();

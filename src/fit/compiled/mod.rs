@@ -14,7 +14,7 @@
 //!   those same channels.
 //!
 //! Geometry columns are made only for the channels a program reads. A fit's evaluation runs a
-//! block of [`BLOCK`] samples at a time, the blocks shared among the threads
+//! block of [`BLOCK_SAMPLES`] samples at a time, the blocks shared among the threads
 //! ([`Staged::fold_sums`], [`Staged::fold_blocks`]); the staged values are checked against the
 //! whole program at the samples where an error flag was raised ([`Staged::check_values`]).
 //!
@@ -51,7 +51,7 @@ const REALS: i32 = 32;
 const PARALLEL_ROWS: usize = 8192;
 /// Samples per block of a fit's evaluation ([`Staged::fold_sums`], [`Staged::fold_blocks`]):
 /// small enough for a block's columns to stay in the cache.
-pub const BLOCK: usize = 1024;
+pub const BLOCK_SAMPLES: usize = 1024;
 
 /// What [`Staged::fold_blocks`] does with a block: its range of samples, the values, one
 /// column of derivatives per real.
@@ -83,7 +83,7 @@ pub struct Staged {
     derivs: Vec<usize>,
     /// Per sample: the cosine between the light and the normal the viewer sees.
     cos_light: Vec<f64>,
-    /// Per block of [`BLOCK`] samples: whether all are lit from the viewer's far side
+    /// Per block of [`BLOCK_SAMPLES`] samples: whether all are lit from the viewer's far side
     /// ([`Transfunc::transmission_only`]).
     behind: Vec<bool>,
     nreals: usize,
@@ -104,7 +104,7 @@ pub struct Staged {
 /// function `func` of `nreals` reals (`A1`...), the reals it is differentiated in, whether
 /// its calls are expanded and what the reals do not change computed once per sample.
 #[derive(Debug, Clone, Copy)]
-pub struct Model<'a> {
+pub struct Spec<'a> {
     pub name: &'a str,
     pub text: &'a str,
     pub func: &'a str,
@@ -208,7 +208,7 @@ impl Staged {
         derivs: &[usize],
         stage: bool,
     ) -> Result<Staged, String> {
-        let model = Model {
+        let model = Spec {
             name,
             text,
             func,
@@ -226,7 +226,7 @@ impl Staged {
     /// the thread that compiles the program computed once per sample, before it; `mine` on
     /// this thread, after the main program's compilation.
     pub fn prepare_beside<S: Send, M>(
-        model: &Model<'_>,
+        model: &Spec<'_>,
         (side, mine): (impl FnOnce() -> S + Send, impl FnOnce() -> M),
     ) -> (Result<Prepared, String>, S, M) {
         std::thread::scope(|s| {
@@ -269,10 +269,10 @@ impl Staged {
     /// [`Staged::prepare_beside`]'s programs on this thread but for the first, which goes to
     /// `first` to be compiled (the Prepared's `first` is left empty): whether it went.
     fn compile(
-        model: &Model<'_>,
+        model: &Spec<'_>,
         first: std::sync::mpsc::Sender<(Calc, BatchOptions)>,
     ) -> Result<(Prepared, bool), String> {
-        let Model {
+        let Spec {
             name,
             text,
             func,
@@ -475,7 +475,7 @@ impl Prepared {
             cols,
             outs,
             derivs,
-            behind: cos_light.chunks(BLOCK).map(lit_behind).collect(),
+            behind: cos_light.chunks(BLOCK_SAMPLES).map(lit_behind).collect(),
             cos_light,
             nreals,
             staged,

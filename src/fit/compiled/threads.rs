@@ -102,7 +102,7 @@ pub(super) fn run_flagged(
     r
 }
 
-/// Runs a batch over `inputs` into `outs`, a block of [`BLOCK`] rows at a time, the blocks
+/// Runs a batch over `inputs` into `outs`, a block of [`BLOCK_SAMPLES`] rows at a time, the blocks
 /// taken in turn by the calculators in `calcs` (copies of one, see [`Calc::fork`]), the
 /// first on this thread, each other on a thread of its own ([`on_threads`]). Each run is an
 /// evaluation of its own: `:` constants computed at run time (from the reals, which change
@@ -130,10 +130,10 @@ pub(super) fn run_parallel(
         }
     }
     // Each block's part of every output column, for the thread that takes the block.
-    let nblocks = n.div_ceil(BLOCK);
+    let nblocks = n.div_ceil(BLOCK_SAMPLES);
     let mut parts: Vec<Vec<&mut [f64]>> = (0..nblocks).map(|_| Vec::new()).collect();
     for o in outs.iter_mut() {
-        for (b, piece) in o[..n].chunks_mut(BLOCK).enumerate() {
+        for (b, piece) in o[..n].chunks_mut(BLOCK_SAMPLES).enumerate() {
             parts[b].push(piece);
         }
     }
@@ -160,7 +160,7 @@ pub(super) fn run_parallel(
             let Some(part) = parts.get(b) else {
                 break;
             };
-            let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+            let r = b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(n);
             let mut ins = rows_of(inputs, n, &r);
             if let Some(geo) = geometry {
                 write_geometry(&mut cols, &geo[r.clone()], &want);
