@@ -81,7 +81,7 @@ impl fmt::Display for Kind {
 /// One measured point: outgoing direction and value, exactly as in the file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
-    /// θout in degrees, [0,180].
+    /// θout in degrees, \[0, 180\].
     pub theta: f64,
     /// φout in degrees, [−360,360].
     pub phi: f64,
@@ -97,7 +97,7 @@ pub struct Scan {
     /// The file name used in messages.
     pub file: String,
     pub kind: Kind,
-    /// θin in degrees, [0,180] (θin < 90: light arrives on the front side).
+    /// θin in degrees, \[0, 180\] (θin < 90: light arrives on the front side).
     pub theta_in: f64,
     /// φin in degrees.
     pub phi_in: f64,

@@ -1,4 +1,4 @@
-//! Parsing: text to [`ast::Program`] plus diagnostics. Parsing never fails.
+//! Parsing: text to [`ast::Program`](super::ast::Program) plus diagnostics. Parsing never fails.
 
 use crate::syntax::ast::{Expr, Program};
 use crate::syntax::diag::{Diagnostic, SYNTAX};

@@ -75,7 +75,7 @@ impl<'a> Differ<'a> {
         }
     }
 
-    /// Expands each variable's body before differentiating it (see [`Differ::expand`]).
+    /// Expands each variable's body before differentiating it (see `Differ::expand`).
     pub fn expanding(mut self) -> Differ<'a> {
         self.expand = true;
         self

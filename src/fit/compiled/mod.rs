@@ -156,7 +156,7 @@ fn bits(reals: &[f64]) -> Vec<u64> {
 #[derive(Debug, Clone, Default)]
 pub struct Evaluation {
     pub values: Vec<f64>,
-    /// `jacobian[j][k]`: ∂BTDF_k / ∂A_(derivs[j]+1).
+    /// `jacobian[j][k]`: ∂BTDF_k / ∂A_(derivs\[j\]+1).
     pub jacobian: Vec<Vec<f64>>,
 }
 

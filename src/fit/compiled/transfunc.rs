@@ -246,10 +246,10 @@ pub(super) fn assemble(
     }
 }
 
-/// How many compiled derivatives [`Staged::fold_sums`] takes.
+/// How many compiled derivatives [`Staged::fold_sums`](super::Staged::fold_sums) takes.
 pub const MOMENTS: usize = 4;
 
-/// The least-squares sums of the samples (see [`Staged::fold_sums`]): Σr² of the
+/// The least-squares sums of the samples (see [`Staged::fold_sums`](super::Staged::fold_sums)): Σr² of the
 /// residuals r = w·(d − BSDF), JᵀJ (row-major, k × k for the k reals asked for) and Jᵀr,
 /// J = ∂r/∂A.
 #[derive(Debug, Clone, PartialEq)]
