@@ -133,25 +133,6 @@ pub(super) fn data_convert_main(
                 .filter(|&s| scan.hemisphere(s).next().is_some())
                 .collect();
             for &side in &present {
-                let mut part = scan.only(side);
-                if let Some((step, isotropic)) = grid {
-                    match crate::data::resample(&part, step, isotropic) {
-                        Ok(r) => {
-                            if let Some(w) = r.narrow_peak {
-                                eprintln!(
-                                    "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
-                                    scan.file
-                                );
-                            }
-                            part = r.scan;
-                        }
-                        Err(e) => {
-                            eprintln!("{e}");
-                            status = 1;
-                            continue;
-                        }
-                    }
-                }
                 let name = if present.len() > 1 {
                     format!(
                         "{stem}_{}.{ext}",
@@ -164,24 +145,7 @@ pub(super) fn data_convert_main(
                 } else {
                     format!("{stem}.{ext}")
                 };
-                let text = match to {
-                    "dsf" => crate::data::write_dsf(&part),
-                    "btdf" => crate::data::write_btdf(&part),
-                    _ => crate::data::write_table(&part),
-                };
-                let dest = out.join(name);
-                match text {
-                    Ok(text) => {
-                        if let Err(e) = std::fs::write(&dest, text) {
-                            eprintln!("{}: cannot write: {e}", dest.display());
-                            status = 1;
-                        }
-                    }
-                    Err(e) => {
-                        eprintln!("{e}");
-                        status = 1;
-                    }
-                }
+                status = status.max(write_side(&scan, side, grid, to, &out.join(name)));
             }
             if present.is_empty() {
                 eprintln!("{}: no samples in the {hemisphere} hemisphere", scan.file);
@@ -190,4 +154,51 @@ pub(super) fn data_convert_main(
         }
     }
     ExitCode::from(status)
+}
+
+/// Writes the `side` of `scan` to `dest` as `to` says, resampled on `grid` if given; the exit
+/// status it earns (0, or 1 where it failed and said why).
+fn write_side(
+    scan: &crate::data::Scan,
+    side: crate::data::Side,
+    grid: Option<(f64, bool)>,
+    to: &str,
+    dest: &std::path::Path,
+) -> u8 {
+    let mut part = scan.only(side);
+    if let Some((step, isotropic)) = grid {
+        match crate::data::resample(&part, step, isotropic) {
+            Ok(r) => {
+                if let Some(w) = r.narrow_peak {
+                    eprintln!(
+                        "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
+                        scan.file
+                    );
+                }
+                part = r.scan;
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                return 1;
+            }
+        }
+    }
+    let text = match to {
+        "dsf" => crate::data::write_dsf(&part),
+        "btdf" => crate::data::write_btdf(&part),
+        _ => crate::data::write_table(&part),
+    };
+    match text {
+        Ok(text) => {
+            if let Err(e) = std::fs::write(dest, text) {
+                eprintln!("{}: cannot write: {e}", dest.display());
+                return 1;
+            }
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            return 1;
+        }
+    }
+    0
 }
