@@ -214,6 +214,45 @@ fn check_header(cx: &Ctx, h: &Header, lno: usize) -> Result<(), DataError> {
     Ok(())
 }
 
+/// The kind of data a `#format` header names (`value`, its `toks` with their columns).
+fn format_kind(
+    cx: &Ctx,
+    lno: usize,
+    value: &str,
+    toks: &[(usize, &str)],
+) -> Result<Kind, DataError> {
+    let kind_tok = match toks {
+        [t, p, k] if t.1.eq_ignore_ascii_case("theta") && p.1.eq_ignore_ascii_case("phi") => k,
+        _ => {
+            return Err(cx.err(
+                lno,
+                Some(toks.first().map_or(2, |t| t.0)),
+                format!(
+                    "unknown format `{value}`: expected `theta phi DSF|BSDF|BRDF|BTDF` \
+                     or `theta phi [unit]`"
+                ),
+            ));
+        }
+    };
+    let k = kind_tok.1;
+    Ok(match k.to_ascii_uppercase().as_str() {
+        "DSF" => Kind::Dsf,
+        "BSDF" => Kind::Bsdf,
+        "BRDF" => Kind::Brdf,
+        "BTDF" => Kind::Btdf,
+        _ if k.len() >= 2 && k.starts_with('[') && k.ends_with(']') => Kind::Raw {
+            unit: k[1..k.len() - 1].to_string(),
+        },
+        _ => {
+            return Err(cx.err(
+                lno,
+                Some(kind_tok.0),
+                format!("unknown format `{k}`: expected DSF, BSDF, BRDF, BTDF or [unit]"),
+            ));
+        }
+    })
+}
+
 /// One header line, `rest` being the text after `#`.
 fn header_line(cx: &Ctx, h: &mut Header, lno: usize, rest: &str) -> Result<(), DataError> {
     let key_end = rest
@@ -233,42 +272,7 @@ fn header_line(cx: &Ctx, h: &mut Header, lno: usize, rest: &str) -> Result<(), D
         .collect();
     let lower = key.to_ascii_lowercase();
     match lower.as_str() {
-        "format" => {
-            let kind_tok = match toks.as_slice() {
-                [t, p, k]
-                    if t.1.eq_ignore_ascii_case("theta") && p.1.eq_ignore_ascii_case("phi") =>
-                {
-                    k
-                }
-                _ => {
-                    return Err(cx.err(
-                        lno,
-                        Some(toks.first().map_or(2, |t| t.0)),
-                        format!(
-                            "unknown format `{value}`: expected `theta phi DSF|BSDF|BRDF|BTDF` \
-                             or `theta phi [unit]`"
-                        ),
-                    ));
-                }
-            };
-            let k = kind_tok.1;
-            h.kind = Some(match k.to_ascii_uppercase().as_str() {
-                "DSF" => Kind::Dsf,
-                "BSDF" => Kind::Bsdf,
-                "BRDF" => Kind::Brdf,
-                "BTDF" => Kind::Btdf,
-                _ if k.len() >= 2 && k.starts_with('[') && k.ends_with(']') => Kind::Raw {
-                    unit: k[1..k.len() - 1].to_string(),
-                },
-                _ => {
-                    return Err(cx.err(
-                        lno,
-                        Some(kind_tok.0),
-                        format!("unknown format `{k}`: expected DSF, BSDF, BRDF, BTDF or [unit]"),
-                    ));
-                }
-            });
-        }
+        "format" => h.kind = Some(format_kind(cx, lno, value, &toks)?),
         "colorimetry" => {
             if !value.eq_ignore_ascii_case("CIE-Y") {
                 return Err(cx.err(
