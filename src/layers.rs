@@ -143,6 +143,31 @@ fn every_folder_uses_only_the_folders_below_it() {
     assert!(wrong.is_empty(), "layering broken:\n{}", wrong.join("\n"));
 }
 
+/// The longest a source file may be (the README's code map promises files a reader can take in).
+const MAX_FILE_LINES: usize = 800;
+
+#[test]
+fn no_source_file_is_over_800_lines() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut all = Vec::new();
+    files(&src, &mut all);
+    let long: Vec<String> = all
+        .iter()
+        .filter_map(|p| {
+            let n = std::fs::read_to_string(p)
+                .expect("readable source")
+                .lines()
+                .count();
+            (n > MAX_FILE_LINES).then(|| format!("{}: {n} lines", p.display()))
+        })
+        .collect();
+    assert!(
+        long.is_empty(),
+        "files over {MAX_FILE_LINES} lines:\n{}",
+        long.join("\n")
+    );
+}
+
 #[test]
 fn every_folder_is_in_the_table() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");

@@ -108,14 +108,12 @@ pub(crate) enum Warn {
 }
 
 impl Warn {
-    /// The warning generated code reports as `what`.
+    /// The warning generated code reports as `what` (its discriminant).
     fn from_code(what: u32) -> Warn {
-        match what {
-            0 => Warn::DivZero,
-            1 => Warn::IllegalPower,
-            2 => Warn::LibError,
-            _ => Warn::NonConst,
-        }
+        [Warn::DivZero, Warn::IllegalPower, Warn::LibError]
+            .into_iter()
+            .find(|&w| w as u32 == what)
+            .unwrap_or(Warn::NonConst)
     }
 
     /// Whether it is an error flag (`NAME: assigned non-constant value` is none).
@@ -157,15 +155,28 @@ pub(crate) enum Die {
 }
 
 impl Die {
-    /// The interpreter's error for what generated code reports as `what` of slot `id`.
-    fn fatal(what: u32, calc: &Calc, id: u32) -> Fatal {
+    /// The fatal error generated code reports as `what` (its discriminant).
+    fn from_code(what: u32) -> Die {
+        [
+            Die::UndefinedVariable,
+            Die::UndefinedFunction,
+            Die::TooFewArguments,
+            Die::NotAFunction,
+        ]
+        .into_iter()
+        .find(|&d| d as u32 == what)
+        .unwrap_or(Die::BadArgument)
+    }
+
+    /// The interpreter's error for it, of slot `id`.
+    fn fatal(self, calc: &Calc, id: u32) -> Fatal {
         let name = || calc.module.slot(VarId(id)).name.clone();
-        Fatal::runtime(match what {
-            0 => format!("{}: undefined variable", name()),
-            1 => format!("{}(): undefined function", name()),
-            2 => format!("{}(): too few arguments", name()),
-            3 => format!("{}(): argument not a function", name()),
-            _ => "Bad call to argument!".to_owned(),
+        Fatal::runtime(match self {
+            Die::UndefinedVariable => format!("{}: undefined variable", name()),
+            Die::UndefinedFunction => format!("{}(): undefined function", name()),
+            Die::TooFewArguments => format!("{}(): too few arguments", name()),
+            Die::NotAFunction => format!("{}(): argument not a function", name()),
+            Die::BadArgument => "Bad call to argument!".to_owned(),
         })
     }
 }
@@ -307,7 +318,7 @@ pub(super) fn settle_raised(calc: &mut Calc, rt: &mut Rt) {
 
 extern "C" fn cb_die(rt: *mut Rt, what: u32, id: u32) {
     // SAFETY: called by generated code with its own `rt`.
-    unsafe { with_host(rt, |calc, _| Err(Die::fatal(what, calc, id))) };
+    unsafe { with_host(rt, |calc, _| Err(Die::from_code(what).fatal(calc, id))) };
 }
 
 extern "C" fn jit_rand(x: f64) -> f64 {
