@@ -9,9 +9,11 @@
 //! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first
 //! use (`python3 -m venv` and `pip install numpy scipy`).
 
-use radcal::fit::{self, Model, Objective, Setup};
+use radcal::fit::{self, Objective, Setup};
 use radcal::material::CalModel;
-use radcal::material::synth::{Plan, Source, synth};
+use radcal::material::Model;
+use radcal::material::Source;
+use radcal::material::synth::{Plan, synth};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
@@ -76,6 +78,7 @@ fn main() -> ExitCode {
     };
     let plan = Plan {
         source: Source::Cal {
+            path: "calfiles/newTrans_brtd.cal".into(),
             name: "newTrans_brtd.cal".into(),
             text: MODEL.into(),
             func: "brtd".into(),

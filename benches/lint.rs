@@ -52,7 +52,7 @@ fn lint_the_corpus(b: divan::Bencher) {
     };
     let files = corpus(&lib);
     let settings = radcal::lint::Settings {
-        host: radcal::lint::LintHost::Rtrace,
+        host: radcal::Host::Rtrace,
         syntax_only: false,
         context: Vec::new(),
     };

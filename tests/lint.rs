@@ -1,9 +1,10 @@
 //! One fixture per rule, positive and negative, with the rendered findings as snapshots.
 
-use radcal::lint::{self, LintHost, Settings};
+use radcal::Host;
+use radcal::lint::{self, Settings};
 
 /// What `radcal lint --host HOST` prints for `src`, for the rule `code` only.
-fn findings(code: &str, host: LintHost, src: &str) -> String {
+fn findings(code: &str, host: Host, src: &str) -> String {
     let found = lint::check(
         src,
         &Settings {
@@ -34,7 +35,7 @@ macro_rules! rule {
     };
 }
 
-use LintHost::{Rcalc, Rtrace};
+use Host::{Rcalc, Rtrace};
 
 rule!(undefined_name, "CAL001", Rtrace,
     flags: "brtd(x,y,z) = exp(-x/alpah) + nosuch(y);\ng = brtd;\n",
@@ -185,10 +186,10 @@ fn pattern_data_and_texture_materials() {
 #[test]
 fn constants_of_per_record_data_in_each_host() {
     let flags = |host, src: &str| findings("CAL005", host, src);
-    assert!(!flags(LintHost::Pcomb, "k : ri(1) * 2;\n").is_empty());
-    assert!(!flags(LintHost::Pcomb, "k : x / xmax;\n").is_empty());
+    assert!(!flags(Host::Pcomb, "k : ri(1) * 2;\n").is_empty());
+    assert!(!flags(Host::Pcomb, "k : x / xmax;\n").is_empty());
     assert!(!flags(Rcalc, "k : recno + 1;\n").is_empty());
-    assert!(!flags(LintHost::Rcomb, "k : ci(1, 2);\n").is_empty());
+    assert!(!flags(Host::Rcomb, "k : ci(1, 2);\n").is_empty());
     // Exposures and sizes are fixed per picture: pcomb declares them with `:`.
-    assert!(flags(LintHost::Pcomb, "e : WE / le(1);\nw : xmax * 2;\n").is_empty());
+    assert!(flags(Host::Pcomb, "e : WE / le(1);\nw : xmax * 2;\n").is_empty());
 }

@@ -6,7 +6,8 @@
 
 mod support;
 
-use radcal::lint::{self, LintHost, Settings};
+use radcal::Host;
+use radcal::lint::{self, Settings};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -34,7 +35,7 @@ fn shell_words(s: &str) -> Vec<String> {
 }
 
 /// `file -> (host, context sources)` from hosts.tsv.
-fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
+fn hosts(lib: &Path) -> BTreeMap<String, (Host, Vec<String>)> {
     let text = std::fs::read_to_string(Path::new(FIXTURES).join("hosts.tsv")).unwrap();
     let mut out = BTreeMap::new();
     for (n, line) in text.lines().enumerate() {
@@ -43,7 +44,7 @@ fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
         }
         let mut cols = line.splitn(3, '\t');
         let (file, host) = (cols.next().unwrap(), cols.next().unwrap_or(""));
-        let host = LintHost::parse(host)
+        let host = Host::parse(host)
             .unwrap_or_else(|| panic!("hosts.tsv:{}: unknown host {host:?}", n + 1));
         let words = shell_words(cols.next().unwrap_or(""));
         let mut context = Vec::new();

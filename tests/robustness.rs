@@ -3,17 +3,11 @@
 
 use proptest::prelude::*;
 use radcal::calc::env::Channels;
-use radcal::lint::LintHost;
 use radcal::{Calc, ErrorMode, Host};
 
 /// Parses, loads and evaluates `src` as rcalc would, in both error modes, and lints it.
 fn exercise(src: &str) {
-    for host in [
-        LintHost::Rcalc,
-        LintHost::Rtrace,
-        LintHost::Pcomb,
-        LintHost::Icalc,
-    ] {
+    for host in [Host::Rcalc, Host::Rtrace, Host::Pcomb, Host::Icalc] {
         let _ = radcal::lint::check(
             src,
             &radcal::lint::Settings {

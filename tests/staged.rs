@@ -30,9 +30,11 @@ fn model(file: &str) -> String {
 
 /// Noise-free transmission samples of the `.cal` model `text` (at 0° and 30°, a 10° grid).
 fn samples(name: &str, text: &str, truth: &[f64]) -> Vec<radcal::fit::Point> {
-    use radcal::material::synth::{Plan, Source, synth};
+    use radcal::material::Source;
+    use radcal::material::synth::{Plan, synth};
     let plan = Plan {
         source: Source::Cal {
+            path: name.into(),
             name: name.into(),
             text: text.into(),
             func: "brtd".into(),
@@ -55,7 +57,8 @@ fn fit_a7(
     pts: &[radcal::fit::Point],
     (start, upper, starts): (&[f64], f64, usize),
 ) -> radcal::fit::Outcome {
-    use radcal::fit::{Model, Objective, Setup, fit};
+    use radcal::fit::{Objective, Setup, fit};
+    use radcal::material::Model;
     let setup = Setup {
         start: start.to_vec(),
         free: vec![false, false, false, false, false, false, true],

@@ -1,8 +1,9 @@
 //! `radcal synth`: synthetic scans from the built-in trans and from .cal models.
 
 use radcal::data;
+use radcal::material::Source;
 use radcal::material::TransVersion;
-use radcal::material::synth::{Plan, Source, synth};
+use radcal::material::synth::{Plan, synth};
 
 fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
     Plan {
@@ -56,6 +57,7 @@ fn noise_is_seeded_and_of_the_size_asked() {
 fn a_cal_model_and_bad_plans() {
     let plan = Plan {
         source: Source::Cal {
+            path: "calfiles/phong.cal".into(),
             name: "phong.cal".into(),
             text: include_str!("../calfiles/phong.cal").into(),
             func: "brtd".into(),

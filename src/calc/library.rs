@@ -1,6 +1,8 @@
 //! The library: calfunc.c's functions, plus what hosts add (rcalc's `in`, ...).
 //!
-//! One table serves resolution (arity, constness, folding), the interpreter and the JIT. Math
+//! One table of the core functions ([`CoreFn`]: name, arity, the C function each error mode
+//! calls, the derivative rule) serves resolution (arity, constness, folding), the
+//! interpreter, the JIT, autodiff and lint; they match on [`Core`], never on a name. Math
 //! goes to the C library's own `sin`, `exp`, `pow`, ... so that results are the bits Radiance
 //! gets on the same machine.
 
@@ -35,13 +37,10 @@ pub mod libm {
 /// glibc's `__NAME_finite` entry points, which the `-ffast-math` builds of Radiance call:
 /// they skip the error-handling wrappers, so for instance `acos(3)` gives `-nan` where `acos`
 /// gives `nan`. Where the C library has no such symbol, the ordinary functions stand in.
-pub mod finite {
-    use super::libm;
+mod finite {
+    use super::{F1, F2, libm};
     use std::ffi::{c_char, c_void};
     use std::sync::OnceLock;
-
-    pub type F1 = extern "C" fn(f64) -> f64;
-    pub type F2 = extern "C" fn(f64, f64) -> f64;
 
     unsafe extern "C" {
         fn dlvsym(
@@ -101,45 +100,256 @@ pub mod finite {
     }
 }
 
+/// The functions of calfunc.c, in the order of [`CoreFn`]'s table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Core {
+    /// `if(c, a, b)`: `a` if `c` is positive, else `b`; only the chosen arm is evaluated.
+    If,
+    /// `select(n, a1, a2, ...)`: `an` (`select(0, ...)` is the count of items).
+    Select,
+    /// `min(a, ...)`: the least argument (the first of equals).
+    Min,
+    /// `max(a, ...)`: the greatest argument (the first of equals).
+    Max,
+    /// `rand(x)`: a deterministic hash of `x` into [0, 1).
+    Rand,
+    /// `floor(x)`.
+    Floor,
+    /// `ceil(x)`.
+    Ceil,
+    /// `sqrt(x)`.
+    Sqrt,
+    /// `sin(x)`.
+    Sin,
+    /// `cos(x)`.
+    Cos,
+    /// `tan(x)`.
+    Tan,
+    /// `asin(x)`.
+    Asin,
+    /// `acos(x)`.
+    Acos,
+    /// `atan(x)`.
+    Atan,
+    /// `atan2(y, x)`.
+    Atan2,
+    /// `exp(x)`.
+    Exp,
+    /// `log(x)`.
+    Log,
+    /// `log10(x)`.
+    Log10,
+}
+
+/// How a core function's derivative is made (by `transform::autodiff`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// Piecewise constant: the derivative is 0 (`floor`, `ceil`, `rand`).
+    Zero,
+    /// `if(c, a, b)' = if(c, a', b')`.
+    Branch,
+    /// `select(n, a...)' = select(n, a'...)`, and 0 for the count (`n < 0.5`).
+    Select,
+    /// `min`/`max`: the derivative of the argument chosen (the first of equals).
+    Extreme,
+    /// `f(a)' = f'(a) a'` for a function of one argument.
+    Chain,
+    /// `atan2(y, x)' = (x y' - y x') / (x^2 + y^2)`.
+    Atan2,
+}
+
+/// A C function of one argument.
+pub type F1 = extern "C" fn(f64) -> f64;
+/// A C function of two arguments.
+pub type F2 = extern "C" fn(f64, f64) -> f64;
+
+/// A C function as generated code and the interpreter call it.
+#[derive(Debug, Clone, Copy)]
+pub enum Fp {
+    /// Of one argument.
+    One(F1),
+    /// Of two arguments.
+    Two(F2),
+}
+
+/// A native entry point: the symbol the JIT imports it under, and the function.
+#[derive(Debug, Clone, Copy)]
+pub struct Entry {
+    /// The name generated code imports it under (one function a name).
+    pub symbol: &'static str,
+    /// The function.
+    pub f: Fp,
+}
+
+impl Entry {
+    const fn one(symbol: &'static str, f: F1) -> Entry {
+        Entry {
+            symbol,
+            f: Fp::One(f),
+        }
+    }
+
+    const fn two(symbol: &'static str, f: F2) -> Entry {
+        Entry {
+            symbol,
+            f: Fp::Two(f),
+        }
+    }
+
+    /// Its number of arguments.
+    pub fn nargs(&self) -> usize {
+        match self.f {
+            Fp::One(_) => 1,
+            Fp::Two(_) => 2,
+        }
+    }
+
+    /// Its address, for the JIT's symbol table.
+    pub fn address(&self) -> *const u8 {
+        match self.f {
+            Fp::One(f) => f as *const u8,
+            Fp::Two(f) => f as *const u8,
+        }
+    }
+}
+
+/// The entry points of one function in the two error modes: `[Radiance's build, the
+/// -ffast-math build]` (index with `usize::from(ieee)`).
+pub type Entries = [Entry; 2];
+
+/// One core function: all that resolution, the interpreter, the JIT, autodiff and lint know
+/// of it.
+#[derive(Debug, Clone, Copy)]
+pub struct CoreFn {
+    /// Which function.
+    pub core: Core,
+    /// Its name in `.cal` source.
+    pub name: &'static str,
+    /// Declared number of arguments (calls may pass more; fewer only if never read).
+    pub nargs: usize,
+    /// Reads any number of arguments (`select`, `min`, `max`): none passed is ignored.
+    pub variadic: bool,
+    /// The C functions that compute it, where it is one (`if`, `select`, `min` and `max` are
+    /// control flow, which the interpreter and the JIT make themselves).
+    pub entries: Option<Entries>,
+    /// How its derivative is made.
+    pub rule: Rule,
+}
+
+/// The table, built once (the `-ffast-math` entry points are looked up at run time).
+struct Table {
+    core: [CoreFn; 18],
+    pow: Entries,
+    /// Every entry of `core` and `pow`, each symbol once.
+    entries: Vec<Entry>,
+}
+
+fn table() -> &'static Table {
+    static T: std::sync::OnceLock<Table> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        use Core::*;
+        use Entry as E;
+        let fin = finite::table();
+        let same = |e: Entry| Some([e, e]);
+        let modes = |a: Entry, b: Entry| Some([a, b]);
+        let row = |core, name, nargs, variadic, entries, rule| CoreFn {
+            core,
+            name,
+            nargs,
+            variadic,
+            entries,
+            rule,
+        };
+        #[rustfmt::skip]
+        let core = [
+            row(If, "if", 3, false, None, Rule::Branch),
+            row(Select, "select", 1, true, None, Rule::Select),
+            row(Min, "min", 1, true, None, Rule::Extreme),
+            row(Max, "max", 1, true, None, Rule::Extreme),
+            row(Rand, "rand", 1, false, same(E::one("radcal_rand", rand)), Rule::Zero),
+            row(Floor, "floor", 1, false,
+                modes(E::one("floor", libm::floor), E::one("radcal_fast_floor", fast_floor)),
+                Rule::Zero),
+            row(Ceil, "ceil", 1, false,
+                modes(E::one("ceil", libm::ceil), E::one("radcal_fast_ceil", fast_ceil)),
+                Rule::Zero),
+            row(Sqrt, "sqrt", 1, false, same(E::one("sqrt", libm::sqrt)), Rule::Chain),
+            row(Sin, "sin", 1, false, same(E::one("sin", libm::sin)), Rule::Chain),
+            row(Cos, "cos", 1, false, same(E::one("cos", libm::cos)), Rule::Chain),
+            row(Tan, "tan", 1, false, same(E::one("tan", libm::tan)), Rule::Chain),
+            row(Asin, "asin", 1, false,
+                modes(E::one("asin", libm::asin), E::one("ieee_asin", fin.asin)), Rule::Chain),
+            row(Acos, "acos", 1, false,
+                modes(E::one("acos", libm::acos), E::one("ieee_acos", fin.acos)), Rule::Chain),
+            row(Atan, "atan", 1, false, same(E::one("atan", libm::atan)), Rule::Chain),
+            row(Atan2, "atan2", 2, false,
+                modes(E::two("atan2", libm::atan2), E::two("ieee_atan2", fin.atan2)),
+                Rule::Atan2),
+            row(Exp, "exp", 1, false,
+                modes(E::one("exp", libm::exp), E::one("ieee_exp", fin.exp)), Rule::Chain),
+            row(Log, "log", 1, false,
+                modes(E::one("log", libm::log), E::one("ieee_log", fin.log)), Rule::Chain),
+            row(Log10, "log10", 1, false,
+                modes(E::one("log10", libm::log10), E::one("ieee_log10", fin.log10)),
+                Rule::Chain),
+        ];
+        let pow = [E::two("pow", libm::pow), E::two("ieee_pow", fin.pow)];
+        let mut entries: Vec<Entry> = Vec::new();
+        for e in core.iter().filter_map(|f| f.entries).chain([pow]).flatten() {
+            if !entries.iter().any(|o| o.symbol == e.symbol) {
+                entries.push(e);
+            }
+        }
+        Table { core, pow, entries }
+    })
+}
+
+impl Core {
+    /// Its row of the table.
+    pub fn info(self) -> &'static CoreFn {
+        &table().core[self as usize]
+    }
+
+    /// Its entry point in an error mode (`None` for control flow, see [`CoreFn::entries`]).
+    pub fn entry(self, ieee: bool) -> Option<Entry> {
+        self.info().entries.map(|e| e[usize::from(ieee)])
+    }
+}
+
+/// The core function of this name.
+pub fn find(name: &str) -> Option<&'static CoreFn> {
+    table().core.iter().find(|f| f.name == name)
+}
+
+/// The core functions, in the table's order.
+pub fn functions() -> &'static [CoreFn] {
+    &table().core
+}
+
+/// The entry point of `x^y` in an error mode (the operator, not a library function).
+pub fn pow_entry(ieee: bool) -> Entry {
+    table().pow[usize::from(ieee)]
+}
+
+/// Every native entry point, each symbol once: the math generated code may call.
+pub fn entries() -> &'static [Entry] {
+    &table().entries
+}
+
 /// `pow` as the error mode calls it.
 pub fn pow(x: f64, y: f64, ieee: bool) -> f64 {
-    if ieee {
-        (finite::table().pow)(x, y)
-    } else {
-        libm::pow(x, y)
+    match pow_entry(ieee).f {
+        Fp::Two(f) => f(x, y),
+        Fp::One(_) => f64::NAN,
     }
 }
 
 /// `atan2` as the error mode calls it.
 pub fn atan2(y: f64, x: f64, ieee: bool) -> f64 {
-    if ieee {
-        (finite::table().atan2)(y, x)
-    } else {
-        libm::atan2(y, x)
+    match Core::Atan2.entry(ieee).map(|e| e.f) {
+        Some(Fp::Two(f)) => f(y, x),
+        _ => f64::NAN,
     }
-}
-
-/// The functions of calfunc.c.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Core {
-    If,
-    Select,
-    Min,
-    Max,
-    Rand,
-    Floor,
-    Ceil,
-    Sqrt,
-    Sin,
-    Cos,
-    Tan,
-    Asin,
-    Acos,
-    Atan,
-    Atan2,
-    Exp,
-    Log,
-    Log10,
 }
 
 /// A host's own library function: it reads its arguments through [`Calc::argument`].
@@ -171,43 +381,24 @@ pub struct LibFn {
     pub imp: Imp,
 }
 
-/// The core library, sorted by name.
+/// The core library as the calculator's library starts, sorted by name.
 pub fn core() -> Vec<LibFn> {
-    use Core::*;
-    let table: [(&str, usize, Core); 18] = [
-        ("acos", 1, Acos),
-        ("asin", 1, Asin),
-        ("atan", 1, Atan),
-        ("atan2", 2, Atan2),
-        ("ceil", 1, Ceil),
-        ("cos", 1, Cos),
-        ("exp", 1, Exp),
-        ("floor", 1, Floor),
-        ("if", 3, If),
-        ("log", 1, Log),
-        ("log10", 1, Log10),
-        ("max", 1, Max),
-        ("min", 1, Min),
-        ("rand", 1, Rand),
-        ("select", 1, Select),
-        ("sin", 1, Sin),
-        ("sqrt", 1, Sqrt),
-        ("tan", 1, Tan),
-    ];
-    table
+    let mut all: Vec<LibFn> = functions()
         .iter()
-        .map(|&(name, nargs, c)| LibFn {
-            name: name.to_owned(),
-            nargs,
+        .map(|f| LibFn {
+            name: f.name.to_owned(),
+            nargs: f.nargs,
             constant: true,
-            imp: Imp::Core(c),
+            imp: Imp::Core(f.core),
         })
-        .collect()
+        .collect();
+    all.sort_by(|a, b| a.name.cmp(&b.name));
+    all
 }
 
 /// calfunc.c's `l_rand`: a deterministic hash of `x` into [0, 1).
 #[allow(clippy::approx_constant)] // calfunc.c's own digits, not `E`
-pub fn rand(x: f64) -> f64 {
+pub extern "C" fn rand(x: f64) -> f64 {
     let mut x = x;
     x *= 1.0 / (1.0 + x * x) + 2.71828182845904;
     x += 0.785398163397447 - libm::floor(x);
@@ -217,7 +408,7 @@ pub fn rand(x: f64) -> f64 {
 
 /// `floor` as the wheel's `-ffast-math` binaries compute it (inlined through an integer
 /// conversion, so `floor(-0)` is `+0`).
-pub fn fast_floor(x: f64) -> f64 {
+pub extern "C" fn fast_floor(x: f64) -> f64 {
     if !(x.abs() < 4_503_599_627_370_496.0) {
         return x;
     }
@@ -227,7 +418,7 @@ pub fn fast_floor(x: f64) -> f64 {
 }
 
 /// `ceil` as the `-ffast-math` binaries compute it (`ceil(-0.3)` is `+0`).
-pub fn fast_ceil(x: f64) -> f64 {
+pub extern "C" fn fast_ceil(x: f64) -> f64 {
     if !(x.abs() < 4_503_599_627_370_496.0) {
         return x;
     }
@@ -247,30 +438,11 @@ pub fn c_int(x: f64) -> i32 {
     }
 }
 
-/// A one-argument core function on a value.
+/// A one-argument core function on a value (NaN for the others).
 pub fn unary(c: Core, x: f64, ieee: bool) -> f64 {
-    match c {
-        Core::Rand => rand(x),
-        Core::Floor if ieee => fast_floor(x),
-        Core::Floor => libm::floor(x),
-        Core::Ceil if ieee => fast_ceil(x),
-        Core::Ceil => libm::ceil(x),
-        Core::Sqrt => libm::sqrt(x),
-        Core::Sin => libm::sin(x),
-        Core::Cos => libm::cos(x),
-        Core::Tan => libm::tan(x),
-        Core::Asin if ieee => (finite::table().asin)(x),
-        Core::Asin => libm::asin(x),
-        Core::Acos if ieee => (finite::table().acos)(x),
-        Core::Acos => libm::acos(x),
-        Core::Atan => libm::atan(x),
-        Core::Exp if ieee => (finite::table().exp)(x),
-        Core::Exp => libm::exp(x),
-        Core::Log if ieee => (finite::table().log)(x),
-        Core::Log => libm::log(x),
-        Core::Log10 if ieee => (finite::table().log10)(x),
-        Core::Log10 => libm::log10(x),
-        Core::If | Core::Select | Core::Min | Core::Max | Core::Atan2 => f64::NAN,
+    match c.entry(ieee).map(|e| e.f) {
+        Some(Fp::One(f)) => f(x),
+        _ => f64::NAN,
     }
 }
 
@@ -287,5 +459,24 @@ mod tests {
         assert_eq!(c_int(f64::NAN), i32::MIN);
         assert_eq!(c_int(-2.7), -2);
         assert!((rand(2.0) - 0.732_379_808_119_731).abs() < 1e-15);
+    }
+
+    #[test]
+    fn table_in_enum_order_with_unique_symbols() {
+        for (i, f) in functions().iter().enumerate() {
+            assert_eq!(f.core as usize, i, "{}", f.name);
+            assert_eq!(find(f.name).map(|g| g.core), Some(f.core));
+            if let Some(e) = f.entries {
+                assert!(e.iter().all(|e| e.nargs() == f.nargs), "{}", f.name);
+            }
+        }
+        let all = entries();
+        for (i, e) in all.iter().enumerate() {
+            assert!(
+                all[i + 1..].iter().all(|o| o.symbol != e.symbol),
+                "{}",
+                e.symbol
+            );
+        }
     }
 }

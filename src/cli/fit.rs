@@ -1,10 +1,10 @@
 //! `radcal fit`: reading the data, setting up the model, writing the material and reports.
 //! (Part of the command line: it prints and picks the exit status.)
 
+use crate::fit::report::{self, Named};
 use crate::fit::setup::{self, Said};
-use crate::fit::{self, Model, Outcome, Setup};
-use crate::material::{CalModel, TransVersion};
-use std::fmt::Write as _;
+use crate::fit::{self, Outcome, Setup};
+use crate::material::Source;
 use std::process::ExitCode;
 
 /// The command's arguments.
@@ -99,27 +99,16 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e),
     };
-    let (mut model, cal) = match r.model.as_str() {
-        "trans" => (Model::Trans(TransVersion::Head), None),
-        "trans-4.0" => (Model::Trans(TransVersion::V40), None),
-        file => {
-            let raypath = std::env::var("RAYPATH").ok();
-            let Some(path) = crate::host::raypath::find_file(file, raypath.as_deref()) else {
-                return fail(format!("cannot find file '{file}'"));
-            };
-            let text = match std::fs::read(&path) {
-                Ok(b) => String::from_utf8_lossy(&b).into_owned(),
-                Err(e) => return fail(format!("{}: {e}", path.display())),
-            };
-            let name = path
-                .file_name()
-                .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
-            match CalModel::new(&name, &text, &r.function, start.clone()) {
-                Ok(m) => (Model::Cal(Box::new(m)), Some((name, text))),
-                Err(e) => return fail(e.located(&path.display().to_string(), &text)),
-            }
-        }
+    let raypath = std::env::var("RAYPATH").ok();
+    let source = match Source::find(&r.model, &r.function, raypath.as_deref()) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
     };
+    let mut model = match source.load(start.clone()) {
+        Ok(m) => m,
+        Err(e) => return fail(source.locate(&e)),
+    };
+    let cal = source.file().map(|(n, t)| (n.to_owned(), t.to_owned()));
     if start.is_empty() {
         if cal.is_some() {
             return fail("a .cal model needs --params with the starting real arguments A1,A2,...");
@@ -170,8 +159,17 @@ pub fn run(r: &Request) -> ExitCode {
     if let Err(e) = write_outputs(r, (&outcome, &pts), cal.as_ref(), seconds) {
         return fail(e);
     }
-    print!("{}", report_text(r, &outcome, seconds));
+    print!("{}", report::text(&named(r), &outcome, seconds));
     ExitCode::SUCCESS
+}
+
+/// What the reports name of the request.
+fn named(r: &Request) -> Named<'_> {
+    Named {
+        model: &r.model,
+        objective: &r.objective,
+        function: &r.function,
+    }
 }
 
 /// The bar shown while the starts run (hidden for one start).
@@ -188,168 +186,6 @@ fn progress_bar(starts: usize) -> indicatif::ProgressBar {
     bar
 }
 
-fn material(r: &Request, o: &Outcome, cal: Option<&(String, String)>) -> String {
-    let values: Vec<String> = o.params.iter().map(|p| format!("{}", p.value)).collect();
-    let name = match cal {
-        Some((file, _)) => file.trim_end_matches(".cal").to_owned(),
-        None => r.model.replace(['-', '.'], "_"),
-    };
-    match cal {
-        Some((file, _)) => format!(
-            "# fitted by radcal fit (objective {}, RMS per point {})\nvoid transfunc {name}\n2 {} {file}\n0\n{} {}\n",
-            r.objective,
-            o.rms_per_point,
-            r.function,
-            values.len(),
-            values.join(" ")
-        ),
-        None => format!(
-            "# fitted by radcal fit (model {}, objective {}, RMS per point {})\nvoid trans {name}\n0\n0\n7 {}\n",
-            r.model,
-            r.objective,
-            o.rms_per_point,
-            values.join(" ")
-        ),
-    }
-}
-
-fn json_num(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        "null".into()
-    }
-}
-
-fn report_json(r: &Request, o: &Outcome, seconds: f64) -> String {
-    let mut s = String::from("{\n");
-    let _ = writeln!(s, "  \"model\": {:?},", r.model);
-    let _ = writeln!(s, "  \"objective\": {:?},", r.objective);
-    let _ = writeln!(s, "  \"rms_per_point\": {},", json_num(o.rms_per_point));
-    let _ = writeln!(s, "  \"cost\": {},", json_num(o.cost));
-    let _ = writeln!(s, "  \"points\": {},", o.points);
-    let _ = writeln!(s, "  \"iterations\": {},", o.iterations);
-    let _ = writeln!(s, "  \"evaluations\": {},", o.evaluations);
-    let _ = writeln!(s, "  \"starts\": {},", o.starts.len().max(1));
-    let _ = writeln!(s, "  \"derivatives\": {:?},", o.derivatives);
-    let _ = writeln!(s, "  \"seconds\": {},", json_num(seconds));
-    s.push_str("  \"parameters\": {\n");
-    let params: Vec<String> = o
-        .params
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let se = p.stderr.map_or_else(|| "null".to_owned(), json_num);
-            format!(
-                "    \"A{}\": {{\"value\": {}, \"stderr\": {se}, \"free\": {}}}",
-                i + 1,
-                json_num(p.value),
-                p.free
-            )
-        })
-        .collect();
-    s.push_str(&params.join(",\n"));
-    s.push_str("\n  },\n  \"per_incidence\": [\n");
-    let inc: Vec<String> = o
-        .per_incidence
-        .iter()
-        .map(|e| {
-            format!(
-                "    {{\"theta_in\": {}, \"phi_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}, \"rho_data\": {}, \"rho_model\": {}}}",
-                json_num(e.theta_in),
-                json_num(e.phi_in),
-                e.points,
-                json_num(e.rms),
-                json_num(e.tau_data),
-                json_num(e.tau_model),
-                json_num(e.rho_data),
-                json_num(e.rho_model)
-            )
-        })
-        .collect();
-    s.push_str(&inc.join(",\n"));
-    s.push_str("\n  ],\n  \"correlations\": [\n");
-    let cor: Vec<String> = o
-        .correlations
-        .iter()
-        .map(|(a, b, c)| {
-            format!(
-                "    {{\"a\": \"A{}\", \"b\": \"A{}\", \"r\": {}}}",
-                a + 1,
-                b + 1,
-                json_num(*c)
-            )
-        })
-        .collect();
-    s.push_str(&cor.join(",\n"));
-    s.push_str("\n  ],\n  \"unidentified\": [");
-    let un: Vec<String> = o.unidentified.iter().map(|u| format!("{u:?}")).collect();
-    s.push_str(&un.join(", "));
-    s.push_str("]\n}\n");
-    s
-}
-
-fn report_text(r: &Request, o: &Outcome, seconds: f64) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "model {}, objective {} ({})",
-        r.model,
-        r.objective,
-        fit::Objective::parse(&r.objective).map_or("", fit::Objective::formula)
-    );
-    let _ = writeln!(
-        s,
-        "{} points, {} iterations ({} evaluations, {} start{}), {seconds:.2} s",
-        o.points,
-        o.iterations,
-        o.evaluations,
-        o.starts.len().max(1),
-        if o.starts.len() > 1 { "s" } else { "" }
-    );
-    let _ = writeln!(s, "derivatives: {}", o.derivatives);
-    let _ = writeln!(
-        s,
-        "RMS per point: {:.6} (sqrt of the mean of ((data - model) cos theta_in)^2); objective {:.6e}",
-        o.rms_per_point, o.cost
-    );
-    for (i, p) in o.params.iter().enumerate() {
-        let se = p
-            .stderr
-            .map_or_else(String::new, |e| format!(" +- {e:.3e}"));
-        let what = if p.free { "free" } else { "fixed" };
-        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, p.value);
-    }
-    for e in &o.per_incidence {
-        let _ = writeln!(
-            s,
-            "  theta_in {:>5}{}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
-            e.theta_in,
-            if e.phi_in == 0.0 {
-                String::new()
-            } else {
-                format!(" phi_in {}", e.phi_in)
-            },
-            e.points,
-            e.rms,
-            e.tau_data,
-            e.tau_model,
-            if e.rho_data > 0.0 || e.rho_model > 0.0 {
-                format!(
-                    ", reflectance data {:.4} model {:.4}",
-                    e.rho_data, e.rho_model
-                )
-            } else {
-                String::new()
-            }
-        );
-    }
-    for u in &o.unidentified {
-        let _ = writeln!(s, "note: {u}");
-    }
-    s
-}
-
 fn write_outputs(
     r: &Request,
     (o, pts): (&Outcome, &[fit::Point]),
@@ -358,9 +194,21 @@ fn write_outputs(
 ) -> Result<(), String> {
     let err = |e: std::io::Error| format!("{}: {e}", r.out.display());
     std::fs::create_dir_all(&r.out).map_err(err)?;
-    std::fs::write(r.out.join("material.rad"), material(r, o, cal)).map_err(err)?;
-    std::fs::write(r.out.join("report.json"), report_json(r, o, seconds)).map_err(err)?;
-    std::fs::write(r.out.join("report.txt"), report_text(r, o, seconds)).map_err(err)?;
+    std::fs::write(
+        r.out.join("material.rad"),
+        report::material(&named(r), o, cal),
+    )
+    .map_err(err)?;
+    std::fs::write(
+        r.out.join("report.json"),
+        report::json(&named(r), o, seconds),
+    )
+    .map_err(err)?;
+    std::fs::write(
+        r.out.join("report.txt"),
+        report::text(&named(r), o, seconds),
+    )
+    .map_err(err)?;
     if let Some((file, text)) = cal {
         std::fs::write(r.out.join(file), text).map_err(err)?;
     }

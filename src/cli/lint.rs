@@ -22,9 +22,9 @@ pub(super) fn lint_main(
             }
         };
     }
-    let Some(host) = crate::lint::LintHost::parse(host) else {
+    let Some(host) = crate::host::Host::parse(host) else {
         eprintln!(
-            "radcal lint: unknown host {host} (rcalc, rtrace, pcomb, icalc, rcomb or gensurf)"
+            "radcal lint: unknown host {host} (rcalc, rtrace, pcomb, icalc, ev, rcomb or gensurf)"
         );
         return ExitCode::from(2);
     };

@@ -95,7 +95,7 @@ enum Command {
     /// documents one). Exit status: 0 without errors (warnings allowed), 1 with errors, 2 when
     /// a file cannot be read.
     Lint {
-        /// The program that loads the files: rcalc, rtrace, pcomb, icalc, rcomb, or gensurf (genrev and genworm alike).
+        /// The program that loads the files: rcalc, rtrace, pcomb, icalc, ev, rcomb, or gensurf (genrev and genworm alike).
         #[arg(long, default_value = "rcalc")]
         host: String,
         /// text (code frames) or json.

@@ -10,32 +10,14 @@ pub(super) fn synth_main(
     (grid, noise, seed, omega, reflection): (f64, f64, u64, f64, bool),
     out: &std::path::Path,
 ) -> ExitCode {
-    use crate::material::TransVersion;
-    use crate::material::synth::{Plan, Source, synth};
-    let source = match model {
-        "trans" => Source::Trans(TransVersion::Head),
-        "trans-4.0" => Source::Trans(TransVersion::V40),
-        file => {
-            let raypath = std::env::var("RAYPATH").ok();
-            let Some(path) = crate::host::raypath::find_file(file, raypath.as_deref()) else {
-                eprintln!("radcal synth: cannot find file '{file}'");
-                return ExitCode::from(2);
-            };
-            let text = match std::fs::read(&path) {
-                Ok(b) => String::from_utf8_lossy(&b).into_owned(),
-                Err(e) => {
-                    eprintln!("{}: cannot read: {e}", path.display());
-                    return ExitCode::from(2);
-                }
-            };
-            let name = path
-                .file_name()
-                .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
-            Source::Cal {
-                name,
-                text,
-                func: function,
-            }
+    use crate::material::Source;
+    use crate::material::synth::{Plan, synth};
+    let raypath = std::env::var("RAYPATH").ok();
+    let source = match Source::find(model, &function, raypath.as_deref()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("radcal synth: {e}");
+            return ExitCode::from(2);
         }
     };
     let stem = model
@@ -57,10 +39,7 @@ pub(super) fn synth_main(
     let scans = match synth(&plan) {
         Ok(s) => s,
         Err(e) => {
-            let shown = match &plan.source {
-                Source::Cal { name, text, .. } => e.located(name, text),
-                Source::Trans(_) => e.to_string(),
-            };
+            let shown = plan.source.locate(&e);
             eprintln!("radcal synth: {shown}");
             return ExitCode::FAILURE;
         }

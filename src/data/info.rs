@@ -1,5 +1,6 @@
 //! Summary of a scan and a direct-hemispherical transmittance estimate.
 
+use crate::util::json;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
@@ -153,33 +154,6 @@ fn sig6(x: f64) -> String {
     }
 }
 
-fn json_str(s: &str) -> String {
-    let mut o = String::from("\"");
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            '\r' => o.push_str("\\r"),
-            '\t' => o.push_str("\\t"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(o, "\\u{:04x}", c as u32);
-            }
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
-}
-
-fn json_num(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        "null".to_string()
-    }
-}
-
 impl Info {
     fn side(&self) -> &'static str {
         if self.front_incidence {
@@ -261,23 +235,23 @@ impl Info {
     /// The summary as a JSON object (hand-written; non-finite numbers become `null`).
     pub fn to_json(&self) -> String {
         let mut o = String::from("{");
-        let _ = write!(o, "\"file\":{}", json_str(&self.file));
+        let _ = write!(o, "\"file\":{}", json::string(&self.file));
         let _ = write!(
             o,
             ",\"sample_name\":{}",
             self.sample_name
                 .as_deref()
-                .map_or("null".to_string(), json_str)
+                .map_or("null".to_string(), json::string)
         );
-        let _ = write!(o, ",\"kind\":{}", json_str(&self.kind.to_string()));
+        let _ = write!(o, ",\"kind\":{}", json::string(&self.kind.to_string()));
         let _ = write!(
             o,
             ",\"incidence\":{{\"theta\":{},\"phi\":{},\"side\":\"{}\"}}",
-            json_num(self.theta_in),
-            json_num(self.phi_in),
+            json::number(self.theta_in),
+            json::number(self.phi_in),
             self.side()
         );
-        let _ = write!(o, ",\"upphi\":{}", json_num(self.up_phi));
+        let _ = write!(o, ",\"upphi\":{}", json::number(self.up_phi));
         let _ = write!(
             o,
             ",\"points\":{},\"negatives\":{}",
@@ -294,7 +268,7 @@ impl Info {
             ("phi_range", self.phi_range),
             ("value_range", self.value_range),
         ] {
-            let _ = write!(o, ",\"{name}\":[{},{}]", json_num(lo), json_num(hi));
+            let _ = write!(o, ",\"{name}\":[{},{}]", json::number(lo), json::number(hi));
         }
         let _ = write!(o, ",\"metadata_keywords\":{}", self.metadata_keywords);
         match &self.transmittance {
@@ -304,14 +278,14 @@ impl Info {
                     ",\"transmittance\":{{\"tau\":{},\"theta_step\":{},\"phi_step\":{},\
                      \"samples\":{},\"cells_used\":{},\"cells_total\":{},\"uncovered_sr\":{},\
                      \"uncovered_projected\":{}}}",
-                    json_num(t.tau),
-                    json_num(t.theta_step),
-                    json_num(t.phi_step),
+                    json::number(t.tau),
+                    json::number(t.theta_step),
+                    json::number(t.phi_step),
                     t.samples,
                     t.cells_used,
                     t.cells_total,
-                    json_num(t.uncovered_sr),
-                    json_num(t.uncovered_projected)
+                    json::number(t.uncovered_sr),
+                    json::number(t.uncovered_projected)
                 );
             }
             None => o.push_str(",\"transmittance\":null"),

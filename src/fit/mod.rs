@@ -7,9 +7,10 @@
 
 pub mod compiled;
 mod lm;
-pub mod plot;
+pub(crate) mod plot;
 mod points;
 mod problem;
+pub mod report;
 pub mod setup;
 mod starts;
 mod stats;
@@ -27,19 +28,13 @@ use crate::calc::Fatal;
 use crate::data::{Scan, Side};
 use crate::fit::compiled::{BLOCK_SAMPLES, Lights, Staged};
 use crate::material::{
-    CalModel, Geometry, TransVersion, direction, trans_bsdf, trans_bsdf_gradient,
+    CalModel, Geometry, Model, TransVersion, direction, trans_bsdf, trans_bsdf_gradient,
 };
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use std::cell::{Cell, RefCell};
-
-/// A model under fit.
-pub enum Model {
-    Trans(TransVersion),
-    Cal(Box<CalModel>),
-}
 
 /// What is fitted: the starting reals, which of them are free, and their bounds.
 #[derive(Debug, Clone)]
@@ -329,7 +324,8 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::synth::{Plan, Source, synth};
+    use crate::material::Source;
+    use crate::material::synth::{Plan, synth};
 
     #[test]
     fn normal_equations_are_those_of_the_residuals() {

@@ -33,10 +33,8 @@ struct Code {
 
 /// The target (CPU detection, flags), made once per process.
 fn isa() -> Result<OwnedTargetIsa, JitError> {
-    static ISA: OnceLock<Result<OwnedTargetIsa, String>> = OnceLock::new();
-    ISA.get_or_init(|| target_isa().map_err(|e| e.0))
-        .clone()
-        .map_err(JitError)
+    static ISA: OnceLock<Result<OwnedTargetIsa, JitError>> = OnceLock::new();
+    ISA.get_or_init(target_isa).clone()
 }
 
 pub(crate) fn new_module() -> Result<JITModule, JitError> {
@@ -46,7 +44,7 @@ pub(crate) fn new_module() -> Result<JITModule, JitError> {
 }
 
 fn target_isa() -> Result<OwnedTargetIsa, JitError> {
-    let err = |e: &dyn std::fmt::Display| JitError(e.to_string());
+    let err = |e: &dyn std::fmt::Display| JitError::Target(e.to_string());
     let mut flags = settings::builder();
     flags
         .set("use_colocated_libcalls", "false")
@@ -155,12 +153,15 @@ pub(crate) fn compile_while<R>(
         };
         let code = code.map_err(|e| {
             let name = module.declarations().get_function_decl(id).linkage_name(id);
-            JitError(format!("{name}: {e}"))
+            JitError::Codegen {
+                function: name.to_string(),
+                message: e,
+            }
         })?;
         size += code.bytes.len();
         module
             .define_function_bytes(id, code.align, &code.bytes, &code.relocs)
-            .map_err(|e| JitError(e.to_string()))?;
+            .map_err(|e| JitError::Module(e.to_string()))?;
     }
     Ok((r, size))
 }
@@ -315,10 +316,10 @@ mod tests {
             for k in 0..4 {
                 post(constant(module, k, false));
             }
-            Err(JitError("refused".into()))
+            Err(JitError::Module("refused".into()))
         })
         .expect_err("refused");
-        assert_eq!(err.0, "refused");
+        assert_eq!(err, JitError::Module("refused".into()));
     }
 
     /// The helper stops when translation panics (else this test never ends).
@@ -376,7 +377,7 @@ mod tests {
         })
         .expect_err("refused");
         assert!(
-            err.0.contains("calls_a_test_name") && err.0.contains("panicked"),
+            err.to_string().contains("calls_a_test_name") && err.to_string().contains("panicked"),
             "{err}"
         );
     }
@@ -420,7 +421,7 @@ mod tests {
                 Ok(())
             })
             .expect_err("refused");
-            assert!(err.0.contains(&format!("f{bad}")), "{err}");
+            assert!(err.to_string().contains(&format!("f{bad}")), "{err}");
         }
     }
 }

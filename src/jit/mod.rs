@@ -25,13 +25,29 @@ mod translate;
 pub use codegen::set_helper_thread;
 pub use compiled::{BatchError, BatchOptions, Compiled};
 
-/// Why code could not be generated at all.
+/// Why code could not be generated at all (what the program asks for that native code
+/// cannot do is not an error: the interpreter runs it).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct JitError(pub String);
+pub enum JitError {
+    /// This machine's code generator cannot be had or set up (Cranelift's words).
+    Target(String),
+    /// Cranelift's module refused a declaration, a definition or the final linking.
+    Module(String),
+    /// The code generator failed on a function, or its thread stopped.
+    Codegen {
+        /// The function's symbol.
+        function: String,
+        /// What went wrong.
+        message: String,
+    },
+}
 
 impl std::fmt::Display for JitError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "JIT: {}", self.0)
+        match self {
+            JitError::Target(m) | JitError::Module(m) => write!(f, "JIT: {m}"),
+            JitError::Codegen { function, message } => write!(f, "JIT: {function}: {message}"),
+        }
     }
 }
 

@@ -321,19 +321,8 @@ extern "C" fn cb_die(rt: *mut Rt, what: u32, id: u32) {
     unsafe { with_host(rt, |calc, _| Err(Die::from_code(what).fatal(calc, id))) };
 }
 
-extern "C" fn jit_rand(x: f64) -> f64 {
-    library::rand(x)
-}
-
-extern "C" fn jit_fast_floor(x: f64) -> f64 {
-    library::fast_floor(x)
-}
-
-extern "C" fn jit_fast_ceil(x: f64) -> f64 {
-    library::fast_ceil(x)
-}
-
-/// The symbols generated code may call, by the names it imports them under.
+/// The symbols generated code may call, by the names it imports them under: the callbacks,
+/// then the library's math entry points.
 pub(super) fn symbols() -> Vec<(&'static str, *const u8)> {
     let mut list = vec![
         ("radcal_chan", cb_chan as *const u8),
@@ -343,42 +332,9 @@ pub(super) fn symbols() -> Vec<(&'static str, *const u8)> {
         ("radcal_warn", cb_warn as *const u8),
         ("radcal_raised", cb_raised as *const u8),
         ("radcal_die", cb_die as *const u8),
-        ("radcal_rand", jit_rand as *const u8),
     ];
-    list.extend(math().map(|(name, _, f)| (name, f)));
+    list.extend(library::entries().iter().map(|e| (e.symbol, e.address())));
     list
-}
-
-/// The math functions generated code calls (their value depends on their arguments alone):
-/// the name it imports each under, its number of arguments, and its address.
-pub(crate) fn math() -> [(&'static str, usize, *const u8); 23] {
-    use library::libm;
-    let fin = library::finite::table();
-    [
-        ("radcal_fast_floor", 1, jit_fast_floor as *const u8),
-        ("radcal_fast_ceil", 1, jit_fast_ceil as *const u8),
-        ("sin", 1, libm::sin as *const u8),
-        ("cos", 1, libm::cos as *const u8),
-        ("tan", 1, libm::tan as *const u8),
-        ("asin", 1, libm::asin as *const u8),
-        ("acos", 1, libm::acos as *const u8),
-        ("atan", 1, libm::atan as *const u8),
-        ("exp", 1, libm::exp as *const u8),
-        ("log", 1, libm::log as *const u8),
-        ("log10", 1, libm::log10 as *const u8),
-        ("floor", 1, libm::floor as *const u8),
-        ("ceil", 1, libm::ceil as *const u8),
-        ("sqrt", 1, libm::sqrt as *const u8),
-        ("ieee_acos", 1, fin.acos as *const u8),
-        ("ieee_asin", 1, fin.asin as *const u8),
-        ("ieee_exp", 1, fin.exp as *const u8),
-        ("ieee_log", 1, fin.log as *const u8),
-        ("ieee_log10", 1, fin.log10 as *const u8),
-        ("atan2", 2, libm::atan2 as *const u8),
-        ("pow", 2, libm::pow as *const u8),
-        ("ieee_atan2", 2, fin.atan2 as *const u8),
-        ("ieee_pow", 2, fin.pow as *const u8),
-    ]
 }
 
 /// Native code of a native output or variable: `(rt, depth) -> value`.

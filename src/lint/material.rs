@@ -2,7 +2,8 @@
 //! file: the functions it names, the real arguments it gives, what Radiance does with the
 //! result (cal-language.md §6).
 
-use super::{Context, LintHost, Settings, key};
+use super::{Context, Settings, key};
+use crate::host::Host;
 use crate::syntax::ast::ExprKind;
 use crate::syntax::diag::Diagnostic;
 use crate::syntax::span::Span;
@@ -347,14 +348,14 @@ pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report
             Some(_) => super::check(
                 cal,
                 &Settings {
-                    host: LintHost::Rtrace,
+                    host: Host::Rtrace,
                     ..Settings::default()
                 },
             ),
             None => Vec::new(),
         };
         let parsed = crate::syntax::parser::parse(cal);
-        let cx = Context::new(cal, &parsed.program, LintHost::Rtrace);
+        let cx = Context::new(cal, &parsed.program, Host::Rtrace);
         let mut seeds = Vec::new();
         for p in &f.users {
             primitive_checks(
@@ -482,7 +483,7 @@ fn unreachable_definitions(
     if cx.has_outputs {
         return;
     }
-    let live = super::reachable(cx, seeds);
+    let live = cx.reachable(seeds);
     for d in cx.definitions() {
         if !live.contains(&key(&d.name.name)) {
             out.push(Diagnostic::warning(
@@ -545,7 +546,7 @@ fn function_checks(
         ));
     }
     // What the function reads, through the functions and variables it calls.
-    let reach = super::reachable(cx, [key(f)]);
+    let reach = cx.reachable([key(f)]);
     for (a, meaning) in l.multiplied {
         if reach.contains(*a) {
             on_cal.push(Diagnostic::warning(

@@ -9,190 +9,19 @@ pub mod material;
 pub mod rules;
 
 use crate::calc::library;
+use crate::host::Host;
 use crate::syntax::ast::{Def, DefKind, Expr, ExprKind, Program, Stmt};
 use crate::syntax::diag::{Diagnostic, Severity};
 use crate::syntax::names::truncate;
 use crate::syntax::parser;
 use crate::syntax::span::LineIndex;
+use crate::util::json;
 use std::collections::{HashMap, HashSet};
-
-/// The program that will load the file, which decides what names exist beside its own.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum LintHost {
-    #[default]
-    Rcalc,
-    Rtrace,
-    Pcomb,
-    Icalc,
-    /// gensurf, genrev and genworm: PI and the spline functions.
-    Gensurf,
-    /// rcomb: `ci(p,c)`, `wl()`, the matrix sizes, R G B and the row and column.
-    Rcomb,
-}
-
-impl LintHost {
-    pub fn parse(s: &str) -> Option<LintHost> {
-        match s {
-            "rcalc" => Some(LintHost::Rcalc),
-            "rtrace" => Some(LintHost::Rtrace),
-            "pcomb" => Some(LintHost::Pcomb),
-            "icalc" => Some(LintHost::Icalc),
-            "gensurf" | "genrev" | "genworm" => Some(LintHost::Gensurf),
-            "rcomb" => Some(LintHost::Rcomb),
-            _ => None,
-        }
-    }
-
-    /// Variables the host defines.
-    fn variables(self) -> &'static [&'static str] {
-        match self {
-            LintHost::Rcalc => &["PI", "recno", "outno"],
-            LintHost::Icalc | LintHost::Gensurf => &["PI"],
-            LintHost::Rcomb => &[
-                "PI", "nfiles", "nrows", "ncols", "ncomp", "R", "G", "B", "r", "c",
-            ],
-            LintHost::Pcomb => &[
-                "PI", "nfiles", "xmax", "ymax", "xres", "yres", "x", "y", "WE",
-            ],
-            LintHost::Rtrace => RTRACE_VARIABLES,
-        }
-    }
-
-    /// Functions the host defines, beside the core library.
-    fn functions(self) -> &'static [&'static str] {
-        match self {
-            LintHost::Rcalc => &["in"],
-            LintHost::Icalc => &[],
-            LintHost::Gensurf => &["hermite", "bezier", "bspline"],
-            LintHost::Rcomb => &["ci", "wl"],
-            LintHost::Pcomb => &[
-                "ri", "gi", "bi", "li", "re", "ge", "be", "le", "pa", "Ox", "Oy", "Oz", "Dx", "Dy",
-                "Dz", "T", "S",
-            ],
-            LintHost::Rtrace => RTRACE_FUNCTIONS,
-        }
-    }
-
-    /// Variables the host sets anew for each record, ray or pixel: a `:` constant reading
-    /// them is frozen at the first one.
-    pub fn data_variables(self) -> &'static [&'static str] {
-        match self {
-            LintHost::Rtrace => RAY_DATA,
-            LintHost::Rcalc => &["recno", "outno"],
-            LintHost::Pcomb => &["x", "y"],
-            LintHost::Rcomb => &["r", "c"],
-            LintHost::Icalc | LintHost::Gensurf => &[],
-        }
-    }
-
-    /// Functions whose values change from record to record (ray, pixel) in this host.
-    pub fn data_functions(self) -> &'static [&'static str] {
-        match self {
-            LintHost::Rtrace => &["arg"],
-            LintHost::Rcalc => &["in"],
-            // (not the exposures re() ge() be() le() nor the aspect pa(): pcomb declares those
-            // with `:`, fixed per picture)
-            LintHost::Pcomb => &[
-                "ri", "gi", "bi", "li", "Ox", "Oy", "Oz", "Dx", "Dy", "Dz", "T", "S",
-            ],
-            LintHost::Rcomb => &["ci"],
-            LintHost::Icalc | LintHost::Gensurf => &[],
-        }
-    }
-
-    /// Whether `$N` reads data in this host.
-    pub fn has_channels(self) -> bool {
-        !matches!(self, LintHost::Pcomb | LintHost::Gensurf | LintHost::Rcomb)
-    }
-}
-
-/// rtrace's ray variables (func.c) and the variables of rayinit.cal.
-const RTRACE_VARIABLES: &[&str] = &[
-    "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Rdot", "S", "Tx", "Ty", "Tz", "Ix",
-    "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz", "Ts", "Lu", "Lv", "NxP", "NyP", "NzP", "RdotP",
-    "CrP", "CgP", "CbP", "DxA", "DyA", "DzA", "PI", "DEGREE", "FTINY", "AC", "A1", "A2", "A3",
-    "A4", "A5", "A6", "A7", "A8", "A9", "A10", "U", "V", "Idx", "Idy", "Idz",
-];
-
-/// rtrace's functions (func.c) and the functions of rayinit.cal.
-const RTRACE_FUNCTIONS: &[&str] = &[
-    "arg",
-    "erf",
-    "erfc",
-    "noise3",
-    "noise3x",
-    "noise3y",
-    "noise3z",
-    "fnoise3",
-    "fprism_val",
-    "source_corr",
-    "source_theta",
-    "source_phi",
-    "noise3a",
-    "noise3b",
-    "noise3c",
-    "noise3d",
-    "D",
-    "N",
-    "P",
-    "bound",
-    "Acos",
-    "Asin",
-    "Atan2",
-    "Exp",
-    "Sqrt",
-    "and",
-    "or",
-    "not",
-    "xor",
-    "abs",
-    "sgn",
-    "sq",
-    "inside",
-    "frac",
-    "mod",
-    "tri",
-    "linterp",
-    "noop",
-    "clip",
-    "noneg",
-    "red",
-    "green",
-    "blue",
-    "grey",
-    "clip_r",
-    "clip_g",
-    "clip_b",
-    "clipgrey",
-    "dot",
-    "cross",
-    "fade",
-    "hermite",
-    "bezier",
-    "bspline",
-    "turbulence",
-    "turbulencex",
-    "turbulencey",
-    "turbulencez",
-    "unif2norm",
-    "nrand",
-    "Ldx",
-    "Ldy",
-    "Ldz",
-];
-
-/// Variables that change from ray to ray (or record to record) in rtrace.
-pub const RAY_DATA: &[&str] = &[
-    "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Rdot", "S", "Tx", "Ty", "Tz", "Ix",
-    "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz", "Ts", "Lu", "Lv", "NxP", "NyP", "NzP", "RdotP",
-    "CrP", "CgP", "CbP", "DxA", "DyA", "DzA", "AC", "A1", "A2", "A3", "A4", "A5", "A6", "A7", "A8",
-    "A9", "A10", "U", "V", "Idx", "Idy", "Idz",
-];
 
 /// How lint runs.
 #[derive(Debug, Clone, Default)]
 pub struct Settings {
-    pub host: LintHost,
+    pub host: Host,
     pub syntax_only: bool,
     /// Sources loaded with the file (rcalc's `-f FILE` and `-e EXPR`): their definitions
     /// exist and their references count as uses; their own findings are not reported.
@@ -248,7 +77,7 @@ pub struct Rule {
 pub struct Context<'a> {
     pub src: &'a str,
     pub program: &'a Program,
-    pub host: LintHost,
+    pub host: Host,
     /// Definitions by name (as Radiance keeps it, cut at 127 characters), in order.
     pub defs: HashMap<String, Vec<&'a Def>>,
     /// Whether the file assigns output channels (`$N = ...`): then it is a whole program.
@@ -258,7 +87,7 @@ pub struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    pub(crate) fn new(src: &'a str, program: &'a Program, host: LintHost) -> Context<'a> {
+    pub(crate) fn new(src: &'a str, program: &'a Program, host: Host) -> Context<'a> {
         let mut defs: HashMap<String, Vec<&Def>> = HashMap::new();
         let mut has_outputs = false;
         for s in &program.stmts {
@@ -345,22 +174,19 @@ impl<'a> Context<'a> {
 }
 
 /// A name as Radiance compares it: cut at 127 characters, context marks at the ends dropped.
-pub fn key(name: &str) -> String {
+pub(crate) fn key(name: &str) -> String {
     truncate(name)
         .trim_matches(crate::syntax::names::CNTXMARK)
         .to_owned()
 }
 
 /// Declared arity of a core library function (`None` if it is not one).
-pub fn library_nargs(name: &str) -> Option<usize> {
-    library::core()
-        .into_iter()
-        .find(|f| f.name == name)
-        .map(|f| f.nargs)
+pub(crate) fn library_nargs(name: &str) -> Option<usize> {
+    library::find(name).map(|f| f.nargs)
 }
 
 /// Names a tree reads as values or calls (parameters excluded).
-pub fn references<'a>(e: &'a Expr, params: &[crate::syntax::ast::Ident]) -> Vec<&'a str> {
+pub(crate) fn references<'a>(e: &'a Expr, params: &[crate::syntax::ast::Ident]) -> Vec<&'a str> {
     let is_param = |n: &str| params.iter().any(|p| p.name == n);
     let mut out = Vec::new();
     e.walk(&mut |x| match &x.kind {
@@ -400,23 +226,6 @@ pub fn has_errors(diags: &[Diagnostic]) -> bool {
     diags.iter().any(|d| d.severity == Severity::Error)
 }
 
-fn json_string(s: &str) -> String {
-    let mut o = String::with_capacity(s.len() + 2);
-    o.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            '\t' => o.push_str("\\t"),
-            c if (c as u32) < 0x20 => o.push_str(&format!("\\u{:04x}", c as u32)),
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
-}
-
 /// The findings of one file as JSON objects (`code`, `severity`, `message`, `file`, `line`,
 /// `column`, `end_line`, `end_column`), for [`to_json`].
 pub fn json_objects(file: &str, src: &str, diags: &[Diagnostic]) -> Vec<String> {
@@ -427,10 +236,10 @@ pub fn json_objects(file: &str, src: &str, diags: &[Diagnostic]) -> Vec<String> 
             let ((l, c), (el, ec)) = d.position(&index);
             format!(
                 "{{\"code\":{},\"severity\":{},\"message\":{},\"file\":{},\"line\":{l},\"column\":{c},\"end_line\":{el},\"end_column\":{ec}}}",
-                json_string(d.code),
-                json_string(d.severity.as_str()),
-                json_string(&d.message),
-                json_string(file)
+                json::string(d.code),
+                json::string(d.severity.as_str()),
+                json::string(&d.message),
+                json::string(file)
             )
         })
         .collect()
@@ -444,29 +253,86 @@ pub fn to_json(objects: &[String]) -> String {
     format!("[\n  {}\n]\n", objects.join(",\n  "))
 }
 
-/// The names a definition's body reads, resolved to variables of the file, for the rules that
-/// follow variables.
-pub fn variable_refs<'a>(cx: &Context<'a>, d: &'a Def) -> HashSet<String> {
-    let params = d.params.as_deref().unwrap_or(&[]);
-    let mut out = HashSet::new();
-    d.body.walk(&mut |x| {
-        if let ExprKind::Name(n) = &x.kind
-            && !params.iter().any(|p| &p.name == n)
-            && cx.last(n).is_some_and(|d| d.params.is_none())
-        {
-            out.insert(key(n));
+/// The rules' helpers that follow the file's definitions.
+impl<'a> Context<'a> {
+    /// The names a definition's body reads, resolved to variables of the file, for the rules that
+    /// follow variables.
+    pub(crate) fn variable_refs(&self, d: &'a Def) -> HashSet<String> {
+        let params = d.params.as_deref().unwrap_or(&[]);
+        let mut out = HashSet::new();
+        d.body.walk(&mut |x| {
+            if let ExprKind::Name(n) = &x.kind
+                && !params.iter().any(|p| &p.name == n)
+                && self.last(n).is_some_and(|d| d.params.is_none())
+            {
+                out.insert(key(n));
+            }
+        });
+        out
+    }
+
+    /// The names reachable from `seeds` through the file's own definitions (the seeds included).
+    pub(crate) fn reachable(&self, seeds: impl IntoIterator<Item = String>) -> HashSet<String> {
+        let mut seen = HashSet::new();
+        let mut work: Vec<String> = seeds.into_iter().collect();
+        while let Some(n) = work.pop() {
+            if !seen.insert(n.clone()) {
+                continue;
+            }
+            for d in self.defs.get(&n).into_iter().flatten() {
+                work.extend(
+                    references(&d.body, d.params.as_deref().unwrap_or(&[]))
+                        .into_iter()
+                        .map(key),
+                );
+            }
         }
-    });
-    out
+        seen
+    }
+
+    /// Whether parameter `k` of the file's function `f` is called as a function: in its body,
+    /// or by a function it passes the parameter on to.
+    pub(crate) fn calls_parameter(
+        &self,
+        f: &str,
+        k: usize,
+        seen: &mut Vec<(String, usize)>,
+    ) -> bool {
+        let key = (f.to_owned(), k);
+        if seen.contains(&key) {
+            return false;
+        }
+        seen.push(key);
+        let Some(d) = self.last(f) else { return false };
+        let Some(p) = d.params.as_deref().and_then(|ps| ps.get(k)) else {
+            return false;
+        };
+        let mut called = false;
+        d.body.walk(&mut |e| {
+            if let ExprKind::Call { func, args } = &e.kind {
+                if func.name == p.name {
+                    called = true;
+                }
+                for (j, a) in args.iter().enumerate() {
+                    if matches!(&a.kind, ExprKind::Name(n) if *n == p.name)
+                        && self.calls_parameter(&func.name, j, seen)
+                    {
+                        called = true;
+                    }
+                }
+            }
+        });
+        called
+    }
 }
 
 /// Whether a definition is a `:` constant.
-pub fn is_const(d: &Def) -> bool {
+pub(crate) fn is_const(d: &Def) -> bool {
     d.kind == DefKind::Const
 }
 
 /// Indices of the parameters a function body reads.
-pub fn walk_params(body: &Expr, params: &[crate::syntax::ast::Ident]) -> HashSet<usize> {
+pub(crate) fn walk_params(body: &Expr, params: &[crate::syntax::ast::Ident]) -> HashSet<usize> {
     let mut used = HashSet::new();
     body.walk(&mut |e| {
         let n = match &e.kind {
@@ -479,58 +345,4 @@ pub fn walk_params(body: &Expr, params: &[crate::syntax::ast::Ident]) -> HashSet
         }
     });
     used
-}
-
-/// The names reachable from `seeds` through the file's own definitions (the seeds included).
-pub fn reachable(cx: &Context<'_>, seeds: impl IntoIterator<Item = String>) -> HashSet<String> {
-    let mut seen = HashSet::new();
-    let mut work: Vec<String> = seeds.into_iter().collect();
-    while let Some(n) = work.pop() {
-        if !seen.insert(n.clone()) {
-            continue;
-        }
-        for d in cx.defs.get(&n).into_iter().flatten() {
-            work.extend(
-                references(&d.body, d.params.as_deref().unwrap_or(&[]))
-                    .into_iter()
-                    .map(key),
-            );
-        }
-    }
-    seen
-}
-
-/// Whether parameter `k` of the file's function `f` is called as a function: in its body,
-/// or by a function it passes the parameter on to.
-pub fn calls_parameter(
-    cx: &Context<'_>,
-    f: &str,
-    k: usize,
-    seen: &mut Vec<(String, usize)>,
-) -> bool {
-    let key = (f.to_owned(), k);
-    if seen.contains(&key) {
-        return false;
-    }
-    seen.push(key);
-    let Some(d) = cx.last(f) else { return false };
-    let Some(p) = d.params.as_deref().and_then(|ps| ps.get(k)) else {
-        return false;
-    };
-    let mut called = false;
-    d.body.walk(&mut |e| {
-        if let ExprKind::Call { func, args } = &e.kind {
-            if func.name == p.name {
-                called = true;
-            }
-            for (j, a) in args.iter().enumerate() {
-                if matches!(&a.kind, ExprKind::Name(n) if *n == p.name)
-                    && calls_parameter(cx, &func.name, j, seen)
-                {
-                    called = true;
-                }
-            }
-        }
-    });
-    called
 }

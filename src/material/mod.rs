@@ -7,6 +7,7 @@
 //! the surface (so for transmission the viewer is on the far side and `view` continues toward
 //! the light side).
 
+pub mod rad;
 pub mod synth;
 
 use crate::calc::env::Env;
@@ -149,6 +150,44 @@ pub(crate) fn ray_channel_value(c: RayChannel, g: &Geometry, n: [f64; 3]) -> f64
     }
 }
 
+/// How a `trans` or `transfunc` material divides the light it does not absorb (m_brdf.c,
+/// normal.c), from its specular reflectance ρs, its transmissivity and the specular part of
+/// what it transmits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Split {
+    /// ρs, the specular reflectance.
+    pub rspec: f64,
+    /// τ = trans·(1 − ρs), the transmittance.
+    pub tau: f64,
+    /// τs = τ·tspec, the specular transmittance.
+    pub tau_s: f64,
+    /// τd = τ − τs, the diffuse transmittance.
+    pub tau_d: f64,
+    /// ρd = 1 − τ − ρs, the diffuse reflectance (before the colour).
+    pub rho_d: f64,
+}
+
+impl Split {
+    /// The split of ρs, the transmissivity `trans` and the transmitted specularity `tspec`.
+    pub fn new(rspec: f64, trans: f64, tspec: f64) -> Split {
+        let tau = trans * (1.0 - rspec);
+        let tau_s = tau * tspec;
+        Split {
+            rspec,
+            tau,
+            tau_s,
+            tau_d: tau - tau_s,
+            rho_d: 1.0 - tau - rspec,
+        }
+    }
+
+    /// A transfunc's split: its reals A4 A5 A6 (ρs, trans, tspec; a missing one is 0).
+    pub fn transfunc(reals: &[f64]) -> Split {
+        let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
+        Split::new(real(3), real(4), real(5))
+    }
+}
+
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.
 pub struct CalModel {
     calc: Calc,
@@ -257,10 +296,13 @@ impl CalModel {
     pub fn bsdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
         let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
         let color = [real(0), real(1), real(2)];
-        let (rspec, trans, tspec) = (real(3), real(4), real(5));
-        let tau = trans * (1.0 - rspec);
-        let tau_s = tau * tspec;
-        let tau_d = tau - tau_s;
+        let Split {
+            rspec,
+            tau,
+            tau_s,
+            tau_d,
+            rho_d,
+        } = Split::transfunc(&self.env.reals);
         let c = dot(facing(g), g.light);
         if c.abs() <= FTINY {
             return Ok([0.0; 3]);
@@ -269,7 +311,6 @@ impl CalModel {
             if tau >= 1.0 - FTINY {
                 return Ok([0.0; 3]);
             }
-            let rho_d = 1.0 - tau - rspec;
             let mut spec = 0.0;
             if rspec > FTINY {
                 let (v, error) = self.value(g)?;
@@ -293,6 +334,118 @@ impl CalModel {
     }
 }
 
+/// A model as the user names it: Radiance's built-in `trans` (in either normalisation) or a
+/// `transfunc` `.cal` file with the name of its function.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// Radiance's built-in trans.
+    Trans(TransVersion),
+    /// A transfunc `.cal` model.
+    Cal {
+        /// Where it was read, for messages.
+        path: String,
+        /// Its file name, as a material names it (and rtrace names its context).
+        name: String,
+        /// Its text.
+        text: String,
+        /// The function's name.
+        func: String,
+    },
+}
+
+/// Why a model's source cannot be had.
+#[derive(Debug)]
+pub enum SourceError {
+    /// No such file in the folder or on RAYPATH.
+    NotFound(String),
+    /// The file cannot be read.
+    Unreadable(String, std::io::Error),
+}
+
+impl std::fmt::Display for SourceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SourceError::NotFound(file) => write!(f, "cannot find file '{file}'"),
+            SourceError::Unreadable(path, e) => write!(f, "{path}: cannot read: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for SourceError {}
+
+impl Source {
+    /// `trans`, `trans-4.0`, or the `.cal` file `model` found as rtrace finds it (as given,
+    /// then in each folder of `raypath`), with the function `func`.
+    pub fn find(model: &str, func: &str, raypath: Option<&str>) -> Result<Source, SourceError> {
+        match model {
+            "trans" => return Ok(Source::Trans(TransVersion::Head)),
+            "trans-4.0" => return Ok(Source::Trans(TransVersion::V40)),
+            _ => {}
+        }
+        let path = crate::host::raypath::find_file(model, raypath)
+            .ok_or_else(|| SourceError::NotFound(model.to_owned()))?;
+        let shown = path.display().to_string();
+        let text = match std::fs::read(&path) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => return Err(SourceError::Unreadable(shown, e)),
+        };
+        let name = path
+            .file_name()
+            .map_or_else(|| model.to_owned(), |n| n.to_string_lossy().into_owned());
+        Ok(Source::Cal {
+            path: shown,
+            name,
+            text,
+            func: func.to_owned(),
+        })
+    }
+
+    /// The model's name: `trans`, `trans-4.0`, or the file's name.
+    pub fn label(&self) -> &str {
+        match self {
+            Source::Trans(TransVersion::Head) => "trans",
+            Source::Trans(TransVersion::V40) => "trans-4.0",
+            Source::Cal { name, .. } => name,
+        }
+    }
+
+    /// A `.cal` model's file name and text.
+    pub fn file(&self) -> Option<(&str, &str)> {
+        match self {
+            Source::Trans(_) => None,
+            Source::Cal { name, text, .. } => Some((name, text)),
+        }
+    }
+
+    /// The model loaded with the material's `reals` (a `.cal` model as rtrace loads it).
+    pub fn load(&self, reals: Vec<f64>) -> Result<Model, Fatal> {
+        Ok(match self {
+            Source::Trans(v) => Model::Trans(*v),
+            Source::Cal {
+                name, text, func, ..
+            } => Model::Cal(Box::new(CalModel::new(name, text, func, reals)?)),
+        })
+    }
+
+    /// An error of loading or evaluating the model, with the file, line and column where
+    /// it is in the `.cal` file.
+    pub fn locate(&self, e: &Fatal) -> String {
+        match self {
+            Source::Cal { path, text, .. } => e.located(path, text),
+            Source::Trans(_) => e.to_string(),
+        }
+    }
+}
+
+/// A model loaded for evaluation.
+#[derive(Debug)]
+pub enum Model {
+    /// Radiance's built-in trans (its reals are the caller's).
+    Trans(TransVersion),
+    /// A transfunc `.cal` model, with its reals.
+    Cal(Box<CalModel>),
+}
+
 /// Which normalisation of `trans` (cal-language.md §6.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TransVersion {
@@ -308,11 +461,14 @@ pub enum TransVersion {
 /// viewer's side, the diffuse reflection and the specular reflection lobe (white).
 pub fn trans_bsdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 3] {
     let color = [args[0], args[1], args[2]];
-    let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
-    let alpha2 = rough * rough;
-    let tau = trans * (1.0 - rspec);
-    let tau_s = tau * tspec;
-    let tau_d = tau - tau_s;
+    let Split {
+        rspec,
+        tau,
+        tau_s,
+        tau_d,
+        rho_d,
+    } = Split::new(args[3], args[5], args[6]);
+    let alpha2 = args[4] * args[4];
     let n = facing(g);
     let c = dot(n, g.light);
     let pi = std::f64::consts::PI;
@@ -321,7 +477,6 @@ pub fn trans_bsdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64;
         if tau >= 1.0 - FTINY {
             return [0.0; 3];
         }
-        let rho_d = 1.0 - tau - rspec;
         let diffuse = if rho_d > FTINY { rho_d / pi } else { 0.0 };
         let spec = if alpha2 > FTINY && rspec > FTINY {
             rspec * reflection_lobe(alpha2, version, g, n, c, cos_v).0
@@ -389,9 +544,13 @@ pub fn trans_bsdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry)
     let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
     let grey = (args[0] + args[1] + args[2]) / 3.0;
     let alpha2 = rough * rough;
-    let tau = trans * (1.0 - rspec);
-    let tau_s = tau * tspec;
-    let tau_d = tau - tau_s;
+    let Split {
+        tau,
+        tau_s,
+        tau_d,
+        rho_d,
+        ..
+    } = Split::new(rspec, trans, tspec);
     let n = facing(g);
     let c = dot(n, g.light);
     let cos_v = (-dot(g.view, n)).max(0.001);
@@ -400,7 +559,6 @@ pub fn trans_bsdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry)
         if tau >= 1.0 - FTINY {
             return [0.0; 7];
         }
-        let rho_d = 1.0 - tau - rspec;
         let (diffuse, on) = if rho_d > FTINY {
             (rho_d / pi, 1.0)
         } else {

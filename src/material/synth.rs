@@ -2,19 +2,7 @@
 
 use crate::calc::Fatal;
 use crate::data::{Kind, Sample, Scan};
-use crate::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
-
-/// The model to sample.
-pub enum Source {
-    /// A transfunc `.cal` model: its file name and text, and the function's name.
-    Cal {
-        name: String,
-        text: String,
-        func: String,
-    },
-    /// Radiance's built-in trans.
-    Trans(TransVersion),
-}
+use crate::material::{Geometry, Model, Source, direction, trans_bsdf};
 
 /// What to sample and how.
 pub struct Plan {
@@ -77,20 +65,13 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             plan.grid
         )));
     }
-    let mut cal = match &plan.source {
-        Source::Cal { name, text, func } => {
-            Some(CalModel::new(name, text, func, plan.params.clone())?)
-        }
-        Source::Trans(_) => {
-            if plan.params.len() != 7 {
-                return Err(Fatal::runtime(format!(
-                    "trans takes 7 real arguments, not {}",
-                    plan.params.len()
-                )));
-            }
-            None
-        }
-    };
+    if matches!(plan.source, Source::Trans(_)) && plan.params.len() != 7 {
+        return Err(Fatal::runtime(format!(
+            "trans takes 7 real arguments, not {}",
+            plan.params.len()
+        )));
+    }
+    let mut model = plan.source.load(plan.params.clone())?;
     let mut rng = Rng(plan.seed);
     let mut scans = Vec::new();
     for &ti in &plan.thetas {
@@ -124,13 +105,12 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                     view: out.map(|c| -c),
                     omega: plan.omega,
                 };
-                let btdf = match (&plan.source, cal.as_mut()) {
-                    (Source::Trans(v), _) => {
+                let btdf = match &mut model {
+                    Model::Trans(v) => {
                         let args: [f64; 7] = plan.params[..7].try_into().unwrap_or([0.0; 7]);
                         trans_bsdf(&args, *v, &g)
                     }
-                    (_, Some(m)) => m.bsdf(&g)?,
-                    (_, None) => [0.0; 3],
+                    Model::Cal(m) => m.bsdf(&g)?,
                 };
                 let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;
                 let mut dsf = grey * to.to_radians().cos().abs();
@@ -146,11 +126,7 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                 po += plan.grid;
             }
         }
-        let name = match &plan.source {
-            Source::Cal { name, .. } => name.clone(),
-            Source::Trans(TransVersion::Head) => "trans".into(),
-            Source::Trans(TransVersion::V40) => "trans-4.0".into(),
-        };
+        let name = plan.source.label();
         let params: Vec<String> = plan.params.iter().map(f64::to_string).collect();
         scans.push(Scan {
             file: format!("{name} at {ti}"),

@@ -16,18 +16,49 @@
 //! finite differences.
 
 use crate::calc::Calc;
+use crate::calc::library::{Core, Imp, Rule};
 use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
 use crate::syntax::ast::DefKind;
 use crate::syntax::span::Span;
 use std::collections::HashMap;
 
-/// Why a derivative cannot be built.
+/// Why a derivative cannot be built (the fitter then falls back to finite differences).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DiffError(pub String);
+pub enum DiffError {
+    /// The derivative grew past [`MAX_NODES`] nodes.
+    TooLarge,
+    /// A function passed as argument `k` is called.
+    FunctionArgument(u32),
+    /// A variable called as a function.
+    NotAFunction(String),
+    /// A call of a name neither defined nor in the library.
+    Undefined(String),
+    /// A library call with fewer arguments than its derivative reads.
+    TooFewArguments(&'static str),
+    /// A host function of an argument that depends on the channel.
+    HostFunction(String),
+}
 
 impl std::fmt::Display for DiffError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            DiffError::TooLarge => write!(
+                f,
+                "the derivative grows past {MAX_NODES} nodes (calls nested in arguments read \
+                 more than once)"
+            ),
+            DiffError::FunctionArgument(k) => write!(
+                f,
+                "a function passed as argument {k} is called; it cannot be differentiated"
+            ),
+            DiffError::NotAFunction(name) => write!(f, "{name}: a variable called as a function"),
+            DiffError::Undefined(name) => write!(f, "{name}(): undefined function"),
+            DiffError::TooFewArguments(name) => write!(f, "{name}(): too few arguments"),
+            DiffError::HostFunction(name) => write!(
+                f,
+                "{name}(): a host function of an argument that depends on the fit parameters"
+            ),
+        }
     }
 }
 
@@ -95,10 +126,7 @@ impl<'a> Differ<'a> {
 
     fn within_limit(&self) -> R<()> {
         if self.over_limit() {
-            return Err(DiffError(format!(
-                "the derivative grows past {MAX_NODES} nodes (calls nested in arguments \
-                 read more than once)"
-            )));
+            return Err(DiffError::TooLarge);
         }
         Ok(())
     }
@@ -220,9 +248,7 @@ impl<'a> Differ<'a> {
                 func: Callee::Arg(k),
                 ..
             } => {
-                return Err(DiffError(format!(
-                    "a function passed as argument {k} is called; it cannot be differentiated"
-                )));
+                return Err(DiffError::FunctionArgument(k));
             }
             Node::Call {
                 func: Callee::Var(v),
@@ -353,10 +379,7 @@ impl<'a> Differ<'a> {
         if let Some(top) = slot.defs.last().copied() {
             let def = self.calc.module.def(top).clone();
             let Lhs::Func { params } = &def.lhs else {
-                return Err(DiffError(format!(
-                    "{}: a variable called as a function",
-                    def.name
-                )));
+                return Err(DiffError::NotAFunction(def.name.clone()));
             };
             let n = params.len();
             let mut tangents = Vec::with_capacity(n);
@@ -390,10 +413,21 @@ impl<'a> Differ<'a> {
             })));
         }
         let Some(lib) = slot.lib else {
-            return Err(DiffError(format!("{}(): undefined function", slot.name)));
+            return Err(DiffError::Undefined(slot.name.clone()));
         };
-        let name = self.calc.library[lib].name.clone();
-        self.library(&name, &items, nparams)
+        match self.calc.library[lib].imp {
+            Imp::Core(c) => self.library(c, &items, nparams),
+            Imp::Host(_) => {
+                // Differentiable only if no argument depends on the channel.
+                for &k in &items {
+                    if self.tangent(k, nparams)?.is_some() {
+                        let name = self.calc.library[lib].name.clone();
+                        return Err(DiffError::HostFunction(name));
+                    }
+                }
+                Ok(None)
+            }
+        }
     }
 
     /// Whether a body reads the channel other than through its parameters (through the
@@ -458,17 +492,18 @@ impl<'a> Differ<'a> {
         Ok(slot)
     }
 
-    /// The derivative of a core library call.
-    fn library(&mut self, name: &str, items: &[NodeId], nparams: u32) -> R<Option<NodeId>> {
+    /// The derivative of a core library call, by the function's rule.
+    fn library(&mut self, c: Core, items: &[NodeId], nparams: u32) -> R<Option<NodeId>> {
+        let info = c.info();
         let arg = |k: usize| -> R<NodeId> {
             items
                 .get(k)
                 .copied()
-                .ok_or_else(|| DiffError(format!("{name}(): too few arguments")))
+                .ok_or(DiffError::TooFewArguments(info.name))
         };
-        Ok(match name {
-            "floor" | "ceil" | "rand" => None,
-            "if" => {
+        match info.rule {
+            Rule::Zero => Ok(None),
+            Rule::Branch => {
                 let (c, a, b) = (arg(0)?, arg(1)?, arg(2)?);
                 let (ta, tb) = (self.tangent(a, nparams)?, self.tangent(b, nparams)?);
                 if ta.is_none() && tb.is_none() {
@@ -476,147 +511,152 @@ impl<'a> Differ<'a> {
                 }
                 let c = self.copy(c);
                 let (ta, tb) = (self.or_zero(ta), self.or_zero(tb));
-                Some(self.lib("if", &[c, ta, tb]))
+                Ok(Some(self.core(Core::If, &[c, ta, tb])))
             }
-            "select" => {
-                let n = arg(0)?;
-                let mut ts = Vec::new();
-                for &k in &items[1..] {
-                    ts.push(self.tangent(k, nparams)?);
-                }
-                if ts.iter().all(Option::is_none) {
-                    return Ok(None);
-                }
-                // select(0, ...) is the count: its derivative is 0.
-                let mut all = vec![self.copy(n)];
-                for t in ts {
-                    all.push(self.or_zero(t));
-                }
-                let chosen = self.lib("select", &all);
-                let (half, n2) = (self.num(0.5), self.copy(n));
-                let below = self.add(Node::Sub(half, n2));
-                let zero = self.num(0.0);
-                Some(self.lib("if", &[below, zero, chosen]))
-            }
-            "min" | "max" => {
-                // The derivative of the first argument equal to the extreme (the one
-                // Radiance keeps).
-                let mut ts = Vec::new();
-                for &k in items {
-                    ts.push(self.tangent(k, nparams)?);
-                }
-                if ts.iter().all(Option::is_none) {
-                    return Ok(None);
-                }
-                let mut acc = self.num(0.0);
-                for (k, t) in items.iter().zip(ts).rev() {
-                    let t = self.or_zero(t);
-                    let copies: Vec<NodeId> = items.iter().map(|&i| self.copy(i)).collect();
-                    let extreme = self.lib(name, &copies);
-                    let a = self.copy(*k);
-                    // max: m − a > 0 means a is not the maximum.
-                    let not_it = if name == "max" {
-                        self.add(Node::Sub(extreme, a))
-                    } else {
-                        self.add(Node::Sub(a, extreme))
-                    };
-                    acc = self.lib("if", &[not_it, acc, t]);
-                }
-                Some(acc)
-            }
-            "sqrt" | "exp" | "log" | "log10" | "sin" | "cos" | "tan" | "asin" | "acos" | "atan" => {
+            Rule::Select => self.select(arg(0)?, &items[1..], nparams),
+            Rule::Extreme => self.extreme(c, items, nparams),
+            Rule::Chain => {
                 let a = arg(0)?;
                 let Some(ta) = self.tangent(a, nparams)? else {
                     return Ok(None);
                 };
-                let a1 = self.copy(a);
-                Some(match name {
-                    "sqrt" => {
-                        let (two, s) = (self.num(2.0), self.lib("sqrt", &[a1]));
-                        let den = self.prod(&[two, s]);
-                        self.add(Node::Div(ta, den))
-                    }
-                    "exp" => {
-                        let e = self.lib("exp", &[a1]);
-                        self.prod(&[e, ta])
-                    }
-                    "log" => self.add(Node::Div(ta, a1)),
-                    "log10" => {
-                        let ln10 = self.num(std::f64::consts::LN_10);
-                        let den = self.prod(&[a1, ln10]);
-                        self.add(Node::Div(ta, den))
-                    }
-                    "sin" => {
-                        let c = self.lib("cos", &[a1]);
-                        self.prod(&[c, ta])
-                    }
-                    "cos" => {
-                        let s = self.lib("sin", &[a1]);
-                        let p = self.prod(&[s, ta]);
-                        self.add(Node::Neg(p))
-                    }
-                    "tan" => {
-                        let a2 = self.copy(a);
-                        let (c1, c2) = (self.lib("cos", &[a1]), self.lib("cos", &[a2]));
-                        let den = self.prod(&[c1, c2]);
-                        self.add(Node::Div(ta, den))
-                    }
-                    "asin" | "acos" => {
-                        let a2 = self.copy(a);
-                        let one = self.num(1.0);
-                        let sq = self.prod(&[a1, a2]);
-                        let d = self.add(Node::Sub(one, sq));
-                        let root = self.lib("sqrt", &[d]);
-                        let q = self.add(Node::Div(ta, root));
-                        if name == "acos" {
-                            self.add(Node::Neg(q))
-                        } else {
-                            q
-                        }
-                    }
-                    _ => {
-                        let a2 = self.copy(a);
-                        let one = self.num(1.0);
-                        let sq = self.prod(&[a1, a2]);
-                        let den = self.sum(&[one, sq]);
-                        self.add(Node::Div(ta, den))
-                    }
-                })
+                Ok(Some(self.chain(c, a, ta)))
             }
-            "atan2" => {
-                // (x y' − y x') / (x² + y²)
-                let (y, x) = (arg(0)?, arg(1)?);
-                let (ty, tx) = (self.tangent(y, nparams)?, self.tangent(x, nparams)?);
-                if ty.is_none() && tx.is_none() {
-                    return Ok(None);
-                }
-                let mut top = Vec::new();
-                if let Some(ty) = ty {
-                    let x1 = self.copy(x);
-                    top.push(self.prod(&[x1, ty]));
-                }
-                if let Some(tx) = tx {
-                    let y1 = self.copy(y);
-                    let p = self.prod(&[y1, tx]);
-                    top.push(self.add(Node::Neg(p)));
-                }
-                let top = self.sum(&top);
-                let (x1, x2, y1, y2) = (self.copy(x), self.copy(x), self.copy(y), self.copy(y));
-                let (xx, yy) = (self.prod(&[x1, x2]), self.prod(&[y1, y2]));
-                let den = self.sum(&[xx, yy]);
-                Some(self.add(Node::Div(top, den)))
+            Rule::Atan2 => self.atan2(arg(0)?, arg(1)?, nparams),
+        }
+    }
+
+    /// A call of a core function.
+    fn core(&mut self, c: Core, args: &[NodeId]) -> NodeId {
+        self.lib(c.info().name, args)
+    }
+
+    /// `select(n, a...)' = select(n, a'...)`, 0 for the count (`n < 0.5`).
+    fn select(&mut self, n: NodeId, items: &[NodeId], nparams: u32) -> R<Option<NodeId>> {
+        let mut ts = Vec::new();
+        for &k in items {
+            ts.push(self.tangent(k, nparams)?);
+        }
+        if ts.iter().all(Option::is_none) {
+            return Ok(None);
+        }
+        // select(0, ...) is the count: its derivative is 0.
+        let mut all = vec![self.copy(n)];
+        for t in ts {
+            all.push(self.or_zero(t));
+        }
+        let chosen = self.core(Core::Select, &all);
+        let (half, n2) = (self.num(0.5), self.copy(n));
+        let below = self.add(Node::Sub(half, n2));
+        let zero = self.num(0.0);
+        Ok(Some(self.core(Core::If, &[below, zero, chosen])))
+    }
+
+    /// `min`/`max`: the derivative of the first argument equal to the extreme (the one
+    /// Radiance keeps).
+    fn extreme(&mut self, c: Core, items: &[NodeId], nparams: u32) -> R<Option<NodeId>> {
+        let mut ts = Vec::new();
+        for &k in items {
+            ts.push(self.tangent(k, nparams)?);
+        }
+        if ts.iter().all(Option::is_none) {
+            return Ok(None);
+        }
+        let mut acc = self.num(0.0);
+        for (k, t) in items.iter().zip(ts).rev() {
+            let t = self.or_zero(t);
+            let copies: Vec<NodeId> = items.iter().map(|&i| self.copy(i)).collect();
+            let extreme = self.core(c, &copies);
+            let a = self.copy(*k);
+            // max: m − a > 0 means a is not the maximum.
+            let not_it = if c == Core::Max {
+                self.add(Node::Sub(extreme, a))
+            } else {
+                self.add(Node::Sub(a, extreme))
+            };
+            acc = self.core(Core::If, &[not_it, acc, t]);
+        }
+        Ok(Some(acc))
+    }
+
+    /// `f(a)' = f'(a) a'`, with `ta` the tangent `a'`.
+    fn chain(&mut self, c: Core, a: NodeId, ta: NodeId) -> NodeId {
+        let a1 = self.copy(a);
+        match c {
+            Core::Sqrt => {
+                let (two, s) = (self.num(2.0), self.core(Core::Sqrt, &[a1]));
+                let den = self.prod(&[two, s]);
+                self.add(Node::Div(ta, den))
             }
-            other => {
-                // A host function: differentiable only if no argument depends on the channel.
-                for &k in items {
-                    if self.tangent(k, nparams)?.is_some() {
-                        return Err(DiffError(format!(
-                            "{other}(): a host function of an argument that depends on the fit parameters"
-                        )));
-                    }
-                }
-                None
+            Core::Exp => {
+                let e = self.core(Core::Exp, &[a1]);
+                self.prod(&[e, ta])
             }
-        })
+            Core::Log => self.add(Node::Div(ta, a1)),
+            Core::Log10 => {
+                let ln10 = self.num(std::f64::consts::LN_10);
+                let den = self.prod(&[a1, ln10]);
+                self.add(Node::Div(ta, den))
+            }
+            Core::Sin => {
+                let c = self.core(Core::Cos, &[a1]);
+                self.prod(&[c, ta])
+            }
+            Core::Cos => {
+                let s = self.core(Core::Sin, &[a1]);
+                let p = self.prod(&[s, ta]);
+                self.add(Node::Neg(p))
+            }
+            Core::Tan => {
+                let a2 = self.copy(a);
+                let (c1, c2) = (self.core(Core::Cos, &[a1]), self.core(Core::Cos, &[a2]));
+                let den = self.prod(&[c1, c2]);
+                self.add(Node::Div(ta, den))
+            }
+            Core::Asin | Core::Acos => {
+                let a2 = self.copy(a);
+                let one = self.num(1.0);
+                let sq = self.prod(&[a1, a2]);
+                let d = self.add(Node::Sub(one, sq));
+                let root = self.core(Core::Sqrt, &[d]);
+                let q = self.add(Node::Div(ta, root));
+                if c == Core::Acos {
+                    self.add(Node::Neg(q))
+                } else {
+                    q
+                }
+            }
+            _ => {
+                // atan (the table gives the chain rule to no other function)
+                let a2 = self.copy(a);
+                let one = self.num(1.0);
+                let sq = self.prod(&[a1, a2]);
+                let den = self.sum(&[one, sq]);
+                self.add(Node::Div(ta, den))
+            }
+        }
+    }
+
+    /// `atan2(y, x)' = (x y' − y x') / (x² + y²)`.
+    fn atan2(&mut self, y: NodeId, x: NodeId, nparams: u32) -> R<Option<NodeId>> {
+        let (ty, tx) = (self.tangent(y, nparams)?, self.tangent(x, nparams)?);
+        if ty.is_none() && tx.is_none() {
+            return Ok(None);
+        }
+        let mut top = Vec::new();
+        if let Some(ty) = ty {
+            let x1 = self.copy(x);
+            top.push(self.prod(&[x1, ty]));
+        }
+        if let Some(tx) = tx {
+            let y1 = self.copy(y);
+            let p = self.prod(&[y1, tx]);
+            top.push(self.add(Node::Neg(p)));
+        }
+        let top = self.sum(&top);
+        let (x1, x2, y1, y2) = (self.copy(x), self.copy(x), self.copy(y), self.copy(y));
+        let (xx, yy) = (self.prod(&[x1, x2]), self.prod(&[y1, y2]));
+        let den = self.sum(&[xx, yy]);
+        Ok(Some(self.add(Node::Div(top, den))))
     }
 }

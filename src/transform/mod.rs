@@ -1,3 +1,3 @@
 //! IR to IR for fitting: forward-mode differentiation and staging over the samples.
 pub mod autodiff;
-pub mod stage;
+pub(crate) mod stage;

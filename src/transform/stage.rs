@@ -28,6 +28,7 @@
 //! differ.
 
 use crate::calc::Calc;
+use crate::calc::library::{Core, Imp};
 use crate::ir::shape::Shapes;
 use crate::ir::{Callee, Def, Lhs, List, Node, NodeId, Origin, VarId};
 use crate::syntax::ast::DefKind;
@@ -107,12 +108,8 @@ pub fn inline(
                     // not finite: an item computed in place is kept inside its call, and the
                     // staged fit checks every sample when a real or a sample's geometry is
                     // not finite.)
-                    let lib = calc
-                        .module
-                        .slot(v)
-                        .lib
-                        .map(|i| calc.library[i].name.as_str());
-                    if lib == Some("select")
+                    let lib = calc.module.slot(v).lib.map(|i| calc.library[i].imp);
+                    if matches!(lib, Some(Imp::Core(Core::Select)))
                         && let Some(&n) = expanded.first()
                         && let Node::Num(x) = calc.module.node(n)
                     {

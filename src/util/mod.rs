@@ -1,3 +1,5 @@
-//! Helpers that know nothing of the language: C's number formatting and the thread crew.
+//! Helpers that know nothing of the language: C's number formatting, the thread crew, the
+//! JSON writer.
 pub mod cfmt;
-pub mod crew;
+pub(crate) mod crew;
+pub(crate) mod json;

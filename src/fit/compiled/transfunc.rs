@@ -3,7 +3,7 @@
 //! whether the lobe is on), its derivatives in the real arguments, and the least-squares
 //! moments of a block of samples from which [`super::Staged::fold_sums`] forms JᵀJ and Jᵀr.
 
-use crate::material::FTINY;
+use crate::material::{FTINY, Split};
 
 /// Each sample's case in m_brdf.c's transfunc arithmetic: none of the two sides (NONE), or
 /// the side (REFLECTED or not) and whether the lobe is on (ACTIVE).
@@ -45,20 +45,18 @@ impl Transfunc {
     pub(super) fn new(reals: &[f64]) -> Transfunc {
         let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
         let colour = [real(0), real(1), real(2)];
-        let (rspec, trans, tspec) = (real(3), real(4), real(5));
-        let tau = trans * (1.0 - rspec);
-        let tau_s = tau * tspec;
+        let split = Split::transfunc(reals);
         Transfunc {
             colour,
             grey: (colour[0] + colour[1] + colour[2]) / 3.0,
-            rspec,
-            trans,
-            tspec,
-            tau,
-            tau_s,
-            tau_d: tau - tau_s,
-            td_pi: (tau - tau_s) / std::f64::consts::PI,
-            rho_d: 1.0 - tau - rspec,
+            rspec: split.rspec,
+            trans: real(4),
+            tspec: real(5),
+            tau: split.tau,
+            tau_s: split.tau_s,
+            tau_d: split.tau_d,
+            td_pi: split.tau_d / std::f64::consts::PI,
+            rho_d: split.rho_d,
         }
     }
 

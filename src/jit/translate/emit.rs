@@ -108,17 +108,16 @@ impl Translator<'_, '_> {
     pub(super) fn call1(&mut self, name: &str, args: &[Value]) -> Value {
         // In a speculative row a math function called again with the same arguments has the
         // first call's value (the same bits; the error it may raise was tested there).
-        let key = (self.spec.is_some() && crate::jit::runtime::math().iter().any(|m| m.0 == name))
-            .then(|| {
-                let mut k = format!("{name}(");
-                for &a in args {
-                    match self.number(a) {
-                        Some(x) => k.push_str(&format!("#{:x},", x.to_bits())),
-                        None => k.push_str(&format!("{a},")),
-                    }
+        let key = (self.spec.is_some() && is_math(name)).then(|| {
+            let mut k = format!("{name}(");
+            for &a in args {
+                match self.number(a) {
+                    Some(x) => k.push_str(&format!("#{:x},", x.to_bits())),
+                    None => k.push_str(&format!("{a},")),
                 }
-                k
-            });
+            }
+            k
+        });
         if let Some(k) = &key
             && let Some(&val) = self.known_calls.iter().rev().find_map(|m| m.get(k))
         {
@@ -135,7 +134,7 @@ impl Translator<'_, '_> {
 
     pub(super) fn call1_uncached(&mut self, name: &str, args: &[Value]) -> Value {
         let f = self.func(name);
-        if !self.reuse_calls || !crate::jit::runtime::math().iter().any(|m| m.0 == name) {
+        if !self.reuse_calls || !is_math(name) {
             let c = self.builder.ins().call(f, args);
             return self.builder.inst_results(c)[0];
         }
@@ -188,4 +187,12 @@ impl Translator<'_, '_> {
         self.builder.switch_to_block(join);
         out
     }
+}
+
+/// Whether an import is one of the library's math entry points (its value depends on its
+/// arguments alone), not a callback into the host.
+fn is_math(name: &str) -> bool {
+    crate::calc::library::entries()
+        .iter()
+        .any(|e| e.symbol == name)
 }

@@ -148,7 +148,8 @@ impl Translator<'_, '_> {
                 self.store_errno(0);
                 let y = self.expr(b)?;
                 let x = self.expr(a)?;
-                let d = self.call1(if self.ieee { "ieee_pow" } else { "pow" }, &[x, y]);
+                let pow = crate::calc::library::pow_entry(self.ieee);
+                let d = self.call1(pow.symbol, &[x, y]);
                 self.flag_result(d, Warn::IllegalPower, 0)
             }
         }

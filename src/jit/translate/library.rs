@@ -37,7 +37,10 @@ impl Translator<'_, '_> {
             Core::Atan2 => {
                 let x = self.lib_arg(args, 2, v)?;
                 let y = self.lib_arg(args, 1, v)?;
-                self.call1(if self.ieee { "ieee_atan2" } else { "atan2" }, &[y, x])
+                match Core::Atan2.entry(self.ieee) {
+                    Some(e) => self.call1(e.symbol, &[y, x]),
+                    None => self.builder.ins().f64const(f64::NAN),
+                }
             }
             _ => {
                 let x = self.lib_arg(args, 1, v)?;
@@ -47,30 +50,19 @@ impl Translator<'_, '_> {
         self.flag_result(d, Warn::LibError, v.0)
     }
 
+    /// A one-argument core function: the table's entry point for the error mode, or an
+    /// instruction where Cranelift's gives the same bits (`sqrt`, and in Radiance's mode
+    /// `floor` and `ceil`).
     fn unary(&mut self, c: Core, x: Value) -> Value {
-        let name = match c {
-            Core::Floor if !self.ieee => return self.builder.ins().floor(x),
-            Core::Ceil if !self.ieee => return self.builder.ins().ceil(x),
-            Core::Sqrt => return self.builder.ins().sqrt(x),
-            Core::Floor => "radcal_fast_floor",
-            Core::Ceil => "radcal_fast_ceil",
-            Core::Rand => "radcal_rand",
-            Core::Sin => "sin",
-            Core::Cos => "cos",
-            Core::Tan => "tan",
-            Core::Asin if self.ieee => "ieee_asin",
-            Core::Asin => "asin",
-            Core::Acos if self.ieee => "ieee_acos",
-            Core::Acos => "acos",
-            Core::Atan => "atan",
-            Core::Exp if self.ieee => "ieee_exp",
-            Core::Exp => "exp",
-            Core::Log if self.ieee => "ieee_log",
-            Core::Log => "log",
-            Core::Log10 if self.ieee => "ieee_log10",
-            _ => "log10",
-        };
-        self.call1(name, &[x])
+        match c {
+            Core::Floor if !self.ieee => self.builder.ins().floor(x),
+            Core::Ceil if !self.ieee => self.builder.ins().ceil(x),
+            Core::Sqrt => self.builder.ins().sqrt(x),
+            _ => match c.entry(self.ieee) {
+                Some(e) => self.call1(e.symbol, &[x]),
+                None => self.builder.ins().f64const(f64::NAN),
+            },
+        }
     }
 
     /// C's `(int)x` as x86-64 converts it: NaN and out-of-range values give `INT_MIN`.

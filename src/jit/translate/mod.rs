@@ -111,15 +111,14 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
         ("radcal_raised", sig(m, &[p], None)),
         ("radcal_die", sig(m, &[p, i32t, i32t], None)),
     ];
-    list.push(("radcal_rand", sig(m, &[f64t], Some(f64t))));
-    for (name, args, _) in super::runtime::math() {
-        list.push((name, sig(m, &[f64t, f64t][..args], Some(f64t))));
+    for e in crate::calc::library::entries() {
+        list.push((e.symbol, sig(m, &[f64t, f64t][..e.nargs()], Some(f64t))));
     }
     let mut ids = HashMap::new();
     for (name, s) in list {
         let id = m
             .declare_function(name, Linkage::Import, &s)
-            .map_err(|e| JitError(e.to_string()))?;
+            .map_err(|e| JitError::Module(e.to_string()))?;
         ids.insert(name, id);
     }
     Ok(ids)
@@ -132,7 +131,7 @@ pub(crate) fn build(
     opts: &BatchOptions,
 ) -> Result<Built, JitError> {
     let errno_column = opts.errno_column;
-    let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
+    let jerr = |e: &dyn std::fmt::Display| JitError::Module(e.to_string());
     let ids = declare_imports(module)?;
     let p = module.target_config().pointer_type();
     let native = sig(module, &[p, types::I64], Some(types::F64));

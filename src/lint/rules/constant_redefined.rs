@@ -38,7 +38,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     }
     // rcalc sets PI before it reads its files. rtrace's PI (rayinit.cal) is global, and a
     // function file defines its own in its context; pcomb sets PI after loading its files.
-    if cx.host == crate::lint::LintHost::Rcalc {
+    if cx.host == crate::host::Host::Rcalc {
         for d in cx.definitions() {
             let pi = matches!(d.body.kind, crate::syntax::ast::ExprKind::Num(x)
                 if (x / std::f64::consts::PI - 1.0).abs() <= 1e-12);

@@ -1,4 +1,5 @@
-use crate::lint::{Context, Rule, library_nargs};
+use crate::calc::library;
+use crate::lint::{Context, Rule};
 use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
@@ -21,8 +22,9 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     cx.calls(&mut |_, func, args| {
         let declared = match cx.last(&func.name) {
             Some(d) => d.params.as_ref().map(Vec::len),
-            None if ["select", "min", "max"].contains(&func.name.as_str()) => None,
-            None => library_nargs(&func.name),
+            None => library::find(&func.name)
+                .filter(|f| !f.variadic)
+                .map(|f| f.nargs),
         };
         if let Some(n) = declared
             && args.len() > n

@@ -1,4 +1,4 @@
-use crate::lint::{Context, Rule, calls_parameter};
+use crate::lint::{Context, Rule};
 use crate::syntax::ast::ExprKind;
 use crate::syntax::diag::Diagnostic;
 
@@ -23,7 +23,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
     cx.calls(&mut |_, func, args| {
         for (k, a) in args.iter().enumerate() {
             if !matches!(a.kind, ExprKind::Name(_))
-                && calls_parameter(cx, &func.name, k, &mut Vec::new())
+                && cx.calls_parameter(&func.name, k, &mut Vec::new())
             {
                 out.push(
                     Diagnostic::error(

@@ -1,4 +1,5 @@
-use crate::lint::{Context, LintHost, Rule};
+use crate::host::Host;
+use crate::lint::{Context, Rule};
 use crate::syntax::ast::{Expr, ExprKind};
 use crate::syntax::diag::Diagnostic;
 
@@ -22,7 +23,7 @@ fn is_not(e: &Expr) -> bool {
 }
 
 fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
-    if cx.host != LintHost::Rtrace || cx.last("not").is_some() {
+    if cx.host != Host::Rtrace || cx.last("not").is_some() {
         return;
     }
     for (body, _) in cx.bodies() {

@@ -1,4 +1,5 @@
-use crate::lint::{Context, Rule, library_nargs};
+use crate::calc::library::{self, Core};
+use crate::lint::{Context, Rule};
 use crate::syntax::diag::Diagnostic;
 
 pub const RULE: Rule = Rule {
@@ -42,10 +43,11 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
                 ));
             }
         } else if cx.last(&func.name).is_none()
-            && let Some(n) = library_nargs(&func.name)
-            && args.len() < n
+            && let Some(f) = library::find(&func.name)
+            && args.len() < f.nargs
         {
-            let msg = if func.name == "if" {
+            let n = f.nargs;
+            let msg = if f.core == Core::If {
                 "if(): the third argument is read whenever the condition is not positive".to_owned()
             } else {
                 format!(
@@ -54,7 +56,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
                     args.len()
                 )
             };
-            let sev = if func.name == "if" {
+            let sev = if f.core == Core::If {
                 Diagnostic::warning
             } else {
                 Diagnostic::error

@@ -28,7 +28,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
             if let ExprKind::Call { func, args } = &e.kind {
                 for (k, a) in args.iter().enumerate() {
                     if matches!(a.kind, ExprKind::Name(_))
-                        && crate::lint::calls_parameter(cx, &func.name, k, &mut Vec::new())
+                        && cx.calls_parameter(&func.name, k, &mut Vec::new())
                     {
                         passed.insert(a.span.start);
                     }

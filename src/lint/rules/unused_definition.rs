@@ -1,4 +1,4 @@
-use crate::lint::{Context, Rule, key, reachable, references};
+use crate::lint::{Context, Rule, key, references};
 use crate::syntax::ast::Stmt;
 use crate::syntax::diag::Diagnostic;
 
@@ -29,7 +29,7 @@ fn check(cx: &Context<'_>, out: &mut Vec<Diagnostic>) {
             seeds.extend(references(&c.body, &[]).into_iter().map(key));
         }
     }
-    let live = reachable(cx, seeds);
+    let live = cx.reachable(seeds);
     for d in cx.definitions() {
         if !live.contains(&key(&d.name.name)) {
             out.push(Diagnostic::warning(

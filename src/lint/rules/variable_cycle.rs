@@ -1,4 +1,4 @@
-use crate::lint::{Context, Rule, key, variable_refs};
+use crate::lint::{Context, Rule, key};
 use crate::syntax::diag::Diagnostic;
 use std::collections::HashSet;
 
@@ -22,7 +22,7 @@ fn reaches(cx: &Context<'_>, from: &str, target: &str, seen: &mut HashSet<String
     let Some(d) = cx.last(from).filter(|d| d.params.is_none()) else {
         return false;
     };
-    for r in variable_refs(cx, d) {
+    for r in cx.variable_refs(d) {
         if r == target || (seen.insert(r.clone()) && reaches(cx, &r, target, seen)) {
             return true;
         }

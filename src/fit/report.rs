@@ -1,0 +1,170 @@
+//! The reports of a fit: the material, `report.json` and `report.txt`.
+
+use crate::fit::Outcome;
+use crate::material::rad;
+use crate::util::json;
+use std::fmt::Write as _;
+
+/// What the reports name beside the outcome: the model and objective as the user gave them,
+/// and a `.cal` model's function.
+#[derive(Debug, Clone, Copy)]
+pub struct Named<'a> {
+    /// `trans`, `trans-4.0` or the `.cal` file as given.
+    pub model: &'a str,
+    /// The objective's name.
+    pub objective: &'a str,
+    /// The `.cal` model's function.
+    pub function: &'a str,
+}
+
+/// The fitted material as a `.rad` primitive (a comment line naming the fit, then `trans` or
+/// `transfunc`), named after the model; `cal`: a `.cal` model's file name and text.
+pub fn material(r: &Named<'_>, o: &Outcome, cal: Option<&(String, String)>) -> String {
+    let values: Vec<f64> = o.params.iter().map(|p| p.value).collect();
+    match cal {
+        Some((file, _)) => format!(
+            "# fitted by radcal fit (objective {}, RMS per point {})\n{}",
+            r.objective,
+            o.rms_per_point,
+            rad::transfunc(file.trim_end_matches(".cal"), r.function, file, &values)
+        ),
+        None => format!(
+            "# fitted by radcal fit (model {}, objective {}, RMS per point {})\n{}",
+            r.model,
+            r.objective,
+            o.rms_per_point,
+            rad::trans(&r.model.replace(['-', '.'], "_"), &values)
+        ),
+    }
+}
+
+/// `report.json`: the fit's figures, each parameter, each incidence, the correlations.
+pub fn json(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
+    let mut s = String::from("{\n");
+    let _ = writeln!(s, "  \"model\": {},", json::string(r.model));
+    let _ = writeln!(s, "  \"objective\": {},", json::string(r.objective));
+    let _ = writeln!(s, "  \"rms_per_point\": {},", json::number(o.rms_per_point));
+    let _ = writeln!(s, "  \"cost\": {},", json::number(o.cost));
+    let _ = writeln!(s, "  \"points\": {},", o.points);
+    let _ = writeln!(s, "  \"iterations\": {},", o.iterations);
+    let _ = writeln!(s, "  \"evaluations\": {},", o.evaluations);
+    let _ = writeln!(s, "  \"starts\": {},", o.starts.len().max(1));
+    let _ = writeln!(s, "  \"derivatives\": {},", json::string(&o.derivatives));
+    let _ = writeln!(s, "  \"seconds\": {},", json::number(seconds));
+    s.push_str("  \"parameters\": {\n");
+    let params: Vec<String> = o
+        .params
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let se = p.stderr.map_or_else(|| "null".to_owned(), json::number);
+            format!(
+                "    \"A{}\": {{\"value\": {}, \"stderr\": {se}, \"free\": {}}}",
+                i + 1,
+                json::number(p.value),
+                p.free
+            )
+        })
+        .collect();
+    s.push_str(&params.join(",\n"));
+    s.push_str("\n  },\n  \"per_incidence\": [\n");
+    let inc: Vec<String> = o
+        .per_incidence
+        .iter()
+        .map(|e| {
+            format!(
+                "    {{\"theta_in\": {}, \"phi_in\": {}, \"points\": {}, \"rms\": {}, \"tau_data\": {}, \"tau_model\": {}, \"rho_data\": {}, \"rho_model\": {}}}",
+                json::number(e.theta_in),
+                json::number(e.phi_in),
+                e.points,
+                json::number(e.rms),
+                json::number(e.tau_data),
+                json::number(e.tau_model),
+                json::number(e.rho_data),
+                json::number(e.rho_model)
+            )
+        })
+        .collect();
+    s.push_str(&inc.join(",\n"));
+    s.push_str("\n  ],\n  \"correlations\": [\n");
+    let cor: Vec<String> = o
+        .correlations
+        .iter()
+        .map(|(a, b, c)| {
+            format!(
+                "    {{\"a\": \"A{}\", \"b\": \"A{}\", \"r\": {}}}",
+                a + 1,
+                b + 1,
+                json::number(*c)
+            )
+        })
+        .collect();
+    s.push_str(&cor.join(",\n"));
+    s.push_str("\n  ],\n  \"unidentified\": [");
+    let un: Vec<String> = o.unidentified.iter().map(|u| json::string(u)).collect();
+    s.push_str(&un.join(", "));
+    s.push_str("]\n}\n");
+    s
+}
+
+/// `report.txt`, also printed: the fit's figures for a reader.
+pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "model {}, objective {} ({})",
+        r.model,
+        r.objective,
+        crate::fit::Objective::parse(r.objective).map_or("", crate::fit::Objective::formula)
+    );
+    let _ = writeln!(
+        s,
+        "{} points, {} iterations ({} evaluations, {} start{}), {seconds:.2} s",
+        o.points,
+        o.iterations,
+        o.evaluations,
+        o.starts.len().max(1),
+        if o.starts.len() > 1 { "s" } else { "" }
+    );
+    let _ = writeln!(s, "derivatives: {}", o.derivatives);
+    let _ = writeln!(
+        s,
+        "RMS per point: {:.6} (sqrt of the mean of ((data - model) cos theta_in)^2); objective {:.6e}",
+        o.rms_per_point, o.cost
+    );
+    for (i, p) in o.params.iter().enumerate() {
+        let se = p
+            .stderr
+            .map_or_else(String::new, |e| format!(" +- {e:.3e}"));
+        let what = if p.free { "free" } else { "fixed" };
+        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, p.value);
+    }
+    for e in &o.per_incidence {
+        let _ = writeln!(
+            s,
+            "  theta_in {:>5}{}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
+            e.theta_in,
+            if e.phi_in == 0.0 {
+                String::new()
+            } else {
+                format!(" phi_in {}", e.phi_in)
+            },
+            e.points,
+            e.rms,
+            e.tau_data,
+            e.tau_model,
+            if e.rho_data > 0.0 || e.rho_model > 0.0 {
+                format!(
+                    ", reflectance data {:.4} model {:.4}",
+                    e.rho_data, e.rho_model
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    for u in &o.unidentified {
+        let _ = writeln!(s, "note: {u}");
+    }
+    s
+}
