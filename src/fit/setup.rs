@@ -1,7 +1,118 @@
 //! A fit's setup from what the user says: `--params`, a fit file, `--free`, `--fix` and
 //! `--bounds` merged into the starting reals, the free set and the bounds, with the defaults
-//! (trans's start, bounds by the meaning of each real) and their checks. Errors are messages
-//! for the user, naming the option or the fit file's line.
+//! (trans's start, bounds by the meaning of each real) and their checks. Errors are
+//! [`SetupError`]s, whose messages name the option or the fit file's line and column.
+
+/// Why the settings of a fit are refused; shown, the message names the option or the fit
+/// file's line and column.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetupError {
+    /// A fit file's line is malformed.
+    FitFile {
+        /// The file as named.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column of the word at fault.
+        column: usize,
+        /// What is wrong there.
+        what: FitFileError,
+    },
+    /// The fit file, read without `--params`, skips this real (0-based).
+    NoValue(usize),
+    /// The fit file sets a real (0-based) beyond the `--params` given (how many).
+    BeyondParams(usize, usize),
+    /// A starting real (0-based) that is not finite.
+    NotFinite(usize, f64),
+    /// `--free` names no real of the model (the option's word, how many reals).
+    Free(String, usize),
+    /// `--fix` without `=`.
+    FixForm(String),
+    /// `--fix` of no real of the model, or with a value that is not finite.
+    Fix(String, usize),
+    /// `--bounds` malformed, of no real of the model, or with lower above upper.
+    Bounds(String, usize),
+    /// A free real (0-based) whose bounds are one value.
+    NoRoom(usize, f64, f64),
+    /// A free real (0-based) that starts outside its bounds.
+    Outside(usize, f64, f64, f64),
+}
+
+/// What is wrong on a fit file's line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FitFileError {
+    /// The first word is not `An`.
+    NotAReal(String),
+    /// A number is missing at the end of the line.
+    ExpectedNumber,
+    /// A word that should be a finite number.
+    NotANumber(String),
+    /// The lower bound is above the upper.
+    Reversed(f64, f64),
+    /// Words after the bounds.
+    Unexpected(String),
+    /// The real appears on an earlier line too.
+    SetTwice(String),
+}
+
+impl std::fmt::Display for FitFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FitFileError::NotAReal(name) => {
+                write!(f, "`{name}` is not a real argument (A1, A2, ...)")
+            }
+            FitFileError::ExpectedNumber => f.write_str("expected a number"),
+            FitFileError::NotANumber(w) => write!(f, "`{w}` is not a number"),
+            FitFileError::Reversed(lo, hi) => write!(f, "lower bound {lo} above upper {hi}"),
+            FitFileError::Unexpected(w) => write!(f, "unexpected `{w}`"),
+            FitFileError::SetTwice(name) => write!(f, "{name} is set twice"),
+        }
+    }
+}
+
+impl std::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SetupError::FitFile {
+                file,
+                line,
+                column,
+                what,
+            } => write!(f, "{file}:{line}:{column}: {what}"),
+            SetupError::NoValue(k) => write!(f, "the fit file gives no value for A{}", k + 1),
+            SetupError::BeyondParams(k, n) => write!(
+                f,
+                "the fit file sets A{} but --params has {n} values",
+                k + 1
+            ),
+            SetupError::NotFinite(k, x) => {
+                write!(f, "A{} = {x}: not a number a material can hold", k + 1)
+            }
+            SetupError::Free(w, n) => write!(f, "--free {w}: not one of A1..A{n}"),
+            SetupError::FixForm(w) => write!(f, "--fix {w}: expected An=value"),
+            SetupError::Fix(w, n) => write!(
+                f,
+                "--fix {w}: expected An=value with n in 1..{n} and a finite value"
+            ),
+            SetupError::Bounds(w, n) => write!(
+                f,
+                "--bounds {w}: expected An=lower:upper with n in 1..{n} and lower <= upper"
+            ),
+            SetupError::NoRoom(k, lo, hi) => write!(
+                f,
+                "A{}: the bounds [{lo}, {hi}] leave it no room; fix it instead",
+                k + 1
+            ),
+            SetupError::Outside(k, x, lo, hi) => write!(
+                f,
+                "A{} starts at {x}, outside its bounds [{lo}, {hi}]",
+                k + 1
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SetupError {}
 
 /// `An` as an index (0-based).
 pub fn index(name: &str) -> Option<usize> {
@@ -16,16 +127,19 @@ pub fn index(name: &str) -> Option<usize> {
 /// One line of a fit file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitLine {
-    /// 0-based.
+    /// Which real, 0-based.
     pub index: usize,
+    /// Its starting value.
     pub value: f64,
+    /// `free` or `fixed`, where the line says.
     pub free: Option<bool>,
+    /// Its bounds (lower, upper), where the line gives them.
     pub bounds: Option<(f64, f64)>,
 }
 
 /// Reads a fit file: `An value [free|fixed] [lower upper]` per line (an `=` after `An` is
 /// allowed), `#` to the end of a line is a comment. Errors name the file, line and column.
-pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
+pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, SetupError> {
     let mut out: Vec<FitLine> = Vec::new();
     for (k, raw) in text.lines().enumerate() {
         let line = raw.split('#').next().unwrap_or("");
@@ -40,24 +154,26 @@ pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
         if words.is_empty() {
             continue;
         }
-        let err = |col: usize, msg: String| format!("{file}:{}:{col}: {msg}", k + 1);
+        let err = |column: usize, what: FitFileError| SetupError::FitFile {
+            file: file.to_owned(),
+            line: k + 1,
+            column,
+            what,
+        };
         let (c0, name) = words[0];
         let name = name.trim_end_matches('=');
         let Some(index) = index(name) else {
-            return Err(err(
-                c0,
-                format!("`{name}` is not a real argument (A1, A2, ...)"),
-            ));
+            return Err(err(c0, FitFileError::NotAReal(name.to_owned())));
         };
-        let number = |i: usize| -> Result<f64, String> {
+        let number = |i: usize| -> Result<f64, SetupError> {
             let (c, w) = words
                 .get(i)
                 .copied()
-                .ok_or_else(|| err(line.len() + 1, "expected a number".into()))?;
+                .ok_or_else(|| err(line.len() + 1, FitFileError::ExpectedNumber))?;
             w.parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| err(c, format!("`{w}` is not a number")))
+                .ok_or_else(|| err(c, FitFileError::NotANumber(w.to_owned())))
         };
         let value = number(1)?;
         let mut next = 2;
@@ -75,21 +191,18 @@ pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, String> {
         let bounds = if words.len() > next {
             let (lo, hi) = (number(next)?, number(next + 1)?);
             if lo > hi {
-                return Err(err(
-                    words[next].0,
-                    format!("lower bound {lo} above upper {hi}"),
-                ));
+                return Err(err(words[next].0, FitFileError::Reversed(lo, hi)));
             }
             if words.len() > next + 2 {
                 let (c, w) = words[next + 2];
-                return Err(err(c, format!("unexpected `{w}`")));
+                return Err(err(c, FitFileError::Unexpected(w.to_owned())));
             }
             Some((lo, hi))
         } else {
             None
         };
         if out.iter().any(|l| l.index == index) {
-            return Err(err(c0, format!("{name} is set twice")));
+            return Err(err(c0, FitFileError::SetTwice(name.to_owned())));
         }
         out.push(FitLine {
             index,
@@ -122,15 +235,19 @@ pub struct Said<'a> {
 /// The reals of a fit: where they start, which are free, their bounds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reals {
+    /// The starting values.
     pub start: Vec<f64>,
+    /// Which are free.
     pub free: Vec<bool>,
+    /// Their lower bounds.
     pub lower: Vec<f64>,
+    /// Their upper bounds.
     pub upper: Vec<f64>,
 }
 
 /// The starting reals: `--params` with the fit file's values over them, or the fit file's
 /// alone (empty when neither gives any).
-pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, String> {
+pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, SetupError> {
     let lines = said.lines;
     let mut start = said.params.to_vec();
     if start.is_empty() && !lines.is_empty() {
@@ -140,28 +257,20 @@ pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, String> {
             start[l.index] = l.value;
         }
         if let Some(k) = start.iter().position(|x| x.is_nan()) {
-            return Err(format!("the fit file gives no value for A{}", k + 1));
+            return Err(SetupError::NoValue(k));
         }
     } else {
         for l in lines {
             match start.get_mut(l.index) {
                 Some(x) => *x = l.value,
                 None => {
-                    return Err(format!(
-                        "the fit file sets A{} but --params has {} values",
-                        l.index + 1,
-                        start.len()
-                    ));
+                    return Err(SetupError::BeyondParams(l.index, start.len()));
                 }
             }
         }
     }
     if let Some(k) = start.iter().position(|x| !x.is_finite()) {
-        return Err(format!(
-            "A{} = {}: not a number a material can hold",
-            k + 1,
-            start[k]
-        ));
+        return Err(SetupError::NotFinite(k, start[k]));
     }
     Ok(start)
 }
@@ -188,7 +297,7 @@ pub fn default_bounds(n: usize, trans_like: bool) -> (Vec<f64>, Vec<f64>) {
 /// The free set and the bounds of reals starting at `start` (trans's A5-A7, a `.cal`
 /// model's A5 on, are free unless said otherwise; `trans_like` for `trans`'s own meaning of
 /// A7), checked: a free real has room within its bounds and starts inside them.
-pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals, String> {
+pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals, SetupError> {
     let mut start = start;
     let n = start.len();
     let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
@@ -202,21 +311,19 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
         for f in said.free {
             match index(f).filter(|&i| i < n) {
                 Some(i) => free[i] = true,
-                None => return Err(format!("--free {f}: not one of A1..A{n}")),
+                None => return Err(SetupError::Free(f.clone(), n)),
             }
         }
     }
     for f in said.fix {
         let Some((k, v)) = f.split_once('=') else {
-            return Err(format!("--fix {f}: expected An=value"));
+            return Err(SetupError::FixForm(f.clone()));
         };
         let (Some(i), Some(v)) = (
             index(k).filter(|&i| i < n),
             v.trim().parse::<f64>().ok().filter(|v| v.is_finite()),
         ) else {
-            return Err(format!(
-                "--fix {f}: expected An=value with n in 1..{n} and a finite value"
-            ));
+            return Err(SetupError::Fix(f.clone(), n));
         };
         start[i] = v;
         free[i] = false;
@@ -243,29 +350,16 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
                 upper[i] = hi;
             }
             _ => {
-                return Err(format!(
-                    "--bounds {b}: expected An=lower:upper with n in 1..{n} and lower <= upper"
-                ));
+                return Err(SetupError::Bounds(b.clone(), n));
             }
         }
     }
     for i in 0..n {
         if free[i] && lower[i] == upper[i] {
-            return Err(format!(
-                "A{}: the bounds [{}, {}] leave it no room; fix it instead",
-                i + 1,
-                lower[i],
-                upper[i]
-            ));
+            return Err(SetupError::NoRoom(i, lower[i], upper[i]));
         }
         if free[i] && !(lower[i]..=upper[i]).contains(&start[i]) {
-            return Err(format!(
-                "A{} starts at {}, outside its bounds [{}, {}]",
-                i + 1,
-                start[i],
-                lower[i],
-                upper[i]
-            ));
+            return Err(SetupError::Outside(i, start[i], lower[i], upper[i]));
         }
     }
     Ok(Reals {
@@ -278,7 +372,7 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
 
 /// Frees rspec (A4) where reflection data separate it from the transmittance, unless the
 /// command line or the fit file says what A4 is.
-pub fn free_rspec(reals: &mut Reals, said: &Said<'_>, reflection: bool) -> Result<(), String> {
+pub fn free_rspec(reals: &mut Reals, said: &Said<'_>, reflection: bool) -> Result<(), SetupError> {
     let n = reals.start.len();
     let a4_said = said
         .fix
@@ -288,9 +382,11 @@ pub fn free_rspec(reals: &mut Reals, said: &Said<'_>, reflection: bool) -> Resul
     if said.free.is_empty() && !a4_said && n > 3 && reflection {
         reals.free[3] = true;
         if !(reals.lower[3]..=reals.upper[3]).contains(&reals.start[3]) {
-            return Err(format!(
-                "A4 starts at {}, outside its bounds [{}, {}]",
-                reals.start[3], reals.lower[3], reals.upper[3]
+            return Err(SetupError::Outside(
+                3,
+                reals.start[3],
+                reals.lower[3],
+                reals.upper[3],
             ));
         }
     }
@@ -325,11 +421,15 @@ mod tests {
         assert_eq!(alone, vec![0.25, 0.5]);
         let gap = parse_fit_file("A3 1\n", "f").unwrap();
         assert_eq!(
-            start_values(&said(&[], &gap, [none; 3])).unwrap_err(),
+            start_values(&said(&[], &gap, [none; 3]))
+                .unwrap_err()
+                .to_string(),
             "the fit file gives no value for A1"
         );
         assert_eq!(
-            start_values(&said(&[1.0], &gap, [none; 3])).unwrap_err(),
+            start_values(&said(&[1.0], &gap, [none; 3]))
+                .unwrap_err()
+                .to_string(),
             "the fit file sets A3 but --params has 1 values"
         );
     }
@@ -337,11 +437,15 @@ mod tests {
     #[test]
     fn fit_file_errors_name_line_and_column() {
         assert_eq!(
-            parse_fit_file("A1 1\n  B2 3\n", "x.fit").unwrap_err(),
+            parse_fit_file("A1 1\n  B2 3\n", "x.fit")
+                .unwrap_err()
+                .to_string(),
             "x.fit:2:3: `B2` is not a real argument (A1, A2, ...)"
         );
         assert_eq!(
-            parse_fit_file("A1 1 free 2 1\n", "x.fit").unwrap_err(),
+            parse_fit_file("A1 1 free 2 1\n", "x.fit")
+                .unwrap_err()
+                .to_string(),
             "x.fit:1:11: lower bound 2 above upper 1"
         );
     }
@@ -380,7 +484,7 @@ mod tests {
             TRANS_START.to_vec(),
             true,
         );
-        assert_eq!(e.unwrap_err(), "--free A9: not one of A1..A7");
+        assert_eq!(e.unwrap_err().to_string(), "--free A9: not one of A1..A7");
         let narrow = strings(&["A5=0.3:0.3"]);
         let e = reals(
             &said(&[], &[], [none, none, &narrow]),
@@ -388,7 +492,7 @@ mod tests {
             true,
         );
         assert_eq!(
-            e.unwrap_err(),
+            e.unwrap_err().to_string(),
             "A5: the bounds [0.3, 0.3] leave it no room; fix it instead"
         );
     }
