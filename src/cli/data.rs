@@ -5,7 +5,7 @@ use super::*;
 pub(super) fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCode {
     let mut status = 0u8;
     let mut objects = Vec::new();
-    let mut out = std::io::stdout().lock();
+    let mut out = Out::new();
     for f in files {
         match crate::data::read_any(f) {
             Ok(scans) => {
@@ -14,28 +14,21 @@ pub(super) fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCo
                     if json {
                         objects.push(info.to_json());
                     } else {
-                        let _ = write!(out, "{}", info.to_text());
+                        out.put(&info.to_text());
                     }
                 }
             }
             Err(e) => {
-                eprintln!("{e}");
+                say!("{e}");
                 status = 1;
             }
         }
     }
     if json {
-        let _ = writeln!(
-            out,
-            "[{}]",
-            objects
-                .iter()
-                .map(|o| o.trim_end())
-                .collect::<Vec<_>>()
-                .join(",\n")
-        );
+        let all: Vec<&str> = objects.iter().map(|o| o.trim_end()).collect();
+        out.put(&format!("[{}]\n", all.join(",\n")));
     }
-    ExitCode::from(status)
+    out.finish(ExitCode::from(status))
 }
 
 pub(super) fn data_convert_main(
@@ -53,7 +46,7 @@ pub(super) fn data_convert_main(
         "reflection" => &[Side::Reflection],
         "both" => &[Side::Reflection, Side::Transmission],
         _ => {
-            eprintln!(
+            say!(
                 "radcal data convert: --hemisphere {hemisphere}: expected transmission, reflection or both"
             );
             return ExitCode::from(2);
@@ -64,7 +57,7 @@ pub(super) fn data_convert_main(
         "btdf" => "btdf",
         "table" => "txt",
         _ => {
-            eprintln!("radcal data convert: --to {to}: expected dsf, btdf or table");
+            say!("radcal data convert: --to {to}: expected dsf, btdf or table");
             return ExitCode::from(2);
         }
     };
@@ -72,14 +65,14 @@ pub(super) fn data_convert_main(
         (Some(b), _) => match crate::data::read(b).and_then(|s| crate::data::beam_flux(&s)) {
             Ok(f) => Some(f),
             Err(e) => {
-                eprintln!("{e}");
+                say!("{e}");
                 return ExitCode::FAILURE;
             }
         },
         (None, f) => f,
     };
     if let Err(e) = std::fs::create_dir_all(out) {
-        eprintln!("{}: cannot create: {e}", out.display());
+        say!("{}: cannot create: {e}", out.display());
         return ExitCode::from(2);
     }
     let mut status = 0u8;
@@ -90,7 +83,7 @@ pub(super) fn data_convert_main(
         let scans = match crate::data::read_any(f) {
             Ok(s) => s,
             Err(e) => {
-                eprintln!("{e}");
+                say!("{e}");
                 status = 1;
                 continue;
             }
@@ -115,16 +108,17 @@ pub(super) fn data_convert_main(
             let scan = match scan {
                 Ok(s) => s,
                 Err(e) => {
-                    eprintln!("{e}");
+                    say!("{e}");
                     status = 1;
                     continue;
                 }
             };
             let counts = scan.hemisphere_counts();
             if counts.grazing > 0 {
-                eprintln!(
+                say!(
                     "{}: {} samples at theta = 90 belong to neither hemisphere and are not written",
-                    scan.file, counts.grazing
+                    scan.file,
+                    counts.grazing
                 );
             }
             let present: Vec<Side> = sides
@@ -148,7 +142,7 @@ pub(super) fn data_convert_main(
                 status = status.max(write_side(&scan, side, grid, to, &out.join(name)));
             }
             if present.is_empty() {
-                eprintln!("{}: no samples in the {hemisphere} hemisphere", scan.file);
+                say!("{}: no samples in the {hemisphere} hemisphere", scan.file);
                 status = 1;
             }
         }
@@ -170,7 +164,7 @@ fn write_side(
         match crate::data::resample(&part, step, isotropic) {
             Ok(r) => {
                 if let Some(w) = r.narrow_peak {
-                    eprintln!(
+                    say!(
                         "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
                         scan.file
                     );
@@ -178,7 +172,7 @@ fn write_side(
                 part = r.scan;
             }
             Err(e) => {
-                eprintln!("{e}");
+                say!("{e}");
                 return 1;
             }
         }
@@ -191,12 +185,12 @@ fn write_side(
     match text {
         Ok(text) => {
             if let Err(e) = std::fs::write(dest, text) {
-                eprintln!("{}: cannot write: {e}", dest.display());
+                say!("{}: cannot write: {e}", dest.display());
                 return 1;
             }
         }
         Err(e) => {
-            eprintln!("{e}");
+            say!("{e}");
             return 1;
         }
     }

@@ -54,7 +54,7 @@ pub struct Request {
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("radcal fit: {msg}");
+    say!("radcal fit: {msg}");
     ExitCode::FAILURE
 }
 
@@ -124,7 +124,7 @@ pub fn run(r: &Request) -> ExitCode {
         match crate::data::read_any(f) {
             Ok(s) => scans.extend(s),
             Err(e) => {
-                eprintln!("{e}");
+                say!("{e}");
                 return ExitCode::FAILURE;
             }
         }
@@ -159,8 +159,9 @@ pub fn run(r: &Request) -> ExitCode {
     if let Err(e) = write_outputs(r, (&outcome, &pts), cal.as_ref(), seconds) {
         return fail(e);
     }
-    print!("{}", report::text(&named(r), &outcome, seconds));
-    ExitCode::SUCCESS
+    let mut out = super::Out::new();
+    out.put(&report::text(&named(r), &outcome, seconds));
+    out.finish(ExitCode::SUCCESS)
 }
 
 /// What the reports name of the request.

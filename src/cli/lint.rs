@@ -13,17 +13,18 @@ pub(super) fn lint_main(
     if let Some(code) = explain {
         return match crate::lint::explain(code) {
             Some(doc) => {
-                print!("{doc}");
-                ExitCode::SUCCESS
+                let mut out = Out::new();
+                out.put(&doc);
+                out.finish(ExitCode::SUCCESS)
             }
             None => {
-                eprintln!("radcal lint: no rule {code}");
+                say!("radcal lint: no rule {code}");
                 ExitCode::from(2)
             }
         };
     }
     let Some(host) = crate::host::Host::parse(host) else {
-        eprintln!(
+        say!(
             "radcal lint: unknown host {host} (rcalc, rtrace, pcomb, icalc, ev, rcomb or gensurf)"
         );
         return ExitCode::from(2);
@@ -32,7 +33,7 @@ pub(super) fn lint_main(
         "text" => false,
         "json" => true,
         _ => {
-            eprintln!("radcal lint: unknown format {format} (text or json)");
+            say!("radcal lint: unknown format {format} (text or json)");
             return ExitCode::from(2);
         }
     };
@@ -41,7 +42,7 @@ pub(super) fn lint_main(
         context.drain(..).map(|e| ("-e".to_owned(), e)).collect();
     for f in load {
         let Some(path) = crate::host::raypath::find_file(f, raypath.as_deref()) else {
-            eprintln!("radcal lint: cannot find file \"{f}\"");
+            say!("radcal lint: cannot find file \"{f}\"");
             return ExitCode::from(2);
         };
         match std::fs::read(&path) {
@@ -50,7 +51,7 @@ pub(super) fn lint_main(
                 String::from_utf8_lossy(&b).into_owned(),
             )),
             Err(e) => {
-                eprintln!("{}: cannot read: {e}", path.display());
+                say!("{}: cannot read: {e}", path.display());
                 return ExitCode::from(2);
             }
         }
@@ -59,7 +60,7 @@ pub(super) fn lint_main(
     let mut report = Report {
         json,
         objects: Vec::new(),
-        out: std::io::stdout().lock(),
+        out: Out::new(),
     };
     // A broken -e or -f source is an error of its own (rcalc would stop there).
     for (name, text) in &sources {
@@ -79,7 +80,7 @@ pub(super) fn lint_main(
         let text = match std::fs::read(scene) {
             Ok(b) => String::from_utf8_lossy(&b).into_owned(),
             Err(e) => {
-                eprintln!("{}: cannot read: {e}", scene.display());
+                say!("{}: cannot read: {e}", scene.display());
                 return ExitCode::from(2);
             }
         };
@@ -97,7 +98,7 @@ pub(super) fn lint_main(
         let text = match std::fs::read(f) {
             Ok(b) => String::from_utf8_lossy(&b).into_owned(),
             Err(e) => {
-                eprintln!("{name}: cannot read: {e}");
+                say!("{name}: cannot read: {e}");
                 status = 2;
                 continue;
             }
@@ -109,19 +110,20 @@ pub(super) fn lint_main(
         report.add(&name, &text, &found);
     }
     if report.json {
-        let _ = write!(report.out, "{}", crate::lint::to_json(&report.objects));
+        let json = crate::lint::to_json(&report.objects);
+        report.out.put(&json);
     }
-    ExitCode::from(status)
+    report.out.finish(ExitCode::from(status))
 }
 
 /// Where findings go: JSON objects kept for the end, or text written as they come.
-struct Report<'o> {
+struct Report {
     json: bool,
     objects: Vec<String>,
-    out: std::io::StdoutLock<'o>,
+    out: Out,
 }
 
-impl Report<'_> {
+impl Report {
     /// The findings of the source `text` named `name`.
     fn add(&mut self, name: &str, text: &str, found: &[crate::syntax::diag::Diagnostic]) {
         if self.json {
@@ -129,7 +131,7 @@ impl Report<'_> {
                 .extend(crate::lint::json_objects(name, text, found));
         } else {
             for d in found {
-                let _ = write!(self.out, "{}", d.render(name, text));
+                self.out.put(&d.render(name, text));
             }
         }
     }

@@ -1,4 +1,15 @@
 //! The command line: the only place that prints to the terminal or decides the exit status.
+//! Everything it writes goes through [`Out`] (standard output) and `say!` (standard error):
+//! a write that fails is a message and exit status 1, never a panic nor a silent 0.
+
+/// A line on standard error. (If standard error itself cannot be written, there is nowhere
+/// to say so: the failure is dropped rather than turned into a panic.)
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
 
 mod data;
 mod fit;
@@ -15,6 +26,48 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
+
+/// Standard output as the subcommands write it (line-buffered, as Rust's stdout is), keeping
+/// the first failure (a full disk, a closed pipe) for [`Out::finish`].
+pub(crate) struct Out {
+    w: std::io::StdoutLock<'static>,
+    failed: Option<std::io::Error>,
+}
+
+impl Out {
+    /// Standard output, locked for this subcommand.
+    pub(crate) fn new() -> Out {
+        Out {
+            w: std::io::stdout().lock(),
+            failed: None,
+        }
+    }
+
+    /// Writes `text` (nothing more once a write has failed).
+    pub(crate) fn put(&mut self, text: &str) {
+        if self.failed.is_none()
+            && let Err(e) = self.w.write_all(text.as_bytes())
+        {
+            self.failed = Some(e);
+        }
+    }
+
+    /// Flushes; `status` if everything was written, else a message and exit status 1.
+    pub(crate) fn finish(mut self, status: ExitCode) -> ExitCode {
+        if self.failed.is_none()
+            && let Err(e) = self.w.flush()
+        {
+            self.failed = Some(e);
+        }
+        match self.failed {
+            Some(e) => {
+                say!("radcal: cannot write to standard output: {e}");
+                ExitCode::FAILURE
+            }
+            None => status,
+        }
+    }
+}
 
 /// Stack for the thread that parses and evaluates (deep recursion in a `.cal` program ends in
 /// a clear error well before this is used up).
@@ -237,7 +290,7 @@ pub fn run() -> ExitCode {
     match std::thread::Builder::new().stack_size(STACK).spawn(work) {
         Ok(h) => h.join().unwrap_or(ExitCode::FAILURE),
         Err(e) => {
-            eprintln!("radcal: cannot start: {e}");
+            say!("radcal: cannot start: {e}");
             ExitCode::FAILURE
         }
     }

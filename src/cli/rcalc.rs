@@ -37,7 +37,7 @@ pub(super) fn rcalc_main(mut args: Vec<String>) -> ExitCode {
         !ours
     });
     if let Some(a) = bad {
-        eprintln!("rcalc: {a}: expected a number of records");
+        say!("rcalc: {a}: expected a number of records");
         return ExitCode::FAILURE;
     }
     let _ = before;

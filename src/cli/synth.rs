@@ -16,7 +16,7 @@ pub(super) fn synth_main(
     let source = match Source::find(model, &function, raypath.as_deref()) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("radcal synth: {e}");
+            say!("radcal synth: {e}");
             return ExitCode::from(2);
         }
     };
@@ -40,18 +40,18 @@ pub(super) fn synth_main(
         Ok(s) => s,
         Err(e) => {
             let shown = plan.source.locate(&e);
-            eprintln!("radcal synth: {shown}");
+            say!("radcal synth: {shown}");
             return ExitCode::FAILURE;
         }
     };
     if let Err(e) = std::fs::create_dir_all(out) {
-        eprintln!("{}: cannot create: {e}", out.display());
+        say!("{}: cannot create: {e}", out.display());
         return ExitCode::from(2);
     }
     for s in &scans {
         let dest = out.join(format!("{stem}_{}.dsf", s.theta_in));
         if let Err(e) = crate::data::write_dsf_file(s, &dest) {
-            eprintln!("{e}");
+            say!("{e}");
             return ExitCode::FAILURE;
         }
     }
