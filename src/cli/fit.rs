@@ -4,7 +4,7 @@
 use crate::fit::report::{self, Named};
 use crate::fit::setup::{self, Said};
 use crate::fit::{self, Outcome, Setup};
-use crate::material::Source;
+use crate::material::{Source, rad};
 use std::process::ExitCode;
 
 /// The command's arguments.
@@ -115,6 +115,15 @@ pub fn run(r: &Request) -> ExitCode {
         }
         start = setup::TRANS_START.to_vec();
     }
+    // The material written at the end must be one Radiance takes: refused before the fit.
+    let fits = if cal.is_some() {
+        rad::check_transfunc(start.len())
+    } else {
+        rad::check_trans(start.len())
+    };
+    if let Err(e) = fits {
+        return fail(e);
+    }
     let mut reals = match setup::reals(&said, start, cal.is_none()) {
         Ok(r) => r,
         Err(e) => return fail(e),
@@ -194,12 +203,9 @@ fn write_outputs(
     seconds: f64,
 ) -> Result<(), String> {
     let err = |e: std::io::Error| format!("{}: {e}", r.out.display());
+    let material = report::material(&named(r), o, cal).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&r.out).map_err(err)?;
-    std::fs::write(
-        r.out.join("material.rad"),
-        report::material(&named(r), o, cal),
-    )
-    .map_err(err)?;
+    std::fs::write(r.out.join("material.rad"), material).map_err(err)?;
     std::fs::write(
         r.out.join("report.json"),
         report::json(&named(r), o, seconds),

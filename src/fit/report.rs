@@ -19,23 +19,27 @@ pub struct Named<'a> {
 
 /// The fitted material as a `.rad` primitive (a comment line naming the fit, then `trans` or
 /// `transfunc`), named after the model; `cal`: a `.cal` model's file name and text.
-pub fn material(r: &Named<'_>, o: &Outcome, cal: Option<&(String, String)>) -> String {
+pub fn material(
+    r: &Named<'_>,
+    o: &Outcome,
+    cal: Option<&(String, String)>,
+) -> Result<String, rad::Refused> {
     let values: Vec<f64> = o.params.iter().map(|p| p.value).collect();
-    match cal {
+    Ok(match cal {
         Some((file, _)) => format!(
             "# fitted by radcal fit (objective {}, RMS per point {})\n{}",
             r.objective,
             o.rms_per_point,
-            rad::transfunc(file.trim_end_matches(".cal"), r.function, file, &values)
+            rad::transfunc(file.trim_end_matches(".cal"), r.function, file, &values)?
         ),
         None => format!(
             "# fitted by radcal fit (model {}, objective {}, RMS per point {})\n{}",
             r.model,
             r.objective,
             o.rms_per_point,
-            rad::trans(&r.model.replace(['-', '.'], "_"), &values)
+            rad::trans(&r.model.replace(['-', '.'], "_"), &values)?
         ),
-    }
+    })
 }
 
 /// `report.json`: the fit's figures, each parameter, each incidence, the correlations.

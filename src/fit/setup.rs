@@ -36,6 +36,8 @@ pub enum SetupError {
     NoRoom(usize, f64, f64),
     /// A free real (0-based) that starts outside its bounds.
     Outside(usize, f64, f64, f64),
+    /// A real (0-based) both in `--free` and in `--fix`, or fixed twice.
+    Contradiction(usize, &'static str),
 }
 
 /// What is wrong on a fit file's line.
@@ -108,6 +110,7 @@ impl std::fmt::Display for SetupError {
                 "A{} starts at {x}, outside its bounds [{lo}, {hi}]",
                 k + 1
             ),
+            SetupError::Contradiction(k, what) => write!(f, "A{} is {what}", k + 1),
         }
     }
 }
@@ -315,6 +318,7 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
             }
         }
     }
+    let mut fixed = Vec::new();
     for f in said.fix {
         let Some((k, v)) = f.split_once('=') else {
             return Err(SetupError::FixForm(f.clone()));
@@ -325,6 +329,13 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
         ) else {
             return Err(SetupError::Fix(f.clone(), n));
         };
+        if said.free.iter().any(|f| index(f) == Some(i)) {
+            return Err(SetupError::Contradiction(i, "both in --free and in --fix"));
+        }
+        if fixed.contains(&i) {
+            return Err(SetupError::Contradiction(i, "fixed twice by --fix"));
+        }
+        fixed.push(i);
         start[i] = v;
         free[i] = false;
     }
@@ -485,6 +496,23 @@ mod tests {
             true,
         );
         assert_eq!(e.unwrap_err().to_string(), "--free A9: not one of A1..A7");
+        let (free, fix) = (strings(&["A5"]), strings(&["A5=0.7"]));
+        let e = reals(
+            &said(&[], &[], [&free, &fix, none]),
+            TRANS_START.to_vec(),
+            true,
+        );
+        assert_eq!(
+            e.unwrap_err().to_string(),
+            "A5 is both in --free and in --fix"
+        );
+        let fix = strings(&["A5=0.7", "A5=0.8"]);
+        let e = reals(
+            &said(&[], &[], [none, &fix, none]),
+            TRANS_START.to_vec(),
+            true,
+        );
+        assert_eq!(e.unwrap_err().to_string(), "A5 is fixed twice by --fix");
         let narrow = strings(&["A5=0.3:0.3"]);
         let e = reals(
             &said(&[], &[], [none, none, &narrow]),
