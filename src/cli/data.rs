@@ -71,10 +71,16 @@ pub(super) fn data_convert_main(
         },
         (None, f) => f,
     };
-    if let Err(e) = std::fs::create_dir_all(out) {
-        say!("{}: cannot create: {e}", out.display());
+    if let Err(e) = crate::util::files::make_folder(out) {
+        say!("{e}");
         return ExitCode::from(2);
     }
+    let inputs: Vec<&std::path::Path> = files
+        .iter()
+        .map(std::path::PathBuf::as_path)
+        .chain(beam.map(std::path::Path::new))
+        .collect();
+    let mut written: Vec<std::path::PathBuf> = Vec::new();
     let mut status = 0u8;
     for f in files {
         let file_stem = f
@@ -139,7 +145,25 @@ pub(super) fn data_convert_main(
                 } else {
                     format!("{stem}.{ext}")
                 };
-                status = status.max(write_side(&scan, side, grid, to, &out.join(name)));
+                let dest = out.join(name);
+                if inputs
+                    .iter()
+                    .any(|i| crate::util::files::same_file(i, &dest))
+                {
+                    say!("{}: is one of the inputs: not overwritten", dest.display());
+                    status = 1;
+                    continue;
+                }
+                if written.contains(&dest) {
+                    say!(
+                        "{}: written already from another input of the same name: not overwritten",
+                        dest.display()
+                    );
+                    status = 1;
+                    continue;
+                }
+                written.push(dest.clone());
+                status = status.max(write_side(&scan, side, grid, to, &dest));
             }
             if present.is_empty() {
                 say!("{}: no samples in the {hemisphere} hemisphere", scan.file);
@@ -184,7 +208,7 @@ fn write_side(
     };
     match text {
         Ok(text) => {
-            if let Err(e) = std::fs::write(dest, text) {
+            if let Err(e) = crate::util::files::write_atomic(dest, text.as_bytes()) {
                 say!("{}: cannot write: {e}", dest.display());
                 return 1;
             }

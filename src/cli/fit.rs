@@ -5,6 +5,7 @@ use crate::fit::report::{self, Named};
 use crate::fit::setup::{self, Said};
 use crate::fit::{self, Outcome, Setup};
 use crate::material::{Source, rad};
+use crate::util::files;
 use std::process::ExitCode;
 
 /// The command's arguments.
@@ -124,6 +125,9 @@ pub fn run(r: &Request) -> ExitCode {
     if let Err(e) = fits {
         return fail(e);
     }
+    if let Err(e) = report::check_folder(&r.out, source.file()) {
+        return fail(e);
+    }
     let mut reals = match setup::reals(&said, start, cal.is_none()) {
         Ok(r) => r,
         Err(e) => return fail(e),
@@ -202,22 +206,24 @@ fn write_outputs(
     cal: Option<&(String, String)>,
     seconds: f64,
 ) -> Result<(), String> {
-    let err = |e: std::io::Error| format!("{}: {e}", r.out.display());
     let material = report::material(&named(r), o, cal).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&r.out).map_err(err)?;
-    std::fs::write(r.out.join("material.rad"), material).map_err(err)?;
-    std::fs::write(
-        r.out.join("report.json"),
-        report::json(&named(r), o, seconds),
-    )
-    .map_err(err)?;
-    std::fs::write(
-        r.out.join("report.txt"),
-        report::text(&named(r), o, seconds),
-    )
-    .map_err(err)?;
+    report::check_folder(&r.out, cal.map(|(n, t)| (n.as_str(), t.as_str())))?;
+    files::make_folder(&r.out)?;
+    let mut outputs = vec![
+        ("material.rad".to_owned(), material),
+        (
+            "report.json".to_owned(),
+            report::json(&named(r), o, seconds),
+        ),
+        ("report.txt".to_owned(), report::text(&named(r), o, seconds)),
+    ];
     if let Some((file, text)) = cal {
-        std::fs::write(r.out.join(file), text).map_err(err)?;
+        outputs.push((file.clone(), text.clone()));
+    }
+    for (name, text) in outputs {
+        let path = r.out.join(name);
+        files::write_atomic(&path, text.as_bytes())
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     }
     let title = format!(
         "{}: measured and fitted BSDF in the plane of incidence (RMS per point {:.4})",

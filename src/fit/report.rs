@@ -172,3 +172,84 @@ pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
     }
     s
 }
+
+/// Whether a fit may write its files into `dir`: a folder that does not exist yet, or one
+/// without an earlier fit, or with an earlier fit of the same model (whose files are then
+/// replaced). Refused: `dir` a file; a folder with the fit of another model (its `.cal`
+/// would be left stale beside the new material); a file of the `.cal` model's name that is
+/// not the model. `cal`: the `.cal` model's file name and text.
+pub fn check_folder(dir: &std::path::Path, cal: Option<(&str, &str)>) -> Result<(), String> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    if !dir.is_dir() {
+        return Err(format!("{}: is a file, not a folder", dir.display()));
+    }
+    if let Ok(old) = std::fs::read_to_string(dir.join("material.rad")) {
+        let old_cal = fitted_cal(&old);
+        if old_cal.as_deref() != cal.map(|c| c.0) {
+            let what = old_cal.unwrap_or_else(|| "trans".to_owned());
+            return Err(format!(
+                "{}: holds the fit of {what} (material.rad); remove it or choose another --out",
+                dir.display()
+            ));
+        }
+    }
+    if let Some((name, text)) = cal
+        && let Ok(there) = std::fs::read(dir.join(name))
+        && there != text.as_bytes()
+    {
+        return Err(format!(
+            "{}: exists and is not the model being fitted; it would be overwritten: choose another --out",
+            dir.join(name).display()
+        ));
+    }
+    Ok(())
+}
+
+/// The `.cal` file a `transfunc` material of [`material`] names (`None` for `trans` or a
+/// file it did not write).
+fn fitted_cal(material: &str) -> Option<String> {
+    let mut lines = material.lines().skip_while(|l| l.starts_with('#'));
+    let head = lines.next()?;
+    if head.split_whitespace().nth(1) != Some("transfunc") {
+        return None;
+    }
+    lines.next()?.split_whitespace().nth(2).map(str::to_owned)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_with_another_models_fit_or_another_cal_is_refused() {
+        let dir = std::env::temp_dir().join(format!("radcal-report-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(check_folder(&dir, Some(("m.cal", "x"))).is_ok());
+        std::fs::create_dir_all(&dir).unwrap();
+        let rad = "# fitted by radcal fit\nvoid transfunc m\n2 brtd m.cal\n0\n6 1 1 1 0 1 0\n";
+        std::fs::write(dir.join("material.rad"), rad).unwrap();
+        std::fs::write(dir.join("m.cal"), "x").unwrap();
+        assert!(check_folder(&dir, Some(("m.cal", "x"))).is_ok());
+        let e = check_folder(&dir, Some(("other.cal", "y"))).unwrap_err();
+        assert!(
+            e.ends_with("holds the fit of m.cal (material.rad); remove it or choose another --out"),
+            "{e}"
+        );
+        assert!(
+            check_folder(&dir, None)
+                .unwrap_err()
+                .contains("holds the fit of m.cal")
+        );
+        let e = check_folder(&dir, Some(("m.cal", "changed"))).unwrap_err();
+        assert!(e.contains("is not the model being fitted"), "{e}");
+        let file = dir.join("material.rad");
+        assert!(
+            check_folder(&file, None)
+                .unwrap_err()
+                .ends_with("is a file, not a folder")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

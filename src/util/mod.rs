@@ -2,4 +2,5 @@
 //! JSON writer.
 pub mod cfmt;
 pub(crate) mod crew;
+pub(crate) mod files;
 pub(crate) mod json;
