@@ -35,8 +35,12 @@ fn synth(tag: &str, model: &str, params: &str) -> (Vec<String>, std::path::PathB
     (files, tmp.join("out"))
 }
 
-/// Fits `model` to `files` from `start` with A5..A7 free; the reals and the RMS per point.
+/// Fits `model` to `files` from `start` with A5..A7 free, into a folder of `out` named after
+/// the model; the reals and the RMS per point.
 fn fit(model: &str, start: &str, files: &[String], out: &std::path::Path) -> (Vec<f64>, f64) {
+    // A folder per model: radcal refuses to write one model's fit over another's.
+    let stem = model.rsplit('/').next().unwrap_or(model);
+    let out = &out.join(stem.trim_end_matches(".cal"));
     let mut args = vec![
         "fit", "--model", model, "--params", start, "--free", "A5,A6,A7", "--starts", "3", "--data",
     ];

@@ -244,6 +244,35 @@ fn whole_program<'m>(
     Ok(derivatives)
 }
 
+/// Whether the data can be fitted: some sample must be positive, and under the relative
+/// objective every incidence (which it weighs by its own peak) must have one.
+fn usable(pts: &[Point], objective: Objective) -> Result<(), Fatal> {
+    if !pts.iter().any(|p| p.btdf > 0.0) {
+        return Err(Fatal::runtime(
+            "no sample has a positive value: the data are all zero or negative, there is nothing to fit",
+        ));
+    }
+    if objective == Objective::Relative {
+        let mut seen: Vec<(f64, f64)> = Vec::new();
+        for p in pts {
+            let inc = (p.theta_in, p.phi_in);
+            if seen.contains(&inc) {
+                continue;
+            }
+            seen.push(inc);
+            let same = |q: &&Point| (q.theta_in, q.phi_in) == inc;
+            if !pts.iter().filter(same).any(|q| q.btdf > 0.0) {
+                return Err(Fatal::runtime(format!(
+                    "the incidence theta_in {} phi_in {} has no positive value: the relative \
+                     objective cannot weigh it (leave its file out, or use --objective seed)",
+                    inc.0, inc.1
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Fits by bounded Levenberg–Marquardt under argmin, from `setup.starts` starting points,
 /// with exact derivatives where the model allows (see [`Outcome::derivatives`]);
 /// `progress(done, of)` is called after each start.
@@ -258,6 +287,7 @@ pub fn fit(
             "no samples to fit (the files hold none off the 90° ring)",
         ));
     }
+    usable(pts, setup.objective)?;
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
     let Prepared {
         problem,

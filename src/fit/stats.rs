@@ -31,8 +31,20 @@ pub(super) fn statistics(
     let dof = pts.len().saturating_sub(free.len()).max(1);
     #[allow(clippy::cast_precision_loss)]
     let s2 = cost / dof as f64;
-    let svd = jtj.clone().svd(false, false);
-    let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
+    // nalgebra's `svd` iterates without a bound, and forever on a matrix that is not
+    // finite: the same decomposition (its tolerance, 5 ε) with a bound, and none tried at all
+    // on such a matrix, which is singular for this purpose.
+    let svd = jtj
+        .iter()
+        .all(|x| x.is_finite())
+        .then(|| {
+            jtj.clone()
+                .try_svd(false, false, 5.0 * f64::EPSILON, 10_000)
+        })
+        .flatten();
+    let (smax, smin) = svd.map_or((f64::NAN, f64::NAN), |svd| {
+        (svd.singular_values.max(), svd.singular_values.min())
+    });
     let singular = smin.is_nan() || smin <= smax * 1e-10;
     let inverse = if singular {
         None
@@ -58,6 +70,10 @@ pub(super) fn statistics(
                 }
             }
         }
+        None if smax.is_nan() => unidentified.push(
+            "JᵀJ is not finite: the model or the data overflow, and the free parameters are not determined"
+                .to_owned(),
+        ),
         None => unidentified.push(format!(
             "JᵀJ is singular (condition {:.3e}): the free parameters are not all determined by these data",
             smax / smin.max(f64::MIN_POSITIVE)
