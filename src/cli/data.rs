@@ -109,7 +109,15 @@ pub(super) fn data_convert_main(
                     None,
                     "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
                 )),
-                (false, _) => Ok(scan),
+                (false, Some(_)) => {
+                    say!(
+                        "{}: already calibrated ({}): the beam's flux is not used",
+                        scan.file,
+                        scan.kind
+                    );
+                    Ok(scan)
+                }
+                (false, None) => Ok(scan),
             };
             let scan = match scan {
                 Ok(s) => s,

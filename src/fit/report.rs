@@ -42,6 +42,17 @@ pub fn material(
     })
 }
 
+/// A real for a reader: Rust's shortest digits that read back to it, in exponent form where
+/// they would run past 16 digits of zeros (`1e308`, not 309 digits; `9.4e-175`).
+fn real(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || (1e-5..1e16).contains(&a) || !a.is_finite() {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// `report.json`: the fit's figures, each parameter, each incidence, the correlations.
 pub fn json(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
     let mut s = String::from("{\n");
@@ -141,7 +152,7 @@ pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
             .stderr
             .map_or_else(String::new, |e| format!(" +- {e:.3e}"));
         let what = if p.free { "free" } else { "fixed" };
-        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, p.value);
+        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, real(p.value));
     }
     for e in &o.per_incidence {
         let _ = writeln!(
@@ -221,6 +232,16 @@ fn fitted_cal(material: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reals_far_from_one_are_written_with_an_exponent() {
+        assert_eq!(real(0.8208442322669776), "0.8208442322669776");
+        assert_eq!(real(1e308), "1e308");
+        assert_eq!(real(9.4303e-175), "9.4303e-175");
+        assert_eq!(real(-2.5e-6), "-2.5e-6");
+        assert_eq!(real(0.0), "0");
+        assert_eq!(real(45.0), "45");
+    }
 
     #[test]
     fn a_folder_with_another_models_fit_or_another_cal_is_refused() {
