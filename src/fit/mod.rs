@@ -24,7 +24,7 @@ pub use problem::{NormalEquations, Objective, Problem};
 use starts::{descend, search_box, starting_points};
 use stats::{measures, statistics};
 
-use crate::calc::Fatal;
+use crate::calc::{Errno, Fatal};
 use crate::data::{Scan, Side};
 use crate::fit::compiled::{BLOCK_SAMPLES, Lights, Staged};
 use crate::material::{
@@ -244,6 +244,59 @@ fn whole_program<'m>(
     Ok(derivatives)
 }
 
+/// What the error flags say of the model at its fitted reals: how many of the samples at
+/// which transfunc evaluates its function raised which error (Radiance drops the lobe there,
+/// as the fit did); an error where every evaluation raised one. With `quick`, only that error
+/// is looked for: the count stops at the first sample without one.
+fn flag_note(
+    m: &mut CalModel,
+    geometry: &[Geometry],
+    quick: bool,
+) -> Result<Option<String>, Fatal> {
+    let (mut evaluated, mut domain, mut range) = (0usize, 0usize, 0usize);
+    for g in geometry {
+        match m.lobe_errno(g)? {
+            None => {}
+            Some(e) => {
+                evaluated += 1;
+                match e {
+                    Errno::None if quick => return Ok(None),
+                    Errno::None => {}
+                    Errno::Domain => domain += 1,
+                    Errno::Range => range += 1,
+                }
+            }
+        }
+    }
+    let raised = domain + range;
+    if raised == 0 {
+        return Ok(None);
+    }
+    let mut kinds = Vec::new();
+    if range > 0 {
+        kinds.push(format!(
+            "{range} a range error: a division by zero, an overflow"
+        ));
+    }
+    if domain > 0 {
+        kinds.push(format!(
+            "{domain} a domain error: sqrt, log, acos ... of an argument outside their domain"
+        ));
+    }
+    let what = kinds.join("; ");
+    if raised == evaluated {
+        return Err(Fatal::runtime(format!(
+            "the model's function raised an error at every one of the {evaluated} samples \
+             where transfunc evaluates it ({what}): Radiance drops the lobe at each, and the fit \
+             has nothing to fit"
+        )));
+    }
+    Ok(Some(format!(
+        "the model's function raised an error at {raised} of the {evaluated} samples where \
+         transfunc evaluates it ({what}): Radiance drops the lobe there, as the fit did"
+    )))
+}
+
 /// Whether the data can be fitted: some sample must be positive, and under the relative
 /// objective every incidence (which it weighs by its own peak) must have one.
 fn usable(pts: &[Point], objective: Objective) -> Result<(), Fatal> {
@@ -296,6 +349,12 @@ pub fn fit(
         omega,
         source,
     } = prepare(model, pts, setup, &free);
+    if let Some((name, text, func)) = &source {
+        // A model whose every evaluation fails at the start is refused rather than fitted
+        // to the diffuse part alone.
+        let mut m = CalModel::new(name, text, func, setup.start.clone())?;
+        flag_note(&mut m, &problem.geometry, true)?;
+    }
     let lower: Vec<f64> = free.iter().map(|&i| setup.lower[i]).collect();
     let upper: Vec<f64> = free.iter().map(|&i| setup.upper[i]).collect();
     let x0: Vec<f64> = free.iter().map(|&i| problem.template[i]).collect();
@@ -333,7 +392,13 @@ pub fn fit(
         a = problem.reals(&best);
         (ne, f) = problem.at(&best, true)?;
     }
-    let (params, correlations, unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
+    let (params, correlations, mut unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
+    if let Some((name, text, func)) = &source {
+        let mut m = CalModel::new(name, text, func, a.clone())?;
+        if let Some(note) = flag_note(&mut m, &problem.geometry, false)? {
+            unidentified.push(note);
+        }
+    }
     let (rms, per_incidence) = measures(pts, f.as_slice(), &omega);
     Ok(Outcome {
         params,

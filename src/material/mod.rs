@@ -288,6 +288,25 @@ impl CalModel {
         Ok((v, self.calc.errno != Errno::None))
     }
 
+    /// Whether transfunc evaluates the function for `g` (the lit side has a specular part),
+    /// and if it does, the error flag that evaluation left (`Errno::None` for none).
+    pub fn lobe_errno(&mut self, g: &Geometry) -> Result<Option<Errno>, Fatal> {
+        let s = Split::transfunc(&self.env.reals);
+        let c = dot(facing(g), g.light);
+        let evaluated = if c.abs() <= FTINY {
+            false
+        } else if c > 0.0 {
+            s.tau < 1.0 - FTINY && s.rspec > FTINY
+        } else {
+            s.tau > FTINY && s.tau_s > FTINY
+        };
+        if !evaluated {
+            return Ok(None);
+        }
+        self.value(g)?;
+        Ok(Some(self.calc.errno))
+    }
+
     /// The BSDF rtrace applies for this geometry, per colour channel: the BTDF when the light
     /// is on the far side of the viewer, the BRDF when it is on the viewer's side. m_brdf.c's
     /// transfunc arithmetic: τ = A5(1−A4), τs = τ·A6; transmission C·(τd/π + τs·v),
