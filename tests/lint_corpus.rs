@@ -12,27 +12,6 @@ use std::path::Path;
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/lint-corpus");
 
-/// Splits a command line into words, with single and double quotes as a shell reads them.
-fn shell_words(s: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut word: Option<String> = None;
-    let mut quote = None;
-    for c in s.chars() {
-        match (quote, c) {
-            (None, '\'' | '"') => {
-                quote = Some(c);
-                word.get_or_insert_with(String::new);
-            }
-            (Some(q), c) if c == q => quote = None,
-            (None, c) if c.is_whitespace() => out.extend(word.take()),
-            (_, c) => word.get_or_insert_with(String::new).push(c),
-        }
-    }
-    assert!(quote.is_none(), "unclosed quote in {s:?}");
-    out.extend(word);
-    out
-}
-
 /// `file -> (host, context sources)` from hosts.tsv.
 fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
     let text = std::fs::read_to_string(Path::new(FIXTURES).join("hosts.tsv")).unwrap();
@@ -45,7 +24,8 @@ fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
         let (file, host) = (cols.next().unwrap(), cols.next().unwrap_or(""));
         let host = LintHost::parse(host)
             .unwrap_or_else(|| panic!("hosts.tsv:{}: unknown host {host:?}", n + 1));
-        let words = shell_words(cols.next().unwrap_or(""));
+        let words = support::shell_words(cols.next().unwrap_or(""))
+            .unwrap_or_else(|e| panic!("hosts.tsv:{}: {e}", n + 1));
         let mut context = Vec::new();
         let mut w = words.iter();
         while let Some(opt) = w.next() {

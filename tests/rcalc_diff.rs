@@ -13,9 +13,10 @@
 //!   Every fifth case runs radcal with `--interp` (the interpreter), every fifth with
 //!   `--jit-after=1` (native code from the second record on), the others with
 //!   `--jit-after=0` (native code for every record).
-//! * `documented_behaviours_match_rcalc`: a table of hand-written runs, mostly the verified
-//!   behaviours of section 7 of cal-language.md. Each must give the documented output in the
-//!   real rcalc, and the same output in radcal, with each engine.
+//! * `documented_behaviours_match_rcalc`: a table of hand-written runs
+//!   (`tests/fixtures/rcalc-behaviour.tsv`), mostly the verified behaviours of section 7 of
+//!   cal-language.md. Each must give the documented output in the real rcalc, and the same
+//!   output in radcal, with each engine.
 //!
 //! `--ieee` because the reference binaries were built with -ffast-math: NaN and Inf pass
 //! through library functions and `^` without warnings.
@@ -713,881 +714,139 @@ fn generated_programs_match_rcalc() {
 // ------------------------------------------------------------------------------------------
 // Hand-written cases
 
+/// The table of hand-written cases (its header says how to read it).
+const BEHAVIOURS: &str = "tests/fixtures/rcalc-behaviour.tsv";
+
+/// What a hand-written case's stdout must be.
+#[derive(Debug)]
 enum Expect {
     /// Exact text on stdout.
-    Text(&'static str),
+    Text(String),
     /// `-od` doubles, bit for bit.
     Doubles(Vec<f64>),
     /// Only compare the two programs.
     Any,
 }
 
+use Expect::{Any, Doubles, Text};
+
+/// One row of [`BEHAVIOURS`].
+#[derive(Debug)]
 struct Hand {
-    what: &'static str,
+    what: String,
     args: Vec<String>,
-    stdin: &'static str,
+    stdin: String,
     status: i32,
     expect: Expect,
 }
 
-fn hand(
-    what: &'static str,
-    args: &[&str],
-    stdin: &'static str,
-    status: i32,
-    expect: Expect,
-) -> Hand {
-    Hand {
-        what,
-        args: args.iter().map(|s| s.to_string()).collect(),
+/// The cases of [`BEHAVIOURS`], in order. Panics at a malformed row, naming its file and line.
+fn table() -> Vec<Hand> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(BEHAVIOURS);
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty() && !line.starts_with('#'))
+        .map(|(n, line)| {
+            hand(line).unwrap_or_else(|e| panic!("{BEHAVIOURS}:{}: {e}\n    {line}", n + 1))
+        })
+        .collect()
+}
+
+/// One row: `what`, `args`, `stdin`, `exit` and `stdout`, separated by TABs.
+fn hand(line: &str) -> Result<Hand, String> {
+    let cols: Vec<&str> = line.split('\t').collect();
+    let &[what, args, stdin, status, stdout] = cols.as_slice() else {
+        return Err(format!(
+            "expected 5 columns separated by TABs (what, args, stdin, exit, stdout), found {}",
+            cols.len()
+        ));
+    };
+    if what.trim().is_empty() {
+        return Err("the first column (what the case shows) is empty".into());
+    }
+    let args = support::shell_words(args)
+        .and_then(|words| words.iter().map(|w| unescape(w)).collect())
+        .map_err(|e| format!("args: {e}"))?;
+    let stdin = quoted(stdin).map_err(|e| format!("stdin: {e}"))?;
+    let status = status
+        .parse()
+        .map_err(|_| format!("exit: `{status}` is not an exit status"))?;
+    let expect = if stdout == "any" {
+        Any
+    } else if let Some(list) = stdout.strip_prefix('[') {
+        let list = list
+            .strip_suffix(']')
+            .ok_or_else(|| format!("stdout: `{stdout}` has no closing `]`"))?;
+        let doubles = list
+            .split(',')
+            .map(str::trim)
+            .filter(|v| !v.is_empty())
+            .map(|v| {
+                v.parse()
+                    .map_err(|_| format!("stdout: `{v}` is not a number"))
+            })
+            .collect::<Result<_, _>>()?;
+        Doubles(doubles)
+    } else {
+        Text(quoted(stdout).map_err(|e| format!("stdout: {e}"))?)
+    };
+    Ok(Hand {
+        what: what.to_owned(),
+        args,
         stdin,
         status,
         expect,
-    }
+    })
 }
 
-use Expect::{Any, Doubles, Text};
+/// The text of `"..."`, its escapes replaced.
+fn quoted(s: &str) -> Result<String, String> {
+    let inner = s
+        .strip_prefix('"')
+        .ok_or_else(|| format!("`{s}` is not in double quotes"))?;
+    let mut out = String::new();
+    let mut chars = inner.chars();
+    loop {
+        match chars.next() {
+            None => return Err(format!("`{s}` has no closing `\"`")),
+            Some('"') => break,
+            Some('\\') => out.push(escape(chars.next(), s)?),
+            Some(c) => out.push(c),
+        }
+    }
+    if chars.next().is_some() {
+        return Err(format!("`{s}` goes on after its closing `\"`"));
+    }
+    Ok(out)
+}
 
-fn table() -> Vec<Hand> {
-    let long_a = generator::long_name('A');
-    let long_b = generator::long_name('B');
-    let long = format!("{long_a}=5;$1={long_b}");
-    vec![
-        // Section 7, one row (or a few) each.
-        hand(
-            "7.1 -x^2 is (-x)^2",
-            &["-e", "$1=-$1^2"],
-            "3\n",
-            0,
-            Text("9\n"),
-        ),
-        hand(
-            "7.2 one prefix sign",
-            &["-n", "-e", "$1=--2"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "7.3 running sum",
-            &["-e", "s=s+$1;$1=s"],
-            "1\n2\n3\n",
-            0,
-            Text("1\n3\n6\n"),
-        ),
-        hand(
-            "7.4 cycle reads stale",
-            &["-n", "-e", "a=b;b=a;$1=a"],
-            "",
-            0,
-            Text("0\n"),
-        ),
-        hand("7.5 0^E rewrite", &["-e", "$1=0^$1"], "0\n", 0, Text("0\n")),
-        hand(
-            "7.5 0^x with -n",
-            &["-n", "-e", "$1=0^x;x=0"],
-            "",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "7.6 E*0 rewrite",
-            &["-e", "$1=$1*0+1"],
-            "nan\n",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "7.7 /c is *(1/c)",
-            &["-od", "-e", "$1=$1/3"],
-            "5\n",
-            0,
-            Doubles(vec![1.6666666666666665]),
-        ),
-        hand(
-            "7.7 -n divides",
-            &["-od", "-n", "-e", "x=5;$1=x/3"],
-            "",
-            0,
-            Doubles(vec![5.0 / 3.0]),
-        ),
-        hand(
-            "7.8 merged product",
-            &["-od", "-e", "$1=$1*0.1*3"],
-            "5\n",
-            0,
-            Doubles(vec![1.5000000000000002]),
-        ),
-        hand(
-            "3.3 merged product, grouped",
-            &["-od", "-e", "$1=($1*0.1)*3"],
-            "5\n",
-            0,
-            Doubles(vec![1.5000000000000002]),
-        ),
-        hand(
-            "3.3 merged product, first",
-            &["-od", "-e", "$1=3*$1*0.1"],
-            "5\n",
-            0,
-            Doubles(vec![1.5000000000000002]),
-        ),
-        hand(
-            "7.9 error flag in if",
-            &["-e", "$1=if(-$1,1,1/$2)"],
-            "1 0\n",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "7.10 order, sqrt first",
-            &["-e", "v=1/$2;$1=sqrt(v+4);$2=v"],
-            "1 0\n",
-            0,
-            Text("0\t0\n"),
-        ),
-        hand(
-            "7.10 order, v first",
-            &["-e", "v=1/$2;$1=v;$2=sqrt(v+4)"],
-            "1 0\n",
-            0,
-            Text("0\t2\n"),
-        ),
-        hand(
-            "7.11 sqrt(-1) is -nan",
-            &["-e", "$1=sqrt(-$1)"],
-            "1 0\n",
-            0,
-            Text("-nan\n"),
-        ),
-        hand("7.12 1/0 folded", &["-e", "$1=1/0"], "1\n", 1, Text("")),
-        hand("7.12 E/0", &["-e", "$1=$1/0"], "1\n", 1, Text("")),
-        hand(
-            "7.12 1/0 with -n",
-            &["-n", "-e", "$1=1/0"],
-            "",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "7.13 constants baked, -n",
-            &["-n", "-e", "x:1;y=x", "-e", "x:2;$1=y"],
-            "",
-            0,
-            Text("2\n"),
-        ),
-        hand(
-            "7.13 constants baked",
-            &["-e", "x:1;y=x", "-e", "x:2;$1=y"],
-            "0\n",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "7.14 : frozen at first use",
-            &["-e", "y=c*2;c:$1;$1=y"],
-            "1\n2\n3\n",
-            0,
-            Text("2\n2\n2\n"),
-        ),
-        hand(
-            "7.15 variable named sin",
-            &["-n", "-e", "sin=2;$1=sin+sin(0)"],
-            "",
-            0,
-            Text("2\n"),
-        ),
-        hand(
-            "7.16 missing unused arg",
-            &["-n", "-e", "f(a,b)=a;$1=f(1)"],
-            "",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "7.16 extra arg",
-            &["-n", "-e", "$1=sin(0,5)"],
-            "",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "7.17 select",
-            &["-n", "-e", "$1=select(0,7,8,9);$2=select(1.5,7,8)"],
-            "",
-            0,
-            Text("3\t8\n"),
-        ),
-        hand(
-            "7.18 if(-0)",
-            &["-n", "-e", "$1=if(-0,1,2)"],
-            "",
-            0,
-            Text("2\n"),
-        ),
-        hand(
-            "7.19 channel 0",
-            &["-n", "-e", "$0=4;$1=5"],
-            "",
-            0,
-            Text("45\n"),
-        ),
-        hand(
-            "7.19 gaps",
-            &["-n", "-e", "$3=3;$1=1"],
-            "",
-            0,
-            Text("1\t\t3\n"),
-        ),
-        hand(
-            "7.20 counters per file",
-            &["-in", "1", "-e", "$1=$1", "a.txt", "b.txt"],
-            "",
-            0,
-            Text("1\n3\n"),
-        ),
-        hand(
-            "7.23 names cut at 127",
-            &["-n", "-e", &long],
-            "",
-            0,
-            Text("5\n"),
-        ),
-        hand(
-            "7.24 sums start at +0",
-            &["-e", "$1=-$1;$2=-$1+-$1"],
-            "0\n",
-            0,
-            Text("-0\t0\n"),
-        ),
-        // Section 1: lexical structure.
-        hand(
-            "1 nested comments",
-            &["-n", "-e", "$1=1{a{b}c}+2"],
-            "",
-            0,
-            Text("3\n"),
-        ),
-        hand(
-            "1 blanks in $ N and f (x)",
-            &["-e", "f (x) = x*2; $1 = f($ 1)"],
-            "4\n",
-            0,
-            Text("8\n"),
-        ),
-        hand(
-            "1 CRLF",
-            &["-n", "-e", "a=1;\r\n$1=a+1\r\n"],
-            "",
-            0,
-            Text("2\n"),
-        ),
-        hand(
-            "1 odd names",
-            &["-n", "-e", "a.b=1;a..b=2;x1.5=3;a.=4;$1=a.b+a..b+x1.5+a."],
-            "",
-            0,
-            Text("10\n"),
-        ),
-        hand(
-            "1 numbers",
-            &[
-                "-n",
-                "-od",
-                "-e",
-                "$1=5.;$2=.5;$3=1.e2;$4=.5e1;$5=007;$6=1E+3",
-            ],
-            "",
-            0,
-            Doubles(vec![5.0, 0.5, 100.0, 5.0, 7.0, 1000.0]),
-        ),
-        hand(
-            "1 3e400 is inf",
-            &["-n", "-e", "$1=3e400;$2=1e-400"],
-            "",
-            0,
-            Text("inf\t0\n"),
-        ),
-        hand("1 lone dot", &["-n", "-e", "$1=."], "", 1, Text("")),
-        hand(
-            "1 missing exponent",
-            &["-n", "-e", "$1=1e"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand("1 no hex", &["-n", "-e", "$1=0x10"], "", 1, Text("")),
-        hand(
-            "1 no implicit product",
-            &["-n", "-e", "$1=2x"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "1 unclosed comment",
-            &["-n", "-e", "$1=1{"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "1 empty statements",
-            &["-n", "-e", ";;;$1=1;;"],
-            "",
-            0,
-            Text("1\n"),
-        ),
-        hand("1 $01 is $1", &["-e", "$1=$01"], "4\n", 0, Text("4\n")),
-        hand("1 Pi is not PI", &["-n", "-e", "$1=Pi"], "", 1, Text("")),
-        // Section 2.2: precedence.
-        hand("2.2 -2^2", &["-n", "-e", "$1=-2^2"], "", 0, Text("4\n")),
-        hand(
-            "2.2 -sin(PI/2)^2",
-            &["-n", "-e", "$1=-sin(PI/2)^2"],
-            "",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "2.2 3*-2^2",
-            &["-n", "-e", "$1=3*-2^2"],
-            "",
-            0,
-            Text("12\n"),
-        ),
-        hand("2.2 2^3^2", &["-n", "-e", "$1=2^3^2"], "", 0, Text("512\n")),
-        hand("2.2 2^-1", &["-n", "-e", "$1=2^-1"], "", 0, Text("0.5\n")),
-        hand(
-            "2.2 2^-2^-1",
-            &["-n", "-e", "$1=2^-2^-1"],
-            "",
-            0,
-            Text("0.707106781\n"),
-        ),
-        hand(
-            "2.2 -(2^2)",
-            &["-n", "-e", "$1=-(2^2)"],
-            "",
-            0,
-            Text("-4\n"),
-        ),
-        hand("2.2 3--2", &["-n", "-e", "$1=3--2"], "", 0, Text("5\n")),
-        hand("2.2 3---2", &["-n", "-e", "$1=3---2"], "", 1, Text("")),
-        hand(
-            "2.2 1-1-1, 2/2/2",
-            &["-n", "-e", "$1=1-1-1;$2=2/2/2"],
-            "",
-            0,
-            Text("-1\t0.5\n"),
-        ),
-        hand("2.2 (1,2)", &["-n", "-e", "$1=(1,2)"], "", 1, Text("")),
-        hand(
-            "2.2 same with inputs",
-            &["-e", "$1=-$1^$2;$2=$1^$2^$3;$3=$3--$1"],
-            "2 3 2\n",
-            0,
-            Text("-8\t512\t4\n"),
-        ),
-        // Section 3.3: rewrites.
-        hand(
-            "3.3 0/E with E=0",
-            &["-e", "$1=0/$2"],
-            "1 0\n",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "3.3 E^0, 1^E, E^1",
-            &["-od", "-e", "$1=$1^0;$2=1^$1;$3=$1^1"],
-            "nan\n",
-            0,
-            Any,
-        ),
-        hand(
-            "3.3 literal 0^0",
-            &["-n", "-e", "$1=0^0"],
-            "",
-            0,
-            Text("1\n"),
-        ),
-        hand("3.3 E-c", &["-od", "-e", "$1=$1-0.1-0.2"], "1\n", 0, Any),
-        hand("3.3 -0 - 0", &["-e", "$1=$1-0"], "-0\n", 0, Any),
-        hand(
-            "3.3 bad constant",
-            &["-e", "$1=select(5,1,2)"],
-            "1\n",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.3 rand folded",
-            &["-od", "-e", "$1=rand(3)+$1;$2=rand($1)"],
-            "0.25\n",
-            0,
-            Any,
-        ),
-        // Section 3.4: caching.
-        hand(
-            "3.4 forward reference",
-            &["-n", "-e", "$1=y;y=3"],
-            "",
-            0,
-            Text("3\n"),
-        ),
-        hand(
-            "3.4 dynamic binding",
-            &["-n", "-e", "f(x)=sin(x);sin(x)=x*10;$1=f(1)"],
-            "",
-            0,
-            Text("10\n"),
-        ),
-        // Section 3.5: arguments.
-        hand(
-            "3.5 lazy args",
-            &["-e", "f(a)=a+a+a;$1=f(1/$2)"],
-            "1 0\n",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "3.5 too few args",
-            &["-n", "-e", "f(a,b)=a+b;$1=f(1)"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.5 atan2(1)",
-            &["-n", "-e", "$1=atan2(1)"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.5 if(1,2)",
-            &["-n", "-e", "$1=if(1,2)"],
-            "",
-            0,
-            Text("2\n"),
-        ),
-        hand("3.5 if(0,2)", &["-n", "-e", "$1=if(0,2)"], "", 1, Text("")),
-        hand(
-            "3.5 function argument",
-            &["-n", "-e", "f(g,x)=g(x)+1;$1=f(sqrt,16)"],
-            "",
-            0,
-            Text("5\n"),
-        ),
-        hand(
-            "3.5 argument not a function",
-            &["-n", "-e", "f(g,x)=g(x)+1;$1=f(2,3)"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.5 variable as function",
-            &["-n", "-e", "y=2;f(g,x)=g(x)+1;$1=f(y,3)"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.5 function param as value",
-            &["-n", "-e", "f(g,x)=g+1;$1=f(sin,3)"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.5 passed along",
-            &["-n", "-e", "f(g,x)=g(x)+1;h(g,x)=f(g,x*2);$1=h(sqrt,8)"],
-            "",
-            0,
-            Text("5\n"),
-        ),
-        hand(
-            "3.5 recursion",
-            &["-n", "-e", "fact(n)=if(n-.5,n*fact(n-1),1);$1=fact(10)"],
-            "",
-            0,
-            Text("3628800\n"),
-        ),
-        // Section 3.6.
-        hand(
-            "3.6 if(nan)",
-            &["-e", "$1=if($1,1,2);$2=if(1e-300,1,2)"],
-            "nan\n",
-            0,
-            Text("2\t1\n"),
-        ),
-        hand(
-            "3.6 select rounding",
-            &["-n", "-e", "$1=select(.4,7,8);$2=select(-0.5,7,8)"],
-            "",
-            0,
-            Text("2\t2\n"),
-        ),
-        hand(
-            "3.6 select range",
-            &["-n", "-e", "$1=select(2.5,7,8)"],
-            "",
-            0,
-            Any,
-        ),
-        // Section 3.7: names.
-        hand(
-            "3.7 var becomes function",
-            &["-n", "-e", "x=2;x(a)=a;$1=x"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.7 PI redefined",
-            &["-n", "-e", "PI=3;$1=PI"],
-            "",
-            0,
-            Text("3\n"),
-        ),
-        hand(
-            "3.7 function as value",
-            &["-n", "-e", "$1=sin"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "3.7 undefined function",
-            &["-n", "-e", "$1=zz(1)"],
-            "",
-            1,
-            Text(""),
-        ),
-        // Section 3.8: the error flag.
-        hand(
-            "3.8 sqrt(1/0)+7",
-            &["-e", "$1=sqrt(1/$2)+7"],
-            "1 0\n",
-            0,
-            Text("7\n"),
-        ),
-        hand(
-            "3.8 sin(max(1/0,5))",
-            &["-e", "$1=sin(max(1/$2,5))"],
-            "1 0\n",
-            0,
-            Text("0\n"),
-        ),
-        hand(
-            "3.8 (1/0+3)^2",
-            &["-e", "$1=(1/$2+3)^2"],
-            "1 0\n",
-            0,
-            Text("0\n"),
-        ),
-        // Section 3.10: contexts in the global context.
-        hand(
-            "3.10 marks",
-            &["-n", "-e", "`x=2;y`=3;$1=x`+`y;$2=x*y"],
-            "",
-            0,
-            Text("5\t6\n"),
-        ),
-        hand(
-            "3.10 inner mark",
-            &["-n", "-e", "u`P=4;$1=u`P"],
-            "",
-            0,
-            Text("4\n"),
-        ),
-        // Section 4.1: rand, bit for bit.
-        hand(
-            "4.1 rand",
-            &["-od", "-e", "$1=rand($1);$2=rand(-$1);$3=rand($1*1e3)"],
-            "0.3\n",
-            0,
-            Any,
-        ),
-        // Section 5: rcalc.
-        hand(
-            "5 in(0) counts fields",
-            &["-e", "$1=in(0);$2=in(2)"],
-            "4 5 6\n",
-            0,
-            Text("3\t5\n"),
-        ),
-        hand("5 in(-2)", &["-e", "$1=in(-2)"], "1\n", 1, Text("")),
-        hand(
-            "5 $0 in an expression",
-            &["-e", "$1=$0"],
-            "1\n",
-            1,
-            Text(""),
-        ),
-        hand(
-            "5 atof fields",
-            &["-e", "$1=$1;$2=$2;$3=$3;$4=$4;$5=$5"],
-            "0x10 .5x junk -nan\n",
-            0,
-            Text("16\t0.5\t0\t-nan\t0\n"),
-        ),
-        hand(
-            "5 -b empty field",
-            &["-b", "-e", "$1=$3"],
-            "1 2\t3\t\t4\n",
-            0,
-            Text("4\n"),
-        ),
-        hand(
-            "5 %.9g",
-            &["-e", "$1=$1*1;$2=$2*1;$3=1/$3"],
-            "1234567890 0.00001 7\n",
-            0,
-            Text("1.23456789e+09\t1e-05\t0.142857143\n"),
-        ),
-        hand(
-            "5 gap before $2",
-            &["-n", "-e", "$2=2"],
-            "",
-            0,
-            Text("\t2\n"),
-        ),
-        hand(
-            "5 cond",
-            &["-e", "cond=$1-1;$1=$1"],
-            "1\n2\n0\n3\n",
-            0,
-            Text("2\n3\n"),
-        ),
-        hand(
-            "5 cond nan",
-            &["-e", "cond=$1;$1=$1"],
-            "nan\n2\n",
-            0,
-            Text("2\n"),
-        ),
-        hand(
-            "5 cond constant",
-            &["-e", "cond:1;$1=$1"],
-            "1\n",
-            1,
-            Text(""),
-        ),
-        hand(
-            "5 recno outno",
-            &["-e", "cond=$1;$1=recno;$2=outno"],
-            "1\n0\n1\n",
-            0,
-            Text("1\t1\n3\t2\n"),
-        ),
-        hand(
-            "5 -t,",
-            &["-t,", "-e", "$1=$2;$2=$1"],
-            "1,2\n",
-            0,
-            Text("2,1\n"),
-        ),
-        hand("5 -n with $1", &["-n", "-e", "$1=$1"], "", 1, Text("")),
-        hand("5 usage", &["-x", "-e", "$1=1"], "", 1, Text("")),
-        hand("5 lone dash", &["-"], "", 1, Text("")),
-        hand(
-            "5 -n and files",
-            &["-n", "-e", "$1=1", "a.txt"],
-            "",
-            1,
-            Text(""),
-        ),
-        hand(
-            "5 -id3",
-            &["-id3", "-e", "$1=$3;$2=$4;$3=in(0)"],
-            "",
-            0,
-            Any,
-        ),
-        hand("5 missing -f", &["-f", "no-such-file.cal"], "", 1, Text("")),
-        hand("5 blank line", &["-e", "$1=$1+1"], "\n", 0, Text("1\n")),
-        hand(
-            "5 -in/-on",
-            &["-in", "2", "-e", "$1=$1"],
-            "1\n2\n3\n",
-            0,
-            Text("1\n2\n"),
-        ),
-        hand(
-            "5 partial record on fatal",
-            &["-e", "$1=$1;$2=zz"],
-            "1\n",
-            1,
-            Any,
-        ),
-        // Section 5: -i and -o formats.
-        hand(
-            "5 -o padding",
-            &["-n", "-e", "a=1.5;b=2", "-o", "x=${a} y=${b}"],
-            "",
-            0,
-            Text("x=1.5  y=2\n"),
-        ),
-        hand(
-            "5 -o blanks in braces",
-            &["-n", "-e", "x=PI*1000", "-o", "${  x  }"],
-            "",
-            0,
-            Text(" 3141.59\n"),
-        ),
-        hand(
-            "5 -o width 13",
-            &["-n", "-e", "x=PI*1000", "-o", "${    x     }"],
-            "",
-            0,
-            Text("3.14159265e+03\n"),
-        ),
-        hand(
-            "5 -o integers",
-            &["-n", "-e", "x=3", "-o", "${x}|${x+1e-15}|${x/7}|"],
-            "",
-            0,
-            Any,
-        ),
-        hand(
-            "5 -o expressions and $$",
-            &["-o", "$$${$1*2} ${in(0)}"],
-            "1 2\n3\n",
-            0,
-            Any,
-        ),
-        hand(
-            "5 -i fields",
-            &["-i", "a=${a} b=${b}", "-e", "$1=a+b"],
-            "a=1 b=2\na=3  b=4\n",
-            0,
-            Text("3\n7\n"),
-        ),
-        hand(
-            "5 -i with $N",
-            &["-i", "${a}", "-e", "$1=$1"],
-            "1\n",
-            1,
-            Text(""),
-        ),
-        hand(
-            "5 -i repeated name",
-            &["-i", "${a} ${a}", "-e", "$1=a"],
-            "1 1\n2 3\n",
-            0,
-            Any,
-        ),
-        hand(
-            "5 -i strings",
-            &["-i", "$(s) ${x}", "-o", "$(s)=${x*2}"],
-            "foo 3\nbar 4\n",
-            0,
-            Any,
-        ),
-        hand(
-            "5 -s preset",
-            &["-s", "s=foo", "-i", "$(s) ${x}", "-o", "${x}"],
-            "foo 1\nbar 2\nfoo 3\n",
-            0,
-            Any,
-        ),
-        hand(
-            "5 -p passive",
-            &["-p", "-i", "x=${x};", "-o", "y=${x*2};"],
-            "a x=1; b x=2;\n",
-            0,
-            Any,
-        ),
-        hand("5 -p needs formats", &["-p", "-e", "$1=1"], "", 1, Text("")),
-        // Found by the generated cases: artefacts of the -ffast-math reference build.
-        // edivi() tests `den == 0.0` without the unordered check, so a NaN denominator counts
-        // as zero, and on that path it returns `den` itself (so -0 stays -0).
-        hand(
-            "fm x/-0 is -0",
-            &["-od", "-e", "$1=1/$2;$2=1/-$2"],
-            "0 -0\n",
-            0,
-            Doubles(vec![-0.0, 0.0]),
-        ),
-        hand(
-            "fm x/nan skips x",
-            &["-e", "$1=sqrt/$1"],
-            "nan\n",
-            0,
-            Text("nan\n"),
-        ),
-        hand(
-            "fm x/nan sets the flag",
-            &["-e", "$1=exp(1/$1);$2=(1/$1)^2"],
-            "nan\n",
-            0,
-            Text("0\t0\n"),
-        ),
-        hand(
-            "fm 0/NaN constant",
-            &["-e", "$1=0/log(-1)"],
-            "2\n",
-            1,
-            Text(""),
-        ),
-        // The rewrites compare constants with `==` the same way: NaN equals 0 and 1.
-        hand(
-            "fm E^NaN is 1",
-            &["-e", "$1=$1^(3e400-3e400)"],
-            "2\n",
-            0,
-            Text("1\n"),
-        ),
-        hand(
-            "fm E/NaN is fatal",
-            &["-e", "$1=$1/log(-1)"],
-            "2\n",
-            1,
-            Text(""),
-        ),
-        hand(
-            "fm E*NaN skips E",
-            &["-e", "$1=zz*log(-1);$2=log(-1)*zz"],
-            "2\n",
-            0,
-            Text("-nan\t-nan\n"),
-        ),
-        // The __*_finite entry points give -nan where the public ones give nan.
-        hand(
-            "fm acos asin log10 -nan",
-            &["-e", "$1=acos($1);$2=asin($1);$3=log10(-$1)"],
-            "2\n",
-            0,
-            Text("-nan\t-nan\t-nan\n"),
-        ),
-        // rcalc parses `-o` fields in its input buffer, so a constant folded there sees the
-        // field text as the current record.
-        hand(
-            "-o folds against the field text",
-            &["-e", "v1:in(0)", "-o", "${v1} ${ v1 }"],
-            "\n",
-            0,
-            Text("    1       1\n"),
-        ),
-        hand(
-            "-o folds $1 against the field text",
-            &["-e", "v1:$1", "-o", "${2+v1}"],
-            "5\n",
-            0,
-            Text("      4\n"),
-        ),
-        // ... and with binary input, `$1` reads the buffer's first 8 bytes as a double: the
-        // last field's text "v2\0" over what is left of "if(1,0)\0".
-        hand(
-            "-o folds $1 against stale field bytes",
-            &["-id3", "-e", "v2:$1", "-o", "${if(1,0)}${v2}"],
-            "",
-            0,
-            Text("0.00000e+007.00569e-308\n0.00000e+007.00569e-308\n"),
-        ),
-    ]
+/// `s` with its escapes replaced.
+fn unescape(s: &str) -> Result<String, String> {
+    let mut out = String::new();
+    let mut chars = s.chars();
+    while let Some(c) = chars.next() {
+        out.push(if c == '\\' {
+            escape(chars.next(), s)?
+        } else {
+            c
+        });
+    }
+    Ok(out)
+}
+
+/// What `\` and the character after it (in `s`) stand for: `\n`, `\r`, `\t`, `\\`, `\"`.
+fn escape(after: Option<char>, s: &str) -> Result<char, String> {
+    match after {
+        Some('n') => Ok('\n'),
+        Some('r') => Ok('\r'),
+        Some('t') => Ok('\t'),
+        Some('\\') => Ok('\\'),
+        Some('"') => Ok('"'),
+        Some(other) => Err(format!("unknown escape `\\{other}` in `{s}`")),
+        None => Err(format!("`{s}` ends in a lone `\\`")),
+    }
 }
 
 #[test]

@@ -331,3 +331,27 @@ pub fn files_in(dir: &Path) -> Vec<String> {
     files.sort();
     files
 }
+
+/// Splits a command line into words, with single and double quotes as a shell reads them (a
+/// quoted part keeps its spaces; there is no other escape). `Err` for an unclosed quote.
+pub fn shell_words(s: &str) -> Result<Vec<String>, String> {
+    let mut out = Vec::new();
+    let mut word: Option<String> = None;
+    let mut quote = None;
+    for c in s.chars() {
+        match (quote, c) {
+            (None, '\'' | '"') => {
+                quote = Some(c);
+                word.get_or_insert_with(String::new);
+            }
+            (Some(q), c) if c == q => quote = None,
+            (None, c) if c.is_whitespace() => out.extend(word.take()),
+            (_, c) => word.get_or_insert_with(String::new).push(c),
+        }
+    }
+    if let Some(q) = quote {
+        return Err(format!("unclosed {q} in {s:?}"));
+    }
+    out.extend(word);
+    Ok(out)
+}
