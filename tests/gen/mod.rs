@@ -1,6 +1,7 @@
 //! A seeded generator of rcalc runs (programs, options and input), the way they are printed
 //! for the command line, and the one-step simplifications the minimiser tries. Shared by
-//! tests/rcalc_diff.rs (against the real rcalc) and tests/jit_diff.rs (JIT against interpreter).
+//! tests/reference/rcalc_diff.rs (against the real rcalc) and tests/engines/jit_diff.rs (JIT
+//! against interpreter).
 //!
 //! The syntax tree here is *surface* syntax: printing it gives text that both rcalc and
 //! radcal parse, and what that text means (precedence, folding) is for them to decide. So

@@ -1,0 +1,290 @@
+//! Against real Radiance (the wheel's `oconv` and `rtrace`): a virtual goniophotometer
+//! measures a material's BTDF as the instrument would. A large sample in z = 0 (front normal
+//! +z), a distant source of 0.1° on the front side, `rtrace -ab 0`, viewers on the far side
+//! looking back at the sample's centre; BTDF = L / (L_source·ω·|cos θi|).
+//!
+//! * The materials radcal emits (`trans`, and `transfunc` with both shipped models), rendered
+//!   so, match radcal's own evaluation within 0.1 % at every direction, in transmission and
+//!   (viewers on the light's side, BRDF = L / (L_source·ω·cos θi)) in reflection.
+//! * Data rendered from a `trans` material, fitted by radcal, give that material back.
+
+use crate::support;
+
+use radcal::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
+use std::path::Path;
+use support::{material_reals as reals, radcal};
+
+/// The source's radiance and full angle (degrees).
+const SOURCE: f64 = 1e6;
+const ANGLE: f64 = 0.1;
+
+/// The solid angle rtrace gives a distant source of `ANGLE` (srcsupp.c).
+fn omega() -> f64 {
+    2.0 * std::f64::consts::PI * (1.0 - (ANGLE.to_radians() / 2.0).cos())
+}
+
+/// The outgoing directions measured: on the far side (θo > 90°, transmission) and on the
+/// light's side (reflection), several azimuths.
+fn directions() -> Vec<(f64, f64)> {
+    let mut out = vec![(180.0, 0.0), (0.0, 0.0)];
+    for k in 1..=16 {
+        for to in [180.0 - 5.0 * f64::from(k), 5.0 * f64::from(k)] {
+            for po in [0.0, 30.0, 90.0, 150.0, 175.0, 180.0, 185.0, 270.0] {
+                out.push((to, po));
+            }
+        }
+    }
+    out
+}
+
+/// BTDF of `material` (a scene fragment defining the modifier `sample`) for light from
+/// (θi, φi), at `dirs`, as rtrace renders it; `.cal` files are found in `dir`.
+fn measure(
+    dir: &Path,
+    material: &str,
+    theta_in: f64,
+    phi_in: f64,
+    dirs: &[(f64, f64)],
+) -> Vec<f64> {
+    let r = support::radiance();
+    let l = direction(theta_in, phi_in);
+    // rtrace reads words of at most 31 characters: numbers go in exponent form.
+    let scene = format!(
+        "{material}\nvoid light bright\n0\n0\n3 {SOURCE} {SOURCE} {SOURCE}\n\n\
+         bright source sun\n0\n0\n4 {:.15e} {:.15e} {:.15e} {ANGLE}\n\n\
+         sample polygon panel\n0\n0\n12 -1000 -1000 0  1000 -1000 0  1000 1000 0  -1000 1000 0\n",
+        l[0], l[1], l[2]
+    );
+    std::fs::write(dir.join("scene.rad"), scene).unwrap();
+    let oct = r
+        .command("oconv")
+        .current_dir(dir)
+        .arg("scene.rad")
+        .output()
+        .unwrap();
+    assert!(
+        oct.status.success(),
+        "oconv: {}",
+        String::from_utf8_lossy(&oct.stderr)
+    );
+    std::fs::write(dir.join("scene.oct"), &oct.stdout).unwrap();
+    let rays: String = dirs
+        .iter()
+        .map(|&(to, po)| {
+            let o = direction(to, po);
+            format!(
+                "{:.15e} {:.15e} {:.15e} {:.15e} {:.15e} {:.15e}\n",
+                10.0 * o[0],
+                10.0 * o[1],
+                10.0 * o[2],
+                -o[0],
+                -o[1],
+                -o[2]
+            )
+        })
+        .collect();
+    std::fs::write(dir.join("rays.txt"), rays).unwrap();
+    let raypath = format!("{}:{}", dir.display(), r.lib.display());
+    let out = r
+        .command("rtrace")
+        .current_dir(dir)
+        .env("RAYPATH", raypath)
+        .args([
+            "-h-", "-ov", "-ab", "0", "-av", "0", "0", "0", "-ds", "0", "-dj", "0", "-dt", "0",
+        ])
+        .args([
+            "-dc", "1", "-dr", "0", "-dp", "0", "-ss", "0", "-st", "1", "-w",
+        ])
+        .args(["-fa", "scene.oct"])
+        .stdin(std::fs::File::open(dir.join("rays.txt")).unwrap())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rtrace: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let norm = SOURCE * omega() * theta_in.to_radians().cos().abs();
+    let values: Vec<f64> = text
+        .lines()
+        .map(|line| {
+            let rgb: Vec<f64> = line
+                .split_whitespace()
+                .map(|x| x.parse().unwrap())
+                .collect();
+            assert_eq!(rgb.len(), 3, "rtrace printed {line:?}");
+            (rgb[0] + rgb[1] + rgb[2]) / 3.0 / norm
+        })
+        .collect();
+    assert_eq!(values.len(), dirs.len(), "rtrace printed {text}");
+    values
+}
+
+fn geometry(theta_in: f64, phi_in: f64, (to, po): (f64, f64)) -> Geometry {
+    Geometry {
+        normal: [0.0, 0.0, 1.0],
+        light: direction(theta_in, phi_in),
+        view: direction(to, po).map(|c| -c),
+        omega: omega(),
+    }
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("rtrace-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Fits `model` to synthetic data of itself; the folder of the emitted material.
+fn emitted(name: &str, model: &str, truth: &str, start: &str) -> std::path::PathBuf {
+    let d = tmp(name);
+    let data = d.join("data");
+    let files = support::synth(
+        &data,
+        &[
+            "--model", model, "--params", truth, "--thetas", "0,30,60", "--grid", "6", "--noise",
+            "0.02",
+        ],
+    );
+    let out = d.join("fit");
+    let mut args = vec![
+        "fit", "--model", model, "--params", start, "--free", "A5,A6,A7", "--data",
+    ];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().unwrap()]);
+    let (code, _, err) = radcal(&args);
+    assert_eq!(code, 0, "{err}");
+    out
+}
+
+/// Renders `dir/material.rad` (renamed `sample`) and compares with `eval` at every direction.
+fn compare(dir: &Path, eval: &mut dyn FnMut(&Geometry) -> f64) {
+    let text = std::fs::read_to_string(dir.join("material.rad")).unwrap();
+    let body: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    // `void TYPE NAME` -> `void TYPE sample`
+    let head: Vec<&str> = body[0].split_whitespace().collect();
+    let material = format!("void {} sample\n{}", head[1], body[1..].join("\n"));
+    let dirs = directions();
+    let mut lit = 0;
+    for (ti, pi) in [(0.0, 0.0), (30.0, 0.0), (50.0, 90.0), (70.0, 0.0)] {
+        let got = measure(dir, &material, ti, pi, &dirs);
+        for (k, &d) in dirs.iter().enumerate() {
+            let want = eval(&geometry(ti, pi, d));
+            let err = (got[k] - want).abs();
+            assert!(
+                err <= 1e-3 * want.abs().max(got[k].abs()) + 1e-9,
+                "{}: θi {ti} φi {pi}, θo {} φo {}: rtrace {} vs radcal {want}",
+                dir.display(),
+                d.0,
+                d.1,
+                got[k]
+            );
+            if want > 1e-3 {
+                lit += 1;
+            }
+        }
+    }
+    assert!(lit > 100, "only {lit} directions with light");
+}
+
+#[test]
+fn emitted_trans_material_renders_as_radcal_evaluates_it() {
+    let truth = "1,1,1,0.0348859,0.2070709,0.8385432,0.6247525";
+    let dir = emitted("trans", "trans", truth, "1,1,1,0.0348859,0.1,0.6,0.4");
+    let a: [f64; 7] = reals(&std::fs::read_to_string(dir.join("material.rad")).unwrap())
+        .try_into()
+        .unwrap();
+    compare(&dir, &mut |g| {
+        let v = trans_bsdf(&a, TransVersion::Head, g);
+        (v[0] + v[1] + v[2]) / 3.0
+    });
+}
+
+fn transfunc(name: &str, file: &str, truth: &str, start: &str) {
+    let model = format!("{}/calfiles/{file}", env!("CARGO_MANIFEST_DIR"));
+    let dir = emitted(name, &model, truth, start);
+    let text = std::fs::read_to_string(dir.join(file)).unwrap();
+    let a = reals(&std::fs::read_to_string(dir.join("material.rad")).unwrap());
+    let mut m = CalModel::new(file, &text, "brtd", a).unwrap();
+    compare(&dir, &mut |g| {
+        let v = m.bsdf(g).unwrap();
+        (v[0] + v[1] + v[2]) / 3.0
+    });
+}
+
+#[test]
+fn emitted_new_model_material_renders_as_radcal_evaluates_it() {
+    transfunc(
+        "new",
+        "newTrans_brtd.cal",
+        "1,1,1,0.0348859,0.820341,0.656167,0.201073",
+        "1,1,1,0.0348859,0.6,0.5,0.3",
+    );
+}
+
+#[test]
+fn emitted_phong_material_renders_as_radcal_evaluates_it() {
+    transfunc(
+        "phong",
+        "phong.cal",
+        "1,1,1,0.04,0.85,0.6,30",
+        "1,1,1,0.04,0.6,0.4,10",
+    );
+}
+
+#[test]
+fn data_rendered_from_trans_fit_back_to_that_trans() {
+    let d = tmp("trans-data");
+    let truth = [1.0, 1.0, 1.0, 0.05, 0.15, 0.8, 0.7];
+    let material = format!(
+        "void trans sample\n0\n0\n7 {}\n",
+        truth.map(|x| x.to_string()).join(" ")
+    );
+    // Both hemispheres: the reflection one tells rspec (A4) from the transmittance.
+    let mut dirs = Vec::new();
+    for k in 0..=15 {
+        for j in 0..12 {
+            dirs.push((180.0 - 6.0 * f64::from(k), 30.0 * f64::from(j)));
+            dirs.push((6.0 * f64::from(k), 30.0 * f64::from(j)));
+        }
+    }
+    let mut table = String::from("# theta_in phi_in theta_out phi_out BTDF, rendered by rtrace\n");
+    for ti in [0.0, 20.0, 40.0, 60.0] {
+        let v = measure(&d, &material, ti, 0.0, &dirs);
+        for (k, &(to, po)) in dirs.iter().enumerate() {
+            table.push_str(&format!("{ti} 0 {to} {po} {}\n", v[k]));
+        }
+    }
+    std::fs::write(d.join("rendered.txt"), table).unwrap();
+    let out = d.join("fit");
+    let omega = omega().to_string();
+    let (code, _, err) = radcal(&[
+        "fit",
+        "--model",
+        "trans",
+        "--params",
+        "1,1,1,0.05,0.3,0.6,0.4",
+        "--free",
+        "A5,A6,A7",
+        "--omega",
+        &omega,
+        "--data",
+        d.join("rendered.txt").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let got = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
+    for k in 4..7 {
+        let rel = (got[k] - truth[k]).abs() / truth[k];
+        assert!(
+            rel < 1e-3,
+            "A{}: {} vs {} ({rel:.2e})",
+            k + 1,
+            got[k],
+            truth[k]
+        );
+    }
+}
