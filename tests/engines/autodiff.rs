@@ -2,11 +2,12 @@
 //! functions, variables, the library's smooth functions), the derivative output agrees with a
 //! central difference of the program, and the JIT computes it bit for bit as the interpreter.
 
+use crate::support;
 use proptest::prelude::*;
 use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
 use radcal::transform::autodiff::Differ;
-use radcal::{Calc, Host};
+use radcal::{Calc, ErrorMode, Host};
 
 /// Smooth expressions of `$1` (differentiated) and `$2` (held fixed), with safe domains.
 fn expr() -> impl Strategy<Value = String> {
@@ -44,10 +45,11 @@ const DEFS: &str =
 
 /// The program with `$1 = e` and `$2` = its derivative in `$1`.
 fn program(e: &str) -> Calc {
-    let mut calc = Calc::new(Host::Rcalc);
-    let mut env = Channels::default();
-    let text = format!("{DEFS}$1 = {e};\n");
-    calc.load(None, &text, &mut env).unwrap();
+    let mut calc = support::calc(
+        Host::Rcalc,
+        ErrorMode::Source,
+        &format!("{DEFS}$1 = {e};\n"),
+    );
     let body = calc.module.outputs[0].body;
     let d = Differ::new(&mut calc, 1).derivative(body).unwrap();
     let d = d.unwrap_or_else(|| {
@@ -60,12 +62,12 @@ fn program(e: &str) -> Calc {
     calc
 }
 
+/// `$1` and `$2` of one record `x`, `y`.
 fn run(calc: &mut Calc, x: f64, y: f64) -> (f64, f64) {
-    let mut env = Channels(vec![x, y]);
-    calc.advance();
     let mut out = [0.0; 2];
-    calc.chanout(&mut env, &mut |n, v| out[n as usize - 1] = v)
-        .unwrap();
+    for (n, v) in support::record(calc, &[x, y]).unwrap() {
+        out[n as usize - 1] = v;
+    }
     (out[0], out[1])
 }
 

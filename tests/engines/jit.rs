@@ -1,19 +1,19 @@
 //! The JIT's API: what it compiles, what it leaves to the interpreter, batches, threads.
 
+use crate::support::{self, calfile_text};
 use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
 use radcal::syntax::ast::DefKind;
 use radcal::{Calc, ErrorMode, Host};
 
-const LOBES: &str = include_str!("../../calfiles/lobes.cal");
-
+/// An rcalc calculator in `mode` with PI, the in-plane lobes of `calfiles/lobes.cal` and
+/// `program` loaded, optimised.
 fn calc(mode: ErrorMode, program: &str) -> Calc {
     let mut c = Calc::new(Host::Rcalc);
     c.mode = mode;
     c.varset("PI", DefKind::Const, std::f64::consts::PI);
-    let mut env = Channels(vec![]);
-    c.load(Some("lobes.cal"), LOBES, &mut env).unwrap();
-    c.load(None, program, &mut env).unwrap();
+    support::load(&mut c, Some("lobes.cal"), &calfile_text("lobes.cal"));
+    support::load(&mut c, None, program);
     c.optimize();
     c
 }
@@ -44,13 +44,8 @@ fn rows() -> Vec<[f64; 3]> {
 
 /// The interpreter's outputs (their bits) for one record of channels `chans`, a tick of its own.
 fn interpreted_bits(interp: &mut Calc, chans: &[f64]) -> Vec<u64> {
-    let mut env = Channels(chans.to_vec());
-    interp.advance();
-    let mut bits = Vec::new();
-    interp
-        .chanout(&mut env, &mut |_, v| bits.push(v.to_bits()))
-        .unwrap();
-    bits
+    let outputs = support::record(interp, chans).unwrap();
+    outputs.iter().map(|(_, v)| v.to_bits()).collect()
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -334,11 +329,8 @@ fn batches_match_the_interpreter_row_by_row() {
         let mut outs = vec![Vec::new(); 5];
         code.run_batch(&mut jitted, &inputs, &mut outs).unwrap();
         for (i, r) in rows.iter().enumerate() {
-            let mut env = Channels(r.to_vec());
-            interp.advance();
-            let mut want = Vec::new();
-            interp.chanout(&mut env, &mut |_, v| want.push(v)).unwrap();
-            for (k, w) in want.iter().enumerate() {
+            let want = support::record(&mut interp, r).unwrap();
+            for (k, (_, w)) in want.iter().enumerate() {
                 assert!(
                     same(*w, outs[k][i]),
                     "{mode:?} row {i} ${}: {w} vs {}",
@@ -399,7 +391,7 @@ fn one_compiled_batch_serves_several_threads() {
 fn stale_code_is_refused() {
     let mut c = calc(ErrorMode::Source, "$1 = $1 * 2");
     let code = Compiled::batch(&c).unwrap();
-    c.load(None, "$1 = $1 * 3", &mut Channels(vec![])).unwrap();
+    support::load(&mut c, None, "$1 = $1 * 3");
     assert!(
         code.run_batch(&mut c, &[&[1.0]], &mut [Vec::new()])
             .is_err()

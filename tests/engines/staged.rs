@@ -2,8 +2,9 @@
 //! (JIT) BTDF equals `CalModel::bsdf` bit for bit at every sample, and its forward-mode
 //! derivatives agree with central differences of the interpreted model.
 
+use crate::support::{self, cal_source, calfile_text, grey, plan};
 use radcal::fit::compiled::Staged;
-use radcal::material::{CalModel, Geometry, direction};
+use radcal::material::{CalModel, Geometry};
 
 fn geometry() -> Vec<Geometry> {
     let mut out = Vec::new();
@@ -11,41 +12,17 @@ fn geometry() -> Vec<Geometry> {
         // Both hemispheres: θo < 90° is reflection.
         for to in (0..=36).map(|k| 5.0 * f64::from(k)) {
             for po in [0.0, 45.0, 170.0, 180.0, 300.0] {
-                out.push(Geometry {
-                    normal: [0.0, 0.0, 1.0],
-                    light: direction(ti, 0.0),
-                    view: direction(to, po).map(|c| -c),
-                    omega: 1e-5,
-                });
+                out.push(support::geometry(ti, 0.0, to, po, 1e-5));
             }
         }
     }
     out
 }
 
-fn model(file: &str) -> String {
-    let path = format!("{}/calfiles/{file}", env!("CARGO_MANIFEST_DIR"));
-    std::fs::read_to_string(path).unwrap()
-}
-
 /// Noise-free transmission samples of the `.cal` model `text` (at 0° and 30°, a 10° grid).
 fn samples(name: &str, text: &str, truth: &[f64]) -> Vec<radcal::fit::Point> {
-    use radcal::material::synth::{Plan, Source, synth};
-    let plan = Plan {
-        source: Source::Cal {
-            name: name.into(),
-            text: text.into(),
-            func: "brtd".into(),
-        },
-        params: truth.to_vec(),
-        thetas: vec![0.0, 30.0],
-        grid: 10.0,
-        noise: 0.0,
-        seed: 1,
-        omega: 1e-5,
-        reflection: false,
-    };
-    radcal::fit::points(&synth(&plan).unwrap()).unwrap()
+    let plan = plan(cal_source(name, text), truth, &[0.0, 30.0], 10.0);
+    radcal::fit::points(&radcal::material::synth::synth(&plan).unwrap()).unwrap()
 }
 
 /// Fits A7 alone (below `upper`) of the `.cal` model `text`, from `start`.
@@ -75,14 +52,13 @@ fn assert_interpreted(file: &str, text: &str, reals: &[f64], geo: &[Geometry], v
     let mut interp = CalModel::new(file, text, "brtd", reals.to_vec()).unwrap();
     assert_eq!(values.len(), geo.len());
     for (k, g) in geo.iter().enumerate() {
-        let v = interp.bsdf(g).unwrap();
-        let want = (v[0] + v[1] + v[2]) / 3.0;
+        let want = grey(interp.bsdf(g).unwrap());
         assert_eq!(values[k].to_bits(), want.to_bits(), "{file}: sample {k}");
     }
 }
 
 fn check(file: &str, reals: &[f64], free: &[usize]) {
-    check_text(file, &model(file), reals, free);
+    check_text(file, &calfile_text(file), reals, free);
 }
 
 /// [`check`] of the model `text`, named `file`.
@@ -93,13 +69,10 @@ fn check_text(file: &str, text: &str, reals: &[f64], free: &[usize]) {
         .unwrap_or_else(|e| panic!("{file}: {e}"));
     let ev = staged.evaluate(reals, free).unwrap();
     let mut interp = CalModel::new(file, &text, "brtd", reals.to_vec()).unwrap();
-    let grey = |m: &mut CalModel, g: &Geometry| {
-        let v = m.bsdf(g).unwrap();
-        (v[0] + v[1] + v[2]) / 3.0
-    };
+    let grey_of = |m: &mut CalModel, g: &Geometry| grey(m.bsdf(g).unwrap());
     let mut lit = 0;
     for (k, g) in geo.iter().enumerate() {
-        let want = grey(&mut interp, g);
+        let want = grey_of(&mut interp, g);
         assert_eq!(
             ev.values[k].to_bits(),
             want.to_bits(),
@@ -148,7 +121,7 @@ fn check_text(file: &str, text: &str, reals: &[f64], free: &[usize]) {
         let mut md = CalModel::new(file, &text, "brtd", dn).unwrap();
         let scale = ev.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for (k, g) in geo.iter().enumerate() {
-            let fd = (grey(&mut mu, g) - grey(&mut md, g)) / (2.0 * h);
+            let fd = (grey_of(&mut mu, g) - grey_of(&mut md, g)) / (2.0 * h);
             let ad = ev.jacobian[w][k];
             let tol = 1e-5 * (fd.abs().max(ad.abs()) + scale * 1e-3);
             assert!(
@@ -306,19 +279,14 @@ fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
     let mut pts = samples("steep.cal", text, &truth);
     // The sample along the normal, where exp() overflows and rtrace drops the lobe.
     let mut truth_model = CalModel::new("steep.cal", text, "brtd", truth.clone()).unwrap();
-    let g = Geometry {
-        normal: [0.0, 0.0, 1.0],
-        light: direction(0.0, 0.0),
-        view: direction(180.0, 0.0).map(|c| -c),
-        omega: 1e-5,
-    };
+    let g = support::geometry(0.0, 0.0, 180.0, 0.0, 1e-5);
     let v = truth_model.bsdf(&g).unwrap();
     pts.push(radcal::fit::Point {
         theta_in: 0.0,
         phi_in: 0.0,
         theta_out: 180.0,
         phi_out: 0.0,
-        btdf: (v[0] + v[1] + v[2]) / 3.0,
+        btdf: grey(v),
     });
     let out = fit_a7(
         "steep.cal",
@@ -341,17 +309,12 @@ fn a_fit_falls_back_to_the_whole_program_when_staging_changes_it() {
 #[test]
 fn threaded_evaluations_give_the_same_bits() {
     // Enough samples for the evaluation to be split over threads (8,192 and more).
-    let text = model("newTrans_brtd.cal");
+    let text = calfile_text("newTrans_brtd.cal");
     let mut geo = Vec::new();
     for ti in [0.0, 25.0, 50.0] {
         for k in 0..3000 {
             let to = 90.5 + 89.0 * f64::from(k) / 3000.0;
-            geo.push(Geometry {
-                normal: [0.0, 0.0, 1.0],
-                light: direction(ti, 0.0),
-                view: direction(to, f64::from(k % 360)).map(|c| -c),
-                omega: 1e-5,
-            });
+            geo.push(support::geometry(ti, 0.0, to, f64::from(k % 360), 1e-5));
         }
     }
     let reals = [1.0, 1.0, 1.0, 0.03, 0.82, 0.656, 0.2];
@@ -417,7 +380,7 @@ fn a_model_the_jit_cannot_take_is_fitted_interpreted() {
 
 #[test]
 fn values_alone_are_the_values_with_derivatives() {
-    let text = model("phong.cal");
+    let text = calfile_text("phong.cal");
     let geo = geometry();
     let reals = [1.0, 1.0, 1.0, 0.04, 0.85, 0.6, 30.0];
     let mut s = Staged::new("phong.cal", &text, "brtd", 7, &geo, &[4, 5, 6], true).unwrap();
@@ -435,7 +398,7 @@ fn values_alone_are_the_values_with_derivatives() {
 fn what_the_reals_alone_determine_is_computed_once_per_evaluation() {
     // newTrans_brtd.cal's alpha2 = A7*A7 (and its derivative) depend on no sample: they are
     // uniforms of the staged program, not variables computed at every sample.
-    let text = model("newTrans_brtd.cal");
+    let text = calfile_text("newTrans_brtd.cal");
     let geo = geometry();
     let s = Staged::new(
         "newTrans_brtd.cal",
@@ -484,7 +447,7 @@ fn least_squares_sums_from_moments_are_those_of_the_jacobian() {
     // A lobe on both sides (newTrans_brtd.cal lights transmission alone).
     let both = "brtd(x,y,z) = A7 * exp(-A7 * (1 - abs(x*Dx + y*Dy + z*Dz)));\n";
     moments_match("both.cal", both);
-    moments_match("newTrans_brtd.cal", &model("newTrans_brtd.cal"));
+    moments_match("newTrans_brtd.cal", &calfile_text("newTrans_brtd.cal"));
 }
 
 fn moments_match(name: &str, text: &str) {

@@ -1,6 +1,6 @@
 //! The parse-time rewrites and the optimiser, seen on the IR they leave (cal-language.md §3.3).
 
-use radcal::calc::env::Channels;
+use crate::support;
 use radcal::{Calc, ErrorMode, Host};
 
 /// The IR of each output channel after loading `src` (as rcalc would, with folding unless
@@ -9,7 +9,7 @@ fn ir(src: &str, fold: bool, mode: ErrorMode) -> Vec<String> {
     let mut c = Calc::new(Host::Rcalc);
     c.mode = mode;
     c.features.rconst = fold;
-    c.load(None, src, &mut Channels(vec![])).unwrap();
+    support::load(&mut c, None, src);
     if fold {
         c.optimize();
     }

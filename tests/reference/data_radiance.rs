@@ -2,45 +2,26 @@
 //! binary), which builds its BSDF from them.
 
 use crate::support;
-
-use radcal::data::{self, Kind, Sample, Scan};
+use radcal::data::{self, Kind, Scan};
 
 /// A Lambertian transmitter of transmittance `tau`, as a DSF scan of the back hemisphere.
-fn lambertian(theta_in: f64, tau: f64) -> Scan {
-    let mut samples = Vec::new();
-    for t in (91..181).step_by(2) {
-        for p in (0..360).step_by(10) {
-            let th = f64::from(t);
-            let dsf = tau / std::f64::consts::PI * th.to_radians().cos().abs();
-            samples.push(Sample {
-                theta: th,
-                phi: f64::from(p),
-                value: dsf,
-                line: 0,
-            });
-        }
-    }
+fn lambert_dsf(theta_in: f64, tau: f64) -> Scan {
+    let thetas: Vec<f64> = (91..181).step_by(2).map(f64::from).collect();
+    let phis: Vec<f64> = (0..360).step_by(10).map(f64::from).collect();
     Scan {
-        file: format!("lambert{theta_in}.dsf"),
-        kind: Kind::Dsf,
-        theta_in,
-        phi_in: 0.0,
-        up_phi: 0.0,
         sample_name: Some("radcal lambert".into()),
-        metadata: Vec::new(),
-        samples,
+        ..support::lambertian(Kind::Dsf, theta_in, tau, &thetas, &phis)
     }
 }
 
 #[test]
 fn pabopto2bsdf_accepts_what_radcal_writes() {
     let r = support::radiance();
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("pabopto");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = support::fresh_dir("pabopto");
     let mut files = Vec::new();
     for ti in [0.0, 30.0, 60.0] {
         let path = dir.join(format!("lambert{ti}.dsf"));
-        data::write_dsf_file(&lambertian(ti, 0.3), &path).unwrap();
+        data::write_dsf_file(&lambert_dsf(ti, 0.3), &path).unwrap();
         // What radcal writes, radcal reads back unchanged.
         let back = data::read(&path).unwrap();
         assert_eq!(back.samples.len(), 45 * 36);

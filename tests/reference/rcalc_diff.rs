@@ -60,21 +60,13 @@ struct Run {
     timed_out: bool,
 }
 
+/// Where the runs run (and the radcal binary's snapshots are).
 fn work_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rcalc_diff");
-    std::fs::create_dir_all(&dir)
-        .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
-    dir
-}
-
-fn raypath() -> String {
-    format!(".:{}", support::radiance().lib.display())
+    support::tmp_dir("rcalc_diff")
 }
 
 fn rcalc_command() -> Command {
-    let mut c = Command::new(support::radiance().bin.join("rcalc"));
-    c.env("RAYPATH", raypath());
-    c
+    support::radiance().command("rcalc")
 }
 
 /// A private hard link to (or copy of) the radcal binary, made once per test process.
@@ -96,7 +88,7 @@ fn radcal_bin() -> &'static Path {
                 }
             }
         }
-        let src = PathBuf::from(env!("CARGO_BIN_EXE_radcal"));
+        let src = PathBuf::from(support::RADCAL);
         let dst = dir.join(format!("radcal-snapshot-{}", std::process::id()));
         let _ = std::fs::remove_file(&dst);
         let mut last = None;
@@ -148,7 +140,8 @@ impl Engine {
 
 fn radcal_command(engine: Engine) -> Command {
     let mut c = Command::new(radcal_bin());
-    c.env("RAYPATH", raypath()).args(engine.flags());
+    c.env("RAYPATH", support::radiance().raypath())
+        .args(engine.flags());
     c
 }
 
@@ -713,8 +706,8 @@ fn generated_programs_match_rcalc() {
 // ------------------------------------------------------------------------------------------
 // Hand-written cases
 
-/// The table of hand-written cases (its header says how to read it).
-const BEHAVIOURS: &str = "tests/fixtures/rcalc-behaviour.tsv";
+/// The table of hand-written cases in tests/fixtures (its header says how to read it).
+const BEHAVIOURS: &str = "rcalc-behaviour.tsv";
 
 /// What a hand-written case's stdout must be.
 #[derive(Debug)]
@@ -741,14 +734,15 @@ struct Hand {
 
 /// The cases of [`BEHAVIOURS`], in order. Panics at a malformed row, naming its file and line.
 fn table() -> Vec<Hand> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(BEHAVIOURS);
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let path = support::fixture(BEHAVIOURS);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"));
     text.lines()
         .enumerate()
         .filter(|(_, line)| !line.trim().is_empty() && !line.starts_with('#'))
         .map(|(n, line)| {
-            hand(line).unwrap_or_else(|e| panic!("{BEHAVIOURS}:{}: {e}\n    {line}", n + 1))
+            hand(line).unwrap_or_else(|e| {
+                panic!("tests/fixtures/{BEHAVIOURS}:{}: {e}\n    {line}", n + 1)
+            })
         })
         .collect()
 }
@@ -987,7 +981,7 @@ fn long_runs_with_deep_calls_match_rcalc() {
         );
         for after in ["--jit-after=0", "--jit-after=1024"] {
             let mut cmd = Command::new(radcal_bin());
-            cmd.env("RAYPATH", raypath())
+            cmd.env("RAYPATH", support::radiance().raypath())
                 .args(["rcalc", "--ieee", after]);
             let got = run(cmd, &args, records.as_bytes());
             assert!(

@@ -8,11 +8,9 @@
 //!   (viewers on the light's side, BRDF = L / (L_source·ω·cos θi)) in reflection.
 //! * Data rendered from a `trans` material, fitted by radcal, give that material back.
 
-use crate::support;
-
+use crate::support::{self, calfile, fresh_dir, grey, material_reals as reals};
 use radcal::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
 use std::path::Path;
-use support::{material_reals as reals, radcal};
 
 /// The source's radiance and full angle (degrees).
 const SOURCE: f64 = 1e6;
@@ -121,25 +119,9 @@ fn measure(
     values
 }
 
-fn geometry(theta_in: f64, phi_in: f64, (to, po): (f64, f64)) -> Geometry {
-    Geometry {
-        normal: [0.0, 0.0, 1.0],
-        light: direction(theta_in, phi_in),
-        view: direction(to, po).map(|c| -c),
-        omega: omega(),
-    }
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("rtrace-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 /// Fits `model` to synthetic data of itself; the folder of the emitted material.
 fn emitted(name: &str, model: &str, truth: &str, start: &str) -> std::path::PathBuf {
-    let d = tmp(name);
+    let d = fresh_dir(&format!("rtrace-{name}"));
     let data = d.join("data");
     let files = support::synth(
         &data,
@@ -149,12 +131,11 @@ fn emitted(name: &str, model: &str, truth: &str, start: &str) -> std::path::Path
         ],
     );
     let out = d.join("fit");
-    let mut args = vec![
-        "fit", "--model", model, "--params", start, "--free", "A5,A6,A7", "--data",
-    ];
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, _, err) = radcal(&args);
+    let (code, _, err) = support::fit(
+        &["--model", model, "--params", start, "--free", "A5,A6,A7"],
+        &files,
+        &out,
+    );
     assert_eq!(code, 0, "{err}");
     out
 }
@@ -171,7 +152,7 @@ fn compare(dir: &Path, eval: &mut dyn FnMut(&Geometry) -> f64) {
     for (ti, pi) in [(0.0, 0.0), (30.0, 0.0), (50.0, 90.0), (70.0, 0.0)] {
         let got = measure(dir, &material, ti, pi, &dirs);
         for (k, &d) in dirs.iter().enumerate() {
-            let want = eval(&geometry(ti, pi, d));
+            let want = eval(&support::geometry(ti, pi, d.0, d.1, omega()));
             let err = (got[k] - want).abs();
             assert!(
                 err <= 1e-3 * want.abs().max(got[k].abs()) + 1e-9,
@@ -196,22 +177,16 @@ fn emitted_trans_material_renders_as_radcal_evaluates_it() {
     let a: [f64; 7] = reals(&std::fs::read_to_string(dir.join("material.rad")).unwrap())
         .try_into()
         .unwrap();
-    compare(&dir, &mut |g| {
-        let v = trans_bsdf(&a, TransVersion::Head, g);
-        (v[0] + v[1] + v[2]) / 3.0
-    });
+    compare(&dir, &mut |g| grey(trans_bsdf(&a, TransVersion::Head, g)));
 }
 
 fn transfunc(name: &str, file: &str, truth: &str, start: &str) {
-    let model = format!("{}/calfiles/{file}", env!("CARGO_MANIFEST_DIR"));
+    let model = calfile(file);
     let dir = emitted(name, &model, truth, start);
     let text = std::fs::read_to_string(dir.join(file)).unwrap();
     let a = reals(&std::fs::read_to_string(dir.join("material.rad")).unwrap());
     let mut m = CalModel::new(file, &text, "brtd", a).unwrap();
-    compare(&dir, &mut |g| {
-        let v = m.bsdf(g).unwrap();
-        (v[0] + v[1] + v[2]) / 3.0
-    });
+    compare(&dir, &mut |g| grey(m.bsdf(g).unwrap()));
 }
 
 #[test]
@@ -236,7 +211,7 @@ fn emitted_phong_material_renders_as_radcal_evaluates_it() {
 
 #[test]
 fn data_rendered_from_trans_fit_back_to_that_trans() {
-    let d = tmp("trans-data");
+    let d = fresh_dir("rtrace-trans-data");
     let truth = [1.0, 1.0, 1.0, 0.05, 0.15, 0.8, 0.7];
     let material = format!(
         "void trans sample\n0\n0\n7 {}\n",
@@ -260,21 +235,20 @@ fn data_rendered_from_trans_fit_back_to_that_trans() {
     std::fs::write(d.join("rendered.txt"), table).unwrap();
     let out = d.join("fit");
     let omega = omega().to_string();
-    let (code, _, err) = radcal(&[
-        "fit",
-        "--model",
-        "trans",
-        "--params",
-        "1,1,1,0.05,0.3,0.6,0.4",
-        "--free",
-        "A5,A6,A7",
-        "--omega",
-        &omega,
-        "--data",
-        d.join("rendered.txt").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (code, _, err) = support::fit(
+        &[
+            "--model",
+            "trans",
+            "--params",
+            "1,1,1,0.05,0.3,0.6,0.4",
+            "--free",
+            "A5,A6,A7",
+            "--omega",
+            &omega,
+        ],
+        &[d.join("rendered.txt").display().to_string()],
+        &out,
+    );
     assert_eq!(code, 0, "{err}");
     let got = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
     for k in 4..7 {

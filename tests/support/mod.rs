@@ -1,322 +1,55 @@
-//! Integration-test support: the real Radiance binaries, as reference.
+//! What the test binaries share, each helper once: the reference Radiance ([`radiance()`]),
+//! the paths of the fixtures and models, the `radcal` binary of this build, calculators, and
+//! synthetic scans and measurement geometry.
 //!
-//! Radiance comes from the `pyradiance` wheel, which bundles the command-line tools
-//! (`rcalc`, `icalc`, ...) and Radiance's library of `.cal` files. On first use,
-//! [`radiance()`] makes a Python venv at `<target>/radiance-ref`, installs the wheel
-//! into it, checks that `rcalc` works, and writes a marker so later runs skip all that.
-//!
-//! Tests run in parallel threads, and several test binaries may run in parallel
-//! processes, so the install is guarded by a `OnceLock` (threads) and by a lock file
-//! `<target>/radiance-ref.lock` made with `create_new` (processes).
-//!
-//! Nothing here passes silently: if Radiance cannot be installed, every caller panics
-//! with what failed and how to fix it.
+//! Each binary includes this module from its `main.rs` (`#[path = "../support/mod.rs"]`).
 
 #![allow(dead_code)] // Each test binary uses its own part of this module.
 
-use std::fs::{self, OpenOptions};
-use std::io::{ErrorKind, Write};
+mod radiance;
+
+#[allow(unused_imports)] // The engines binary runs no Radiance.
+pub use radiance::{Radiance, radiance};
+
+use radcal::calc::env::Channels;
+use radcal::data::{Kind, Sample, Scan};
+use radcal::material::synth::{Plan, Source};
+use radcal::material::{Geometry, direction};
+use radcal::{Calc, ErrorMode, Fatal, Host};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
-use std::time::{Duration, SystemTime};
+use std::process::Command;
 
-/// The pinned wheel.
-pub const PYRADIANCE: &str = "pyradiance==1.3.1";
+// ------------------------------------------------------------------------------------------
+// Paths
 
-/// A lock file older than this is left over from a killed run, and is removed.
-const STALE_LOCK: Duration = Duration::from_secs(15 * 60);
-
-/// Where the reference Radiance lives.
-#[derive(Debug, Clone)]
-pub struct Radiance {
-    /// The wheel's `pyradiance/bin`: `rcalc`, `icalc`, `cnt`, ...
-    pub bin: PathBuf,
-    /// The wheel's `pyradiance/lib`: Radiance's `.cal` library (the `RAYPATH` directory).
-    pub lib: PathBuf,
+/// The path of `tests/fixtures/REL` (the crate's path is UTF-8).
+pub fn fixture(rel: &str) -> String {
+    format!("{}/tests/fixtures/{rel}", env!("CARGO_MANIFEST_DIR"))
 }
 
-impl Radiance {
-    /// A command running `<bin>/<tool>`, with `RAYPATH` set to `.:<lib>`.
-    pub fn command(&self, tool: &str) -> Command {
-        let mut cmd = Command::new(self.bin.join(tool));
-        cmd.env("RAYPATH", raypath(&self.lib));
-        cmd
-    }
-
-    /// Every `*.cal` file in the wheel's lib directory, sorted.
-    pub fn cal_files(&self) -> Vec<PathBuf> {
-        let entries = fs::read_dir(&self.lib).unwrap_or_else(|e| {
-            panic!(
-                "cannot list the Radiance library {}: {e}",
-                self.lib.display()
-            )
-        });
-        let mut files: Vec<PathBuf> = entries
-            .map(|e| {
-                e.unwrap_or_else(|e| {
-                    panic!(
-                        "cannot list the Radiance library {}: {e}",
-                        self.lib.display()
-                    )
-                })
-                .path()
-            })
-            .filter(|p| p.extension().is_some_and(|x| x == "cal") && p.is_file())
-            .collect();
-        files.sort();
-        files
-    }
+/// The path of the shipped model `calfiles/NAME`.
+pub fn calfile(name: &str) -> String {
+    format!("{}/calfiles/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The reference Radiance, installed on first use (see the module docs).
-///
-/// Panics, with a message saying what failed and how to fix it, if it cannot be installed.
-pub fn radiance() -> &'static Radiance {
-    static CELL: OnceLock<Result<Radiance, String>> = OnceLock::new();
-    match CELL.get_or_init(install) {
-        Ok(r) => r,
-        Err(msg) => panic!("{msg}"),
-    }
+/// The text of the shipped model `calfiles/NAME`.
+pub fn calfile_text(name: &str) -> String {
+    let path = calfile(name);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
 }
 
-fn raypath(lib: &Path) -> String {
-    format!(".:{}", lib.display())
+/// The folder `NAME` under the target's folder for test files, made if missing.
+pub fn tmp_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir)
+        .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+    dir
 }
 
-/// `$CARGO_TARGET_DIR` if set (relative to the crate if relative), else `<crate>/target`.
-fn target_dir() -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(dir) if !dir.is_empty() => manifest.join(dir),
-        _ => manifest.join("target"),
-    }
-}
-
-/// How to install by hand, for failure messages.
-fn fix_hint(venv: &Path) -> String {
-    let v = venv.display();
-    format!(
-        "To fix: install python3 with venv support (e.g. `apt-get install python3-venv`) and make\n\
-         sure pip can reach its package index, or install by hand:\n\
-         \x20   python3 -m venv {v} && {v}/bin/pip install {PYRADIANCE}\n\
-         (then re-run the tests; delete {v} to start over)."
-    )
-}
-
-/// Describes a finished command for failure messages.
-fn describe(out: &Output) -> String {
-    format!(
-        "{}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout).trim_end(),
-        String::from_utf8_lossy(&out.stderr).trim_end()
-    )
-}
-
-/// Runs `cmd` to completion; `Err` with the whole story if it cannot start or fails.
-fn run(what: &str, cmd: &mut Command, venv: &Path) -> Result<Output, String> {
-    let shown = format!("{cmd:?}");
-    let out = cmd
-        .stdin(Stdio::null())
-        .output()
-        .map_err(|e| format!("Radiance reference install: {what} failed to start.\ncommand: {shown}\nerror: {e}\n\n{}", fix_hint(venv)))?;
-    if !out.status.success() {
-        return Err(format!(
-            "Radiance reference install: {what} failed.\ncommand: {shown}\n{}\n\n{}",
-            describe(&out),
-            fix_hint(venv)
-        ));
-    }
-    Ok(out)
-}
-
-/// Holds the cross-process lock file; removes it when dropped (also on panic).
-struct LockGuard(PathBuf);
-
-impl Drop for LockGuard {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.0);
-    }
-}
-
-fn lock(path: &Path) -> Result<LockGuard, String> {
-    if let Some(dir) = path.parent() {
-        fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    }
-    let mut warned = false;
-    loop {
-        match OpenOptions::new().write(true).create_new(true).open(path) {
-            Ok(mut f) => {
-                let _ = writeln!(f, "{}", std::process::id());
-                return Ok(LockGuard(path.to_path_buf()));
-            }
-            Err(e) if e.kind() == ErrorKind::AlreadyExists => {
-                let age = fs::metadata(path)
-                    .and_then(|m| m.modified())
-                    .ok()
-                    .and_then(|t| SystemTime::now().duration_since(t).ok());
-                if age.is_some_and(|a| a > STALE_LOCK) {
-                    eprintln!("radiance-ref: removing stale lock {}", path.display());
-                    let _ = fs::remove_file(path);
-                    continue;
-                }
-                if !warned {
-                    eprintln!(
-                        "radiance-ref: waiting for another process to install Radiance ({})",
-                        path.display()
-                    );
-                    warned = true;
-                }
-                std::thread::sleep(Duration::from_millis(250));
-            }
-            Err(e) => {
-                return Err(format!(
-                    "cannot create the lock file {}: {e}",
-                    path.display()
-                ));
-            }
-        }
-    }
-}
-
-/// Finds `<venv>/lib/python3*/site-packages/pyradiance` with its `bin` and `lib`.
-fn locate(venv: &Path) -> Option<Radiance> {
-    let mut pys: Vec<PathBuf> = fs::read_dir(venv.join("lib"))
-        .ok()?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with("python3"))
-        .map(|e| e.path().join("site-packages").join("pyradiance"))
-        .filter(|p| p.join("bin").is_dir() && p.join("lib").is_dir())
-        .collect();
-    pys.sort();
-    let pkg = pys.pop()?;
-    Some(Radiance {
-        bin: pkg.join("bin"),
-        lib: pkg.join("lib"),
-    })
-}
-
-/// `echo 3 | rcalc -e '$1=-$1^2'` must print 9 (unary minus binds tighter than `^`).
-fn sanity_check(r: &Radiance, venv: &Path) -> Result<(), String> {
-    let mut cmd = r.command("rcalc");
-    cmd.args(["-e", "$1=-$1^2"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let shown = format!("{cmd:?}");
-    let fail = |detail: String| {
-        format!(
-            "Radiance reference install: sanity check `echo 3 | rcalc -e '$1=-$1^2'` failed.\ncommand: {shown}\n{detail}\n\n{}",
-            fix_hint(venv)
-        )
-    };
-    let mut child = cmd.spawn().map_err(|e| fail(format!("error: {e}")))?;
-    child
-        .stdin
-        .take()
-        .expect("stdin is piped")
-        .write_all(b"3\n")
-        .map_err(|e| fail(format!("error writing stdin: {e}")))?;
-    let out = child
-        .wait_with_output()
-        .map_err(|e| fail(format!("error: {e}")))?;
-    if !out.status.success() || String::from_utf8_lossy(&out.stdout).trim() != "9" {
-        return Err(fail(format!("expected output `9`\n{}", describe(&out))));
-    }
-    Ok(())
-}
-
-fn install() -> Result<Radiance, String> {
-    let target = target_dir();
-    let venv = target.join("radiance-ref");
-    let marker = venv.join(".radcal-ok");
-    let ready = || {
-        if marker.is_file() {
-            locate(&venv)
-        } else {
-            None
-        }
-    };
-    if let Some(r) = ready() {
-        return Ok(r);
-    }
-
-    let _guard = lock(&target.join("radiance-ref.lock"))?;
-    // Another process may have finished while we waited.
-    if let Some(r) = ready() {
-        return Ok(r);
-    }
-    let _ = fs::remove_file(&marker);
-    eprintln!(
-        "radiance-ref: installing {PYRADIANCE} into {} (once; takes a minute)",
-        venv.display()
-    );
-
-    if !venv.join("bin").join("pip").is_file() {
-        run(
-            "`python3 -m venv`",
-            Command::new("python3").arg("-m").arg("venv").arg(&venv),
-            &venv,
-        )?;
-    }
-    run(
-        &format!("`pip install {PYRADIANCE}`"),
-        Command::new(venv.join("bin").join("pip")).args([
-            "install",
-            "--no-input",
-            "--disable-pip-version-check",
-            PYRADIANCE,
-        ]),
-        &venv,
-    )?;
-    let r = locate(&venv).ok_or_else(|| {
-        format!(
-            "Radiance reference install: `pip install {PYRADIANCE}` succeeded, but no\n\
-             {}/lib/python3*/site-packages/pyradiance/{{bin,lib}} was found.\n\n{}",
-            venv.display(),
-            fix_hint(&venv)
-        )
-    })?;
-    sanity_check(&r, &venv)?;
-    fs::write(&marker, format!("{PYRADIANCE}\n"))
-        .map_err(|e| format!("cannot write {}: {e}", marker.display()))?;
-    Ok(r)
-}
-
-/// Runs the `radcal` binary of this build: exit status, stdout, stderr.
-pub fn radcal(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_radcal"))
-        .args(args)
-        .output()
-        .expect("radcal runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-/// The real arguments of the last primitive of a material file's text.
-pub fn material_reals(material: &str) -> Vec<f64> {
-    material
-        .lines()
-        .last()
-        .expect("a material")
-        .split_whitespace()
-        .skip(1)
-        .map(|x| x.parse().expect("a number"))
-        .collect()
-}
-
-/// Runs `radcal synth ARGS -o DIR` (asserting it succeeds) and returns the files it wrote.
-pub fn synth(dir: &Path, args: &[&str]) -> Vec<String> {
-    let mut all = vec!["synth"];
-    all.extend_from_slice(args);
-    all.extend(["-o", dir.to_str().expect("a UTF-8 path")]);
-    let (code, _, err) = radcal(&all);
-    assert_eq!(code, 0, "radcal {}: {err}", all.join(" "));
-    files_in(dir)
+/// [`tmp_dir`], emptied of what an earlier run left.
+pub fn fresh_dir(name: &str) -> PathBuf {
+    let _ = std::fs::remove_dir_all(Path::new(env!("CARGO_TARGET_TMPDIR")).join(name));
+    tmp_dir(name)
 }
 
 /// The paths of the files in `dir`, sorted.
@@ -330,6 +63,77 @@ pub fn files_in(dir: &Path) -> Vec<String> {
         .unwrap_or_default();
     files.sort();
     files
+}
+
+// ------------------------------------------------------------------------------------------
+// The radcal binary
+
+/// The `radcal` binary of this build.
+pub const RADCAL: &str = env!("CARGO_BIN_EXE_radcal");
+
+/// A command running [`RADCAL`].
+pub fn radcal_command() -> Command {
+    Command::new(RADCAL)
+}
+
+/// Runs `radcal ARGS`: exit status, stdout, stderr.
+pub fn radcal(args: &[&str]) -> (i32, String, String) {
+    let out = radcal_command().args(args).output().expect("radcal runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs `radcal synth ARGS -o DIR` (asserting it succeeds) and returns the files it wrote.
+pub fn synth(dir: &Path, args: &[&str]) -> Vec<String> {
+    let mut all = vec!["synth"];
+    all.extend_from_slice(args);
+    all.extend(["-o", dir.to_str().expect("a UTF-8 path")]);
+    let (code, _, err) = radcal(&all);
+    assert_eq!(code, 0, "radcal {}: {err}", all.join(" "));
+    files_in(dir)
+}
+
+/// Runs `radcal fit OPTIONS --data DATA... --out OUT`: exit status, stdout, stderr.
+pub fn fit(options: &[&str], data: &[String], out: &Path) -> (i32, String, String) {
+    let mut args = vec!["fit"];
+    args.extend_from_slice(options);
+    args.push("--data");
+    args.extend(data.iter().map(String::as_str));
+    args.extend(["--out", out.to_str().expect("a UTF-8 path")]);
+    radcal(&args)
+}
+
+/// The number after `key` in a fit's `report.json` text.
+pub fn report_number(json: &str, key: &str) -> f64 {
+    let at = json.find(key).unwrap_or_else(|| panic!("{key} in {json}")) + key.len();
+    let rest = json[at..].trim_start();
+    let end = rest
+        .find([',', '}', '\n'])
+        .unwrap_or_else(|| panic!("no end to {key} in {json}"));
+    rest[..end]
+        .trim()
+        .parse()
+        .unwrap_or_else(|e| panic!("{key} in {json}: {e}"))
+}
+
+/// The fitted value of parameter `name` (`A5`) in a fit's `report.json` text.
+pub fn report_value(json: &str, name: &str) -> f64 {
+    report_number(json, &format!("\"{name}\": {{\"value\":"))
+}
+
+/// The real arguments of the last primitive of a material file's text.
+pub fn material_reals(material: &str) -> Vec<f64> {
+    material
+        .lines()
+        .last()
+        .expect("a material")
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().expect("a number"))
+        .collect()
 }
 
 /// Splits a command line into words, with single and double quotes as a shell reads them (a
@@ -354,4 +158,126 @@ pub fn shell_words(s: &str) -> Result<Vec<String>, String> {
     }
     out.extend(word);
     Ok(out)
+}
+
+// ------------------------------------------------------------------------------------------
+// Calculators
+
+/// A calculator for `host` in error mode `mode`, with `src` loaded.
+pub fn calc(host: Host, mode: ErrorMode, src: &str) -> Calc {
+    let mut c = Calc::new(host);
+    c.mode = mode;
+    load(&mut c, None, src);
+    c
+}
+
+/// Loads `src` (the file `name`, or expressions) into `c`, with no input channels; panics with
+/// the error.
+pub fn load(c: &mut Calc, name: Option<&str>, src: &str) {
+    c.load(name, src, &mut Channels::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", name.unwrap_or(src)));
+}
+
+/// One record through `c`, a tick of its own, with the input channels `chans`: each output
+/// channel and its value, in order, or the fatal error.
+pub fn record(c: &mut Calc, chans: &[f64]) -> Result<Vec<(i32, f64)>, Fatal> {
+    let mut env = Channels(chans.to_vec());
+    c.advance();
+    let mut out = Vec::new();
+    c.chanout(&mut env, &mut |n, v| out.push((n, v)))?;
+    Ok(out)
+}
+
+// ------------------------------------------------------------------------------------------
+// Scans and geometry
+
+/// A scan named `file` of `kind`, for light from (`theta_in`, 0), of `samples`.
+pub fn scan(file: &str, kind: Kind, theta_in: f64, samples: Vec<Sample>) -> Scan {
+    Scan {
+        file: file.into(),
+        kind,
+        theta_in,
+        phi_in: 0.0,
+        up_phi: 0.0,
+        sample_name: None,
+        metadata: Vec::new(),
+        samples,
+    }
+}
+
+/// A Lambertian transmitter of transmittance `tau`, lit from (`theta_in`, 0) on the front: a
+/// scan of `kind` with a sample at each outgoing θ of `thetas` (the back hemisphere, over 90°)
+/// and φ of `phis`, θ by θ. A sample's value is τ/π (a BTDF, as BSDF and BRDF files have it),
+/// or in a DSF scan τ/π·|cos θ|.
+pub fn lambertian(kind: Kind, theta_in: f64, tau: f64, thetas: &[f64], phis: &[f64]) -> Scan {
+    let dsf = kind == Kind::Dsf;
+    let mut samples = Vec::new();
+    for &theta in thetas {
+        for &phi in phis {
+            let btdf = tau / std::f64::consts::PI;
+            samples.push(Sample {
+                theta,
+                phi,
+                value: if dsf {
+                    btdf * theta.to_radians().cos().abs()
+                } else {
+                    btdf
+                },
+                line: 0,
+            });
+        }
+    }
+    scan("lambertian", kind, theta_in, samples)
+}
+
+/// `from`, `from + step`, ... below `to` (each the last plus `step`).
+pub fn steps(from: f64, step: f64, to: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut x = from;
+    while x < to {
+        out.push(x);
+        x += step;
+    }
+    out
+}
+
+/// A noise-free `radcal synth` plan of `source` with the real arguments `params`: transmission
+/// samples at the incidences `thetas`, on a grid of `grid` degrees (seed 1, a source of 1e-5
+/// sr).
+pub fn plan(source: Source, params: &[f64], thetas: &[f64], grid: f64) -> Plan {
+    Plan {
+        source,
+        params: params.to_vec(),
+        thetas: thetas.to_vec(),
+        grid,
+        noise: 0.0,
+        seed: 1,
+        omega: 1e-5,
+        reflection: false,
+    }
+}
+
+/// The `.cal` model `text`, named `name`, with its function `brtd`, as a synth source.
+pub fn cal_source(name: &str, text: &str) -> Source {
+    Source::Cal {
+        name: name.into(),
+        text: text.into(),
+        func: "brtd".into(),
+    }
+}
+
+/// A sample in z = 0 (front normal +z), light from (`theta_in`, `phi_in`), seen from
+/// (`theta_out`, `phi_out`), a source of `omega` sr.
+pub fn geometry(theta_in: f64, phi_in: f64, theta_out: f64, phi_out: f64, omega: f64) -> Geometry {
+    Geometry {
+        normal: [0.0, 0.0, 1.0],
+        light: direction(theta_in, phi_in),
+        view: direction(theta_out, phi_out).map(|c| -c),
+        omega,
+    }
+}
+
+/// The grey value of a colour: the mean of its three channels.
+pub fn grey(v: [f64; 3]) -> f64 {
+    (v[0] + v[1] + v[2]) / 3.0
 }

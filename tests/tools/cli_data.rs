@@ -1,17 +1,10 @@
 //! `radcal data` from the command line: conversions, the hemisphere split, exit statuses.
 
-use crate::support;
-
-use support::radcal;
-
-fn fixture(name: &str) -> String {
-    format!("{}/tests/fixtures/data/{name}", env!("CARGO_MANIFEST_DIR"))
-}
+use crate::support::{fixture, fresh_dir, radcal};
 
 #[test]
 fn a_scan_with_both_sides_is_split_and_grazing_samples_are_reported() {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-data-split");
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("cli-data-split");
     let d = dir.to_str().unwrap();
     let (code, _, err) = radcal(&[
         "data",
@@ -20,7 +13,7 @@ fn a_scan_with_both_sides_is_split_and_grazing_samples_are_reported() {
         "dsf",
         "-o",
         d,
-        &fixture("btdf_grazing.txt"),
+        &fixture("data/btdf_grazing.txt"),
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("2 samples at theta = 90"), "{err}");
@@ -42,7 +35,7 @@ fn a_scan_with_both_sides_is_split_and_grazing_samples_are_reported() {
 
 #[test]
 fn raw_data_needs_a_beam_and_malformed_files_fail_with_their_place() {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-data-raw");
+    let dir = fresh_dir("cli-data-raw");
     let d = dir.to_str().unwrap();
     let (code, _, err) = radcal(&[
         "data",
@@ -51,7 +44,7 @@ fn raw_data_needs_a_beam_and_malformed_files_fail_with_their_place() {
         "dsf",
         "-o",
         d,
-        &fixture("raw_pgii_crlf.txt"),
+        &fixture("data/raw_pgii_crlf.txt"),
     ]);
     assert_eq!(code, 1);
     assert!(err.contains("--beam"), "{err}");
@@ -64,10 +57,10 @@ fn raw_data_needs_a_beam_and_malformed_files_fail_with_their_place() {
         "2",
         "-o",
         d,
-        &fixture("raw_pgii_crlf.txt"),
+        &fixture("data/raw_pgii_crlf.txt"),
     ]);
     assert_eq!(code, 0);
-    let (code, _, err) = radcal(&["data", "info", &fixture("bad_two_numbers.txt")]);
+    let (code, _, err) = radcal(&["data", "info", &fixture("data/bad_two_numbers.txt")]);
     assert_eq!(code, 1);
     assert!(
         err.contains("bad_two_numbers.txt:4:5: expected 3 values"),

@@ -1,16 +1,13 @@
 //! `radcal fit` end to end: synthetic data from the "new" model, the fit recovers the
 //! parameters that made it, and writes a material, the reports and the model beside them.
 
-use crate::support;
-
-use support::radcal;
+use crate::support::{self, calfile, fresh_dir, radcal, report_value};
 
 #[test]
 fn fit_recovers_the_new_model_and_writes_a_material() {
-    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit");
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = fresh_dir("cli-fit");
     let (data, out) = (tmp.join("data"), tmp.join("out"));
-    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/newTrans_brtd.cal");
+    let model = &calfile("newTrans_brtd.cal");
     let truth = [0.82, 0.656, 0.2];
     let params = format!("1,1,1,0.03,{},{},{}", truth[0], truth[1], truth[2]);
     let files = support::synth(
@@ -20,19 +17,18 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
             "0.03", "--seed", "5",
         ],
     );
-    let mut args = vec![
-        "fit",
-        "--model",
-        model,
-        "--params",
-        "1,1,1,0.03,0.6,0.5,0.3",
-        "--free",
-        "A5,A6,A7",
-        "--data",
-    ];
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, stdout, err) = radcal(&args);
+    let (code, stdout, err) = support::fit(
+        &[
+            "--model",
+            model,
+            "--params",
+            "1,1,1,0.03,0.6,0.5,0.3",
+            "--free",
+            "A5,A6,A7",
+        ],
+        &files,
+        &out,
+    );
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("RMS per point"), "{stdout}");
     let json = std::fs::read_to_string(out.join("report.json")).unwrap();
@@ -48,9 +44,7 @@ fn fit_recovers_the_new_model_and_writes_a_material() {
     }
     // Each free parameter within 1% of the value the data were made with.
     for (k, want) in ["A5", "A6", "A7"].iter().zip(truth) {
-        let key = format!("\"{k}\": {{\"value\": ");
-        let at = json.find(&key).unwrap() + key.len();
-        let got: f64 = json[at..].split(',').next().unwrap().parse().unwrap();
+        let got = report_value(&json, k);
         assert!(((got - want) / want).abs() < 0.01, "{k}: {got} vs {want}");
     }
     let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
@@ -159,8 +153,7 @@ fn fit_refuses_bad_requests_with_a_message() {
 
 #[test]
 fn fit_writes_a_trans_material() {
-    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit-trans");
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = fresh_dir("cli-fit-trans");
     let (data, out) = (tmp.join("data"), tmp.join("out"));
     let params = "1,1,1,0.0348859,0.2070709,0.8385432,0.6247525";
     let files = support::synth(
@@ -169,10 +162,7 @@ fn fit_writes_a_trans_material() {
             "--model", "trans", "--params", params, "--thetas", "0,30", "--grid", "6",
         ],
     );
-    let mut args = vec!["fit", "--model", "trans", "--fix", "A4=0.0348859", "--data"];
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, _, err) = radcal(&args);
+    let (code, _, err) = support::fit(&["--model", "trans", "--fix", "A4=0.0348859"], &files, &out);
     assert_eq!(code, 0, "{err}");
     let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
     // Noise-free data: the fit lands on the values that made them.
@@ -191,10 +181,9 @@ fn fit_writes_a_trans_material() {
 
 #[test]
 fn a_fit_file_sets_values_freedom_and_bounds() {
-    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-fit-file");
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = fresh_dir("cli-fit-file");
     let (data, out) = (tmp.join("data"), tmp.join("out"));
-    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/phong.cal");
+    let model = &calfile("phong.cal");
     let files = support::synth(
         &data,
         &[
@@ -208,7 +197,6 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
             "6",
         ],
     );
-    std::fs::create_dir_all(&tmp).unwrap();
     let fit_file = tmp.join("phong.fit");
     std::fs::write(
         &fit_file,
@@ -216,17 +204,11 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
     )
     .unwrap();
 
-    let mut args = vec![
-        "fit",
-        "--model",
-        model,
-        "--fit-file",
-        fit_file.to_str().unwrap(),
-    ];
-    args.extend(["--data"]);
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, _, err) = radcal(&args);
+    let (code, _, err) = support::fit(
+        &["--model", model, "--fit-file", fit_file.to_str().unwrap()],
+        &files,
+        &out,
+    );
     assert_eq!(code, 0, "{err}");
     let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
     let reals = support::material_reals(&material);

@@ -1,15 +1,12 @@
 //! PAB-Opto reader/writer and `info` on hand-made fixtures with the quirks of real pgII output
 //! (TAB-separated headers, CRLF, `[uA]` raw data, negative values, φ in [−180,180]).
 
-use std::f64::consts::PI;
-use std::path::PathBuf;
-
+use crate::support::{self, lambertian, steps};
 use radcal::data::{self, DataError, Kind, Sample, Scan, Side};
 
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/data")
-        .join(name)
+/// The data fixture `name`.
+fn fixture(name: &str) -> String {
+    support::fixture(&format!("data/{name}"))
 }
 
 /// Reads a fixture, naming it by its bare file name so messages and snapshots are stable.
@@ -337,10 +334,9 @@ fn read_write_read_round_trip_is_bit_exact() {
 #[test]
 fn writing_a_btdf_converts_to_dsf() {
     let scan = load_ok("btdf_grazing.txt");
-    let path = std::env::temp_dir().join(format!("radcal-data-{}.txt", std::process::id()));
+    let path = support::fresh_dir("data-btdf-as-dsf").join("btdf_grazing.dsf");
     data::write_dsf_file(&scan, &path).unwrap();
     let back = data::read(&path).unwrap();
-    std::fs::remove_file(&path).unwrap();
     assert_eq!(back.kind, Kind::Dsf);
     for (i, s) in back.samples.iter().enumerate() {
         assert_eq!(Some(s.value), scan.dsf(i));
@@ -367,50 +363,38 @@ fn info_json() {
     assert!(raw.ends_with(",\"transmittance\":null}"), "{raw}");
 }
 
-/// A dense θ/φ grid of the transmission hemisphere (front incidence), θ' from the back normal.
-fn lambertian(kind: Kind, dtheta: f64, dphi: f64, value: impl Fn(f64) -> f64) -> Scan {
-    let mut samples = Vec::new();
-    let mut t = dtheta / 2.0;
-    while t < 90.0 {
-        let mut p = -180.0 + dphi / 2.0;
-        while p < 180.0 {
-            samples.push(Sample {
-                theta: 180.0 - t,
-                phi: p,
-                value: value(t),
-                line: 0,
-            });
-            p += dphi;
-        }
-        t += dtheta;
-    }
-    Scan {
-        file: "lambertian".to_string(),
+/// A Lambertian transmitter of transmittance `rho` at normal incidence, as a `kind` scan on a
+/// dense grid of the transmission hemisphere: θ' from the back normal and φ every `dtheta` and
+/// `dphi`, from half a step.
+fn lambertian_grid(kind: Kind, rho: f64, dtheta: f64, dphi: f64) -> Scan {
+    let thetas: Vec<f64> = steps(dtheta / 2.0, dtheta, 90.0)
+        .iter()
+        .map(|t| 180.0 - t)
+        .collect();
+    lambertian(
         kind,
-        theta_in: 0.0,
-        phi_in: 0.0,
-        up_phi: 0.0,
-        sample_name: None,
-        metadata: Vec::new(),
-        samples,
-    }
+        0.0,
+        rho,
+        &thetas,
+        &steps(-180.0 + dphi / 2.0, dphi, 180.0),
+    )
 }
 
 #[test]
 fn lambertian_transmittance_is_recovered() {
     let rho = 0.42;
     // BTDF = ρ/π on a 1°×3° grid (not aligned with the 2°×5° cells).
-    let btdf = lambertian(Kind::Btdf, 1.0, 3.0, |_| rho / PI);
+    let btdf = lambertian_grid(Kind::Btdf, rho, 1.0, 3.0);
     let t = data::info(&btdf).transmittance.unwrap();
     assert!((t.tau - rho).abs() < 0.02 * rho, "tau {}", t.tau);
     assert_eq!(t.cells_used, t.cells_total);
     assert_eq!(t.uncovered_sr, 0.0);
     // The same as a DSF file: DSF = ρ/π·cos θ'.
-    let dsf = lambertian(Kind::Dsf, 1.0, 3.0, |t| rho / PI * t.to_radians().cos());
+    let dsf = lambertian_grid(Kind::Dsf, rho, 1.0, 3.0);
     let t2 = data::info(&dsf).transmittance.unwrap();
     assert!((t2.tau - t.tau).abs() < 1e-12);
     // A sparse grid leaves cells empty: the estimate says how much is missing.
-    let sparse = lambertian(Kind::Btdf, 4.0, 10.0, |_| rho / PI);
+    let sparse = lambertian_grid(Kind::Btdf, rho, 4.0, 10.0);
     let t3 = data::transmittance(&sparse, 2.0, 5.0).unwrap();
     assert!(t3.cells_used < t3.cells_total);
     assert!(t3.uncovered_sr > 0.0);

@@ -1,18 +1,14 @@
 //! The seed's pre-processing: a raw scan made from a known BTDF and beam flux gives that BTDF
 //! back; the flux of a scanned beam is its integral.
 
+use crate::support;
 use radcal::data::{self, Kind, Sample, Scan};
 
+/// A scan named "synthetic" (its sample too).
 fn scan(kind: Kind, theta_in: f64, samples: Vec<Sample>) -> Scan {
     Scan {
-        file: "synthetic".into(),
-        kind,
-        theta_in,
-        phi_in: 0.0,
-        up_phi: 0.0,
         sample_name: Some("synthetic".into()),
-        metadata: Vec::new(),
-        samples,
+        ..support::scan("synthetic", kind, theta_in, samples)
     }
 }
 

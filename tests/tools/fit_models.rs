@@ -3,17 +3,11 @@
 //! data made from the "new" model the seed's ranking of the fitted errors holds:
 //! new < Phong < trans (current) < trans (4.0).
 
-use crate::support;
-
-use support::radcal;
-
-const NEW: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/newTrans_brtd.cal");
-const PHONG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calfiles/phong.cal");
+use crate::support::{self, calfile, fresh_dir, report_number, report_value};
 
 /// Writes synthetic data of `model` with `params` into a fresh folder; its files.
 fn synth(tag: &str, model: &str, params: &str) -> (Vec<String>, std::path::PathBuf) {
-    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("fit-models-{tag}"));
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = fresh_dir(&format!("fit-models-{tag}"));
     let data = tmp.join("data");
     let files = support::synth(
         &data,
@@ -37,26 +31,19 @@ fn synth(tag: &str, model: &str, params: &str) -> (Vec<String>, std::path::PathB
 
 /// Fits `model` to `files` from `start` with A5..A7 free; the reals and the RMS per point.
 fn fit(model: &str, start: &str, files: &[String], out: &std::path::Path) -> (Vec<f64>, f64) {
-    let mut args = vec![
-        "fit", "--model", model, "--params", start, "--free", "A5,A6,A7", "--starts", "3", "--data",
-    ];
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, _, err) = radcal(&args);
+    let (code, _, err) = support::fit(
+        &[
+            "--model", model, "--params", start, "--free", "A5,A6,A7", "--starts", "3",
+        ],
+        files,
+        out,
+    );
     assert_eq!(code, 0, "{model}: {err}");
     let json = std::fs::read_to_string(out.join("report.json")).unwrap();
-    let number = |key: &str| -> f64 {
-        let at = json.find(key).unwrap_or_else(|| panic!("{key} in {json}")) + key.len();
-        let rest = json[at..].trim_start();
-        rest[..rest.find([',', '}', '\n']).unwrap()]
-            .trim()
-            .parse()
-            .unwrap()
-    };
     let reals = (1..=7)
-        .map(|k| number(&format!("\"A{k}\": {{\"value\":")))
+        .map(|k| report_value(&json, &format!("A{k}")))
         .collect();
-    (reals, number("\"rms_per_point\":"))
+    (reals, report_number(&json, "\"rms_per_point\":"))
 }
 
 fn assert_recovers(model: &str, truth: &[f64; 7], start: &str) {
@@ -79,7 +66,7 @@ fn assert_recovers(model: &str, truth: &[f64; 7], start: &str) {
 #[test]
 fn phong_recovers_its_parameters() {
     assert_recovers(
-        PHONG,
+        &calfile("phong.cal"),
         &[1.0, 1.0, 1.0, 0.04, 0.85, 0.6, 30.0],
         "1,1,1,0.04,0.6,0.4,10",
     );
@@ -95,10 +82,15 @@ fn trans_recovers_its_parameters() {
 #[test]
 fn on_new_model_data_the_seed_ranking_holds() {
     // The seed's fitted values for its "new" model (alpha moved to A7, see the .cal file).
-    let (files, out) = synth("ranking", NEW, "1,1,1,0.0348859,0.820341,0.656167,0.201073");
+    let (new_model, phong_model) = (calfile("newTrans_brtd.cal"), calfile("phong.cal"));
+    let (files, out) = synth(
+        "ranking",
+        &new_model,
+        "1,1,1,0.0348859,0.820341,0.656167,0.201073",
+    );
     let rms = |model: &str, start: &str| fit(model, start, &files, &out).1;
-    let new = rms(NEW, "1,1,1,0.0348859,0.6,0.5,0.3");
-    let phong = rms(PHONG, "1,1,1,0.0348859,0.6,0.5,20");
+    let new = rms(&new_model, "1,1,1,0.0348859,0.6,0.5,0.3");
+    let phong = rms(&phong_model, "1,1,1,0.0348859,0.6,0.5,20");
     let trans = rms("trans", "1,1,1,0.0348859,0.2,0.6,0.5");
     let trans40 = rms("trans-4.0", "1,1,1,0.0348859,0.2,0.6,0.5");
     assert!(
@@ -110,8 +102,7 @@ fn on_new_model_data_the_seed_ranking_holds() {
 #[test]
 fn reflection_data_separate_rspec_from_the_transmittance() {
     let truth = [1.0, 1.0, 1.0, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
-    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("fit-models-reflection");
-    let _ = std::fs::remove_dir_all(&tmp);
+    let tmp = fresh_dir("fit-models-reflection");
     let data = tmp.join("data");
     let params: Vec<String> = truth.iter().map(f64::to_string).collect();
     let files = support::synth(
@@ -132,24 +123,16 @@ fn reflection_data_separate_rspec_from_the_transmittance() {
     );
     let out = tmp.join("out");
     // No --free: with reflection data, A4 is free by default.
-    let mut args = vec![
-        "fit",
-        "--model",
-        "trans",
-        "--params",
-        "1,1,1,0.1,0.1,0.6,0.4",
-        "--data",
-    ];
-    args.extend(files.iter().map(String::as_str));
-    args.extend(["--out", out.to_str().unwrap()]);
-    let (code, stdout, err) = radcal(&args);
+    let (code, stdout, err) = support::fit(
+        &["--model", "trans", "--params", "1,1,1,0.1,0.1,0.6,0.4"],
+        &files,
+        &out,
+    );
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("reflectance data"), "{stdout}");
     let json = std::fs::read_to_string(out.join("report.json")).unwrap();
     for (k, want) in truth.iter().enumerate().skip(3) {
-        let key = format!("\"A{}\": {{\"value\": ", k + 1);
-        let at = json.find(&key).unwrap() + key.len();
-        let got: f64 = json[at..].split(',').next().unwrap().parse().unwrap();
+        let got = report_value(&json, &format!("A{}", k + 1));
         let rel = (got - want).abs() / want;
         assert!(rel < 0.01, "A{}: {got} vs {want} ({rel:.2e})", k + 1);
     }

@@ -1,5 +1,6 @@
 //! One fixture per rule, positive and negative, with the rendered findings as snapshots.
 
+use crate::support;
 use radcal::lint::{self, LintHost, Settings};
 
 /// What `radcal lint --host HOST` prints for `src`, for the rule `code` only.
@@ -101,9 +102,7 @@ fn every_rule_is_documented() {
 
 /// Writes `files` into a fresh folder under the target directory and checks `scene.rad`.
 fn material(files: &[(&str, &str)]) -> Vec<String> {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("lint-material-{}", files[0].1.len()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = support::fresh_dir(&format!("lint-material-{}", files[0].1.len()));
     for (name, text) in files {
         std::fs::write(dir.join(name), text).unwrap();
     }

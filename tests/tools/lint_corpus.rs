@@ -10,11 +10,9 @@ use radcal::lint::{self, LintHost, Settings};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/lint-corpus");
-
 /// `file -> (host, context sources)` from hosts.tsv.
 fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
-    let text = std::fs::read_to_string(Path::new(FIXTURES).join("hosts.tsv")).unwrap();
+    let text = std::fs::read_to_string(support::fixture("lint-corpus/hosts.tsv")).unwrap();
     let mut out = BTreeMap::new();
     for (n, line) in text.lines().enumerate() {
         if line.trim().is_empty() || line.starts_with('#') {
@@ -50,7 +48,7 @@ fn hosts(lib: &Path) -> BTreeMap<String, (LintHost, Vec<String>)> {
 fn library_findings_are_all_reviewed() {
     let radiance = support::radiance();
     let hosts = hosts(&radiance.lib);
-    let review_text = std::fs::read_to_string(Path::new(FIXTURES).join("review.tsv")).unwrap();
+    let review_text = std::fs::read_to_string(support::fixture("lint-corpus/review.tsv")).unwrap();
     let mut review: BTreeMap<(String, String, String), (usize, String)> = BTreeMap::new();
     for (n, line) in review_text.lines().enumerate() {
         if line.trim().is_empty() || line.starts_with('#') {

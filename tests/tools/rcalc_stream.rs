@@ -2,8 +2,9 @@
 //! come is computed and written before more is waited for, by the interpreter, the native
 //! code's blocks of records and its read-ahead alike; a fatal error stops at once.
 
+use crate::support;
 use std::io::{BufRead, BufReader, Read, Write};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -17,7 +18,7 @@ fn spawn(engine: &[&str], program: &str) -> Child {
 }
 
 fn spawn_with(engine: &[&str], options: &[&str], program: &str) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_radcal"))
+    support::radcal_command()
         .arg("rcalc")
         .args(engine)
         .args(options)

@@ -1,19 +1,21 @@
 //! `radcal synth`: synthetic scans from the built-in trans and from .cal models.
 
+use crate::support::{cal_source, calfile_text, plan};
 use radcal::data;
 use radcal::material::TransVersion;
 use radcal::material::synth::{Plan, Source, synth};
 
+/// The built-in trans at 0° and 40° on a 5° grid, with `noise`.
 fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
     Plan {
-        source: Source::Trans(TransVersion::Head),
-        params,
-        thetas: vec![0.0, 40.0],
-        grid: 5.0,
         noise,
         seed,
-        omega: 1e-5,
-        reflection: false,
+        ..plan(
+            Source::Trans(TransVersion::Head),
+            &params,
+            &[0.0, 40.0],
+            5.0,
+        )
     }
 }
 
@@ -54,20 +56,12 @@ fn noise_is_seeded_and_of_the_size_asked() {
 
 #[test]
 fn a_cal_model_and_bad_plans() {
-    let plan = Plan {
-        source: Source::Cal {
-            name: "phong.cal".into(),
-            text: include_str!("../../calfiles/phong.cal").into(),
-            func: "brtd".into(),
-        },
-        params: vec![1.0, 1.0, 1.0, 0.0082, 0.8204, 0.6493, 45.0],
-        thetas: vec![0.0],
-        grid: 5.0,
-        noise: 0.0,
-        seed: 1,
-        omega: 1e-5,
-        reflection: false,
-    };
+    let plan = plan(
+        cal_source("phong.cal", &calfile_text("phong.cal")),
+        &[1.0, 1.0, 1.0, 0.0082, 0.8204, 0.6493, 45.0],
+        &[0.0],
+        5.0,
+    );
     let s = synth(&plan).unwrap();
     // The peak is straight through: theta_out = 180 - theta_in.
     let peak = s[0]
