@@ -234,11 +234,14 @@ impl Outer {
     }
 }
 
-/// A rule: its code, its name, and its check.
+/// A rule: its code, its name and summary, its documentation, and its check.
 pub struct Rule {
     pub code: &'static str,
     /// What it flags, as a kebab-case name.
     pub name: &'static str,
+    /// What it flags, in a line of Markdown: the README's table of rules says the same (a
+    /// test checks it).
+    pub summary: &'static str,
     /// What / Why / Example.
     pub doc: &'static str,
     pub check: fn(&Context<'_>, &mut Vec<Diagnostic>),

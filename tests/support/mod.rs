@@ -22,14 +22,19 @@ use std::process::Command;
 // ------------------------------------------------------------------------------------------
 // Paths
 
-/// The path of `tests/fixtures/REL` (the crate's path is UTF-8).
+/// The path of the crate's file `REL` (the crate's path is UTF-8).
+pub fn crate_file(rel: &str) -> String {
+    format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The path of `tests/fixtures/REL`.
 pub fn fixture(rel: &str) -> String {
-    format!("{}/tests/fixtures/{rel}", env!("CARGO_MANIFEST_DIR"))
+    crate_file(&format!("tests/fixtures/{rel}"))
 }
 
 /// The path of the shipped model `calfiles/NAME`.
 pub fn calfile(name: &str) -> String {
-    format!("{}/calfiles/{name}", env!("CARGO_MANIFEST_DIR"))
+    crate_file(&format!("calfiles/{name}"))
 }
 
 /// The text of the shipped model `calfiles/NAME`.

@@ -100,6 +100,82 @@ fn every_rule_is_documented() {
     }
 }
 
+/// The README's table of rules is the registry, `lint::rules::ALL`: the same codes, names and
+/// summaries, in the same order, after the row of syntax errors (the parser's code, not a
+/// rule's).
+#[test]
+fn the_readmes_rule_table_is_the_registry() {
+    let path = support::crate_file("README.md");
+    let readme = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let lines: Vec<&str> = readme.lines().collect();
+    let head = lines
+        .iter()
+        .position(|l| *l == "| code | name | flags |")
+        .expect("README.md has a table `| code | name | flags |`");
+    assert_eq!(
+        lines.get(head + 1),
+        Some(&"|---|---|---|"),
+        "README.md:{}",
+        head + 2
+    );
+    // Each row as `| code | name | summary |`, its cells trimmed (a summary may hold a `|`).
+    let rows: Vec<String> = lines[head + 2..]
+        .iter()
+        .take_while(|l| l.starts_with('|'))
+        .enumerate()
+        .map(|(k, l)| {
+            let inner = l.strip_prefix('|').and_then(|l| l.strip_suffix('|'));
+            let cells: Vec<&str> = inner.map_or(vec![], |i| i.splitn(3, '|').collect());
+            assert_eq!(
+                cells.len(),
+                3,
+                "README.md:{}: a row of the rule table is `| code | name | flags |`: {l}",
+                head + 3 + k
+            );
+            format!(
+                "| {} | {} | {} |",
+                cells[0].trim(),
+                cells[1].trim(),
+                cells[2].trim()
+            )
+        })
+        .collect();
+    let syntax = format!("| {} | ", radcal::syntax::diag::SYNTAX);
+    assert!(
+        rows.first().is_some_and(|r| r.starts_with(&syntax)),
+        "README.md:{}: the rule table starts with the syntax errors' row, {syntax}...",
+        head + 3
+    );
+    let table = &rows[1..];
+    let registry: Vec<String> = lint::rules::ALL
+        .iter()
+        .map(|r| format!("| {} | {} | {} |", r.code, r.name, r.summary))
+        .collect();
+    if table != registry {
+        let list = |rows: Vec<&String>| -> String {
+            if rows.is_empty() {
+                return "    (none)\n".into();
+            }
+            rows.iter().map(|r| format!("    {r}\n")).collect()
+        };
+        let codes = |rows: &[String]| -> Vec<String> {
+            rows.iter()
+                .map(|r| r.split('|').nth(1).unwrap_or("").trim().to_owned())
+                .collect()
+        };
+        panic!(
+            "README.md's rule table (line {}) differs from lint::rules::ALL (code, name, summary, \
+             in order):\n  rows the README lacks (as the registry has them):\n{}  rows the \
+             registry lacks:\n{}  the README's order: {:?}\n  the registry's:     {:?}",
+            head + 1,
+            list(registry.iter().filter(|r| !table.contains(r)).collect()),
+            list(table.iter().filter(|r| !registry.contains(r)).collect()),
+            codes(table),
+            codes(&registry),
+        );
+    }
+}
+
 /// Writes `files` into a fresh folder under the target directory and checks `scene.rad`.
 fn material(files: &[(&str, &str)]) -> Vec<String> {
     let dir = support::fresh_dir(&format!("lint-material-{}", files[0].1.len()));

@@ -6,6 +6,7 @@ use std::collections::HashSet;
 pub const RULE: Rule = Rule {
     code: "CAL005",
     name: "constant-reads-data",
+    summary: "a `:` constant reading `$N` or what the host sets per record, ray or pixel (frozen at first use)",
     doc: "
 What: a `:` constant whose value depends on `$N`, or on what the host sets anew for each
 record, ray or pixel (rtrace's Dx, Nx, Rdot, A1..., arg(); rcalc's recno, outno, in();

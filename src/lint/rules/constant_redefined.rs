@@ -4,6 +4,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL006",
     name: "constant-redefined",
+    summary: "a `:` name defined again",
     doc: "
 What: a name defined again after a `:` definition (or rcalc's constant PI redefined).
 

@@ -4,6 +4,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL007",
     name: "definition-hides-library",
+    summary: "a function named like a library function",
     doc: "
 What: a function definition named like a library function (sin, exp, if, select, ...).
 

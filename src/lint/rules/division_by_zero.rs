@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL009",
     name: "division-by-zero",
+    summary: "a division by a literal zero",
     doc: "
 What: a division by a literal zero.
 

@@ -4,6 +4,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL003",
     name: "extra-arguments",
+    summary: "arguments past the declared ones (ignored by Radiance)",
     doc: "
 What: a call that passes more arguments than the function has parameters.
 

@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL013",
     name: "function-argument-not-a-name",
+    summary: "an expression passed where the callee calls a function",
     doc: "
 What: a call that passes an expression (a number, a sum, a call) where the function calls
 that parameter as a function.

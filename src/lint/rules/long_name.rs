@@ -6,6 +6,7 @@ use crate::syntax::names::MAX_NAME;
 pub const RULE: Rule = Rule {
     code: "CAL004",
     name: "long-name",
+    summary: "a name over 127 characters (Radiance cuts it)",
     doc: "
 What: a name longer than 127 characters.
 

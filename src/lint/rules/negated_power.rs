@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL010",
     name: "negated-power",
+    summary: "`-x^2`, which Radiance reads as `(-x)^2`",
     doc: "
 What: a power whose base is negated, like `-x^2`.
 

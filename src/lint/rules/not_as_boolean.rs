@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL012",
     name: "not-as-boolean",
+    summary: "rayinit's `not()` (±1) used in arithmetic",
     doc: "
 What: rayinit.cal's `not()` used as a number, in arithmetic.
 

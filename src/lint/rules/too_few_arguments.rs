@@ -4,6 +4,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL002",
     name: "too-few-arguments",
+    summary: "a call that omits a parameter the body reads",
     doc: "
 What: a call that passes fewer arguments than the function has parameters, where the body
 uses a parameter that is not passed.

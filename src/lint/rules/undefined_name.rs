@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL001",
     name: "undefined-name",
+    summary: "a name neither the file, the host nor the library defines",
     doc: "
 What: a variable or function that neither the file, the host (see --host) nor the library
 defines, or a function name used as a variable (and the other way round).

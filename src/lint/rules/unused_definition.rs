@@ -5,6 +5,7 @@ use crate::syntax::diag::Diagnostic;
 pub const RULE: Rule = Rule {
     code: "CAL011",
     name: "unused-definition",
+    summary: "in a file with outputs, a definition no output reaches",
     doc: "
 What: in a file that computes outputs (`$N = ...`), a definition that no output (nor `cond`)
 reaches.

@@ -5,6 +5,7 @@ use std::collections::HashSet;
 pub const RULE: Rule = Rule {
     code: "CAL008",
     name: "variable-cycle",
+    summary: "`=` variables that depend on themselves (they read the previous value)",
     doc: "
 What: `=` variables that depend on themselves, directly or through others.
 
