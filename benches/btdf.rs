@@ -295,7 +295,7 @@ fn twenty_definitions() -> Calc {
         e8 = atan2(e7, e6) + log(1 + e4*e4); $2 = e8";
     c.load(None, extra, &mut Channels(vec![])).expect("loads");
     let defs = c
-        .module
+        .module()
         .slots
         .iter()
         .filter(|s| !s.defs.is_empty() && s.name != "PI")

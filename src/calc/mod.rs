@@ -72,40 +72,40 @@ fn fresh_generation() -> u64 {
 
 /// The calculator.
 pub struct Calc {
-    pub module: Module,
-    pub library: Vec<LibFn>,
-    pub features: Features,
-    pub mode: ErrorMode,
+    pub(crate) module: Module,
+    pub(crate) library: Vec<LibFn>,
+    pub(crate) features: Features,
+    pub(crate) mode: ErrorMode,
     /// Current context path (empty, or starting with the context mark).
-    pub context: String,
+    pub(crate) context: String,
     /// Whether new statements are optimised as they come (after [`Calc::optimize`]).
-    pub optimized: bool,
+    pub(crate) optimized: bool,
     /// Evaluation tick (caldefn.c `eclock`).
-    pub tick: u64,
-    pub errno: Errno,
+    pub(crate) tick: u64,
+    pub(crate) errno: Errno,
     pub(crate) memo: Vec<Memo>,
     pub(crate) acts: Vec<Act>,
     pub(crate) cur: Option<u32>,
     pub(crate) depth: u64,
     pub(crate) next_dreport: u64,
     /// Suppress warnings (rcalc `-w`).
-    pub nowarn: bool,
+    pub(crate) nowarn: bool,
     /// Changes whenever a definition, an output or the library changes, so compiled code
     /// can tell it is stale.
     pub(crate) generation: u64,
     /// Bytes of stack one evaluation may use before it stops with a "recursion too deep" error.
-    pub stack_budget: usize,
+    pub(crate) stack_budget: usize,
     pub(crate) stack_base: usize,
     /// Where warnings go (none: nowhere, and they are not even worded).
     sink: Option<Sink>,
     /// How many error flags evaluation has raised (division by zero, an illegal power, a
     /// library function's domain or range error), warned about or not: a host can tell
     /// whether a computation raised any.
-    pub flags: u64,
+    pub(crate) flags: u64,
     /// With `Some`, the rows of compiled batches at which a flag was raised are pushed here
     /// (relative to the batch's first row, once per row; compiled code run a record at a time
     /// pushes row 0), for a host that must know which rows an error touched.
-    pub flag_rows: Option<Vec<usize>>,
+    pub(crate) flag_rows: Option<Vec<usize>>,
 }
 
 impl std::fmt::Debug for Calc {
@@ -143,6 +143,88 @@ impl Calc {
             flags: 0,
             flag_rows: None,
         }
+    }
+
+    /// The resolved IR: every definition, output and name.
+    pub fn module(&self) -> &Module {
+        &self.module
+    }
+
+    /// The library: calfunc.c's functions and what the host added.
+    pub fn library(&self) -> &[LibFn] {
+        &self.library
+    }
+
+    /// The error mode: Radiance's source, or the wheel's `-ffast-math` binaries.
+    pub fn mode(&self) -> ErrorMode {
+        self.mode
+    }
+
+    /// Sets the error mode (before loading: parse-time folding follows it).
+    pub fn set_mode(&mut self, mode: ErrorMode) {
+        self.mode = mode;
+    }
+
+    /// The parts of the language this calculator accepts (its host's, unless changed).
+    pub fn features(&self) -> Features {
+        self.features
+    }
+
+    /// Sets the parts of the language accepted (rcalc's `-n` turns folding off).
+    pub fn set_features(&mut self, features: Features) {
+        self.features = features;
+    }
+
+    /// The current context path (empty, or starting with the context mark).
+    pub fn context(&self) -> &str {
+        &self.context
+    }
+
+    /// Sets the context new statements are loaded in (empty: the global one).
+    pub fn set_context(&mut self, context: &str) {
+        context.clone_into(&mut self.context);
+    }
+
+    /// The evaluation tick (caldefn.c `eclock`).
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// calcomp's error flag, as the last library call or power left it.
+    pub fn errno(&self) -> Errno {
+        self.errno
+    }
+
+    /// How many error flags evaluation has raised, warned about or not.
+    pub fn flags(&self) -> u64 {
+        self.flags
+    }
+
+    /// Starts counting error flags from zero.
+    pub fn clear_flags(&mut self) {
+        self.flags = 0;
+    }
+
+    /// Bytes of stack one evaluation may use before it stops with "recursion too deep".
+    pub fn stack_budget(&self) -> usize {
+        self.stack_budget
+    }
+
+    /// Sets the stack one evaluation may use (bytes).
+    pub fn set_stack_budget(&mut self, bytes: usize) {
+        self.stack_budget = bytes;
+    }
+
+    /// From now on, notes the rows of compiled batches at which a flag is raised (see
+    /// [`Calc::take_flag_rows`]).
+    pub fn record_flag_rows(&mut self) {
+        self.flag_rows = Some(Vec::new());
+    }
+
+    /// The rows noted since [`Calc::record_flag_rows`] (relative to each batch's first row,
+    /// once per row), and no more noting.
+    pub fn take_flag_rows(&mut self) -> Vec<usize> {
+        self.flag_rows.take().unwrap_or_default()
     }
 
     /// Where warnings go (each one a line without its newline, in Radiance's words).
