@@ -349,11 +349,18 @@ pub fn fit(
         omega,
         source,
     } = prepare(model, pts, setup, &free);
-    if let Some((name, text, func)) = &source {
-        // A model whose every evaluation fails at the start is refused rather than fitted
-        // to the diffuse part alone.
-        let mut m = CalModel::new(name, text, func, setup.start.clone())?;
-        flag_note(&mut m, &problem.geometry, true)?;
+    // A model whose every evaluation fails at the start is refused rather than fitted to the
+    // diffuse part alone (the model itself where the fit keeps it aside, else parsed anew).
+    match (spare.as_deref_mut(), &source) {
+        (Some(m), _) => {
+            m.set_reals(&setup.start);
+            flag_note(m, &problem.geometry, true)?;
+        }
+        (None, Some((name, text, func))) => {
+            let mut m = CalModel::new(name, text, func, setup.start.clone())?;
+            flag_note(&mut m, &problem.geometry, true)?;
+        }
+        (None, None) => {}
     }
     let lower: Vec<f64> = free.iter().map(|&i| setup.lower[i]).collect();
     let upper: Vec<f64> = free.iter().map(|&i| setup.upper[i]).collect();
@@ -393,7 +400,13 @@ pub fn fit(
         (ne, f) = problem.at(&best, true)?;
     }
     let (params, correlations, mut unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
-    if let Some((name, text, func)) = &source {
+    let clean = match &*problem.engine.borrow() {
+        Evaluator::Compiled(s) => s.clean_at(&a),
+        _ => None,
+    };
+    if clean != Some(true)
+        && let Some((name, text, func)) = &source
+    {
         let mut m = CalModel::new(name, text, func, a.clone())?;
         if let Some(note) = flag_note(&mut m, &problem.geometry, false)? {
             unidentified.push(note);

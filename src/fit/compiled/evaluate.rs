@@ -364,6 +364,18 @@ impl Staged {
         self.check_values(reals, &staged, geometry)
     }
 
+    /// Whether the last evaluation, if it was at `reals`, raised no error flag at any sample
+    /// (`None` where that is not known: another point was evaluated last, or a sample's
+    /// geometry is not finite).
+    pub fn clean_at(&self, reals: &[f64]) -> Option<bool> {
+        match &self.flagged {
+            Some(f) if f.reals == bits(reals) && !f.all && self.finite => {
+                Some(f.rows.is_empty() && self.hoist_flags.is_empty())
+            }
+            _ => None,
+        }
+    }
+
     /// [`Staged::check`] with the staged values at `reals` already computed (`staged`).
     ///
     /// Only the samples at which an error flag was raised need the whole program: where
