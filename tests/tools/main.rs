@@ -10,6 +10,7 @@ mod cli_fit;
 mod data;
 mod data_normalise;
 mod fit_models;
+mod hardening;
 mod lint;
 mod lint_corpus;
 mod rcalc_stream;
