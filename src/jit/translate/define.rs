@@ -1,5 +1,6 @@
 //! The native functions of variables, outputs and recursive functions, and the thunks that
-//! hand a definition the translator leaves to the interpreter back to it.
+//! hand a definition the translator leaves to the interpreter back to it; the [`Workshop`]
+//! where [`build`] translates them all.
 
 use super::*;
 
@@ -143,4 +144,147 @@ pub(super) fn define(
     let cfg = t.module.target_config();
     t.builder.finalize(cfg);
     Ok(())
+}
+
+/// Where [`build`] translates its functions: the module, the contexts a function is built in
+/// (used again from one function to the next), and the hand-over to machine code.
+pub(super) struct Workshop<'m, 'p> {
+    module: &'m mut JITModule,
+    ctx: cranelift_codegen::Context,
+    fctx: FunctionBuilderContext,
+    post: &'p mut dyn FnMut(Pending),
+}
+
+/// The batch's function, as [`Workshop::batch`] made it.
+pub(super) struct BatchMade {
+    pub(super) id: FuncId,
+    /// How deep in calls its code goes.
+    pub(super) call_depth: i64,
+    /// Whether its rows are computed speculatively.
+    pub(super) speculative: bool,
+    /// The outputs it leaves to the interpreter, and why.
+    pub(super) fallbacks: Vec<String>,
+}
+
+impl<'m, 'p> Workshop<'m, 'p> {
+    pub(super) fn new(module: &'m mut JITModule, post: &'p mut dyn FnMut(Pending)) -> Self {
+        let ctx = module.make_context();
+        Workshop {
+            module,
+            ctx,
+            fctx: FunctionBuilderContext::new(),
+            post,
+        }
+    }
+
+    /// Hands the function in the context over for machine code as `id`, with a fresh
+    /// context for the next.
+    fn post(&mut self, id: FuncId) {
+        let ctx = std::mem::replace(&mut self.ctx, self.module.make_context());
+        (self.post)(Pending { id, ctx });
+    }
+
+    /// Clears the contexts after a translation that failed, for another try.
+    fn restart(&mut self) {
+        self.module.clear_context(&mut self.ctx);
+        self.fctx = FunctionBuilderContext::new();
+    }
+
+    /// Declares and translates the batch's function ([`fused_batch`]), speculative if
+    /// `speculative` says so: translated again with each output that cannot be compiled left
+    /// to the interpreter, and without speculation if a row cannot be speculative.
+    pub(super) fn batch(
+        &mut self,
+        unit: &Unit<'_>,
+        mut speculative: bool,
+    ) -> Result<BatchMade, JitError> {
+        let p = self.module.target_config().pointer_type();
+        let bsig = sig(self.module, &[p, types::I64], Some(types::I64));
+        let id = declared(self.module, "batch", &bsig)?;
+        let outputs: Vec<(i32, NodeId)> = unit
+            .calc
+            .module
+            .outputs
+            .iter()
+            .map(|o| (o.chan, o.body))
+            .collect();
+        let mut interp = std::collections::HashSet::new();
+        let mut fallbacks = Vec::new();
+        let call_depth = loop {
+            self.ctx.func.signature = bsig.clone();
+            let (module, ctx, fctx) = (&mut *self.module, &mut self.ctx, &mut self.fctx);
+            match fused_batch(module, ctx, fctx, unit, &outputs, &interp, speculative) {
+                Ok(deepest) => break deepest,
+                Err(Failed::Output(k, Unsupported(why))) => {
+                    // That output goes to the interpreter; the others are compiled again.
+                    fallbacks.push(format!("${}: {why}", outputs[k].0));
+                    interp.insert(k);
+                }
+                // Compiled again, with the error protocol in every row.
+                Err(Failed::Speculation) => speculative = false,
+            }
+            self.restart();
+        };
+        self.post(id);
+        Ok(BatchMade {
+            id,
+            call_depth,
+            speculative,
+            fallbacks,
+        })
+    }
+
+    /// Translates `kind` (its body `body`) into the function `id` of signature `s` ([`define`]),
+    /// or where the translator leaves it to the interpreter, into a [`thunk`] (and returns
+    /// why), and hands it over for machine code.
+    fn translate(
+        &mut self,
+        unit: &Unit<'_>,
+        (kind, body): (Kind, NodeId),
+        s: &Signature,
+        id: FuncId,
+    ) -> Option<String> {
+        self.ctx.func.signature = s.clone();
+        let (module, ctx, fctx) = (&mut *self.module, &mut self.ctx, &mut self.fctx);
+        let failed = define(module, ctx, fctx, unit, kind, body).err();
+        if failed.is_some() {
+            self.restart();
+            self.ctx.func.signature = s.clone();
+            let (module, ctx, fctx) = (&mut *self.module, &mut self.ctx, &mut self.fctx);
+            thunk(module, ctx, fctx, unit.imports, kind, body);
+        }
+        self.post(id);
+        failed.map(|Unsupported(why)| why)
+    }
+
+    /// Translates the functions of the variables, of the recursive functions and of the
+    /// outputs that `plan` lists, in this order: the definitions left to the interpreter,
+    /// and why.
+    pub(super) fn definitions(&mut self, unit: &Unit<'_>, plan: &Plan) -> Vec<String> {
+        let m = &unit.calc.module;
+        let mut fallbacks = Vec::new();
+        for &d in &plan.functions {
+            let def = m.def(d);
+            let id = unit.imports.vars[&d];
+            if let Some(why) = self.translate(unit, (Kind::Var(d), def.body), &plan.native, id) {
+                fallbacks.push(format!("{}: {why}", def.name));
+            }
+        }
+        for &v in &plan.recursive {
+            let Some(&(id, n)) = unit.imports.funcs.get(&v) else {
+                continue;
+            };
+            let Some(d) = m.top(v) else { continue };
+            let fsig = func_sig(self.module, n);
+            if let Some(why) = self.translate(unit, (Kind::Func(v), m.def(d).body), &fsig, id) {
+                fallbacks.push(format!("{}(): {why}", m.slot(v).name));
+            }
+        }
+        for &(chan, body, id) in &plan.outs {
+            if let Some(why) = self.translate(unit, (Kind::Output, body), &plan.native, id) {
+                fallbacks.push(format!("${chan}: {why}"));
+            }
+        }
+        fallbacks
+    }
 }

@@ -125,33 +125,219 @@ fn declare_imports(m: &mut JITModule) -> Result<HashMap<&'static str, FuncId>, J
     Ok(ids)
 }
 
+/// Translates what `calc` computes into native functions of `module`, finalized: a batch
+/// over columns (with `columns`, as `opts` say) or a function per output. In three phases:
+/// what is declared and decided first ([`Plan::declare`]), the functions translated while
+/// their machine code is made ([`Workshop`]), and the entry points taken ([`Plan::finish`]).
 pub(crate) fn build(
     module: &mut JITModule,
     calc: &Calc,
     columns: bool,
     opts: &BatchOptions,
 ) -> Result<Built, JitError> {
-    let errno_column = opts.errno_column;
-    let jerr = |e: &dyn std::fmt::Display| JitError(e.to_string());
-    let ids = declare_imports(module)?;
-    let p = module.target_config().pointer_type();
-    let native = sig(module, &[p, types::I64], Some(types::F64));
-    let (defs, reads, far_channels) = reachable_vars(calc);
-    let mut vars = HashMap::new();
-    for &d in &defs {
-        let id = module
-            .declare_function(&format!("var{}", d.0), Linkage::Local, &native)
-            .map_err(|e| jerr(&e))?;
-        vars.insert(d, id);
+    let plan = Plan::declare(module, calc, columns, opts)?;
+    let unit = Unit {
+        calc,
+        imports: &plan.imports,
+        columns,
+        uniforms: opts.uniforms.clone(),
+        reuse_calls: opts.reuse_calls,
+        errno_column: opts.errno_column,
+        reads: &plan.reads,
+    };
+    let count =
+        plan.functions.len() + plan.outs.len() + plan.recursive.len() + usize::from(columns);
+    // The batch first: the largest, its machine code made while the rest is translated.
+    let (made, code_bytes) = codegen::compile_while(module, count, |module, post| {
+        let mut shop = Workshop::new(module, post);
+        let batch = if columns {
+            Some(shop.batch(&unit, plan.speculative)?)
+        } else {
+            None
+        };
+        let fallbacks = shop.definitions(&unit, &plan);
+        Ok((batch, fallbacks))
+    })?;
+    plan.finish(module, calc, made, code_bytes)
+}
+
+/// What [`build`] declares and decides before it translates anything.
+struct Plan {
+    imports: Imports,
+    /// Which channels the code reads (index: channel − 1), and whether it reads channels past
+    /// [`MAX_COLUMN`] too.
+    reads: Vec<bool>,
+    far_channels: bool,
+    /// The recursive functions, in the order of their slots (those in [`Imports::funcs`] are
+    /// native functions of their own).
+    recursive: Vec<VarId>,
+    /// The variables compiled as functions of their own.
+    functions: Vec<DefId>,
+    /// Outside a batch: each output's channel, body and function.
+    outs: Vec<(i32, NodeId, FuncId)>,
+    /// Whether a batch's rows are computed speculatively (unless that fails).
+    speculative: bool,
+    /// The signature of a variable's or an output's function: `(rt, depth) -> value`.
+    native: Signature,
+}
+
+/// Declares the function `name`, local to the module, of signature `s`.
+fn declared(module: &mut JITModule, name: &str, s: &Signature) -> Result<FuncId, JitError> {
+    module
+        .declare_function(name, Linkage::Local, s)
+        .map_err(|e| JitError(e.to_string()))
+}
+
+/// Whether the definition `d` is a number (which hosts set between records).
+fn is_number(calc: &Calc, d: DefId) -> bool {
+    matches!(calc.module.node(calc.module.def(d).body), Node::Num(_))
+}
+
+impl Plan {
+    /// Declares the imports, then the functions of the variables, of the recursive functions
+    /// and (outside a batch) of the outputs, and decides which variables are expanded where
+    /// they are read and whether a batch's rows can be speculative.
+    fn declare(
+        module: &mut JITModule,
+        calc: &Calc,
+        columns: bool,
+        opts: &BatchOptions,
+    ) -> Result<Plan, JitError> {
+        let ids = declare_imports(module)?;
+        let p = module.target_config().pointer_type();
+        let native = sig(module, &[p, types::I64], Some(types::F64));
+        let (defs, reads, far_channels) = reachable_vars(calc);
+        let mut vars = HashMap::new();
+        for &d in &defs {
+            vars.insert(d, declared(module, &format!("var{}", d.0), &native)?);
+        }
+        let once = read_once(calc, &defs);
+        let recursive = recursive_functions(calc);
+        let mut rec_sorted: Vec<VarId> = recursive.iter().copied().collect();
+        rec_sorted.sort_by_key(|v| v.0);
+        let funcs = declare_recursive(module, calc, &rec_sorted)?;
+        let speculative = columns
+            && !opts.exact_rows
+            && !far_channels
+            && speculates(calc, &defs, &once, &recursive);
+        // Then the row's code alone computes the variables it expands, and their memo can be
+        // the row's.
+        let row_memo = defs
+            .iter()
+            .copied()
+            .filter(|&d| {
+                let body = calc.module.def(d).body;
+                speculative
+                    && !is_number(calc, d)
+                    && (once.contains(&d) || inlinable(calc, body) && !memo_free(calc, body))
+            })
+            .collect();
+        // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
+        // output is a function of its own.
+        let mut outs = Vec::new();
+        if !columns {
+            for (k, o) in calc.module.outputs.iter().enumerate() {
+                let id = declared(module, &format!("out{k}"), &native)?;
+                outs.push((o.chan, o.body, id));
+            }
+        }
+        // The variables compiled as functions of their own: not numbers (hosts set those
+        // between records: code reads them live from their memo slots), nor those expanded
+        // wherever they are used (a body that reads no other computed variable never expands
+        // into itself).
+        let functions = defs
+            .iter()
+            .copied()
+            .filter(|&d| {
+                !is_number(calc, d)
+                    && !inlinable(calc, calc.module.def(d).body)
+                    && !once.contains(&d)
+            })
+            .collect();
+        Ok(Plan {
+            imports: Imports {
+                ids,
+                vars,
+                once,
+                row_memo,
+                recursive,
+                funcs,
+            },
+            reads,
+            far_channels,
+            recursive: rec_sorted,
+            functions,
+            outs,
+            speculative,
+            native,
+        })
     }
-    let once = read_once(calc, &defs);
-    let recursive = recursive_functions(calc);
-    // Each recursive function with no more parameters than a call keeps values for is a
-    // native function of its own; its parameters are values (see [`Translator::native_call`]).
+
+    /// The module's functions finalized, and what the rest of the JIT needs of them: the
+    /// batch's entry point (from [`Workshop::batch`]) or the outputs' functions; `made` is
+    /// the batch and the definitions left to the interpreter ([`Workshop::definitions`]).
+    fn finish(
+        self,
+        module: &mut JITModule,
+        calc: &Calc,
+        (batch, mut fallbacks): (Option<BatchMade>, Vec<String>),
+        code_bytes: usize,
+    ) -> Result<Built, JitError> {
+        let (batch_id, call_depth, speculative) = match batch {
+            Some(made) => {
+                fallbacks.extend(made.fallbacks);
+                (Some(made.id), made.call_depth, made.speculative)
+            }
+            None => (None, 0, self.speculative),
+        };
+        module
+            .finalize_definitions()
+            .map_err(|e| JitError(e.to_string()))?;
+        // SAFETY: the function was defined with the `BatchFn` signature
+        // ([`Workshop::batch`]).
+        let batch = batch_id.map(|id| unsafe {
+            std::mem::transmute::<*const u8, BatchFn>(module.get_finalized_function(id))
+        });
+        let outputs = if batch.is_some() {
+            calc.module.outputs.iter().map(|o| (o.chan, None)).collect()
+        } else {
+            self.outs
+                .iter()
+                .map(|&(chan, _, id)| {
+                    let ptr = module.get_finalized_function(id);
+                    // SAFETY: the function was defined with the `NativeFn` signature above.
+                    (
+                        chan,
+                        Some(unsafe { std::mem::transmute::<*const u8, NativeFn>(ptr) }),
+                    )
+                })
+                .collect()
+        };
+        Ok(Built {
+            outputs,
+            batch,
+            fallbacks,
+            max_chan: i32::try_from(self.reads.len()).unwrap_or(MAX_COLUMN),
+            far_channels: self.far_channels,
+            reads: self.reads,
+            speculative,
+            call_depth,
+            code_bytes,
+        })
+    }
+}
+
+/// Declares each recursive function with no more parameters than a call keeps values for as
+/// a native function of its own (its parameters are values, see
+/// [`Translator::native_call`]), in the order given: those declared, with their number of
+/// parameters.
+fn declare_recursive(
+    module: &mut JITModule,
+    calc: &Calc,
+    recursive: &[VarId],
+) -> Result<HashMap<VarId, (FuncId, usize)>, JitError> {
     let mut funcs = HashMap::new();
-    let mut rec_sorted: Vec<VarId> = recursive.iter().copied().collect();
-    rec_sorted.sort_by_key(|v| v.0);
-    for &v in &rec_sorted {
+    for &v in recursive {
         let m = &calc.module;
         let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) else {
             continue;
@@ -166,216 +352,28 @@ pub(crate) fn build(
             continue;
         }
         let fsig = func_sig(module, n);
-        let id = module
-            .declare_function(&format!("fn{}", v.0), Linkage::Local, &fsig)
-            .map_err(|e| jerr(&e))?;
-        funcs.insert(v, (id, n));
+        funcs.insert(v, (declared(module, &format!("fn{}", v.0), &fsig)?, n));
     }
-    let numbers = |d: DefId| matches!(calc.module.node(calc.module.def(d).body), Node::Num(_));
-    // A speculative row calls nothing back: not a variable compiled as a function of its own
-    // (whose memo is in memory), nor the host (for a channel past the columns, a host
-    // function) or the interpreter (a recursive function); and no `:` constant but a number
-    // (its memo outlives the row) is expanded in it.
-    let mut speculative = columns
-        && !opts.exact_rows
-        && !far_channels
-        && !calls_back(calc, &recursive)
+    Ok(funcs)
+}
+
+/// Whether a batch's rows can be speculative, as far as the definitions go. A speculative
+/// row calls nothing back: not a variable compiled as a function of its own (whose memo is
+/// in memory), nor the host (for a channel past the columns, a host function) or the
+/// interpreter (a recursive function); and no `:` constant but a number (its memo outlives
+/// the row) is expanded in it.
+fn speculates(
+    calc: &Calc,
+    defs: &[DefId],
+    once: &std::collections::HashSet<DefId>,
+    recursive: &std::collections::HashSet<VarId>,
+) -> bool {
+    !calls_back(calc, recursive)
         && defs.iter().all(|&d| {
             let def = calc.module.def(d);
-            numbers(d)
+            is_number(calc, d)
                 || def.kind == DefKind::Var && (inlinable(calc, def.body) || once.contains(&d))
-        });
-    // Then the row's code alone computes the variables it expands, and their memo can be
-    // the row's.
-    let row_memo = defs
-        .iter()
-        .copied()
-        .filter(|&d| {
-            let body = calc.module.def(d).body;
-            speculative
-                && !numbers(d)
-                && (once.contains(&d) || inlinable(calc, body) && !memo_free(calc, body))
         })
-        .collect();
-    let imports = Imports {
-        ids,
-        vars,
-        once,
-        row_memo,
-        recursive,
-        funcs,
-    };
-    let unit = Unit {
-        calc,
-        imports: &imports,
-        columns,
-        uniforms: opts.uniforms.clone(),
-        reuse_calls: opts.reuse_calls,
-        errno_column,
-        reads: &reads,
-    };
-    // A batch computes its outputs inline, in one loop ([`fused_batch`]); otherwise each
-    // output is a function of its own.
-    let mut outs = Vec::new();
-    if !columns {
-        for (k, o) in calc.module.outputs.iter().enumerate() {
-            let id = module
-                .declare_function(&format!("out{k}"), Linkage::Local, &native)
-                .map_err(|e| jerr(&e))?;
-            outs.push((o.chan, o.body, id));
-        }
-    }
-    // The variables compiled as functions of their own: not numbers (hosts set those
-    // between records: code reads them live from their memo slots), nor those expanded
-    // wherever they are used (a body that reads no other computed variable never expands
-    // into itself).
-    let functions: Vec<DefId> = defs
-        .iter()
-        .copied()
-        .filter(|&d| {
-            let body = calc.module.def(d).body;
-            !matches!(calc.module.node(body), Node::Num(_))
-                && !inlinable(calc, body)
-                && !imports.once.contains(&d)
-        })
-        .collect();
-    let mut fallbacks = Vec::new();
-    let mut batch_fallbacks = Vec::new();
-    let mut call_depth = 0;
-    let count = functions.len() + outs.len() + rec_sorted.len() + usize::from(columns);
-    // The batch first: the largest, its machine code made while the rest is translated.
-    let (batch_id, code_bytes) = codegen::compile_while(module, count, |module, post| {
-        let mut ctx = module.make_context();
-        let mut fctx = FunctionBuilderContext::new();
-        let batch_id = if columns {
-            let bsig = sig(module, &[p, types::I64], Some(types::I64));
-            let id = module
-                .declare_function("batch", Linkage::Local, &bsig)
-                .map_err(|e| jerr(&e))?;
-            let outputs: Vec<(i32, NodeId)> = calc
-                .module
-                .outputs
-                .iter()
-                .map(|o| (o.chan, o.body))
-                .collect();
-            let mut interp = std::collections::HashSet::new();
-            loop {
-                ctx.func.signature = bsig.clone();
-                match fused_batch(
-                    module,
-                    &mut ctx,
-                    &mut fctx,
-                    &unit,
-                    &outputs,
-                    &interp,
-                    speculative,
-                ) {
-                    Ok(deepest) => {
-                        call_depth = deepest;
-                        break;
-                    }
-                    Err(Failed::Output(k, Unsupported(why))) => {
-                        // That output goes to the interpreter; the others are compiled again.
-                        batch_fallbacks.push(format!("${}: {why}", outputs[k].0));
-                        interp.insert(k);
-                    }
-                    // Compiled again, with the error protocol in every row.
-                    Err(Failed::Speculation) => speculative = false,
-                }
-                module.clear_context(&mut ctx);
-                fctx = FunctionBuilderContext::new();
-            }
-            let ctx = std::mem::replace(&mut ctx, module.make_context());
-            post(Pending { id, ctx });
-            Some(id)
-        } else {
-            None
-        };
-        for &d in &functions {
-            let def = calc.module.def(d);
-            let kind = Kind::Var(d);
-            ctx.func.signature = native.clone();
-            if let Err(Unsupported(why)) =
-                define(module, &mut ctx, &mut fctx, &unit, kind, def.body)
-            {
-                fallbacks.push(format!("{}: {why}", def.name));
-                module.clear_context(&mut ctx);
-                fctx = FunctionBuilderContext::new();
-                ctx.func.signature = native.clone();
-                thunk(module, &mut ctx, &mut fctx, &imports, kind, def.body);
-            }
-            let ctx = std::mem::replace(&mut ctx, module.make_context());
-            post(Pending {
-                id: imports.vars[&d],
-                ctx,
-            });
-        }
-        for &v in &rec_sorted {
-            let Some(&(id, n)) = imports.funcs.get(&v) else {
-                continue;
-            };
-            let m = &calc.module;
-            let Some(d) = m.top(v) else { continue };
-            let fsig = func_sig(module, n);
-            let kind = Kind::Func(v);
-            ctx.func.signature = fsig.clone();
-            let body = m.def(d).body;
-            if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
-                fallbacks.push(format!("{}(): {why}", m.slot(v).name));
-                module.clear_context(&mut ctx);
-                fctx = FunctionBuilderContext::new();
-                ctx.func.signature = fsig;
-                thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
-            }
-            let ctx = std::mem::replace(&mut ctx, module.make_context());
-            post(Pending { id, ctx });
-        }
-        for &(chan, body, id) in &outs {
-            ctx.func.signature = native.clone();
-            let kind = Kind::Output;
-            if let Err(Unsupported(why)) = define(module, &mut ctx, &mut fctx, &unit, kind, body) {
-                fallbacks.push(format!("${chan}: {why}"));
-                module.clear_context(&mut ctx);
-                fctx = FunctionBuilderContext::new();
-                ctx.func.signature = native.clone();
-                thunk(module, &mut ctx, &mut fctx, &imports, kind, body);
-            }
-            let ctx = std::mem::replace(&mut ctx, module.make_context());
-            post(Pending { id, ctx });
-        }
-        Ok(batch_id)
-    })?;
-    fallbacks.append(&mut batch_fallbacks);
-    module.finalize_definitions().map_err(|e| jerr(&e))?;
-    // SAFETY: the function was defined with the `BatchFn` signature above.
-    let batch = batch_id.map(|id| unsafe {
-        std::mem::transmute::<*const u8, BatchFn>(module.get_finalized_function(id))
-    });
-    let outputs = if columns {
-        calc.module.outputs.iter().map(|o| (o.chan, None)).collect()
-    } else {
-        outs.iter()
-            .map(|&(chan, _, id)| {
-                let ptr = module.get_finalized_function(id);
-                // SAFETY: the function was defined with the `NativeFn` signature above.
-                (
-                    chan,
-                    Some(unsafe { std::mem::transmute::<*const u8, NativeFn>(ptr) }),
-                )
-            })
-            .collect()
-    };
-    Ok(Built {
-        outputs,
-        batch,
-        fallbacks,
-        max_chan: i32::try_from(reads.len()).unwrap_or(MAX_COLUMN),
-        far_channels,
-        reads,
-        speculative,
-        call_depth,
-        code_bytes,
-    })
 }
 
 /// The highest channel a batch reads as a column in generated code; farther ones go through
