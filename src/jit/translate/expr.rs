@@ -3,27 +3,16 @@
 use super::*;
 
 impl Translator<'_, '_> {
+    /// The value of the expression `id`, as calcomp computes it.
     pub(super) fn expr(&mut self, id: NodeId) -> Result<Value, Unsupported> {
         if self.builder.func.dfg.num_insts() > self.budget {
             return Err(Unsupported(format!(
                 "its code would be larger than {MAX_INSTRUCTIONS} instructions"
             )));
         }
-        let m = &self.calc.module;
-        match m.node(id) {
+        match self.calc.module.node(id) {
             Node::Num(x) => Ok(self.builder.ins().f64const(x)),
-            Node::Chan(n) if self.columns => {
-                if !(1..=MAX_COLUMN).contains(&n) {
-                    self.not_speculative()?;
-                }
-                Ok(self.column(n))
-            }
-            Node::Chan(n) => {
-                let n = self.builder.ins().iconst(types::I32, i64::from(n));
-                let v = self.call1("radcal_chan", &[self.rt, n]);
-                self.check_fatal();
-                Ok(v)
-            }
+            Node::Chan(n) => self.channel(n),
             Node::Var(v) => self.variable(v),
             Node::Arg(k) => self.argument(k),
             Node::Call { func, args } => self.call(id, func, args),
@@ -31,119 +20,14 @@ impl Translator<'_, '_> {
                 let x = self.expr(a)?;
                 Ok(self.negate(x))
             }
-            Node::Sum(l) | Node::Prod(l) => {
-                let sum = matches!(m.node(id), Node::Sum(_));
-                let items = m.items(l);
-                let mut acc = None;
-                for &k in items {
-                    let v = self.expr(k)?;
-                    acc = Some(match acc {
-                        // A product of two or more starts from its first factor: calcomp's
-                        // 1·v only quiets a signalling NaN, and on x86-64 the next product
-                        // does (its NaN operand quieted, the first's when both are NaN). Not
-                        // a load that may move, though (Cranelift could fold it into the next
-                        // product as its second operand, see below).
-                        None if !sum
-                            && items.len() > 1
-                            && cfg!(target_arch = "x86_64")
-                            && !self.rewritable(v) =>
-                        {
-                            v
-                        }
-                        // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v
-                        // (which also keeps a loaded value out of the accumulator, see below),
-                        // computed as v + 0 and v·1: the same bits (the only NaN is v's), and
-                        // the number read from memory.
-                        // A number: 0 + v (or 1·v) is a number too.
-                        None if let Some(x) = self.number(v) => {
-                            self.builder.ins().f64const(if sum { x + 0.0 } else { x })
-                        }
-                        None => {
-                            let c = self.builder.ins().f64const(if sum { 0.0 } else { 1.0 });
-                            if sum {
-                                self.builder.ins().fadd(v, c)
-                            } else {
-                                self.builder.ins().fmul(v, c)
-                            }
-                        }
-                        Some(a) => {
-                            // A number that is not NaN as the accumulator (a first factor like
-                            // `2*x`'s) goes second: the same bits, only the other operand can
-                            // be NaN, and x86-64 takes a second operand from memory, where the
-                            // first needs a register to be made in.
-                            let (a, v) = if self.number(a).is_some() {
-                                (v, a)
-                            } else {
-                                (a, v)
-                            };
-                            let r = if sum {
-                                self.builder.ins().fadd(a, v)
-                            } else {
-                                self.builder.ins().fmul(a, v)
-                            };
-                            // When both are NaN, calcomp's loop keeps the accumulator's. On
-                            // x86-64 the instruction does (SSE and AVX return the first
-                            // source's NaN, and Cranelift keeps the accumulator first; the
-                            // differential tests hold it to that); elsewhere, say so.
-                            if cfg!(target_arch = "x86_64") {
-                                r
-                            } else {
-                                let zero = self.builder.ins().f64const(0.0);
-                                let quiet = self.builder.ins().fadd(a, zero);
-                                let nan = self.builder.ins().fcmp(FloatCC::Unordered, a, a);
-                                self.builder.ins().select(nan, quiet, r)
-                            }
-                        }
-                    });
-                }
-                Ok(acc.unwrap_or_else(|| self.builder.ins().f64const(if sum { 0.0 } else { 1.0 })))
-            }
+            Node::Sum(l) => self.sum_product(true, l),
+            Node::Prod(l) => self.sum_product(false, l),
             Node::Sub(a, b) => {
                 let x = self.expr(a)?;
                 let y = self.expr(b)?;
                 Ok(self.builder.ins().fsub(x, y))
             }
-            Node::Div(a, b) if matches!(m.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) => {
-                // A number other than zero: no test, no branch.
-                let den = self.expr(b)?;
-                let num = self.expr(a)?;
-                Ok(self.builder.ins().fdiv(num, den))
-            }
-            Node::Div(a, b) if self.spec.is_some() => {
-                // A zero (or, fast-math, NaN) divisor makes an infinite or NaN quotient.
-                let den = self.expr(b)?;
-                let num = self.expr(a)?;
-                let q = self.builder.ins().fdiv(num, den);
-                self.speculate(q);
-                Ok(q)
-            }
-            Node::Div(a, b) => {
-                let den = self.expr(b)?;
-                let zero = self.builder.ins().f64const(0.0);
-                let ieee = self.ieee;
-                let cc = if ieee {
-                    FloatCC::UnorderedOrEqual
-                } else {
-                    FloatCC::Equal
-                };
-                let z = self.builder.ins().fcmp(cc, den, zero);
-                self.branch(
-                    z,
-                    |t| {
-                        t.warn(Warn::DivZero, 0);
-                        t.store_errno(2);
-                        Ok(if ieee {
-                            den
-                        } else {
-                            t.builder.ins().f64const(0.0)
-                        })
-                    },
-                    |t| {
-                        let num = t.expr(a)?;
-                        Ok(t.builder.ins().fdiv(num, den))
-                    },
-                )
-            }
+            Node::Div(a, b) => self.quotient(a, b),
             Node::Pow(a, b) => {
                 self.store_errno(0);
                 let y = self.expr(b)?;
@@ -152,6 +36,132 @@ impl Translator<'_, '_> {
                 self.flag_result(d, Warn::IllegalPower, 0)
             }
         }
+    }
+
+    /// `$n`: a batch's column, or the host's channel read.
+    fn channel(&mut self, n: i32) -> Result<Value, Unsupported> {
+        if self.columns {
+            if !(1..=MAX_COLUMN).contains(&n) {
+                self.not_speculative()?;
+            }
+            return Ok(self.column(n));
+        }
+        let n = self.builder.ins().iconst(types::I32, i64::from(n));
+        let v = self.call1("radcal_chan", &[self.rt, n]);
+        self.check_fatal();
+        Ok(v)
+    }
+
+    /// A sum (`sum`) or a product of the items `l`, term by term in calcomp's order, with
+    /// its bits.
+    fn sum_product(&mut self, sum: bool, l: List) -> Result<Value, Unsupported> {
+        let items = self.calc.module.items(l);
+        let mut acc = None;
+        for &k in items {
+            let v = self.expr(k)?;
+            acc = Some(match acc {
+                None => self.first_term(sum, v, items.len() > 1),
+                Some(a) => self.next_term(sum, a, v),
+            });
+        }
+        Ok(acc.unwrap_or_else(|| self.builder.ins().f64const(if sum { 0.0 } else { 1.0 })))
+    }
+
+    /// The accumulator a sum (`sum`) or a product starts with from its first term `v`
+    /// (`several`: one of more than one term).
+    fn first_term(&mut self, sum: bool, v: Value, several: bool) -> Value {
+        // A product of two or more starts from its first factor: calcomp's 1·v only quiets
+        // a signalling NaN, and on x86-64 the next product does (its NaN operand quieted, the
+        // first's when both are NaN). Not a load that may move, though (Cranelift could fold
+        // it into the next product as its second operand, see below).
+        if !sum && several && cfg!(target_arch = "x86_64") && !self.rewritable(v) {
+            return v;
+        }
+        // The first step, as calcomp takes it: 0 + v (−0 becomes +0) and 1·v (which also
+        // keeps a loaded value out of the accumulator, see below), computed as v + 0 and v·1:
+        // the same bits (the only NaN is v's), and the number read from memory.
+        // A number: 0 + v (or 1·v) is a number too.
+        if let Some(x) = self.number(v) {
+            return self.builder.ins().f64const(if sum { x + 0.0 } else { x });
+        }
+        let c = self.builder.ins().f64const(if sum { 0.0 } else { 1.0 });
+        if sum {
+            self.builder.ins().fadd(v, c)
+        } else {
+            self.builder.ins().fmul(v, c)
+        }
+    }
+
+    /// The accumulator `a` of a sum (`sum`) or a product with the next term `v`.
+    fn next_term(&mut self, sum: bool, a: Value, v: Value) -> Value {
+        // A number that is not NaN as the accumulator (a first factor like `2*x`'s) goes
+        // second: the same bits, only the other operand can be NaN, and x86-64 takes a
+        // second operand from memory, where the first needs a register to be made in.
+        let (a, v) = if self.number(a).is_some() {
+            (v, a)
+        } else {
+            (a, v)
+        };
+        let r = if sum {
+            self.builder.ins().fadd(a, v)
+        } else {
+            self.builder.ins().fmul(a, v)
+        };
+        // When both are NaN, calcomp's loop keeps the accumulator's. On x86-64 the
+        // instruction does (SSE and AVX return the first source's NaN, and Cranelift keeps
+        // the accumulator first; the differential tests hold it to that); elsewhere, say so.
+        if cfg!(target_arch = "x86_64") {
+            r
+        } else {
+            let zero = self.builder.ins().f64const(0.0);
+            let quiet = self.builder.ins().fadd(a, zero);
+            let nan = self.builder.ins().fcmp(FloatCC::Unordered, a, a);
+            self.builder.ins().select(nan, quiet, r)
+        }
+    }
+
+    /// `a / b`: by a number other than zero, with no test; in a speculative row, the
+    /// quotient tested; otherwise with calcomp's test of a zero divisor.
+    fn quotient(&mut self, a: NodeId, b: NodeId) -> Result<Value, Unsupported> {
+        if matches!(self.calc.module.node(b), Node::Num(x) if x != 0.0 && !x.is_nan()) {
+            // A number other than zero: no test, no branch.
+            let den = self.expr(b)?;
+            let num = self.expr(a)?;
+            return Ok(self.builder.ins().fdiv(num, den));
+        }
+        if self.spec.is_some() {
+            // A zero (or, fast-math, NaN) divisor makes an infinite or NaN quotient.
+            let den = self.expr(b)?;
+            let num = self.expr(a)?;
+            let q = self.builder.ins().fdiv(num, den);
+            self.speculate(q);
+            return Ok(q);
+        }
+        let den = self.expr(b)?;
+        let zero = self.builder.ins().f64const(0.0);
+        let ieee = self.ieee;
+        let cc = if ieee {
+            FloatCC::UnorderedOrEqual
+        } else {
+            FloatCC::Equal
+        };
+        let z = self.builder.ins().fcmp(cc, den, zero);
+        self.branch(
+            z,
+            |t| {
+                t.warn(Warn::DivZero, 0);
+                t.store_errno(2);
+                Ok(if ieee {
+                    den
+                } else {
+                    t.builder.ins().f64const(0.0)
+                })
+            },
+            |t| {
+                let num = t.expr(a)?;
+                Ok(t.builder.ins().fdiv(num, den))
+            },
+        )
     }
 
     /// `$n` of the batch row: column n, or 0 past the last column.
