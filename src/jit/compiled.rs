@@ -70,6 +70,36 @@ fn column(rt: &Rt, n: i32, uniforms: &[std::ops::Range<i32>]) -> Result<f64, Fat
     Ok(unsafe { *(*rt.cols.add(k as usize)).add(row as usize) })
 }
 
+/// The runtime of a batch over the column table `cols` into the output columns `outs`, from
+/// `calc`'s state, with the stack bounds `(base, limit)` ([`stack_bounds`], taken by the
+/// caller of the code); its host's channels are set by that caller too.
+fn batch_rt(
+    calc: &mut Calc,
+    (cols, outs): (&[*const f64], &[*mut f64]),
+    (stack_base, stack_limit): (u64, u64),
+) -> Rt {
+    Rt {
+        errno: errno_code(calc.errno),
+        fatal: 0,
+        tick: calc.tick,
+        memo: calc.memo.as_mut_ptr(),
+        next_dreport: calc.next_dreport,
+        cols: cols.as_ptr(),
+        ncols: cols.len() as u64,
+        row: 0,
+        outs: outs.as_ptr(),
+        output: 0,
+        quiet: u64::from(!calc.warns()),
+        raised: 0,
+        again: 0,
+        stack_base,
+        stack_limit,
+        calc: std::ptr::from_mut(calc),
+        env: std::ptr::null_mut::<ColumnsEnv>(),
+        error: None,
+    }
+}
+
 /// A fatal error in a batch, with the row it stopped at (the rows before it are complete;
 /// of that row, the outputs before the failing one).
 #[derive(Debug, Clone)]
@@ -307,6 +337,31 @@ impl Compiled {
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), BatchError> {
+        let (f, rows) = self.checked(calc, inputs, outputs)?;
+        if rows == 0 {
+            // Nothing to compute (and a uniform, read before the loop, may have no value).
+            return Ok(());
+        }
+        let code = self.for_rows(calc);
+        if !std::ptr::eq(code, self) {
+            return code.run_batch_rows(calc, inputs, outputs);
+        }
+        // Zeros for the short columns: up to [`ZEROS`] rows without allocating.
+        let mut owned = Vec::new();
+        let cols = self.column_table(inputs, rows, &mut owned);
+        let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
+        self.run_rows(f, calc, (&cols, &outs), rows)
+    }
+
+    /// The batch's code and the number of rows (the outputs', or the inputs'), once the
+    /// call is checked: code compiled for batches and still current, as many output columns
+    /// as outputs, and columns of the lengths the rows need.
+    fn checked(
+        &self,
+        calc: &Calc,
+        inputs: &[&[f64]],
+        outputs: &[&mut [f64]],
+    ) -> Result<(BatchFn, usize), BatchError> {
         let usage = |m: &str| BatchError {
             row: 0,
             outputs: 0,
@@ -343,16 +398,19 @@ impl Compiled {
                 outputs.len(),
             )));
         }
-        if rows == 0 {
-            // Nothing to compute (and a uniform, read before the loop, may have no value).
-            return Ok(());
-        }
-        let code = self.for_rows(calc);
-        if !std::ptr::eq(code, self) {
-            return code.run_batch_rows(calc, inputs, outputs);
-        }
-        // Columns past the last given read 0, as rcalc's binary input does; so do the short
-        // ones the code does not read (its interpreted parts never read them either).
+        Ok((f, rows))
+    }
+
+    /// The column table of a batch of `rows` rows over `inputs`, as long as the code needs:
+    /// columns past the last given read 0, as rcalc's binary input does; so do the short ones
+    /// the code does not read (its interpreted parts never read them either). Those zeros are
+    /// [`ZEROS`], or past its length `owned`, filled here.
+    fn column_table(
+        &self,
+        inputs: &[&[f64]],
+        rows: usize,
+        owned: &mut Vec<f64>,
+    ) -> Vec<*const f64> {
         let short = |k: usize, c: &[f64]| {
             if self.is_uniform(k) {
                 c.is_empty()
@@ -360,18 +418,16 @@ impl Compiled {
                 c.len() < rows
             }
         };
-        // Zeros for the short columns: up to [`ZEROS`] rows without allocating.
-        let owned: Vec<f64>;
         let zeros: &[f64] = if rows > ZEROS.len()
             && (inputs.len() < self.min_columns
                 || inputs.iter().enumerate().any(|(k, c)| short(k, c)))
         {
-            owned = vec![0.0; rows];
-            &owned
+            *owned = vec![0.0; rows];
+            owned
         } else {
             &ZEROS
         };
-        let cols: Vec<*const f64> = inputs
+        inputs
             .iter()
             .enumerate()
             .map(|(k, c)| {
@@ -383,40 +439,34 @@ impl Compiled {
             })
             .chain(std::iter::repeat(zeros.as_ptr()))
             .take(inputs.len().max(self.min_columns))
-            .collect();
-        let outs: Vec<*mut f64> = outputs.iter_mut().map(|o| o.as_mut_ptr()).collect();
+            .collect()
+    }
+
+    /// Runs the batch's code `f` over `rows` rows of the column table `cols` into the output
+    /// columns `outs` (both valid for that many rows), then takes back what it left in the
+    /// runtime: the calculator's state, the rows it ran and computed again, a fatal error
+    /// with its row.
+    fn run_rows(
+        &self,
+        f: BatchFn,
+        calc: &mut Calc,
+        (cols, outs): (&[*const f64], &[*mut f64]),
+        rows: usize,
+    ) -> Result<(), BatchError> {
         let mut env = ColumnsEnv {
             rt: std::ptr::null(),
             uniforms: self.uniforms.clone(),
         };
-        let (stack_base, stack_limit) = stack_bounds(calc);
-        let mut rt = Rt {
-            errno: errno_code(calc.errno),
-            fatal: 0,
-            tick: calc.tick,
-            memo: calc.memo.as_mut_ptr(),
-            next_dreport: calc.next_dreport,
-            cols: cols.as_ptr(),
-            ncols: cols.len() as u64,
-            row: 0,
-            outs: outs.as_ptr(),
-            output: 0,
-            quiet: u64::from(!calc.warns()),
-            raised: 0,
-            again: 0,
-            stack_base,
-            stack_limit,
-            calc: std::ptr::from_mut(calc),
-            env: std::ptr::null_mut::<ColumnsEnv>(),
-            error: None,
-        };
+        let stack = stack_bounds(calc);
+        let mut rt = batch_rt(calc, (cols, outs), stack);
         let rtp = &raw mut rt;
         env.rt = rtp;
         // SAFETY: `rtp` points to `rt`, which outlives the call.
         unsafe { (*rtp).env = std::ptr::from_mut(&mut env) };
         let n = i64::try_from(rows).unwrap_or(i64::MAX);
-        // SAFETY: `f` was generated for this calculator's definitions (checked above), with
-        // `rows` rows of valid input and output columns behind `rt`.
+        // SAFETY: `f` was generated for this calculator's definitions (checked by
+        // [`Compiled::checked`]), with `rows` rows of valid input and output columns behind
+        // `rt`.
         let done = unsafe { f(rtp, n) };
         if self.speculative {
             use std::sync::atomic::Ordering::Relaxed;
