@@ -58,193 +58,175 @@ impl Rcalc {
         &mut self,
         inp: &mut Input<'_>,
         out: &mut dyn Write,
-        (mut nrecs, mut nout): (i64, i64),
+        (nrecs, nout): (i64, i64),
     ) -> Result<(), Stop> {
         let Some(code) = self.batch.take() else {
             return Ok(());
         };
-        let ncols = code.columns_read();
-        let chans = code.channels();
-        let new_cols = || -> Vec<Vec<f64>> {
-            (0..ncols)
-                .map(|_| Vec::with_capacity(BLOCK_RECORDS))
-                .collect()
-        };
-        let (mut cols, mut spare) = (new_cols(), new_cols());
-        let mut outs: Vec<Vec<f64>> = vec![Vec::new(); chans.len()];
-        let mut bytes: Vec<u8> = Vec::new();
-        let mut raw: Vec<u8> = Vec::new();
-        let mut twin: Option<Twin> = None;
-        let mut pipe: Option<Pipe> = None;
-        // A block of text records read ahead into `spare`: how many, or what stopped the
-        // reading (said once the block before is written).
-        let mut ahead: Option<Result<usize, ReadStop>> = None;
-        let result = (|| -> Result<(), Stop> {
-            // No more records than rcalc reads: it stops at the input and output limits
-            // (every record is output: nothing selects them), and computes nothing past.
-            let left = |cnt: i64, done: i64| {
-                if cnt != 0 {
-                    usize::try_from(cnt - done).unwrap_or(0).min(BLOCK_RECORDS)
-                } else {
-                    BLOCK_RECORDS
-                }
-            };
-            loop {
-                let want = left(self.incnt, nrecs).min(left(self.outcnt, nout));
-                let text = self.env.nbicols == 0;
-                if ahead.is_none() && inp.would_wait() {
-                    // Everything read is written before the input is waited for.
-                    out.flush()?;
-                }
-                let (rows, paused) = match ahead.take() {
-                    Some(read) => {
-                        std::mem::swap(&mut cols, &mut spare);
-                        (read.map_err(|e| e.stop(self))?, false)
-                    }
-                    None => {
-                        for c in &mut cols {
-                            c.clear();
-                        }
-                        // (A block ends where the input pauses: what came is computed.)
-                        if text {
-                            let go_on = std::sync::atomic::AtomicBool::new(false);
-                            read_text_block(&mut self.env, inp, &mut cols, (want, 1), &go_on)
-                                .map_err(|e| e.stop(self))?
-                        } else {
-                            // Binary records: a block in one read, the columns decoded.
-                            self.read_binary_block(inp, &mut raw, &mut cols, want)?
-                        }
-                    }
-                };
-                nrecs += i64::try_from(rows).unwrap_or(0);
-                if rows == 0 && paused {
-                    // Within the first record: what was written goes out before its rest
-                    // is waited for.
-                    out.flush()?;
-                    continue;
-                }
-                if rows == 0 {
-                    return Ok(());
-                }
-                for o in &mut outs {
-                    o.clear();
-                    o.resize(rows, 0.0);
-                }
-                if rows == BLOCK_RECORDS && text && pipe.is_none() {
-                    pipe = Pipe::new(&self.calc);
-                }
-                if rows >= TWIN_ROWS && !text && twin.is_none() && code.speculates() {
-                    twin = Twin::new(&self.calc);
-                }
-                let format = (self.otype, self.env.sepchar);
-                // How many of this block's records may be output.
-                let room = if self.outcnt != 0 {
-                    usize::try_from(self.outcnt - nout).unwrap_or(0)
-                } else {
-                    usize::MAX
-                };
-                let inputs: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
-                let (stop, limit) = match pipe
-                    .as_mut()
-                    .filter(|p| rows == BLOCK_RECORDS && p.slow < SLOW_BLOCKS)
-                {
-                    Some(p) => {
-                        // The next block is read here while this one is computed and
-                        // formatted there (with this calculator: in the records' order).
-                        let next = left(self.incnt, nrecs)
-                            .min(left(self.outcnt, nout + i64::try_from(rows).unwrap_or(0)));
-                        for c in &mut spare {
-                            c.clear();
-                        }
-                        let (calc, env) = (&mut self.calc, &mut self.env);
-                        // (Nothing of the block before is left to be written twice.)
-                        bytes.clear();
-                        let mut computed = None;
-                        // Set when the block fails: the reading stops at its next record
-                        // (rcalc reads nothing past a fatal error).
-                        let failed = std::sync::atomic::AtomicBool::new(false);
-                        let job = || {
-                            let c = compute_block(
-                                &code, calc, &inputs, &mut outs, &mut bytes, &chans, format, room,
-                            );
-                            if c.0.is_some() {
-                                failed.store(true, std::sync::atomic::Ordering::Release);
-                            }
-                            computed = Some(c);
-                        };
-                        // The reading ahead stops where the input pauses, even before its
-                        // first record: this block is then written before the input is
-                        // waited for.
-                        let (read, ran) = p.crew.run_unless_late(vec![Box::new(job)], || {
-                            read_text_block(env, inp, &mut spare, (next, 0), &failed)
-                        });
-                        p.slow = if ran[0] { 0 } else { p.slow + 1 };
-                        ahead = match read {
-                            Ok((0, true)) => None,
-                            read => Some(read.map(|(rows, _)| rows)),
-                        };
-                        match computed {
-                            Some(c) => c,
-                            // Its thread had not started: here, after the reading.
-                            None if !ran[0] => compute_block(
-                                &code,
-                                &mut self.calc,
-                                &inputs,
-                                &mut outs,
-                                &mut bytes,
-                                &chans,
-                                format,
-                                room,
-                            ),
-                            None => {
-                                // It panicked: nothing of the block is written.
-                                bytes.clear();
-                                (
-                                    Some(BatchError {
-                                        row: 0,
-                                        outputs: 0,
-                                        error: Fatal::runtime("radcal: a batch thread stopped"),
-                                    }),
-                                    0,
-                                )
-                            }
-                        }
-                    }
-                    None => {
-                        let stop = self.run_block(&code, twin.as_mut(), &inputs, &mut outs);
-                        let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
-                        let limit = room.min(done);
-                        bytes.clear();
-                        format_rows(&mut bytes, format, &chans, &outs, 0..limit);
-                        (stop, limit)
-                    }
-                };
-                let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
-                // The block's records, formatted into one buffer, written at once.
-                out.write_all(&bytes)?;
-                nout += i64::try_from(limit).unwrap_or(0);
-                if limit < done {
-                    return Ok(());
-                }
-                if let Some(e) = stop {
-                    // Of the failing record, the outputs before the error, as rcalc writes
-                    // them (no end of line).
-                    if done < rows && !(self.outcnt != 0 && nout >= self.outcnt) {
-                        let k = e.outputs.min(chans.len());
-                        let mut colpos = 0;
-                        for (&n, col) in chans[..k].iter().zip(&outs[..k]) {
-                            put_value(out, &mut colpos, format, n, col[done])?;
-                        }
-                    }
-                    return Err(self.fatal(e.error));
-                }
-                if self.outcnt != 0 && nout >= self.outcnt {
-                    return Ok(());
-                }
+        let mut blocks = Blocks::new(&code, (nrecs, nout));
+        let result = loop {
+            match self.batch_block(&mut blocks, inp, out) {
+                Ok(true) => {}
+                done => break done.map(|_| ()),
             }
-        })();
+        };
         self.batch = Some(code);
         result
+    }
+
+    /// One block of records: read (or taken from the block read ahead), computed, written.
+    /// Whether records may follow.
+    fn batch_block(
+        &mut self,
+        b: &mut Blocks<'_>,
+        inp: &mut Input<'_>,
+        out: &mut dyn Write,
+    ) -> Result<bool, Stop> {
+        let want = left(self.incnt, b.nrecs).min(left(self.outcnt, b.nout));
+        let text = self.env.nbicols == 0;
+        if b.ahead.read.is_none() && inp.would_wait() {
+            // Everything read is written before the input is waited for.
+            out.flush()?;
+        }
+        let (rows, paused) = self.read_block(b, inp, want, text)?;
+        b.nrecs += i64::try_from(rows).unwrap_or(0);
+        if rows == 0 && paused {
+            // Within the first record: what was written goes out before its rest is waited
+            // for.
+            out.flush()?;
+            return Ok(true);
+        }
+        if rows == 0 {
+            return Ok(false);
+        }
+        for o in &mut b.outs {
+            o.clear();
+            o.resize(rows, 0.0);
+        }
+        if rows == BLOCK_RECORDS && text && b.pipe.is_none() {
+            b.pipe = Pipe::new(&self.calc);
+        }
+        if rows >= TWIN_ROWS && !text && b.twin.is_none() && b.code.speculates() {
+            b.twin = Twin::new(&self.calc);
+        }
+        let format = (self.otype, self.env.sepchar);
+        let computed = self.compute(b, inp, rows, format);
+        self.write_block(b, out, rows, computed, format)
+    }
+
+    /// A block of `rows` records into the columns: the block read ahead, or up to `want`
+    /// records read now (`text` or binary). How many, and whether the input paused (a block
+    /// ends where it pauses: what came is computed).
+    fn read_block(
+        &mut self,
+        b: &mut Blocks<'_>,
+        inp: &mut Input<'_>,
+        want: usize,
+        text: bool,
+    ) -> Result<(usize, bool), Stop> {
+        if let Some(read) = b.ahead.read.take() {
+            std::mem::swap(&mut b.cols, &mut b.ahead.cols);
+            return Ok((read.map_err(|e| e.stop(self))?, false));
+        }
+        for c in &mut b.cols {
+            c.clear();
+        }
+        if text {
+            let go_on = std::sync::atomic::AtomicBool::new(false);
+            read_text_block(&mut self.env, inp, &mut b.cols, (want, 1), &go_on)
+                .map_err(|e| e.stop(self))
+        } else {
+            // Binary records: a block in one read, the columns decoded.
+            self.read_binary_block(inp, &mut b.raw, &mut b.cols, want)
+        }
+    }
+
+    /// The block's `rows` records computed, and those that may be output formatted (as
+    /// `format` says): on the pipe's thread while the next block is read here, or here (with
+    /// the twin, if any). The error of the failing record, and how many were formatted.
+    fn compute(
+        &mut self,
+        b: &mut Blocks<'_>,
+        inp: &mut Input<'_>,
+        rows: usize,
+        format: (u8, u8),
+    ) -> (Option<BatchError>, usize) {
+        let Blocks {
+            code,
+            chans,
+            cols,
+            ahead,
+            outs,
+            bytes,
+            twin,
+            pipe,
+            nrecs,
+            nout,
+            raw: _,
+        } = b;
+        let mut block = Block {
+            code,
+            inputs: cols.iter().map(Vec::as_slice).collect(),
+            outs,
+            bytes,
+            chans,
+            format,
+            // How many of this block's records may be output.
+            room: if self.outcnt != 0 {
+                usize::try_from(self.outcnt - *nout).unwrap_or(0)
+            } else {
+                usize::MAX
+            },
+        };
+        match pipe
+            .as_mut()
+            .filter(|p| rows == BLOCK_RECORDS && p.slow < SLOW_BLOCKS)
+        {
+            Some(p) => {
+                // The next block is read here while this one is computed and formatted
+                // there (with this calculator: in the records' order).
+                let next = left(self.incnt, *nrecs)
+                    .min(left(self.outcnt, *nout + i64::try_from(rows).unwrap_or(0)));
+                let (calc, env) = (&mut self.calc, &mut self.env);
+                p.compute_reading(&mut block, calc, (env, inp), (ahead, next))
+            }
+            None => {
+                let stop = self.run_block(code, twin.as_mut(), &block.inputs, block.outs);
+                block.formatted(rows, stop)
+            }
+        }
+    }
+
+    /// Writes a computed block of `rows` records (`limit` of them formatted, `stop` the
+    /// error of the failing one): the records, and of a failing record the outputs before
+    /// the error, as rcalc writes them (no end of line), then the error. Whether records may
+    /// follow.
+    fn write_block(
+        &mut self,
+        b: &mut Blocks<'_>,
+        out: &mut dyn Write,
+        rows: usize,
+        (stop, limit): (Option<BatchError>, usize),
+        format: (u8, u8),
+    ) -> Result<bool, Stop> {
+        let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+        // The block's records, formatted into one buffer, written at once.
+        out.write_all(&b.bytes)?;
+        b.nout += i64::try_from(limit).unwrap_or(0);
+        if limit < done {
+            return Ok(false);
+        }
+        if let Some(e) = stop {
+            if done < rows && !(self.outcnt != 0 && b.nout >= self.outcnt) {
+                let k = e.outputs.min(b.chans.len());
+                let mut colpos = 0;
+                for (&n, col) in b.chans[..k].iter().zip(&b.outs[..k]) {
+                    put_value(out, &mut colpos, format, n, col[done])?;
+                }
+            }
+            return Err(self.fatal(e.error));
+        }
+        Ok(!(self.outcnt != 0 && b.nout >= self.outcnt))
     }
 
     /// One block of records through the batch: with a twin, its second half on the twin's
@@ -480,27 +462,110 @@ pub(super) fn read_text_block(
     Ok((rows, false))
 }
 
-/// A block's records through the batch, and those that may be output (at most `room`)
-/// formatted into `bytes`: the error of the failing record, and how many were formatted.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn compute_block(
-    code: &crate::jit::Compiled,
-    calc: &mut Calc,
-    inputs: &[&[f64]],
-    outs: &mut [Vec<f64>],
-    bytes: &mut Vec<u8>,
-    chans: &[i32],
+/// How many records a block may have: no more than rcalc reads, which stops at the input
+/// and output limits (`cnt`, 0 for none, of which `done` are done: every record is output,
+/// nothing selects them) and computes nothing past.
+fn left(cnt: i64, done: i64) -> usize {
+    if cnt != 0 {
+        usize::try_from(cnt - done).unwrap_or(0).min(BLOCK_RECORDS)
+    } else {
+        BLOCK_RECORDS
+    }
+}
+
+/// What [`Rcalc::execute_batch`] keeps from one block of records to the next.
+struct Blocks<'c> {
+    code: &'c crate::jit::Compiled,
+    /// The output channels, in the order of the batch's output columns.
+    chans: Vec<i32>,
+    /// The block's input columns, and the block of text records read ahead.
+    cols: Vec<Vec<f64>>,
+    ahead: ReadAhead,
+    /// The block's output columns, and its records formatted.
+    outs: Vec<Vec<f64>>,
+    bytes: Vec<u8>,
+    /// A block of binary records as read.
+    raw: Vec<u8>,
+    twin: Option<Twin>,
+    pipe: Option<Pipe>,
+    /// How many records were read and output so far.
+    nrecs: i64,
+    nout: i64,
+}
+
+impl<'c> Blocks<'c> {
+    /// For the batch `code`, `nrecs` records read and `nout` output before.
+    fn new(code: &'c crate::jit::Compiled, (nrecs, nout): (i64, i64)) -> Self {
+        let ncols = code.columns_read();
+        let chans = code.channels();
+        let new_cols = || -> Vec<Vec<f64>> {
+            (0..ncols)
+                .map(|_| Vec::with_capacity(BLOCK_RECORDS))
+                .collect()
+        };
+        let (cols, spare) = (new_cols(), new_cols());
+        Blocks {
+            code,
+            outs: vec![Vec::new(); chans.len()],
+            chans,
+            cols,
+            ahead: ReadAhead {
+                cols: spare,
+                read: None,
+            },
+            bytes: Vec::new(),
+            raw: Vec::new(),
+            twin: None,
+            pipe: None,
+            nrecs,
+            nout,
+        }
+    }
+}
+
+/// A block of text records read ahead (see [`Pipe`]).
+struct ReadAhead {
+    cols: Vec<Vec<f64>>,
+    /// How many records it has, or what stopped the reading (said once the block before
+    /// is written).
+    read: Option<Result<usize, ReadStop>>,
+}
+
+/// A block of records to compute through the batch, and how to format them.
+struct Block<'a> {
+    code: &'a crate::jit::Compiled,
+    inputs: Vec<&'a [f64]>,
+    outs: &'a mut [Vec<f64>],
+    /// Where its records are formatted.
+    bytes: &'a mut Vec<u8>,
+    chans: &'a [i32],
     format: (u8, u8),
+    /// How many of its records may be output.
     room: usize,
-) -> (Option<BatchError>, usize) {
-    let rows = outs.first().map_or(0, Vec::len);
-    let mut slices: Vec<&mut [f64]> = outs.iter_mut().map(|o| &mut o[..]).collect();
-    let stop = code.run_batch_rows(calc, inputs, &mut slices).err();
-    let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
-    let limit = room.min(done);
-    bytes.clear();
-    format_rows(bytes, format, chans, outs, 0..limit);
-    (stop, limit)
+}
+
+impl Block<'_> {
+    /// The block's records through the batch with `calc`, and those that may be output
+    /// formatted: the error of the failing record, and how many were formatted.
+    fn compute(&mut self, calc: &mut Calc) -> (Option<BatchError>, usize) {
+        let rows = self.outs.first().map_or(0, Vec::len);
+        let mut slices: Vec<&mut [f64]> = self.outs.iter_mut().map(|o| &mut o[..]).collect();
+        let stop = self
+            .code
+            .run_batch_rows(calc, &self.inputs, &mut slices)
+            .err();
+        self.formatted(rows, stop)
+    }
+
+    /// Of its `rows` records, those computed before `stop` (all without) that may be output,
+    /// formatted: the error, and how many were formatted.
+    fn formatted(&mut self, rows: usize, stop: Option<BatchError>) -> (Option<BatchError>, usize) {
+        let done = stop.as_ref().map_or(rows, |e| e.row.min(rows));
+        let limit = self.room.min(done);
+        self.bytes.clear();
+        format_rows(self.bytes, self.format, self.chans, self.outs, 0..limit);
+        (stop, limit)
+    }
 }
 
 /// A thread that computes and formats each block of text records while the caller's reads
@@ -519,6 +584,63 @@ impl Pipe {
             crew: helper_for(calc)?,
             slow: 0,
         })
+    }
+
+    /// Computes and formats `block` with `calc` on the pipe's thread while this one reads
+    /// the next block, up to `next` text records (`env` reading them from `inp`), into
+    /// `ahead`; here, after the reading, if that thread had not started. The error of the
+    /// failing record, and how many were formatted.
+    fn compute_reading(
+        &mut self,
+        block: &mut Block<'_>,
+        calc: &mut Calc,
+        (env, inp): (&mut RecordEnv, &mut Input<'_>),
+        (ahead, next): (&mut ReadAhead, usize),
+    ) -> (Option<BatchError>, usize) {
+        for c in &mut ahead.cols {
+            c.clear();
+        }
+        // (Nothing of the block before is left to be written twice.)
+        block.bytes.clear();
+        let mut computed = None;
+        // Set when the block fails: the reading stops at its next record (rcalc reads
+        // nothing past a fatal error).
+        let failed = std::sync::atomic::AtomicBool::new(false);
+        let job = || {
+            let c = block.compute(calc);
+            if c.0.is_some() {
+                failed.store(true, std::sync::atomic::Ordering::Release);
+            }
+            computed = Some(c);
+        };
+        // The reading ahead stops where the input pauses, even before its first record:
+        // this block is then written before the input is waited for.
+        let (read, ran) = self.crew.run_unless_late(vec![Box::new(job)], || {
+            read_text_block(env, inp, &mut ahead.cols, (next, 0), &failed)
+        });
+        self.slow = if ran[0] { 0 } else { self.slow + 1 };
+        ahead.read = match read {
+            Ok((0, true)) => None,
+            read => Some(read.map(|(rows, _)| rows)),
+        };
+        match computed {
+            Some(c) => c,
+            // Its thread had not started: here, after the reading.
+            None if !ran[0] => block.compute(calc),
+            None => {
+                // It panicked: nothing of the block is written.
+                block.bytes.clear();
+                let error = Fatal::runtime("radcal: a batch thread stopped");
+                (
+                    Some(BatchError {
+                        row: 0,
+                        outputs: 0,
+                        error,
+                    }),
+                    0,
+                )
+            }
+        }
     }
 }
 
