@@ -197,7 +197,7 @@ impl Rcalc {
         Stop::Fatal(format!("Usage: {argv0}{USAGE}"))
     }
 
-    /// rcalc.c `main`.
+    /// rcalc.c `main`: the options, left to right, then the inputs.
     fn main(
         &mut self,
         args: &[String],
@@ -206,90 +206,14 @@ impl Rcalc {
         out: &mut dyn Write,
     ) -> Result<(), Stop> {
         let argv0 = s.argv0.as_str();
-        let mut i = 0;
-        let next = |i: &mut usize| -> Result<String, Stop> {
-            *i += 1;
-            args.get(*i).cloned().ok_or_else(|| {
-                Stop::Fatal(format!(
-                    "{argv0}: option {} needs an argument",
-                    args[*i - 1]
-                ))
-            })
-        };
-        while i < args.len() && args[i].starts_with('-') {
-            let a = args[i].as_bytes();
-            match a.get(1).copied().unwrap_or(0) {
-                b'b' => self.env.blnkeq = !self.env.blnkeq,
-                b'l' => self.igneol = !self.igneol,
-                b'p' => self.passive = 1,
-                b'P' => self.passive = -1,
-                b't' => self.env.sepchar = a.get(2).copied().unwrap_or(0),
-                b's' => self.svars.preset(&next(&mut i)?),
-                b'f' => {
-                    let name = next(&mut i)?;
-                    let Some(path) = crate::host::raypath::find_file(&name, s.raypath.as_deref())
-                    else {
-                        return Err(Stop::Fatal(format!("{argv0}: cannot find file '{name}'")));
-                    };
-                    let text = std::fs::read(&path)
-                        .map_err(|_| Stop::Fatal(format!("{}: cannot open", path.display())))?;
-                    let text = String::from_utf8_lossy(&text).into_owned();
-                    let shown = path.display().to_string();
-                    self.compile(Some(&shown), &text)?;
-                }
-                b'e' => {
-                    let text = next(&mut i)?;
-                    self.compile(None, &text)?;
-                }
-                b'n' => {
-                    self.env.noinput = true;
-                    self.calc.features.rconst = false;
-                }
-                b'i' => match a.get(2).copied().unwrap_or(0) {
-                    0 => {
-                        self.env.itype = b'a';
-                        self.env.nbicols = 0;
-                        let spec = next(&mut i)?;
-                        self.read_format(&spec, false)?;
-                    }
-                    b'n' => self.incnt = atol(&next(&mut i)?),
-                    b'a' => {
-                        self.env.itype = b'a';
-                        self.env.nbicols = 0;
-                    }
-                    t @ (b'd' | b'D' | b'f' | b'F') => {
-                        self.env.itype = t;
-                        self.env.nbicols = if a.get(3).is_some_and(u8::is_ascii_digit) {
-                            usize::try_from(atol(&args[i][3..])).unwrap_or(0)
-                        } else {
-                            1
-                        };
-                        let size = if matches!(t, b'd' | b'D') { 8 } else { 4 };
-                        if self.env.nbicols.saturating_mul(size) > INBSIZ {
-                            return Err(Stop::Fatal(format!("{argv0}: too many input columns")));
-                        }
-                    }
-                    _ => return Err(Self::usage(argv0)),
-                },
-                b'o' => match a.get(2).copied().unwrap_or(0) {
-                    0 => {
-                        self.otype = b'a';
-                        let spec = next(&mut i)?;
-                        self.read_format(&spec, true)?;
-                    }
-                    b'n' => self.outcnt = atol(&next(&mut i)?),
-                    b'a' => self.otype = b'a',
-                    t @ (b'd' | b'D' | b'f' | b'F') => self.otype = t,
-                    _ => return Err(Self::usage(argv0)),
-                },
-                b'w' => self.calc.nowarn = !self.calc.nowarn,
-                b'u' => self.unbuff = !self.unbuff,
-                _ => return Err(Self::usage(argv0)),
-            }
-            i += 1;
+        let mut a = Args { args, i: 0, argv0 };
+        while a.i < args.len() && args[a.i].starts_with('-') {
+            self.option(&mut a, s)?;
+            a.i += 1;
         }
+        let files = &args[a.i..];
         if self.env.noinput {
-            if i < args.len() {
+            if !files.is_empty() {
                 return Err(Stop::Fatal(format!(
                     "{argv0}: file argument(s) incompatible with -n"
                 )));
@@ -312,26 +236,131 @@ impl Rcalc {
                 self.compile_native();
             }
         }
-        if i == args.len() {
+        self.inputs(files, s, stdin, out)
+    }
+
+    /// One option, the argument at hand (with the arguments it takes after it).
+    fn option(&mut self, args: &mut Args<'_>, s: &Settings) -> Result<(), Stop> {
+        let a = args.here().as_bytes();
+        match a.get(1).copied().unwrap_or(0) {
+            b'b' => self.env.blnkeq = !self.env.blnkeq,
+            b'l' => self.igneol = !self.igneol,
+            b'p' => self.passive = 1,
+            b'P' => self.passive = -1,
+            b't' => self.env.sepchar = a.get(2).copied().unwrap_or(0),
+            b's' => self.svars.preset(&args.next()?),
+            b'f' => self.load_file(&args.next()?, s)?,
+            b'e' => {
+                let text = args.next()?;
+                self.compile(None, &text)?;
+            }
+            b'n' => {
+                self.env.noinput = true;
+                self.calc.features.rconst = false;
+            }
+            b'i' => self.input_option(args)?,
+            b'o' => self.output_option(args)?,
+            b'w' => self.calc.nowarn = !self.calc.nowarn,
+            b'u' => self.unbuff = !self.unbuff,
+            _ => return Err(Self::usage(args.argv0)),
+        }
+        Ok(())
+    }
+
+    /// `-f NAME`: the file, found through `RAYPATH`, compiled.
+    fn load_file(&mut self, name: &str, s: &Settings) -> Result<(), Stop> {
+        let Some(path) = crate::host::raypath::find_file(name, s.raypath.as_deref()) else {
+            return Err(Stop::Fatal(format!(
+                "{}: cannot find file '{name}'",
+                s.argv0
+            )));
+        };
+        let text = std::fs::read(&path)
+            .map_err(|_| Stop::Fatal(format!("{}: cannot open", path.display())))?;
+        let text = String::from_utf8_lossy(&text).into_owned();
+        let shown = path.display().to_string();
+        self.compile(Some(&shown), &text)
+    }
+
+    /// `-i FORMAT`, `-in N`, `-ia`, `-id[N]` (`-iD`, `-if`, `-iF`): the input's format, the
+    /// count of records to read, or their type (with the number of binary columns).
+    fn input_option(&mut self, args: &mut Args<'_>) -> Result<(), Stop> {
+        let argv0 = args.argv0;
+        let a = args.here().as_bytes();
+        match a.get(2).copied().unwrap_or(0) {
+            0 => {
+                self.env.itype = b'a';
+                self.env.nbicols = 0;
+                let spec = args.next()?;
+                self.read_format(&spec, false)?;
+            }
+            b'n' => self.incnt = atol(&args.next()?),
+            b'a' => {
+                self.env.itype = b'a';
+                self.env.nbicols = 0;
+            }
+            t @ (b'd' | b'D' | b'f' | b'F') => {
+                self.env.itype = t;
+                self.env.nbicols = if a.get(3).is_some_and(u8::is_ascii_digit) {
+                    usize::try_from(atol(&args.here()[3..])).unwrap_or(0)
+                } else {
+                    1
+                };
+                let size = if matches!(t, b'd' | b'D') { 8 } else { 4 };
+                if self.env.nbicols.saturating_mul(size) > INBSIZ {
+                    return Err(Stop::Fatal(format!("{argv0}: too many input columns")));
+                }
+            }
+            _ => return Err(Self::usage(argv0)),
+        }
+        Ok(())
+    }
+
+    /// `-o FORMAT`, `-on N`, `-oa`, `-od` (`-oD`, `-of`, `-oF`): the output's format, the
+    /// count of records to write, or their type.
+    fn output_option(&mut self, args: &mut Args<'_>) -> Result<(), Stop> {
+        match args.here().as_bytes().get(2).copied().unwrap_or(0) {
+            0 => {
+                self.otype = b'a';
+                let spec = args.next()?;
+                self.read_format(&spec, true)?;
+            }
+            b'n' => self.outcnt = atol(&args.next()?),
+            b'a' => self.otype = b'a',
+            t @ (b'd' | b'D' | b'f' | b'F') => self.otype = t,
+            _ => return Err(Self::usage(args.argv0)),
+        }
+        Ok(())
+    }
+
+    /// The inputs, each through [`Rcalc::execute`]: the standard input if no file is named,
+    /// else each file named.
+    fn inputs(
+        &mut self,
+        files: &[String],
+        s: &Settings,
+        stdin: &mut dyn BufRead,
+        out: &mut dyn Write,
+    ) -> Result<(), Stop> {
+        if files.is_empty() {
             let input = match s.stdin_fd {
                 Some(fd) => Input::waiting_on(stdin, fd),
                 None => Input::new(stdin),
             };
+            return self.execute(input, out);
+        }
+        for name in files {
+            let f = std::fs::File::open(name)
+                .map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
+            #[cfg(unix)]
+            let fd = std::os::unix::io::AsRawFd::as_raw_fd(&f);
+            let mut r = std::io::BufReader::with_capacity(1 << 16, f);
+            // (A named pipe may make its reader wait too.)
+            #[cfg(unix)]
+            let input = Input::waiting_on(&mut r, fd);
+            #[cfg(not(unix))]
+            let input = Input::new(&mut r);
             self.execute(input, out)?;
-        } else {
-            for name in &args[i..] {
-                let f = std::fs::File::open(name)
-                    .map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
-                #[cfg(unix)]
-                let fd = std::os::unix::io::AsRawFd::as_raw_fd(&f);
-                let mut r = std::io::BufReader::with_capacity(1 << 16, f);
-                // (A named pipe may make its reader wait too.)
-                #[cfg(unix)]
-                let input = Input::waiting_on(&mut r, fd);
-                #[cfg(not(unix))]
-                let input = Input::new(&mut r);
-                self.execute(input, out)?;
-            }
         }
         Ok(())
     }
@@ -471,6 +500,33 @@ impl Rcalc {
             out.flush()?;
         }
         Ok(())
+    }
+}
+
+/// The command line as [`Rcalc::main`] reads it: the arguments, the index of the one at
+/// hand, and the program's name for messages.
+struct Args<'a> {
+    args: &'a [String],
+    i: usize,
+    argv0: &'a str,
+}
+
+impl<'a> Args<'a> {
+    /// The argument at hand.
+    fn here(&self) -> &'a str {
+        &self.args[self.i]
+    }
+
+    /// The argument after the one at hand, which the option at hand takes.
+    fn next(&mut self) -> Result<String, Stop> {
+        self.i += 1;
+        self.args.get(self.i).cloned().ok_or_else(|| {
+            Stop::Fatal(format!(
+                "{}: option {} needs an argument",
+                self.argv0,
+                self.args[self.i - 1]
+            ))
+        })
     }
 }
 
