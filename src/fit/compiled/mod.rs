@@ -298,67 +298,23 @@ impl Staged {
         // Geometry columns are made for the channels some program reads, the others left empty.
         let mut cols = vec![Vec::new(); 31];
         cols.extend((0..nreals).map(|_| vec![0.0]));
-        let chan = |j: usize| REALS + i32::try_from(j).unwrap_or(0);
-        let params: Vec<i32> = (0..nreals).map(chan).collect();
+        let params: Vec<i32> = (0..nreals).map(real_channel).collect();
         let body = calc.module.outputs[0].body;
         let inlined = if stage {
             crate::transform::stage::inline(&mut calc, body, &[], 0)
         } else {
             Err("staging off".to_owned())
         };
-        let mut uniform_calc = None;
-        // The reals whose derivative is not zero everywhere: only those are compiled.
-        let mut compiled = Vec::new();
         let mut uniforms: Vec<_> = std::iter::once(REALS..last_real).collect();
-        let (code, sent, staged) = match inlined {
+        // `compiled`: the reals whose derivative is not zero everywhere: only those are
+        // compiled.
+        let (code, sent, staged, compiled, uniform_calc) = match inlined {
             Ok(primal) => {
-                let mut outputs = vec![primal];
-                for &j in derivs {
-                    let d = Differ::new(&mut calc, chan(j))
-                        .expanding()
-                        .derivative(primal)
-                        .map_err(|e| format!("{func}(): {e}"))?;
-                    if let Some(d) = d {
-                        outputs.push(d);
-                        compiled.push(j);
-                    }
-                }
-                let mut stager = crate::transform::stage::Stager::new(&mut calc, params, last_real);
-                let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
-                let ubase = last_real + i32::try_from(stager.columns.len()).unwrap_or(0);
-                let lifted: Vec<_> = hoisted
-                    .iter()
-                    .map(|&o| stager.lift_uniforms(o, ubase))
-                    .collect();
-                let shared = stager.share(&lifted);
-                let columns = std::mem::take(&mut stager.columns);
-                let lifted_uniforms = std::mem::take(&mut stager.uniforms);
-                // The first program: the hoisted subtrees, once per sample (what they repeat,
-                // once per sample too).
-                let columns =
-                    crate::transform::stage::Stager::new(&mut calc, Vec::new(), 0).share(&columns);
-                calc.clear_outputs();
-                for (k, &c) in columns.iter().enumerate() {
-                    calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, c);
-                }
-                let first_calc = (!columns.is_empty()).then(|| calc.fork());
-                // The uniforms, once per evaluation (the interpreter: a handful of values).
-                let nu = i32::try_from(lifted_uniforms.len()).map_err(|e| e.to_string())?;
-                if !lifted_uniforms.is_empty() {
-                    let mut u = calc.fork();
-                    u.clear_outputs();
-                    for (k, &o) in lifted_uniforms.iter().enumerate() {
-                        u.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
-                    }
-                    uniform_calc = Some(u);
-                }
-                calc.clear_outputs();
-                for (k, &o) in shared.iter().enumerate() {
-                    calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
-                }
-                uniforms.push(ubase..ubase + nu);
+                let (outputs, compiled) = expanded_derivatives(&mut calc, primal, func, derivs)?;
+                let stages = Stages::new(&mut calc, &outputs, params, last_real)?;
+                uniforms.push(stages.uniforms.clone());
                 // The two programs compile at once, the first on the other thread.
-                let sent = match first_calc {
+                let sent = match stages.first {
                     Some(fc) => {
                         first
                             .send((fc, options(false, None)))
@@ -367,25 +323,12 @@ impl Staged {
                     }
                     None => false,
                 };
-                (
-                    jit(&calc, true, Some(ubase..ubase + nu))?,
-                    sent,
-                    columns.len(),
-                )
+                let code = jit(&calc, true, Some(stages.uniforms))?;
+                (code, sent, stages.columns, compiled, stages.uniform_calc)
             }
             Err(_) => {
-                // Not expandable: tangent functions on the program as it is.
-                for &j in derivs {
-                    let d = Differ::new(&mut calc, chan(j))
-                        .derivative(body)
-                        .map_err(|e| format!("{func}(): {e}"))?;
-                    if let Some(d) = d {
-                        let chan = 2 + i32::try_from(compiled.len()).map_err(|e| e.to_string())?;
-                        calc.set_output(chan, d);
-                        compiled.push(j);
-                    }
-                }
-                (jit(&calc, true, None)?, false, 0)
+                let compiled = tangents(&mut calc, body, func, derivs)?;
+                (jit(&calc, true, None)?, false, 0, compiled, None)
             }
         };
         let prepared = Prepared {
@@ -402,6 +345,123 @@ impl Staged {
         };
         Ok((prepared, sent))
     }
+}
+
+/// The channel of the real argument `j` (0-based).
+fn real_channel(j: usize) -> i32 {
+    REALS + i32::try_from(j).unwrap_or(0)
+}
+
+/// The derivatives of the expanded function `primal` (of `func`) in the reals `derivs`
+/// (0-based), those not zero everywhere: the outputs to stage (`primal`, then those
+/// derivatives), and the reals they are the derivatives in.
+fn expanded_derivatives(
+    calc: &mut Calc,
+    primal: crate::ir::NodeId,
+    func: &str,
+    derivs: &[usize],
+) -> Result<(Vec<crate::ir::NodeId>, Vec<usize>), String> {
+    let mut outputs = vec![primal];
+    let mut compiled = Vec::new();
+    for &j in derivs {
+        let d = Differ::new(calc, real_channel(j))
+            .expanding()
+            .derivative(primal)
+            .map_err(|e| format!("{func}(): {e}"))?;
+        if let Some(d) = d {
+            outputs.push(d);
+            compiled.push(j);
+        }
+    }
+    Ok((outputs, compiled))
+}
+
+/// Where the function (`body`, of `func`) cannot be expanded: tangent functions on the
+/// program as it is, the derivatives in the reals `derivs` (0-based) that are not zero
+/// everywhere made the outputs after the function's; the reals they are the derivatives in.
+fn tangents(
+    calc: &mut Calc,
+    body: crate::ir::NodeId,
+    func: &str,
+    derivs: &[usize],
+) -> Result<Vec<usize>, String> {
+    let mut compiled = Vec::new();
+    for &j in derivs {
+        let d = Differ::new(calc, real_channel(j))
+            .derivative(body)
+            .map_err(|e| format!("{func}(): {e}"))?;
+        if let Some(d) = d {
+            let chan = 2 + i32::try_from(compiled.len()).map_err(|e| e.to_string())?;
+            calc.set_output(chan, d);
+            compiled.push(j);
+        }
+    }
+    Ok(compiled)
+}
+
+/// The programs staging makes of the function and its derivatives: the main program (in the
+/// calculator's outputs), the first program (the columns computed once per sample) and the
+/// uniforms' (computed once per evaluation from the reals).
+struct Stages {
+    /// The first program (none without columns), and how many columns it computes.
+    first: Option<Calc>,
+    columns: usize,
+    /// The uniforms' program (none without uniforms), and their channels.
+    uniform_calc: Option<Calc>,
+    uniforms: std::ops::Range<i32>,
+}
+
+impl Stages {
+    /// Stages `outputs` of `calc` (the reals on the channels `params`, up to `last_real`):
+    /// the parts the reals do not change hoisted into columns, those the reals alone
+    /// determine lifted into uniforms after them, repeats shared; `calc`'s outputs become the
+    /// main program's.
+    fn new(
+        calc: &mut Calc,
+        outputs: &[crate::ir::NodeId],
+        params: Vec<i32>,
+        last_real: i32,
+    ) -> Result<Stages, String> {
+        let mut stager = crate::transform::stage::Stager::new(calc, params, last_real);
+        let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
+        let ubase = last_real + i32::try_from(stager.columns.len()).unwrap_or(0);
+        let lifted: Vec<_> = hoisted
+            .iter()
+            .map(|&o| stager.lift_uniforms(o, ubase))
+            .collect();
+        let shared = stager.share(&lifted);
+        let columns = std::mem::take(&mut stager.columns);
+        let lifted_uniforms = std::mem::take(&mut stager.uniforms);
+        // The first program: the hoisted subtrees, once per sample (what they repeat, once
+        // per sample too).
+        let columns = crate::transform::stage::Stager::new(calc, Vec::new(), 0).share(&columns);
+        set_outputs(calc, &columns)?;
+        let first = (!columns.is_empty()).then(|| calc.fork());
+        // The uniforms, once per evaluation (the interpreter: a handful of values).
+        let nu = i32::try_from(lifted_uniforms.len()).map_err(|e| e.to_string())?;
+        let mut uniform_calc = None;
+        if !lifted_uniforms.is_empty() {
+            let mut u = calc.fork();
+            set_outputs(&mut u, &lifted_uniforms)?;
+            uniform_calc = Some(u);
+        }
+        set_outputs(calc, &shared)?;
+        Ok(Stages {
+            first,
+            columns: columns.len(),
+            uniform_calc,
+            uniforms: ubase..ubase + nu,
+        })
+    }
+}
+
+/// `calc`'s outputs made `nodes`, as `$1`, `$2`...
+fn set_outputs(calc: &mut Calc, nodes: &[crate::ir::NodeId]) -> Result<(), String> {
+    calc.clear_outputs();
+    for (k, &o) in nodes.iter().enumerate() {
+        calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
+    }
+    Ok(())
 }
 
 impl Prepared {
