@@ -234,7 +234,7 @@ impl<'m, 'p> Workshop<'m, 'p> {
         })
     }
 
-    /// Translates `kind` (its body `body`) into the function `id` of signature `s` ([`define`]),
+    /// Translates `kind` (its body `body`) into the function `id` of signature `s` ([`define()`]),
     /// or where the translator leaves it to the interpreter, into a [`thunk`] (and returns
     /// why), and hands it over for machine code.
     fn translate(
