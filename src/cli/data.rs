@@ -75,14 +75,45 @@ pub(super) fn data_convert_main(
         say!("{e}");
         return ExitCode::from(2);
     }
-    let inputs: Vec<&std::path::Path> = files
-        .iter()
-        .map(std::path::PathBuf::as_path)
-        .chain(beam.map(std::path::Path::new))
-        .collect();
-    let mut written: Vec<std::path::PathBuf> = Vec::new();
+    let mut job = Convert {
+        to,
+        ext,
+        sides,
+        hemisphere,
+        grid,
+        flux,
+        out,
+        inputs: files
+            .iter()
+            .map(std::path::PathBuf::as_path)
+            .chain(beam)
+            .collect(),
+        written: Vec::new(),
+    };
     let mut status = 0u8;
     for f in files {
+        status = status.max(job.file(f));
+    }
+    ExitCode::from(status)
+}
+
+/// A `data convert`: what it was asked, and the files it wrote so far.
+struct Convert<'a> {
+    to: &'a str,
+    ext: &'a str,
+    sides: &'a [crate::data::Side],
+    hemisphere: &'a str,
+    grid: Option<(f64, bool)>,
+    flux: Option<f64>,
+    out: &'a std::path::Path,
+    /// The files read (never written over).
+    inputs: Vec<&'a std::path::Path>,
+    written: Vec<std::path::PathBuf>,
+}
+
+impl Convert<'_> {
+    /// Converts the scans of one input file; the exit status it earns.
+    fn file(&mut self, f: &std::path::Path) -> u8 {
         let file_stem = f
             .file_stem()
             .map_or_else(|| "data".into(), |s| s.to_string_lossy().into_owned());
@@ -90,96 +121,119 @@ pub(super) fn data_convert_main(
             Ok(s) => s,
             Err(e) => {
                 say!("{e}");
-                status = 1;
-                continue;
+                return 1;
             }
         };
         let several = scans.len() > 1;
+        let mut status = 0;
         for scan in scans {
             let stem = if several {
                 format!("{file_stem}_{}", scan.theta_in)
             } else {
                 file_stem.clone()
             };
-            let scan = match (scan.kind.is_raw(), flux) {
-                (true, Some(flux)) => crate::data::normalise(&scan, flux),
-                (true, None) => Err(crate::data::DataError::new(
-                    &scan.file,
-                    0,
-                    None,
-                    "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
-                )),
-                (false, Some(_)) => {
-                    say!(
-                        "{}: already calibrated ({}): the beam's flux is not used",
-                        scan.file,
-                        scan.kind
-                    );
-                    Ok(scan)
-                }
-                (false, None) => Ok(scan),
-            };
-            let scan = match scan {
-                Ok(s) => s,
-                Err(e) => {
-                    say!("{e}");
-                    status = 1;
-                    continue;
-                }
-            };
-            let counts = scan.hemisphere_counts();
-            if counts.grazing > 0 {
+            status = status.max(self.scan(scan, &stem));
+        }
+        status
+    }
+
+    /// A scan calibrated with the beam's flux where it is raw (and the flux said to be unused
+    /// where it is not).
+    fn calibrated(
+        &self,
+        scan: crate::data::Scan,
+    ) -> Result<crate::data::Scan, crate::data::DataError> {
+        match (scan.kind.is_raw(), self.flux) {
+            (true, Some(flux)) => crate::data::normalise(&scan, flux),
+            (true, None) => Err(crate::data::DataError::new(
+                &scan.file,
+                0,
+                None,
+                "raw detector data: give the beam's flux with --beam FILE or --beam-flux X",
+            )),
+            (false, Some(_)) => {
                 say!(
-                    "{}: {} samples at theta = 90 belong to neither hemisphere and are not written",
+                    "{}: already calibrated ({}): the beam's flux is not used",
                     scan.file,
-                    counts.grazing
+                    scan.kind
                 );
+                Ok(scan)
             }
-            let present: Vec<Side> = sides
-                .iter()
-                .copied()
-                .filter(|&s| scan.hemisphere(s).next().is_some())
-                .collect();
-            for &side in &present {
-                let name = if present.len() > 1 {
-                    format!(
-                        "{stem}_{}.{ext}",
-                        if side == Side::Reflection {
-                            "reflection"
-                        } else {
-                            "transmission"
-                        }
-                    )
-                } else {
-                    format!("{stem}.{ext}")
-                };
-                let dest = out.join(name);
-                if inputs
-                    .iter()
-                    .any(|i| crate::util::files::same_file(i, &dest))
-                {
-                    say!("{}: is one of the inputs: not overwritten", dest.display());
-                    status = 1;
-                    continue;
-                }
-                if written.contains(&dest) {
-                    say!(
-                        "{}: written already from another input of the same name: not overwritten",
-                        dest.display()
-                    );
-                    status = 1;
-                    continue;
-                }
-                written.push(dest.clone());
-                status = status.max(write_side(&scan, side, grid, to, &dest));
-            }
-            if present.is_empty() {
-                say!("{}: no samples in the {hemisphere} hemisphere", scan.file);
-                status = 1;
-            }
+            (false, None) => Ok(scan),
         }
     }
-    ExitCode::from(status)
+
+    /// Writes the asked hemispheres of one scan, named from `stem`; the exit status it earns.
+    fn scan(&mut self, scan: crate::data::Scan, stem: &str) -> u8 {
+        use crate::data::Side;
+        let scan = match self.calibrated(scan) {
+            Ok(s) => s,
+            Err(e) => {
+                say!("{e}");
+                return 1;
+            }
+        };
+        let counts = scan.hemisphere_counts();
+        if counts.grazing > 0 {
+            say!(
+                "{}: {} samples at theta = 90 belong to neither hemisphere and are not written",
+                scan.file,
+                counts.grazing
+            );
+        }
+        let present: Vec<Side> = self
+            .sides
+            .iter()
+            .copied()
+            .filter(|&s| scan.hemisphere(s).next().is_some())
+            .collect();
+        if present.is_empty() {
+            say!(
+                "{}: no samples in the {} hemisphere",
+                scan.file,
+                self.hemisphere
+            );
+            return 1;
+        }
+        let mut status = 0;
+        for &side in &present {
+            let name = if present.len() > 1 {
+                let half = if side == Side::Reflection {
+                    "reflection"
+                } else {
+                    "transmission"
+                };
+                format!("{stem}_{half}.{}", self.ext)
+            } else {
+                format!("{stem}.{}", self.ext)
+            };
+            let dest = self.out.join(name);
+            status = status.max(match self.claim(&dest) {
+                Ok(()) => write_side(&scan, side, self.grid, self.to, &dest),
+                Err(why) => {
+                    say!("{}: {why}: not overwritten", dest.display());
+                    1
+                }
+            });
+        }
+        status
+    }
+
+    /// Takes `dest` for an output: never an input, nor a file this run wrote already.
+    fn claim(&mut self, dest: &std::path::Path) -> Result<(), &'static str> {
+        if self
+            .inputs
+            .iter()
+            .any(|i| crate::util::files::same_file(i, dest))
+        {
+            return Err("is one of the inputs");
+        }
+        if self.written.iter().any(|w| w == dest) {
+            return Err("written already from another input of the same name");
+        }
+        self.written.push(dest.to_owned());
+        Ok(())
+    }
 }
 
 /// Writes the `side` of `scan` to `dest` as `to` says, resampled on `grid` if given; the exit
