@@ -9,6 +9,7 @@
 use radcal::calc::env::Channels;
 use radcal::jit::Compiled;
 use radcal::syntax::ast::DefKind;
+use radcal::util::num::count_f64;
 use radcal::{Calc, Host};
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -32,11 +33,11 @@ fn columns() -> &'static Vec<Vec<f64>> {
     C.get_or_init(|| {
         let mut cols: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(ROWS)).collect();
         for k in 0..ROWS {
-            let ti = (k % 8) as f64 * 10.0_f64.to_radians();
+            let ti = count_f64(k % 8) * 10.0_f64.to_radians();
             let j = k / 8;
             let (to, po) = (
-                (j % 250) as f64 * 0.36_f64.to_radians(),
-                (j / 250) as f64 * 0.72_f64.to_radians(),
+                count_f64(j % 250) * 0.36_f64.to_radians(),
+                count_f64(j / 250) * 0.72_f64.to_radians(),
             );
             let (l, d) = (
                 [ti.sin(), 0.0, ti.cos()],
@@ -335,9 +336,9 @@ fn end_to_end(b: divan::Bencher, which: &str) {
         let mut bin = Vec::new();
         for k in 0..ROWS {
             let (ti, to, x) = (
-                (k % 7) as f64 * 10.0,
-                (k % 89) as f64,
-                (k % 1000) as f64 * 1e-3,
+                count_f64(k % 7) * 10.0,
+                count_f64(k % 89),
+                count_f64(k % 1000) * 1e-3,
             );
             if binary {
                 for v in [ti, to, x] {

@@ -51,10 +51,9 @@ pub fn g9_bytes(v: f64, buf: &mut [u8; 32]) -> &[u8] {
         return spell(neg, b"nan", buf);
     } else if a.is_infinite() {
         return spell(neg, b"inf", buf);
-    } else if a < 1e9 && f64::from(a as u32) == a {
+    } else if let Some(i) = small_integer(a) {
         // An integer of up to 9 digits prints as itself (rcalc's counts, indices, angles).
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        return integer(neg, a as u32, buf);
+        return integer(neg, i, buf);
     } else if let Some(de) = digits9_exact(a) {
         de
     } else if let Some(de) = digits9_rust(a) {
@@ -71,6 +70,15 @@ pub fn g9_bytes_libc(v: f64, buf: &mut [u8; 32]) -> &[u8] {
     let n = unsafe { snprintf(buf.as_mut_ptr().cast(), buf.len(), c"%.9g".as_ptr(), v) };
     let n = usize::try_from(n).unwrap_or(0).min(buf.len() - 1);
     &buf[..n]
+}
+
+/// Non-negative `a` as a `u32` if it is an integer below 10^9.
+#[inline]
+fn small_integer(a: f64) -> Option<u32> {
+    // `as` saturates (and sends NaN to 0); the round trip keeps only the exact conversions.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let i = a as u32;
+    (a < 1e9 && f64::from(i) == a).then_some(i)
 }
 
 /// `i` (below 10^9) in decimal, with a '-' in front if `neg`.
@@ -144,7 +152,7 @@ fn digits9_exact(a: f64) -> Option<(u32, i32)> {
     let mut e = biased - 1075;
     let tz = m.trailing_zeros();
     m >>= tz;
-    e += tz as i32;
+    e += tz.cast_signed(); // below 64
     // 2^e2 <= a < 2^(e2 + 1), so k = floor(e2 * log10(2)) has 10^k <= a < 10^(k + 2).
     let e2 = biased - 1023;
     let k = (e2 * 78_913) >> 18;
@@ -153,14 +161,14 @@ fn digits9_exact(a: f64) -> Option<(u32, i32)> {
     let p = 8 - k;
     let m = u128::from(m);
     let (q, half, exact) = if p >= 0 {
-        let num = m.checked_mul(*POW10.get(p as usize)?)?;
+        let num = m.checked_mul(*POW10.get(p.unsigned_abs() as usize)?)?;
         if e >= 0 {
-            if num.leading_zeros() <= e as u32 {
+            if num.leading_zeros() <= e.unsigned_abs() {
                 return None;
             }
             (num << e, Ordering::Less, true)
         } else {
-            let s = (-e) as u32;
+            let s = e.unsigned_abs();
             if s >= 128 {
                 return None;
             }
@@ -169,14 +177,14 @@ fn digits9_exact(a: f64) -> Option<(u32, i32)> {
         }
     } else {
         let mut num = m;
-        let mut den = *POW10.get((-p) as usize)?;
+        let mut den = *POW10.get(p.unsigned_abs() as usize)?;
         if e >= 0 {
-            if num.leading_zeros() <= e as u32 {
+            if num.leading_zeros() <= e.unsigned_abs() {
                 return None;
             }
             num <<= e;
         } else {
-            if den.leading_zeros() <= (-e) as u32 {
+            if den.leading_zeros() <= e.unsigned_abs() {
                 return None;
             }
             den <<= -e;
@@ -190,7 +198,7 @@ fn digits9_exact(a: f64) -> Option<(u32, i32)> {
     let q = u64::try_from(q).ok()?;
     let (mut d, mut x, up) = if q >= 1_000_000_000 {
         // 10 digits: the 10th and the rest decide.
-        let (d, last) = ((q / 10) as u32, q % 10);
+        let (d, last) = (u32::try_from(q / 10).ok()?, q % 10);
         let up = last > 5 || (last == 5 && (!exact || d % 2 == 1));
         (d, k + 1, up)
     } else {
@@ -199,7 +207,7 @@ fn digits9_exact(a: f64) -> Option<(u32, i32)> {
             Ordering::Equal => q % 2 == 1,
             Ordering::Less => false,
         };
-        (q as u32, k, up)
+        (u32::try_from(q).ok()?, k, up)
     };
     if up {
         d += 1;
@@ -234,6 +242,7 @@ fn digits9_rust(a: f64) -> Option<(u32, i32)> {
 }
 
 /// The two-digit pairs "00" to "99".
+#[allow(clippy::cast_possible_truncation)] // `i < 100`: each quotient and remainder is a digit
 const PAIRS: [u8; 200] = {
     let mut t = [0u8; 200];
     let mut i = 0;
@@ -279,18 +288,20 @@ fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
         | (0x0030_3030_3030_3030_u128 << 72);
     let bytes = digs.to_le_bytes();
     if (0..9).contains(&x) {
-        let int = x as usize + 1;
+        let int = x.unsigned_abs() as usize + 1;
         buf[s..s + 16].copy_from_slice(&bytes);
         if n <= int {
             return &buf[..s + int];
         }
         buf[s + int] = b'.';
+        // The low 8 bytes: dropping the rest is the point.
+        #[allow(clippy::cast_possible_truncation)]
         let frac = (digs >> (8 * int)) as u64;
         buf[s + int + 1..s + int + 9].copy_from_slice(&frac.to_le_bytes());
         &buf[..s + n + 1]
     } else if (-4..0).contains(&x) {
         // "0." and -x - 1 zeros.
-        let z = (-x) as usize;
+        let z = x.unsigned_abs() as usize;
         buf[s..s + 8].copy_from_slice(b"0.000000");
         buf[s + 1 + z..s + 17 + z].copy_from_slice(&bytes);
         &buf[..s + 1 + z + n]
@@ -307,7 +318,10 @@ fn layout(neg: bool, d: u32, x: i32, buf: &mut [u8; 32]) -> &[u8] {
         len += 2;
         let mut ax = x.unsigned_abs() as usize;
         if ax >= 100 {
-            buf[len] = b'0' + (ax / 100) as u8;
+            // |x| <= 324: one digit.
+            #[allow(clippy::cast_possible_truncation)]
+            let hundreds = (ax / 100) as u8;
+            buf[len] = b'0' + hundreds;
             ax %= 100;
             len += 1;
         }
@@ -457,8 +471,9 @@ fn atof_decimal(s: &[u8]) -> Option<f64> {
     if !many && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
         // Clinger: both operands are exact doubles, so the one IEEE operation rounds the exact
         // value correctly.
+        #[allow(clippy::cast_precision_loss)] // mant <= 2^53: exact
         let m = mant as f64;
-        let p = POW10_F64[exp10.unsigned_abs() as usize];
+        let p = POW10_F64[usize::try_from(exp10.unsigned_abs()).ok()?];
         let v = if exp10 < 0 { m / p } else { m * p };
         return Some(if neg { -v } else { v });
     }

@@ -1,5 +1,6 @@
 //! Helpers that know nothing of the language: C's number formatting, the thread crew, the
-//! JSON writer.
+//! JSON writer, counts as doubles.
 pub mod cfmt;
 pub(crate) mod crew;
 pub(crate) mod json;
+pub mod num;
