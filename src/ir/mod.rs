@@ -10,32 +10,40 @@ pub(crate) mod shape;
 use crate::syntax::ast::DefKind;
 use crate::syntax::span::Span;
 
+/// An expression node: an index into [`Module::nodes`] (and [`Module::spans`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct NodeId(pub u32);
 
+/// A qualified name's slot (calcomp's VARDEF): an index into [`Module::slots`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct VarId(pub u32);
 
+/// A definition: an index into [`Module::defs`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct DefId(pub u32);
 
 /// A run of node ids in [`Module::lists`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct List {
+    /// Index of the first item.
     pub start: u32,
+    /// Number of items.
     pub len: u32,
 }
 
 /// What a call calls: a name's slot, or the function passed as parameter `k` (1-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Callee {
+    /// The function defined (or in the library) under a name.
     Var(VarId),
+    /// The function passed as parameter `k` of the function whose body this is.
     Arg(u32),
 }
 
 /// An expression node. Sums start from `+0.0` and products from `1.0`, as in calcomp.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Node {
+    /// A number.
     Num(f64),
     /// `$N`: an input channel of the host.
     Chan(i32),
@@ -45,25 +53,35 @@ pub enum Node {
     Arg(u32),
     /// A call; `args` are lazy and evaluated at most once each.
     Call {
+        /// The function called.
         func: Callee,
+        /// The argument expressions, in order.
         args: List,
     },
+    /// `-a`.
     Neg(NodeId),
     /// `s = 0; s += k1; s += k2; ...`
     Sum(List),
     /// `p = 1; p *= k1; ...`
     Prod(List),
+    /// `a - b`.
     Sub(NodeId, NodeId),
     /// The denominator is evaluated first; a zero denominator gives 0 and a warning.
     Div(NodeId, NodeId),
+    /// `a ^ b`: the exponent is evaluated first; an illegal power gives 0 and a warning.
     Pow(NodeId, NodeId),
 }
 
 /// The left-hand side of a definition.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Lhs {
+    /// A variable, `x = e`.
     Var,
-    Func { params: Vec<String> },
+    /// A function, `f(a, b) = e`.
+    Func {
+        /// The parameter names, in order.
+        params: Vec<String>,
+    },
 }
 
 /// Where a definition came from.
@@ -71,20 +89,27 @@ pub enum Lhs {
 pub struct Origin {
     /// Index of the source text in [`Module::sources`], if any.
     pub source: Option<u32>,
+    /// Where in that text (the default span when there is none).
     pub span: Span,
 }
 
+/// A definition (calcomp's EPNODE under a VARDEF): its body and how it was written.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Def {
     /// The qualified name the definition was stored under.
     pub name: String,
+    /// `=` or `:`.
     pub kind: DefKind,
+    /// A variable, or a function and its parameters.
     pub lhs: Lhs,
+    /// The root of the body's tree.
     pub body: NodeId,
+    /// The source text and span it was read from.
     pub origin: Origin,
 }
 
 impl Def {
+    /// Whether this defines a function (`f(a) = ...`) rather than a variable.
     pub fn is_func(&self) -> bool {
         matches!(self.lhs, Lhs::Func { .. })
     }
@@ -93,9 +118,11 @@ impl Def {
 /// One qualified name: its definitions (top last) and its library function, if any.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Slot {
+    /// The qualified name (context included, as calcomp's `qualname` makes it).
     pub name: String,
     /// Index into the library table.
     pub lib: Option<usize>,
+    /// The definitions stacked on the name, oldest first; the last one is in force.
     pub defs: Vec<DefId>,
     /// References plus definitions; a slot with none is gone, as a freed VARDEF is.
     pub links: u32,
@@ -104,41 +131,57 @@ pub struct Slot {
 /// A source text that definitions came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Source {
+    /// The file name, or `""` for a text given on the command line (`-e`).
     pub name: String,
+    /// The whole text.
     pub text: String,
 }
 
 /// An output channel assignment `$N = e`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Output {
+    /// The channel number N.
     pub chan: i32,
+    /// The root of the expression written to the channel.
     pub body: NodeId,
+    /// The source text and span it was read from.
     pub origin: Origin,
 }
 
 /// The resolved program.
 #[derive(Debug, Clone, Default)]
 pub struct Module {
+    /// Every expression node, indexed by [`NodeId`]; nodes are never removed.
     pub nodes: Vec<Node>,
+    /// The source span of each node, beside [`Module::nodes`].
     pub spans: Vec<Span>,
+    /// The items of every [`List`] (sums, products, call arguments), end to end.
     pub lists: Vec<NodeId>,
+    /// Every qualified name's slot, indexed by [`VarId`] (a slot whose links fell to 0 is
+    /// gone, but keeps its index).
     pub slots: Vec<Slot>,
+    /// The slot of each qualified name.
     pub by_name: std::collections::HashMap<String, VarId>,
+    /// Every definition ever made, indexed by [`DefId`] (popped ones included).
     pub defs: Vec<Def>,
     /// Output channels in increasing channel order.
     pub outputs: Vec<Output>,
+    /// The texts loaded, in order; [`Origin::source`] indexes them.
     pub sources: Vec<Source>,
 }
 
 impl Module {
+    /// The node `id`.
     pub fn node(&self, id: NodeId) -> Node {
         self.nodes[id.0 as usize]
     }
 
+    /// The source span of node `id`.
     pub fn span(&self, id: NodeId) -> Span {
         self.spans[id.0 as usize]
     }
 
+    /// Adds a node and returns its id.
     pub fn add(&mut self, node: Node, span: Span) -> NodeId {
         let id = NodeId(u32::try_from(self.nodes.len()).expect("fewer than 2^32 nodes"));
         self.nodes.push(node);
@@ -146,6 +189,7 @@ impl Module {
         id
     }
 
+    /// Stores a list of node ids and returns it.
     pub fn list(&mut self, items: &[NodeId]) -> List {
         let start = u32::try_from(self.lists.len()).expect("fewer than 2^32 list items");
         self.lists.extend_from_slice(items);
@@ -155,6 +199,7 @@ impl Module {
         }
     }
 
+    /// The items of a list.
     pub fn items(&self, l: List) -> &[NodeId] {
         &self.lists[l.start as usize..(l.start + l.len) as usize]
     }
@@ -164,10 +209,12 @@ impl Module {
         (i < l.len as usize).then(|| self.lists[l.start as usize + i])
     }
 
+    /// The slot `v`.
     pub fn slot(&self, v: VarId) -> &Slot {
         &self.slots[v.0 as usize]
     }
 
+    /// The definition `d`.
     pub fn def(&self, d: DefId) -> &Def {
         &self.defs[d.0 as usize]
     }

@@ -8,9 +8,11 @@ use std::fmt;
 /// A parsed text: its statements in order (empty statements are dropped).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Program {
+    /// The statements, in the order of the text.
     pub stmts: Vec<Stmt>,
 }
 
+/// One statement: a definition or, in rcalc's output part, an output channel.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Stmt {
     /// `name = e`, `name : e`, `f(a,b) = e`, `f(a,b) : e`.
@@ -20,6 +22,7 @@ pub enum Stmt {
 }
 
 impl Stmt {
+    /// The span of the whole statement (without its `;`).
     pub fn span(&self) -> Span {
         match self {
             Stmt::Def(d) => d.span,
@@ -31,11 +34,14 @@ impl Stmt {
 /// `=` (a variable, cached per evaluation tick) or `:` (a constant, evaluated once).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DefKind {
+    /// `=`: evaluated again when its inputs may have changed (calcomp's `VAR`).
     Var,
+    /// `:`: evaluated once and frozen (calcomp's `CONST`).
     Const,
 }
 
 impl DefKind {
+    /// The operator as written, `=` or `:`.
     pub fn symbol(self) -> char {
         match self {
             DefKind::Var => '=',
@@ -44,40 +50,60 @@ impl DefKind {
     }
 }
 
+/// A name as written, with its place in the text.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ident {
+    /// The name, exactly as written.
     pub name: String,
+    /// Where the name is written.
     pub span: Span,
 }
 
+/// A definition of a variable (`x = e`, `x : e`) or a function (`f(a, b) = e`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Def {
+    /// The name defined.
     pub name: Ident,
     /// `None` for a variable, the parameters for a function.
     pub params: Option<Vec<Ident>>,
+    /// `=` or `:`.
     pub kind: DefKind,
+    /// The expression on the right of the operator.
     pub body: Expr,
+    /// The whole definition, name to end of body.
     pub span: Span,
 }
 
+/// An output channel's definition, `$N = e` (rcalc's output part).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChanDef {
+    /// The channel number N.
     pub chan: i32,
+    /// Where `$N` is written.
     pub chan_span: Span,
+    /// The expression whose value is written to the channel.
     pub body: Expr,
+    /// The whole definition, `$N` to end of body.
     pub span: Span,
 }
 
+/// A binary operator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BinOp {
+    /// `+`.
     Add,
+    /// `-`.
     Sub,
+    /// `*`.
     Mul,
+    /// `/`.
     Div,
+    /// `^` (right-associative).
     Pow,
 }
 
 impl BinOp {
+    /// The operator as written.
     pub fn symbol(self) -> char {
         match self {
             BinOp::Add => '+',
@@ -89,14 +115,19 @@ impl BinOp {
     }
 }
 
+/// An expression node and its place in the text.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Expr {
+    /// What the node is.
     pub kind: ExprKind,
+    /// The text the node was parsed from.
     pub span: Span,
 }
 
+/// The kinds of expression node.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ExprKind {
+    /// A number (the parser makes none negative: `-2` is `Neg` of `2`).
     Num(f64),
     /// `$N` (an input column in rcalc, a ray channel in rtrace).
     Chan(i32),
@@ -104,14 +135,20 @@ pub enum ExprKind {
     Name(String),
     /// `f(a, ...)`: at least one argument.
     Call {
+        /// The function called, by name.
         func: Ident,
+        /// The arguments, in order.
         args: Vec<Expr>,
     },
     /// Unary minus (applies to a primary only: `-x^2` is `(-x)^2`).
     Neg(Box<Expr>),
+    /// `lhs op rhs`.
     Binary {
+        /// The operator.
         op: BinOp,
+        /// The left operand.
         lhs: Box<Expr>,
+        /// The right operand.
         rhs: Box<Expr>,
     },
 }

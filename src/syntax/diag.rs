@@ -5,13 +5,17 @@ use codespan_reporting::diagnostic as cs;
 use codespan_reporting::files::SimpleFile;
 use codespan_reporting::term;
 
+/// How serious a finding is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Severity {
+    /// Radiance would refuse the text or fail evaluating it (`radcal lint` exits with 1).
     Error,
+    /// Radiance accepts it, but it is probably not what was meant.
     Warning,
 }
 
 impl Severity {
+    /// `"error"` or `"warning"`, as the renderer and the JSON output spell it.
     pub fn as_str(self) -> &'static str {
         match self {
             Severity::Error => "error",
@@ -23,14 +27,17 @@ impl Severity {
 /// One finding, located by byte spans in one source text.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Diagnostic {
+    /// Error or warning.
     pub severity: Severity,
     /// A stable code (`CAL000` for syntax errors; lint rules have their own).
     pub code: &'static str,
+    /// The one-line message (for syntax errors, Radiance's own words).
     pub message: String,
     /// Where the problem is.
     pub span: Span,
     /// Secondary places, each with a note.
     pub labels: Vec<(Span, String)>,
+    /// Notes printed below the code frame (a hint, the rule's reason).
     pub notes: Vec<String>,
 }
 
@@ -38,6 +45,7 @@ pub struct Diagnostic {
 pub const SYNTAX: &str = "CAL000";
 
 impl Diagnostic {
+    /// An error with code `code` at `span`, without labels or notes.
     pub fn error(code: &'static str, message: impl Into<String>, span: Span) -> Diagnostic {
         Diagnostic {
             severity: Severity::Error,
@@ -49,6 +57,7 @@ impl Diagnostic {
         }
     }
 
+    /// A warning with code `code` at `span`, without labels or notes.
     pub fn warning(code: &'static str, message: impl Into<String>, span: Span) -> Diagnostic {
         Diagnostic {
             severity: Severity::Warning,
@@ -56,11 +65,13 @@ impl Diagnostic {
         }
     }
 
+    /// The same diagnostic with a secondary place and its note added.
     pub fn with_label(mut self, span: Span, text: impl Into<String>) -> Diagnostic {
         self.labels.push((span, text.into()));
         self
     }
 
+    /// The same diagnostic with a note added.
     pub fn with_note(mut self, note: impl Into<String>) -> Diagnostic {
         self.notes.push(note.into());
         self

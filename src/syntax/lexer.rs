@@ -42,28 +42,40 @@ impl LexErrorKind {
 #[logos(error = LexErrorKind)]
 #[logos(skip r"[ \t\n\r\x0b\x0c]+")]
 pub enum Tok {
+    /// A `{ ... }` comment (comments nest): skipped, never produced as a token.
     #[token("{", comment)]
     Comment,
+    /// `+`.
     #[token("+")]
     Plus,
+    /// `-`.
     #[token("-")]
     Minus,
+    /// `*`.
     #[token("*")]
     Star,
+    /// `/`.
     #[token("/")]
     Slash,
+    /// `^`.
     #[token("^")]
     Caret,
+    /// `(`.
     #[token("(")]
     LParen,
+    /// `)`.
     #[token(")")]
     RParen,
+    /// `,`, between arguments or parameters.
     #[token(",")]
     Comma,
+    /// `=`, a variable's definition.
     #[token("=")]
     Eq,
+    /// `:`, a constant's definition.
     #[token(":")]
     Colon,
+    /// `;`, the end of a statement.
     #[token(";")]
     Semi,
     /// `$N`: the channel number, as C's `int` arithmetic computes it.
@@ -200,7 +212,9 @@ pub fn atof(text: &str) -> f64 {
 /// A lexical error with its place.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LexError {
+    /// What is wrong.
     pub kind: LexErrorKind,
+    /// The text that is not a token.
     pub span: Span,
 }
 

@@ -15,6 +15,7 @@ lalrpop_util::lalrpop_mod!(
 /// Everything the parser found in one text.
 #[derive(Debug, Clone, Default)]
 pub struct Parsed {
+    /// The statements that parsed (a statement with a syntax error is left out).
     pub program: Program,
     /// Syntax errors, in source order, each in Radiance's words.
     pub errors: Vec<Diagnostic>,

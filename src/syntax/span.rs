@@ -5,7 +5,9 @@
 /// A half-open byte range `start..end` in one source text.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]
 pub struct Span {
+    /// Byte offset of the first byte.
     pub start: u32,
+    /// Byte offset one past the last byte.
     pub end: u32,
 }
 
@@ -16,6 +18,8 @@ impl Span {
         end: u32::MAX,
     };
 
+    /// The span `start..end`; offsets past `u32::MAX - 1` are clamped to it (so that a span
+    /// is never [`Span::UNDEFINED`] by accident).
     pub fn new(start: usize, end: usize) -> Span {
         Span {
             start: clamp(start),
@@ -23,6 +27,7 @@ impl Span {
         }
     }
 
+    /// Whether the span has a place in a source (is not [`Span::UNDEFINED`]).
     pub fn is_defined(self) -> bool {
         self != Span::UNDEFINED
     }
@@ -41,6 +46,7 @@ impl Span {
         }
     }
 
+    /// The span as a range of byte offsets, for slicing the source.
     pub fn range(self) -> std::ops::Range<usize> {
         self.start as usize..self.end as usize
     }
@@ -63,6 +69,7 @@ pub struct LineIndex {
 }
 
 impl LineIndex {
+    /// The line starts of `text`.
     pub fn new(text: &str) -> LineIndex {
         let mut starts = vec![0];
         starts.extend(
