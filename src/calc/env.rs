@@ -4,6 +4,7 @@
 use super::error::Fatal;
 use std::any::Any;
 
+/// A host's side of an evaluation: the `$N` channels and the state of its own functions.
 pub trait Env: Any {
     /// The value of `$n`.
     fn channel(&mut self, n: i32) -> Result<f64, Fatal>;

@@ -13,9 +13,12 @@ pub enum ErrorMode {
 /// calcomp's error flag (`cal_errno`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Errno {
+    /// No error.
     #[default]
     None,
+    /// An argument outside the function's domain (`EDOM`).
     Domain,
+    /// A result out of range (`ERANGE`).
     Range,
 }
 
@@ -42,6 +45,7 @@ impl std::ops::Deref for Fatal {
 }
 
 impl Fatal {
+    /// An error at run time, with no place in a source (`$1` without input, say).
     pub fn runtime(message: impl Into<String>) -> Fatal {
         Fatal(Box::new(FatalInfo {
             message: message.into(),
@@ -49,6 +53,7 @@ impl Fatal {
         }))
     }
 
+    /// An error that points at byte `offset` of source `source` (Radiance's caret).
     pub fn syntax(message: impl Into<String>, source: Option<u32>, offset: usize) -> Fatal {
         Fatal(Box::new(FatalInfo {
             message: message.into(),

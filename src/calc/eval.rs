@@ -526,7 +526,7 @@ fn select(calc: &mut Calc, env: &mut dyn Env, ieee: bool) -> Result<f64, Fatal> 
         return Ok(0.0);
     }
     if n == 0 {
-        #[allow(clippy::cast_precision_loss)]
+        #[allow(clippy::cast_precision_loss)] // a count of arguments: exact
         return Ok((narg - 1) as f64);
     }
     calc.argument(i64::from(n) + 1, env)

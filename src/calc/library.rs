@@ -17,19 +17,33 @@ use crate::calc::env::Env;
 /// own implementation).
 pub mod libm {
     unsafe extern "C" {
+        /// Sine of `x` radians.
         pub safe fn sin(x: f64) -> f64;
+        /// Cosine of `x` radians.
         pub safe fn cos(x: f64) -> f64;
+        /// Tangent of `x` radians.
         pub safe fn tan(x: f64) -> f64;
+        /// Arc sine, in radians.
         pub safe fn asin(x: f64) -> f64;
+        /// Arc cosine, in radians.
         pub safe fn acos(x: f64) -> f64;
+        /// Arc tangent, in radians.
         pub safe fn atan(x: f64) -> f64;
+        /// The angle of the point `(x, y)`, in radians, in [-π, π].
         pub safe fn atan2(y: f64, x: f64) -> f64;
+        /// `e` to the power `x`.
         pub safe fn exp(x: f64) -> f64;
+        /// Natural logarithm.
         pub safe fn log(x: f64) -> f64;
+        /// Base-10 logarithm.
         pub safe fn log10(x: f64) -> f64;
+        /// `x` to the power `y`.
         pub safe fn pow(x: f64, y: f64) -> f64;
+        /// Square root.
         pub safe fn sqrt(x: f64) -> f64;
+        /// The largest integer not above `x`.
         pub safe fn floor(x: f64) -> f64;
+        /// The smallest integer not below `x`.
         pub safe fn ceil(x: f64) -> f64;
     }
 }
@@ -355,9 +369,12 @@ pub fn atan2(y: f64, x: f64, ieee: bool) -> f64 {
 /// A host's own library function: it reads its arguments through [`Calc::argument`].
 pub type HostFn = fn(&mut Calc, &mut dyn Env) -> Result<f64, Fatal>;
 
+/// How a library function is computed.
 #[derive(Clone, Copy)]
 pub enum Imp {
+    /// One of calfunc.c's functions, from the table of [`Core`] functions.
     Core(Core),
+    /// A function the host adds (rcalc's `in`, rtrace's `arg`, ...).
     Host(HostFn),
 }
 
@@ -373,11 +390,13 @@ impl std::fmt::Debug for Imp {
 /// A library entry (calcomp.h `ELIBR`).
 #[derive(Debug, Clone)]
 pub struct LibFn {
+    /// The name calls use.
     pub name: String,
     /// Declared number of arguments (calls may pass more; fewer only if never read).
     pub nargs: usize,
     /// Declared with `:`: calls with constant arguments are folded at parse time.
     pub constant: bool,
+    /// What computes it.
     pub imp: Imp,
 }
 
@@ -412,6 +431,7 @@ pub extern "C" fn fast_floor(x: f64) -> f64 {
     if !(x.abs() < 4_503_599_627_370_496.0) {
         return x;
     }
+    // |x| < 2^52: truncating toward zero is the point, and the integer converts back exactly.
     #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
     let t = (x as i64) as f64;
     if t > x { t - 1.0 } else { t }
@@ -422,6 +442,7 @@ pub extern "C" fn fast_ceil(x: f64) -> f64 {
     if !(x.abs() < 4_503_599_627_370_496.0) {
         return x;
     }
+    // |x| < 2^52: truncating toward zero is the point, and the integer converts back exactly.
     #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
     let t = (x as i64) as f64;
     if t < x { t + 1.0 } else { t }
@@ -429,7 +450,7 @@ pub extern "C" fn fast_ceil(x: f64) -> f64 {
 
 /// C's `(int)x` as x86-64 computes it (`cvttsd2si`): NaN and out-of-range values give
 /// `INT_MIN`.
-#[allow(clippy::cast_possible_truncation)]
+#[allow(clippy::cast_possible_truncation)] // in range, truncating toward zero as C does
 pub fn c_int(x: f64) -> i32 {
     if x > -2_147_483_649.0 && x < 2_147_483_648.0 {
         x as i32

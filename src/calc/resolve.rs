@@ -213,8 +213,6 @@ impl Calc {
     }
 
     /// Builds `a op b` and applies calexpr.c's rewrites for that operator.
-    // `x == 0.0` guards, not `0.0` patterns: `-0` must count as zero, as in C.
-    #[allow(clippy::redundant_guards)]
     fn binary(
         &mut self,
         op: BinOp,
