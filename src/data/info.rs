@@ -4,7 +4,8 @@ use crate::util::json;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
-use super::{HemisphereCounts, Kind, Scan, Side, num};
+use super::{HemisphereCounts, Kind, Scan, Side, cell, cells, num};
+use crate::util::num::count_f64;
 
 /// Direct-hemispherical transmittance estimated from the transmission-hemisphere samples.
 ///
@@ -14,12 +15,17 @@ use super::{HemisphereCounts, Kind, Scan, Side, num};
 /// `uncovered_sr` and `uncovered_projected` say how much of the hemisphere that is.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transmittance {
+    /// The estimate τ (a fraction of the incident flux).
     pub tau: f64,
+    /// The cells' height in θ, degrees.
     pub theta_step: f64,
+    /// The cells' width in φ, degrees.
     pub phi_step: f64,
     /// Samples that went into the estimate (all transmission samples).
     pub samples: usize,
+    /// Cells holding at least one sample.
     pub cells_used: usize,
+    /// Cells of the hemisphere's grid.
     pub cells_total: usize,
     /// Solid angle of the empty cells (sr; the hemisphere is 2π).
     pub uncovered_sr: f64,
@@ -38,8 +44,8 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
     if scan.kind.is_raw() || !(theta_step > 0.0 && phi_step > 0.0) {
         return None;
     }
-    let nt = (90.0 / theta_step).ceil() as usize;
-    let np = (360.0 / phi_step).ceil() as usize;
+    let nt = cells(90.0, theta_step);
+    let np = cells(360.0, phi_step);
     if nt.saturating_mul(np) > MAX_CELLS {
         return None;
     }
@@ -54,8 +60,8 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
             s.theta
         };
         let p = s.phi.rem_euclid(360.0);
-        let i = ((t / theta_step) as usize).min(nt - 1);
-        let j = ((p / phi_step) as usize).min(np - 1);
+        let i = cell(t, theta_step, nt);
+        let j = cell(p, phi_step, np);
         sum[i * np + j] += dsf;
         count[i * np + j] += 1;
         samples += 1;
@@ -65,15 +71,16 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
     }
     let (mut tau, mut uncovered_sr, mut uncovered_proj, mut used) = (0.0, 0.0, 0.0, 0);
     for i in 0..nt {
-        let a = (i as f64 * theta_step).to_radians();
-        let b = ((i + 1) as f64 * theta_step).min(90.0).to_radians();
+        let a = (count_f64(i) * theta_step).to_radians();
+        let b = (count_f64(i + 1) * theta_step).min(90.0).to_radians();
         for j in 0..np {
-            let dp = (((j + 1) as f64 * phi_step).min(360.0) - j as f64 * phi_step).to_radians();
+            let dp =
+                ((count_f64(j + 1) * phi_step).min(360.0) - count_f64(j) * phi_step).to_radians();
             let omega = dp * (a.cos() - b.cos());
             let k = i * np + j;
             if count[k] > 0 {
                 used += 1;
-                tau += sum[k] / count[k] as f64 * omega;
+                tau += sum[k] / count_f64(count[k]) * omega;
             } else {
                 uncovered_sr += omega;
                 uncovered_proj += dp * (b.sin().powi(2) - a.sin().powi(2)) / 2.0;
@@ -95,20 +102,33 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
 /// Summary of one scan; see [`info`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Info {
+    /// The file name, as [`Scan::file`].
     pub file: String,
+    /// `#sample_name`, if the file gives one.
     pub sample_name: Option<String>,
+    /// What the values are.
     pub kind: Kind,
+    /// θin in degrees.
     pub theta_in: f64,
+    /// φin in degrees.
     pub phi_in: f64,
+    /// `#upphi` in degrees.
     pub up_phi: f64,
+    /// Whether the light arrives on the front side ([`Scan::front_incidence`]).
     pub front_incidence: bool,
+    /// Number of samples.
     pub points: usize,
+    /// Number of samples with a negative value.
     pub negatives: usize,
+    /// Samples per hemisphere.
     pub hemispheres: HemisphereCounts,
-    /// (min, max) of θout, φout and the values as written.
+    /// (min, max) of θout, in degrees.
     pub theta_range: (f64, f64),
+    /// (min, max) of φout, in degrees.
     pub phi_range: (f64, f64),
+    /// (min, max) of the values as written.
     pub value_range: (f64, f64),
+    /// Number of header keywords not interpreted ([`Scan::metadata`]).
     pub metadata_keywords: usize,
     /// On a 2°×5° grid; `None` for raw data or without transmission samples.
     pub transmittance: Option<Transmittance>,
@@ -147,7 +167,10 @@ fn sig6(x: f64) -> String {
     if a == 0.0 {
         "0".to_string()
     } else if (1e-4..1e6).contains(&a) {
-        let decimals = (5 - a.log10().floor() as i32).max(0) as usize;
+        // 1e-4 <= a < 1e6: a small exponent (a negative count of decimals means none).
+        #[allow(clippy::cast_possible_truncation)]
+        let e = a.log10().floor() as i32;
+        let decimals = usize::try_from(5 - e).unwrap_or(0);
         format!("{x:.decimals$}")
     } else {
         format!("{x:.5e}")

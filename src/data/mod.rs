@@ -41,6 +41,20 @@ pub(crate) fn num(x: f64) -> String {
     }
 }
 
+/// How many cells of `step` degrees cover `span` degrees: ⌈span/step⌉ (`step` > 0; an
+/// absurdly small step saturates at `usize::MAX`, which callers bound).
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // positive, saturating
+pub(crate) fn cells(span: f64, step: f64) -> usize {
+    (span / step).ceil() as usize
+}
+
+/// The cell of `x` (degrees) among `n` cells of `step` degrees from 0: ⌊x/step⌋, the last
+/// cell for `x` at or past the end (and the first for a negative `x`: `as` saturates at 0).
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // saturating, see above
+pub(crate) fn cell(x: f64, step: f64, n: usize) -> usize {
+    ((x / step) as usize).min(n - 1)
+}
+
 /// What the values of a file mean (`#format: theta phi KIND`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Kind {
@@ -96,6 +110,7 @@ pub struct Sample {
 pub struct Scan {
     /// The file name used in messages.
     pub file: String,
+    /// What the values are (DSF, BSDF, ..., raw signal).
     pub kind: Kind,
     /// θin in degrees, \[0, 180\] (θin < 90: light arrives on the front side).
     pub theta_in: f64,
@@ -109,13 +124,16 @@ pub struct Scan {
     /// (keyword without `#` and without a trailing `:`; value trimmed). A header line with a
     /// space after `#` has an empty keyword.
     pub metadata: Vec<(String, String)>,
+    /// The outgoing samples, in file order.
     pub samples: Vec<Sample>,
 }
 
 /// Which hemisphere an outgoing direction lies in, relative to the incidence side.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
+    /// The hemisphere the light comes from.
     Reflection,
+    /// The hemisphere behind the sample.
     Transmission,
     /// θout exactly 90°: in the sample plane, neither hemisphere.
     Grazing,
@@ -124,8 +142,11 @@ pub enum Side {
 /// Sample counts per [`Side`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct HemisphereCounts {
+    /// Samples in the reflection hemisphere.
     pub reflection: usize,
+    /// Samples in the transmission hemisphere.
     pub transmission: usize,
+    /// Samples at θout = 90° exactly.
     pub grazing: usize,
 }
 
@@ -221,15 +242,18 @@ impl Scan {
 /// without a column, `file: message` when `line` is 0, e.g. for I/O errors).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DataError {
+    /// The file's name, as given.
     pub file: String,
     /// 1-based line, 0 when the error concerns the whole file.
     pub line: usize,
     /// 1-based column (in characters).
     pub column: Option<usize>,
+    /// What is wrong.
     pub message: String,
 }
 
 impl DataError {
+    /// An error in `file` at `line` (0: the whole file) and, if given, `column`.
     pub fn new(file: &str, line: usize, column: Option<usize>, message: impl Into<String>) -> Self {
         DataError {
             file: file.to_string(),

@@ -1,7 +1,8 @@
 //! The seed's pre-processing of raw scans: the beam's flux as the integral of an
 //! unobstructed-beam measurement, then DSF = signal / flux (so BSDF = signal / (flux·|cos θout|)).
 
-use super::{DataError, Kind, Scan};
+use super::{DataError, Kind, Scan, cell, cells};
+use crate::util::num::count_f64;
 
 /// Grid of the flux integral: fine in θ, where a beam is narrow.
 const THETA_STEP: f64 = 0.25;
@@ -18,27 +19,20 @@ pub fn beam_flux(beam: &Scan) -> Result<f64, DataError> {
             "the beam scan has no samples",
         ));
     }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let (nt, np) = (
-        (180.0 / THETA_STEP).ceil() as usize,
-        (360.0 / PHI_STEP).ceil() as usize,
-    );
+    let (nt, np) = (cells(180.0, THETA_STEP), cells(360.0, PHI_STEP));
     let mut sum = vec![0.0f64; nt * np];
     let mut count = vec![0u32; nt * np];
     for s in &beam.samples {
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let i = ((s.theta / THETA_STEP) as usize).min(nt - 1);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let j = ((s.phi.rem_euclid(360.0) / PHI_STEP) as usize).min(np - 1);
+        let i = cell(s.theta, THETA_STEP, nt);
+        let j = cell(s.phi.rem_euclid(360.0), PHI_STEP, np);
         sum[i * np + j] += s.value;
         count[i * np + j] += 1;
     }
     let mut flux = 0.0;
     for i in 0..nt {
-        #[allow(clippy::cast_precision_loss)]
         let (a, b) = (
-            (i as f64 * THETA_STEP).to_radians(),
-            ((i + 1) as f64 * THETA_STEP).min(180.0).to_radians(),
+            (count_f64(i) * THETA_STEP).to_radians(),
+            (count_f64(i + 1) * THETA_STEP).min(180.0).to_radians(),
         );
         let omega = PHI_STEP.to_radians() * (a.cos() - b.cos());
         for j in 0..np {

@@ -1,14 +1,17 @@
 //! Resampling of scattered samples onto a regular (θ, φ) grid, as the seed does before its
 //! fits, with the warning it calls for: a coarse grid is wrong for a peaked sample.
 
-use super::{DataError, Sample, Scan};
+use super::{DataError, Sample, Scan, cell, cells};
+use crate::util::num::count_f64;
 
 /// What resampling found besides the new samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Resampled {
+    /// The scan with the cells' means as its samples (the header kept).
     pub scan: Scan,
     /// Cells with at least one sample (the others are not written).
     pub cells_used: usize,
+    /// Cells of the grid.
     pub cells_total: usize,
     /// The full width at half maximum of the brightest peak, in degrees, when it is narrower
     /// than two cells (the grid cannot represent it).
@@ -55,11 +58,7 @@ pub fn resample(scan: &Scan, step: f64, isotropic: bool) -> Result<Resampled, Da
         ));
     }
     let span = if isotropic { 180.0 } else { 360.0 };
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let (nt, np) = (
-        (180.0 / step).ceil() as usize,
-        (span / step).ceil() as usize,
-    );
+    let (nt, np) = (cells(180.0, step), cells(span, step));
     let mut sum = vec![0.0f64; nt * np];
     let mut count = vec![0u32; nt * np];
     for s in &scan.samples {
@@ -67,11 +66,7 @@ pub fn resample(scan: &Scan, step: f64, isotropic: bool) -> Result<Resampled, Da
         if isotropic && phi > 180.0 {
             phi = 360.0 - phi;
         }
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let (i, j) = (
-            ((s.theta / step) as usize).min(nt - 1),
-            ((phi / step) as usize).min(np - 1),
-        );
+        let (i, j) = (cell(s.theta, step, nt), cell(phi, step, np));
         sum[i * np + j] += s.value;
         count[i * np + j] += 1;
     }
@@ -82,10 +77,8 @@ pub fn resample(scan: &Scan, step: f64, isotropic: bool) -> Result<Resampled, Da
             if count[k] == 0 {
                 continue;
             }
-            #[allow(clippy::cast_precision_loss)]
-            let theta = ((i as f64 + 0.5) * step).min(180.0);
-            #[allow(clippy::cast_precision_loss)]
-            let mut phi = ((j as f64 + 0.5) * step).min(span);
+            let theta = ((count_f64(i) + 0.5) * step).min(180.0);
+            let mut phi = ((count_f64(j) + 0.5) * step).min(span);
             if isotropic {
                 phi += scan.phi_in;
             }
