@@ -170,6 +170,8 @@ enum DataCommand {
     },
 }
 
+/// The `radcal` command: parses the command line and runs the subcommand (on a thread with a
+/// 1 GiB stack); returns its exit status.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {

@@ -43,6 +43,7 @@ impl LevenbergMarquardt {
         alpha.map(|r| 0.5 * r).filter(|r| *r > 0.0 && *r < 1.0)
     }
 
+    /// The solver for the free parameters' bounds, with Marquardt's initial damping 10⁻³.
     pub fn new(lower: Vec<f64>, upper: Vec<f64>) -> LevenbergMarquardt {
         LevenbergMarquardt {
             lower,

@@ -39,12 +39,19 @@ use std::cell::{Cell, RefCell};
 /// What is fitted: the starting reals, which of them are free, and their bounds.
 #[derive(Debug, Clone)]
 pub struct Setup {
+    /// The starting value of every real argument, A1..An.
     pub start: Vec<f64>,
+    /// Which reals are fitted (the others stay at their start).
     pub free: Vec<bool>,
+    /// Each real's lower bound.
     pub lower: Vec<f64>,
+    /// Each real's upper bound.
     pub upper: Vec<f64>,
+    /// Solid angle of the light source (sr), as the model sees it.
     pub omega: f64,
+    /// Levenberg–Marquardt iterations allowed to each start.
     pub max_iterations: usize,
+    /// What is minimised.
     pub objective: Objective,
     /// How many starting points (the given one; then a particle swarm's best and a Halton
     /// sequence in the search box).
@@ -54,15 +61,18 @@ pub struct Setup {
 /// A fitted parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Param {
+    /// The fitted value (the start, for a fixed parameter).
     pub value: f64,
     /// One standard error, for a free parameter the data determine.
     pub stderr: Option<f64>,
+    /// Whether it was fitted.
     pub free: bool,
 }
 
 /// The outcome of a fit.
 #[derive(Debug, Clone)]
 pub struct Outcome {
+    /// Every real argument, A1..An.
     pub params: Vec<Param>,
     /// sqrt(Σ ((data − model)·cos θi)² / N): the seed's "fitting error per data point",
     /// whatever the objective.
@@ -79,6 +89,7 @@ pub struct Outcome {
     pub iterations: usize,
     /// Evaluations of the model at every sample (values and derivatives together).
     pub evaluations: usize,
+    /// Number of samples fitted.
     pub points: usize,
     /// How the derivatives were computed.
     pub derivatives: String,
@@ -91,8 +102,11 @@ pub struct Outcome {
 /// One angle of incidence in a fit's report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Incidence {
+    /// θin in degrees.
     pub theta_in: f64,
+    /// φin in degrees.
     pub phi_in: f64,
+    /// Number of its samples.
     pub points: usize,
     /// sqrt of the mean of ((data − model)·cos θi)².
     pub rms: f64,
@@ -100,9 +114,11 @@ pub struct Incidence {
     /// samples, of the data and of the model (ω as in [`solid_angles`]; as complete as the
     /// scan is).
     pub tau_data: f64,
+    /// The same of the fitted model.
     pub tau_model: f64,
-    /// The same over the reflection samples (0 without any).
+    /// The same over the reflection samples (0 without any), of the data.
     pub rho_data: f64,
+    /// The same over the reflection samples, of the model.
     pub rho_model: f64,
 }
 
@@ -326,13 +342,13 @@ mod tests {
     use super::*;
     use crate::material::Source;
     use crate::material::synth::{Plan, synth};
+    use crate::util::num::count_f64;
 
     #[test]
     fn normal_equations_are_those_of_the_residuals() {
         // More samples than a block, and a last block that is not full.
         let n = 2 * BLOCK_SAMPLES + 37;
-        #[allow(clippy::cast_precision_loss)]
-        let x = |k: usize| k as f64 / n as f64;
+        let x = |k: usize| count_f64(k) / count_f64(n);
         let data: Vec<f64> = (0..n).map(|k| (3.0 * x(k)).sin()).collect();
         let weights: Vec<f64> = (0..n).map(|k| 0.5 + x(k)).collect();
         let f: Vec<f64> = (0..n).map(|k| x(k) * x(k)).collect();

@@ -2,15 +2,21 @@
 //! geometry the model is evaluated at.
 
 use super::*;
+use crate::util::num::count_f64;
 
 /// One measured direction: incidence and outgoing angles in degrees, the BSDF (1/sr): the
 /// BTDF for a viewer beyond the sample, the BRDF for one on the light's side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
+    /// θin, degrees.
     pub theta_in: f64,
+    /// φin, degrees.
     pub phi_in: f64,
+    /// θout, degrees.
     pub theta_out: f64,
+    /// φout, degrees.
     pub phi_out: f64,
+    /// The measured BSDF (1/sr): BTDF or BRDF, by the side of the outgoing direction.
     pub btdf: f64,
 }
 
@@ -92,8 +98,7 @@ pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
                 .flat_map(|r| pts[r.clone()].iter().map(|p| p.phi_out))
                 .collect();
             let sin = t.to_radians().sin().abs();
-            #[allow(clippy::cast_precision_loss)]
-            let n = phis.len() as f64;
+            let n = count_f64(phis.len());
             let w = if sin < 1e-9 {
                 std::f64::consts::PI * (dtheta / 2.0).powi(2) / n
             } else {

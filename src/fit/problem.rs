@@ -18,6 +18,7 @@ pub enum Objective {
 }
 
 impl Objective {
+    /// The objective `--objective NAME` names (`seed`, `ngan`, `relative`).
     pub fn parse(s: &str) -> Option<Objective> {
         match s {
             "seed" => Some(Objective::Seed),
@@ -27,6 +28,7 @@ impl Objective {
         }
     }
 
+    /// Its name, as `--objective` and the reports spell it.
     pub fn name(self) -> &'static str {
         match self {
             Objective::Seed => "seed",
@@ -98,8 +100,11 @@ pub(super) enum Evaluator<'m> {
 /// JᵀJ and Jᵀr (J = ∂r/∂x in the free parameters; empty when not computed).
 #[derive(Debug, Clone)]
 pub struct NormalEquations {
+    /// Σ r_k².
     pub cost: f64,
+    /// JᵀJ (n×n in the n free parameters).
     pub jtj: DMatrix<f64>,
+    /// Jᵀr.
     pub jtr: DVector<f64>,
 }
 

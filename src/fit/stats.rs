@@ -2,6 +2,7 @@
 
 use super::points::Cosine;
 use super::*;
+use crate::util::num::count_f64;
 
 pub(super) type Stats = (Vec<Param>, Vec<(usize, usize, f64)>, Vec<String>);
 
@@ -29,8 +30,7 @@ pub(super) fn statistics(
         return (params, correlations, unidentified);
     }
     let dof = pts.len().saturating_sub(free.len()).max(1);
-    #[allow(clippy::cast_precision_loss)]
-    let s2 = cost / dof as f64;
+    let s2 = cost / count_f64(dof);
     let svd = jtj.clone().svd(false, false);
     let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
     let singular = smin.is_nan() || smin <= smax * 1e-10;
@@ -112,11 +112,9 @@ pub(super) fn measures(pts: &[Point], f: &[f64], omega: &[f64]) -> (f64, Vec<Inc
             e.tau_model += f[k] * w;
         }
     }
-    #[allow(clippy::cast_precision_loss)]
-    let rms = (total / pts.len() as f64).sqrt();
+    let rms = (total / count_f64(pts.len())).sqrt();
     for e in &mut per_incidence {
-        #[allow(clippy::cast_precision_loss)]
-        let m = e.points as f64;
+        let m = count_f64(e.points);
         e.rms = (e.rms / m).sqrt();
     }
     (rms, per_incidence)

@@ -16,12 +16,17 @@ pub const MATERIAL: &str = "CAL100";
 /// arguments, each list preceded by its count.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Primitive {
+    /// The modifier's name (`void` for none).
     pub modifier: String,
+    /// The primitive's type (`trans`, `transfunc`, `BRTDfunc`, `plastic` ...).
     pub ptype: String,
+    /// The primitive's name.
     pub name: String,
+    /// The string arguments (function names, `.cal` files, expressions ...).
     pub sargs: Vec<String>,
     /// Where each string argument is in the scene file.
     pub sarg_spans: Vec<Span>,
+    /// The real arguments (the integer ones are read past, not kept).
     pub reals: Vec<f64>,
     /// Where the primitive starts in the scene file.
     pub span: Span,

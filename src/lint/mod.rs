@@ -21,7 +21,9 @@ use std::collections::{HashMap, HashSet};
 /// How lint runs.
 #[derive(Debug, Clone, Default)]
 pub struct Settings {
+    /// The host the file is written for (what names it defines, what it supports).
     pub host: Host,
+    /// Report the syntax errors only, without running the rules.
     pub syntax_only: bool,
     /// Sources loaded with the file (rcalc's `-f FILE` and `-e EXPR`): their definitions
     /// exist and their references count as uses; their own findings are not reported.
@@ -31,7 +33,9 @@ pub struct Settings {
 /// What the sources loaded with a file define and read.
 #[derive(Debug, Clone, Default)]
 pub struct Outer {
+    /// The variables they define (names as Radiance keeps them).
     pub variables: HashSet<String>,
+    /// The functions they define.
     pub functions: HashSet<String>,
     /// Names the outer sources read (so the file's definitions they use are used).
     pub uses: HashSet<String>,
@@ -65,18 +69,23 @@ impl Outer {
 
 /// A rule: its code, its name, and its check.
 pub struct Rule {
+    /// The stable code findings carry (`CAL001` ...).
     pub code: &'static str,
     /// What it flags, as a kebab-case name.
     pub name: &'static str,
     /// What / Why / Example.
     pub doc: &'static str,
+    /// Adds the rule's findings in a file to the list.
     pub check: fn(&Context<'_>, &mut Vec<Diagnostic>),
 }
 
 /// What the rules see of a file.
 pub struct Context<'a> {
+    /// The file's text.
     pub src: &'a str,
+    /// Its syntax tree (the statements that parsed).
     pub program: &'a Program,
+    /// The host it is written for.
     pub host: Host,
     /// Definitions by name (as Radiance keeps it, cut at 127 characters), in order.
     pub defs: HashMap<String, Vec<&'a Def>>,

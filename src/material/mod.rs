@@ -15,6 +15,7 @@ use crate::calc::library::{Imp, LibFn, c_int};
 use crate::calc::{Calc, Errno, Fatal};
 use crate::host::Host;
 use crate::syntax::ast::DefKind;
+use crate::util::num::count_f64;
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
 pub const PRELUDE: &str = include_str!("../../calfiles/prelude.cal");
@@ -22,8 +23,11 @@ pub const PRELUDE: &str = include_str!("../../calfiles/prelude.cal");
 /// One evaluation's geometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
+    /// The sample's front normal.
     pub normal: [f64; 3],
+    /// Toward the light.
     pub light: [f64; 3],
+    /// The ray from the viewer into the surface.
     pub view: [f64; 3],
     /// Solid angle of the light source (sr).
     pub omega: f64,
@@ -52,8 +56,10 @@ pub fn direction(theta: f64, phi: f64) -> [f64; 3] {
 
 /// The host state of an evaluation: the ray channels and the material's real arguments.
 #[derive(Debug, Clone)]
-pub struct RayEnv {
+pub(crate) struct RayEnv {
+    /// `$1..$27`, as [`ray_channels`] sets them.
     pub chans: [f64; 27],
+    /// The material's real arguments, for `arg(n)`.
     pub reals: Vec<f64>,
 }
 
@@ -77,9 +83,8 @@ fn l_arg(calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
     let Some(ray) = env.as_any().downcast_mut::<RayEnv>() else {
         return Ok(0.0);
     };
-    #[allow(clippy::cast_precision_loss)]
     match usize::try_from(n) {
-        Ok(0) | Err(_) => Ok(ray.reals.len() as f64),
+        Ok(0) | Err(_) => Ok(count_f64(ray.reals.len())),
         Ok(k) => ray
             .reals
             .get(k - 1)

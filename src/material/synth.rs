@@ -6,6 +6,7 @@ use crate::material::{Geometry, Model, Source, direction, trans_bsdf};
 
 /// What to sample and how.
 pub struct Plan {
+    /// The model that makes the values.
     pub source: Source,
     /// The material's real arguments.
     pub params: Vec<f64>,
@@ -15,6 +16,7 @@ pub struct Plan {
     pub grid: f64,
     /// Relative Gaussian noise on each value (0: none).
     pub noise: f64,
+    /// The noise generator's seed (the same seed, the same scans).
     pub seed: u64,
     /// Solid angle of the source, sr.
     pub omega: f64,
@@ -31,7 +33,7 @@ impl Rng {
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        #[allow(clippy::cast_precision_loss)]
+        #[allow(clippy::cast_precision_loss)] // 53 bits and 2^53: both exact
         let u = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
         u
     }

@@ -25,7 +25,7 @@ use std::collections::HashMap;
 /// Why a derivative cannot be built (the fitter then falls back to finite differences).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum DiffError {
-    /// The derivative grew past [`MAX_NODES`] nodes.
+    /// The derivative grew past 10^6 new nodes.
     TooLarge,
     /// A function passed as argument `k` is called.
     FunctionArgument(u32),
@@ -92,6 +92,8 @@ pub struct Differ<'a> {
 const MAX_NODES: usize = 1_000_000;
 
 impl<'a> Differ<'a> {
+    /// Derivatives with respect to `$chan`, added to `calc`'s module as they are made (bodies
+    /// not expanded; see [`Differ::expanding`]), up to 10^6 new nodes.
     pub fn new(calc: &'a mut Calc, chan: i32) -> Differ<'a> {
         let limit = calc.module.nodes.len() + MAX_NODES;
         Differ {

@@ -16,6 +16,7 @@ mod variable_cycle;
 
 use super::Rule;
 
+/// Every rule: what `lint` runs and `radcal lint --explain` looks codes up in.
 pub const ALL: &[Rule] = &[
     undefined_name::RULE,
     too_few_arguments::RULE,
