@@ -583,8 +583,10 @@ fn real_argument(e: &crate::syntax::ast::Expr, cx: &Context<'_>) -> Option<usize
             .filter(|k| (1..=10).contains(k)),
         ExprKind::Call { func, args } if func.name == "arg" => {
             match args.first().map(|a| &a.kind) {
+                // Past `INT_MAX`, `(int)` gives `INT_MIN`, which `arg` answers as `arg(0)` (the
+                // count): no real is read.
                 Some(ExprKind::Num(x)) if *x >= 0.5 => {
-                    Some(crate::calc::library::c_int(*x + 0.5) as usize)
+                    usize::try_from(crate::calc::library::c_int(*x + 0.5)).ok()
                 }
                 _ => None,
             }
