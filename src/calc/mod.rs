@@ -267,6 +267,8 @@ impl Calc {
         }
     }
 
+    /// The index in [`Calc::library`] of the library function `name` (the library is kept
+    /// sorted by name).
     pub fn lib_lookup(&self, name: &str) -> Option<usize> {
         self.library
             .binary_search_by(|l| l.name.as_str().cmp(name))

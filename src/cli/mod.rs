@@ -1,5 +1,5 @@
 //! The command line: the only place that prints to the terminal or decides the exit status.
-//! Everything it writes goes through [`Out`] (standard output) and `say!` (standard error):
+//! Everything it writes goes through `Out` (standard output) and `say!` (standard error):
 //! a write that fails is a message and exit status 1, never a panic nor a silent 0.
 
 /// A line on standard error. (If standard error itself cannot be written, there is nowhere
@@ -223,6 +223,8 @@ enum DataCommand {
     },
 }
 
+/// The `radcal` command: parses the command line and runs the subcommand (on a thread with a
+/// 1 GiB stack); returns its exit status.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let work = move || match cli.command {

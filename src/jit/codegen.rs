@@ -404,7 +404,7 @@ mod tests {
                     module.get_finalized_function(id),
                 )
             };
-            assert_eq!(f(), k as i64);
+            assert_eq!(f(), i64::try_from(k).unwrap());
         }
     }
 

@@ -104,9 +104,11 @@ fn batch_rt(
 /// of that row, the outputs before the failing one).
 #[derive(Debug, Clone)]
 pub struct BatchError {
+    /// The row (from the batch's first, 0-based) that ended with a fatal error.
     pub row: usize,
     /// How many outputs of that row were complete.
     pub outputs: usize,
+    /// The error.
     pub error: Fatal,
 }
 

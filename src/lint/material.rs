@@ -16,12 +16,17 @@ pub const MATERIAL: &str = "CAL100";
 /// arguments, each list preceded by its count.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Primitive {
+    /// The modifier's name (`void` for none).
     pub modifier: String,
+    /// The primitive's type (`trans`, `transfunc`, `BRTDfunc`, `plastic` ...).
     pub ptype: String,
+    /// The primitive's name.
     pub name: String,
+    /// The string arguments (function names, `.cal` files, expressions ...).
     pub sargs: Vec<String>,
     /// Where each string argument is in the scene file.
     pub sarg_spans: Vec<Span>,
+    /// The real arguments (the integer ones are read past, not kept).
     pub reals: Vec<f64>,
     /// Where the primitive starts in the scene file.
     pub span: Span,
@@ -578,8 +583,10 @@ fn real_argument(e: &crate::syntax::ast::Expr, cx: &Context<'_>) -> Option<usize
             .filter(|k| (1..=10).contains(k)),
         ExprKind::Call { func, args } if func.name == "arg" => {
             match args.first().map(|a| &a.kind) {
+                // Past `INT_MAX`, `(int)` gives `INT_MIN`, which `arg` answers as `arg(0)` (the
+                // count): no real is read.
                 Some(ExprKind::Num(x)) if *x >= 0.5 => {
-                    Some(crate::calc::library::c_int(*x + 0.5) as usize)
+                    usize::try_from(crate::calc::library::c_int(*x + 0.5)).ok()
                 }
                 _ => None,
             }

@@ -45,7 +45,9 @@ pub enum Engine {
 /// Settings that are not rcalc options.
 #[derive(Debug, Clone, Default)]
 pub struct Settings {
+    /// The error mode: Radiance's source or the wheel's `-ffast-math` binaries.
     pub mode: ErrorMode,
+    /// What evaluates the records: native code, or the interpreter alone.
     pub engine: Engine,
     /// `RAYPATH`, for `-f` (colon-separated; `None` means rcalc's default).
     pub raypath: Option<String>,

@@ -2,6 +2,15 @@
 //! PAB-Opto data reader and writers with `radcal data`, `radcal synth`, `radcal fit`, and
 //! `radcal rcalc` on an input that pauses.
 
+// Tests build their inputs from counters and random bits: their casts are meant (the
+// library's are linted: see Cargo.toml's [lints]).
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_possible_wrap,
+    clippy::cast_precision_loss,
+    clippy::cast_sign_loss
+)]
+
 #[path = "../support/mod.rs"]
 mod support;
 

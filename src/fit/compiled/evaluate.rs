@@ -357,7 +357,7 @@ impl Staged {
 
     /// Whether the staged program gives, for `reals`, the values the model's program as it is
     /// gives (bit for bit, error flags included): staging computes parts of the function where
-    /// the program would not (see [`crate::transform::stage`]). Also false when samples need the whole
+    /// the program would not (see `transform::stage`). Also false when samples need the whole
     /// program and it cannot be compiled. `geometry`: the samples the model was staged over.
     pub fn check(&mut self, reals: &[f64], geometry: &[Geometry]) -> Result<bool, Fatal> {
         let staged = self.evaluate(reals, &[])?.values;

@@ -9,7 +9,7 @@
 //! * `$32..`: the material's real arguments, read through `arg(n)`: uniforms of the batch
 //!   (one value each, see [`crate::jit::BatchOptions`]);
 //! * then the columns staging computes once per sample, then the uniforms it computes once
-//!   per evaluation from the reals ([`crate::transform::stage`]);
+//!   per evaluation from the reals (`transform::stage`);
 //! * `NxP NyP NzP RdotP CrP CgP CbP`, which the material sets in the file's context, are
 //!   those same channels.
 //!
@@ -105,11 +105,18 @@ pub struct Staged {
 /// its calls are expanded and what the reals do not change computed once per sample.
 #[derive(Debug, Clone, Copy)]
 pub struct Spec<'a> {
+    /// The `.cal` file's name (its context, as rtrace names it).
     pub name: &'a str,
+    /// The `.cal` file's text.
     pub text: &'a str,
+    /// The transfunc function, called as `func(lx, ly, lz, omega)`.
     pub func: &'a str,
+    /// How many reals the material has (`A1`...).
     pub nreals: usize,
+    /// The reals (0-based) the derivatives are taken in.
     pub derivs: &'a [usize],
+    /// Whether calls are expanded and what the reals do not change is computed once per
+    /// sample (off: the whole function at every evaluation).
     pub stage: bool,
 }
 
@@ -155,6 +162,7 @@ fn bits(reals: &[f64]) -> Vec<u64> {
 /// Values and derivatives of the grey BTDF at every sample.
 #[derive(Debug, Clone, Default)]
 pub struct Evaluation {
+    /// The grey BTDF at each sample.
     pub values: Vec<f64>,
     /// `jacobian[j][k]`: ∂BTDF_k / ∂A_(derivs\[j\]+1).
     pub jacobian: Vec<Vec<f64>>,
@@ -196,7 +204,7 @@ impl Staged {
     /// An error says why the model cannot be compiled (the caller then interprets it).
     ///
     /// The function's calls are expanded and what does not depend on the reals is computed
-    /// here, once per sample ([`crate::transform::stage`]); where the expansion is not possible (a
+    /// here, once per sample (`transform::stage`); where the expansion is not possible (a
     /// recursive function, a function passed as an argument), the whole function runs at every
     /// evaluation, with derivatives through tangent functions.
     pub fn new(

@@ -252,8 +252,11 @@ pub const MOMENTS: usize = 4;
 /// J = ∂r/∂A.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sums {
+    /// Σr², the cost.
     pub cost: f64,
+    /// JᵀJ, row-major, k × k.
     pub jtj: Vec<f64>,
+    /// Jᵀr, k long.
     pub jtr: Vec<f64>,
 }
 
@@ -487,7 +490,7 @@ mod tests {
     #[test]
     fn fused_transmission_moments_are_those_of_lobes_and_moments() {
         let n = 200;
-        let x = |k: usize, s: f64| ((k as f64 + 1.0) * s).sin();
+        let x = |k: usize, s: f64| ((crate::util::num::count_f64(k) + 1.0) * s).sin();
         // Lobes off where the value is small or flagged, in runs and alone.
         let v: Vec<f64> = (0..n)
             .map(|k| {

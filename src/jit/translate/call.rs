@@ -219,7 +219,9 @@ impl Translator<'_, '_> {
                 let items = m.items(args).to_vec();
                 if let Some(d) = m.top(v).filter(|&d| m.def(d).is_func()) {
                     return (0..items.len()).any(|i| {
-                        self.always_reads(items[i], k) && self.param_always_read(d, i as u32 + 1)
+                        // (i below the call's u32 count of arguments)
+                        let param = u32::try_from(i).map_or(u32::MAX, |i| i + 1);
+                        self.always_reads(items[i], k) && self.param_always_read(d, param)
                     });
                 }
                 let lib = m.slot(v).lib.map(|l| &self.calc.library[l]);
@@ -431,8 +433,10 @@ impl Translator<'_, '_> {
             let Some(expr) = self.calc.module.item(args, idx) else {
                 break;
             };
-            if !self.direct(expr) && self.param_always_read(d, idx as u32 + 1) {
-                self.argument(idx as u32 + 1)?;
+            // (idx below ALIST)
+            let param = u32::try_from(idx).map_or(u32::MAX, |i| i + 1);
+            if !self.direct(expr) && self.param_always_read(d, param) {
+                self.argument(param)?;
             }
         }
         Ok(())
