@@ -254,7 +254,7 @@ fn whole_program<'m>(
             derivatives = format!("central differences, interpreted ({why})");
             Evaluator::Interp(m)
         }
-        (Err(why), None) => return Err(Fatal::runtime(why)),
+        (Err(why), None) => return Err(Fatal::runtime(why.to_string())),
     };
     *problem.last.borrow_mut() = None;
     Ok(derivatives)

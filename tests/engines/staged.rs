@@ -337,7 +337,10 @@ fn reals_past_the_material_or_frozen_constants_are_handled() {
     let geo = geometry();
     // A8 with seven reals: rtrace stops with "missing real argument 8"; not compiled.
     let err = Staged::new("a8.cal", "brtd(x,y,z) = A8;\n", "brtd", 7, &geo, &[6], true);
-    assert!(err.unwrap_err().contains("real argument 8"));
+    assert_eq!(
+        err.unwrap_err(),
+        radcal::fit::compiled::StageError::RealBeyond(8, 7)
+    );
     // A `:` constant of the reals (defined after its use, so computed at run time and then
     // frozen) follows them from one evaluation to the next.
     let text = "brtd(x,y,z) = k;\nk : A7 * 2;\n";
@@ -436,7 +439,7 @@ fn an_undefined_function_on_a_branch_never_taken_is_not_computed_ahead() {
             assert_interpreted("undef.cal", text, &reals, &geo, &ev.values);
         }
         // Or left to the interpreter, which says why.
-        Err(why) => assert!(!why.is_empty()),
+        Err(why) => assert!(!why.to_string().is_empty()),
     }
 }
 

@@ -419,7 +419,7 @@ impl Staged {
                 reuse_calls: true,
                 ..BatchOptions::default()
             };
-            let code = Compiled::batch_with(&self.exact_calc, opts).map_err(|e| e.to_string());
+            let code = Compiled::batch_with(&self.exact_calc, opts);
             self.exact = Some(code);
         }
         let Some(Ok(code)) = &self.exact else {

@@ -36,11 +36,11 @@ pub use transfunc::{MOMENTS, Sums};
 use crate::calc::env::Channels;
 use crate::calc::{Calc, Fatal};
 use crate::host::Host;
-use crate::jit::{BatchOptions, Compiled};
+use crate::jit::{BatchOptions, Compiled, JitError};
 use crate::material::{
     Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind, ray_channel_value,
 };
-use crate::transform::autodiff::Differ;
+use crate::transform::autodiff::{DiffError, Differ};
 use crate::util::crew::Crew;
 
 /// First channel of the light direction.
@@ -64,7 +64,7 @@ pub struct Staged {
     /// The model's program as it is (no staging), for [`Staged::check`], and its code,
     /// compiled on first need (an error: it cannot be compiled).
     exact_calc: Calc,
-    exact: Option<Result<Compiled, String>>,
+    exact: Option<Result<Compiled, JitError>>,
     /// The samples at which the first program (the columns computed once) raised an error
     /// flag, in increasing order.
     hoist_flags: Vec<usize>,
@@ -98,6 +98,65 @@ pub struct Staged {
     uniform_calc: Option<Calc>,
     /// The channels of `code` that are uniforms.
     uniforms: Vec<std::ops::Range<i32>>,
+}
+
+/// Why a model cannot be compiled for the staged fit (the fit then runs it whole, or
+/// interpreted, and says why).
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageError {
+    /// The model's program does not load.
+    Program(Fatal),
+    /// `arg()` with an index computed at run time (it cannot be checked against the reals).
+    ComputedArg,
+    /// The model reads a real argument (1-based) past those the material gives (how many).
+    RealBeyond(i32, usize),
+    /// The JIT could not compile a program.
+    Jit(JitError),
+    /// The derivative of the function (its name) in a real cannot be made.
+    Derivative(String, DiffError),
+    /// A compiling thread stopped (the code generator panicked).
+    Thread,
+    /// The first program's run over the samples failed.
+    Samples(Fatal),
+    /// More outputs or columns than a channel number holds.
+    TooMany,
+    /// The light cosines given are not those of the samples.
+    Lights,
+}
+
+impl std::fmt::Display for StageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StageError::Program(e) | StageError::Samples(e) => write!(f, "{e}"),
+            StageError::ComputedArg => f.write_str("arg() with a computed index"),
+            StageError::RealBeyond(k, n) => {
+                write!(
+                    f,
+                    "the model reads real argument {k}, the material gives {n}"
+                )
+            }
+            StageError::Jit(e) => write!(f, "{e}"),
+            StageError::Derivative(func, e) => write!(f, "{func}(): {e}"),
+            StageError::Thread => f.write_str("radcal: a compiling thread failed"),
+            StageError::TooMany => f.write_str("more outputs than channel numbers"),
+            StageError::Lights => {
+                f.write_str("radcal: the light cosines are not those of the samples")
+            }
+        }
+    }
+}
+
+impl std::error::Error for StageError {}
+
+impl From<JitError> for StageError {
+    fn from(e: JitError) -> StageError {
+        StageError::Jit(e)
+    }
+}
+
+/// A channel number from a count, or [`StageError::TooMany`].
+fn channel(k: usize) -> Result<i32, StageError> {
+    i32::try_from(k).map_err(|_| StageError::TooMany)
 }
 
 /// A model to compile for staging (see [`Staged::new`]): the `.cal` text, named `name`, its
@@ -215,7 +274,7 @@ impl Staged {
         geometry: &[Geometry],
         derivs: &[usize],
         stage: bool,
-    ) -> Result<Staged, String> {
+    ) -> Result<Staged, StageError> {
         let model = Spec {
             name,
             text,
@@ -236,7 +295,7 @@ impl Staged {
     pub fn prepare_beside<S: Send, M>(
         model: &Spec<'_>,
         (side, mine): (impl FnOnce() -> S + Send, impl FnOnce() -> M),
-    ) -> (Result<Prepared, String>, S, M) {
+    ) -> (Result<Prepared, StageError>, S, M) {
         std::thread::scope(|s| {
             let (tx, rx) = std::sync::mpsc::channel::<(Calc, BatchOptions)>();
             let helper = s.spawn(move || {
@@ -246,10 +305,9 @@ impl Staged {
                     // A panic in the compiler is an error (as it was when this compiling
                     // thread was joined), and the samples made above are kept.
                     let compiled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        Compiled::batch_with(&fc, opts).map_err(|e| e.to_string())
+                        Compiled::batch_with(&fc, opts).map_err(StageError::Jit)
                     }));
-                    let code =
-                        compiled.unwrap_or_else(|_| Err("radcal: the compiler failed".into()));
+                    let code = compiled.unwrap_or(Err(StageError::Thread));
                     (fc, code)
                 });
                 (made, first)
@@ -265,7 +323,7 @@ impl Staged {
                     match first {
                         Some((fc, Ok(code))) => p.first = Some((fc, code)),
                         Some((_, Err(e))) => return Err(e),
-                        None => return Err("radcal: a compiling thread failed".into()),
+                        None => return Err(StageError::Thread),
                     }
                 }
                 Ok(p)
@@ -279,7 +337,7 @@ impl Staged {
     fn compile(
         model: &Spec<'_>,
         first: std::sync::mpsc::Sender<(Calc, BatchOptions)>,
-    ) -> Result<(Prepared, bool), String> {
+    ) -> Result<(Prepared, bool), StageError> {
         let Spec {
             name,
             text,
@@ -288,7 +346,7 @@ impl Staged {
             derivs,
             stage,
         } = *model;
-        let last_real = REALS + i32::try_from(nreals).map_err(|e| e.to_string())?;
+        let last_real = REALS + channel(nreals)?;
         // The reals are uniforms: one value, which every sample reads.
         let options = |errno_column, more: Option<std::ops::Range<i32>>| BatchOptions {
             errno_column,
@@ -298,7 +356,7 @@ impl Staged {
             ..BatchOptions::default()
         };
         let jit = |calc: &Calc, errno_column, more: Option<std::ops::Range<i32>>| {
-            Compiled::batch_with(calc, options(errno_column, more)).map_err(|e| e.to_string())
+            Compiled::batch_with(calc, options(errno_column, more)).map_err(StageError::Jit)
         };
         let exact_calc = program(name, text, func, nreals)?;
         reals_in_range(&exact_calc, nreals)?;
@@ -326,7 +384,7 @@ impl Staged {
                     Some(fc) => {
                         first
                             .send((fc, options(false, None)))
-                            .map_err(|_| "radcal: a compiling thread failed".to_owned())?;
+                            .map_err(|_| StageError::Thread)?;
                         true
                     }
                     None => false,
@@ -368,14 +426,14 @@ fn expanded_derivatives(
     primal: crate::ir::NodeId,
     func: &str,
     derivs: &[usize],
-) -> Result<(Vec<crate::ir::NodeId>, Vec<usize>), String> {
+) -> Result<(Vec<crate::ir::NodeId>, Vec<usize>), StageError> {
     let mut outputs = vec![primal];
     let mut compiled = Vec::new();
     for &j in derivs {
         let d = Differ::new(calc, real_channel(j))
             .expanding()
             .derivative(primal)
-            .map_err(|e| format!("{func}(): {e}"))?;
+            .map_err(|e| StageError::Derivative(func.to_owned(), e))?;
         if let Some(d) = d {
             outputs.push(d);
             compiled.push(j);
@@ -392,14 +450,14 @@ fn tangents(
     body: crate::ir::NodeId,
     func: &str,
     derivs: &[usize],
-) -> Result<Vec<usize>, String> {
+) -> Result<Vec<usize>, StageError> {
     let mut compiled = Vec::new();
     for &j in derivs {
         let d = Differ::new(calc, real_channel(j))
             .derivative(body)
-            .map_err(|e| format!("{func}(): {e}"))?;
+            .map_err(|e| StageError::Derivative(func.to_owned(), e))?;
         if let Some(d) = d {
-            let chan = 2 + i32::try_from(compiled.len()).map_err(|e| e.to_string())?;
+            let chan = 2 + channel(compiled.len())?;
             calc.set_output(chan, d);
             compiled.push(j);
         }
@@ -429,7 +487,7 @@ impl Stages {
         outputs: &[crate::ir::NodeId],
         params: Vec<i32>,
         last_real: i32,
-    ) -> Result<Stages, String> {
+    ) -> Result<Stages, StageError> {
         let mut stager = crate::transform::stage::Stager::new(calc, params, last_real);
         let hoisted: Vec<_> = outputs.iter().map(|&o| stager.hoist(o)).collect();
         let ubase = last_real + i32::try_from(stager.columns.len()).unwrap_or(0);
@@ -446,7 +504,7 @@ impl Stages {
         set_outputs(calc, &columns)?;
         let first = (!columns.is_empty()).then(|| calc.fork());
         // The uniforms, once per evaluation (the interpreter: a handful of values).
-        let nu = i32::try_from(lifted_uniforms.len()).map_err(|e| e.to_string())?;
+        let nu = channel(lifted_uniforms.len())?;
         let mut uniform_calc = None;
         if !lifted_uniforms.is_empty() {
             let mut u = calc.fork();
@@ -464,10 +522,10 @@ impl Stages {
 }
 
 /// `calc`'s outputs made `nodes`, as `$1`, `$2`...
-fn set_outputs(calc: &mut Calc, nodes: &[crate::ir::NodeId]) -> Result<(), String> {
+fn set_outputs(calc: &mut Calc, nodes: &[crate::ir::NodeId]) -> Result<(), StageError> {
     calc.clear_outputs();
     for (k, &o) in nodes.iter().enumerate() {
-        calc.set_output(1 + i32::try_from(k).map_err(|e| e.to_string())?, o);
+        calc.set_output(1 + channel(k)?, o);
     }
     Ok(())
 }
@@ -475,7 +533,7 @@ fn set_outputs(calc: &mut Calc, nodes: &[crate::ir::NodeId]) -> Result<(), Strin
 impl Prepared {
     /// The prepared model over the samples `geometry` (their `lights`, [`Lights::of`]): the
     /// first program run once per sample (on the evaluation's threads).
-    pub fn finish(self, geometry: &[Geometry], lights: Lights) -> Result<Staged, String> {
+    pub fn finish(self, geometry: &[Geometry], lights: Lights) -> Result<Staged, StageError> {
         let Prepared {
             calc,
             code,
@@ -489,7 +547,7 @@ impl Prepared {
             uniforms,
         } = self;
         if lights.cos.len() != geometry.len() {
-            return Err("radcal: the light cosines are not those of the samples".into());
+            return Err(StageError::Lights);
         }
         let Lights {
             cos: cos_light,
@@ -518,7 +576,7 @@ impl Prepared {
                 n,
                 Some(geometry),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(StageError::Samples)?;
             cols.extend(out);
         }
         // The lifted uniforms' columns, one value each (see `set_reals`).

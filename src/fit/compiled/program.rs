@@ -5,7 +5,12 @@ use super::*;
 
 /// The model's program: the prelude, the file in its context, the material's variables,
 /// and `$1 = func(light, ω)`.
-pub(super) fn program(name: &str, text: &str, func: &str, nreals: usize) -> Result<Calc, String> {
+pub(super) fn program(
+    name: &str,
+    text: &str,
+    func: &str,
+    nreals: usize,
+) -> Result<Calc, StageError> {
     let mut calc = Calc::new(Host::Rtrace);
     calc.features.outchan = true;
     calc.varset(
@@ -22,7 +27,7 @@ pub(super) fn program(name: &str, text: &str, func: &str, nreals: usize) -> Resu
     } else {
         format!("arg(n) = select(n, {});", reals.join(", "))
     };
-    let err = |e: Fatal| e.to_string();
+    let err = StageError::Program;
     calc.load(Some("arg"), &arg, &mut env).map_err(err)?;
     calc.load(Some("prelude.cal"), PRELUDE, &mut env)
         .map_err(err)?;
@@ -47,7 +52,7 @@ pub(super) fn program(name: &str, text: &str, func: &str, nreals: usize) -> Resu
 /// Whether the function reads only real arguments the material gives, by constant index:
 /// `arg(k)` past them is a fatal error in rtrace, which only the interpreter reports in its
 /// words, and a computed index cannot be checked here.
-pub(super) fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
+pub(super) fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), StageError> {
     use crate::ir::{Callee, Node};
     let m = &calc.module;
     let arg = m.lookup_exact("arg");
@@ -64,12 +69,10 @@ pub(super) fn reals_in_range(calc: &Calc, nreals: usize) -> Result<(), String> {
             } if Some(v) == arg => {
                 let k = match m.item(args, 0).map(|a| m.node(a)) {
                     Some(Node::Num(x)) => crate::calc::library::c_int(x + 0.5),
-                    _ => return Err("arg() with a computed index".into()),
+                    _ => return Err(StageError::ComputedArg),
                 };
                 if usize::try_from(k).map_or(true, |k| k > nreals) {
-                    return Err(format!(
-                        "the model reads real argument {k}, the material gives {nreals}"
-                    ));
+                    return Err(StageError::RealBeyond(k, nreals));
                 }
             }
             Node::Var(v)
