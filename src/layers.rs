@@ -219,6 +219,41 @@ fn the_readme_states_the_same_layers() {
 }
 
 #[test]
+fn every_source_file_is_in_the_code_map() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README.md is readable");
+    // The code map's rows: `| `src/...` | what it holds |`, a file or a folder.
+    let rows: Vec<&str> = readme
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `src/")?.split_once('`').map(|(p, _)| p))
+        .collect();
+    let mut all = Vec::new();
+    files(&root.join("src"), &mut all);
+    let missing: Vec<String> = all
+        .iter()
+        .filter_map(|p| {
+            let rel = p
+                .strip_prefix(root.join("src"))
+                .ok()?
+                .to_string_lossy()
+                .into_owned();
+            // (A folder's `mod.rs` that only declares the files beside it goes with them.)
+            let folder = rel.strip_suffix("mod.rs");
+            let named = rows.iter().any(|r| {
+                *r == rel
+                    || (r.ends_with('/') && rel.starts_with(r))
+                    || folder.is_some_and(|f| !f.is_empty() && r.starts_with(f))
+            }) || rel == "main.rs";
+            (!named).then_some(rel)
+        })
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "source files the README's code map does not name: {missing:?}"
+    );
+}
+
+#[test]
 fn brace_groups_and_comments_are_read() {
     let found = named(&code(
         "use crate::{calc::Calc, ir};\n// crate::fit\nlet x = crate::jit::Compiled::outputs;",
