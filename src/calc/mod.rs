@@ -43,6 +43,27 @@ pub const MAX_DEPTH: u64 = 200_000;
 /// [`Calc::stack_budget`] says otherwise.
 pub const DEFAULT_STACK_BUDGET: usize = 1 << 20;
 
+/// Stack a thread that evaluates needs beyond its calculator's budget (the frames between
+/// the checks, the C library's).
+pub const STACK_SLACK: usize = 8 << 20;
+
+/// The budget new calculators get ([`set_default_stack_budget`]).
+static STACK_BUDGET: std::sync::atomic::AtomicUsize =
+    std::sync::atomic::AtomicUsize::new(DEFAULT_STACK_BUDGET);
+
+/// Sets the stack budget of every calculator made from now on, for a host whose evaluating
+/// threads have `bytes` + [`STACK_SLACK`] of stack (the command line: every subcommand the
+/// same, so that what one evaluates every other does too). Threads a calculator starts for
+/// its evaluations get that much stack.
+pub fn set_default_stack_budget(bytes: usize) {
+    STACK_BUDGET.store(bytes, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The budget new calculators get: [`DEFAULT_STACK_BUDGET`] unless the host set another.
+pub fn default_stack_budget() -> usize {
+    STACK_BUDGET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum ActName {
     Slot(VarId),
@@ -137,7 +158,7 @@ impl Calc {
             next_dreport: 100,
             nowarn: false,
             generation: fresh_generation(),
-            stack_budget: DEFAULT_STACK_BUDGET,
+            stack_budget: default_stack_budget(),
             stack_base: 0,
             sink: None,
             flags: 0,

@@ -289,6 +289,9 @@ pub fn run() -> ExitCode {
             &files,
         ),
     };
+    // One stack for every subcommand's evaluations: what rcalc evaluates, fit, synth and the
+    // rest evaluate too.
+    crate::calc::set_default_stack_budget(STACK - crate::calc::STACK_SLACK);
     match std::thread::Builder::new().stack_size(STACK).spawn(work) {
         Ok(h) => h.join().unwrap_or(ExitCode::FAILURE),
         Err(e) => {

@@ -6,7 +6,7 @@ pub(super) fn rcalc_main(mut args: Vec<String>) -> ExitCode {
     let mut settings = crate::rcalc::Settings {
         argv0: "rcalc".into(),
         raypath: std::env::var("RAYPATH").ok(),
-        stack_budget: STACK - (8 << 20),
+        stack_budget: STACK - crate::calc::STACK_SLACK,
         jit_after: crate::rcalc::JIT_AFTER,
         stdin_fd: Some(0),
         ..crate::rcalc::Settings::default()

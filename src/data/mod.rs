@@ -41,6 +41,11 @@ pub(crate) fn num(x: f64) -> String {
     }
 }
 
+/// The most cells or samples a grid that radcal writes may have (a 0.1° grid over a
+/// hemisphere has 3.24 million): a finer one is refused before anything is allocated, with
+/// the count it would have had.
+pub const MAX_GRID: usize = 10_000_000;
+
 /// How many cells of `step` degrees cover `span` degrees: ⌈span/step⌉ (`step` > 0; an
 /// absurdly small step saturates at `usize::MAX`, which callers bound).
 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // positive, saturating

@@ -59,6 +59,17 @@ pub fn resample(scan: &Scan, step: f64, isotropic: bool) -> Result<Resampled, Da
     }
     let span = if isotropic { 180.0 } else { 360.0 };
     let (nt, np) = (cells(180.0, step), cells(span, step));
+    if nt.saturating_mul(np) > super::MAX_GRID {
+        return Err(DataError::new(
+            &scan.file,
+            0,
+            None,
+            format!(
+                "grid step {step}: {nt} x {np} cells, more than the {} a grid may have",
+                super::MAX_GRID
+            ),
+        ));
+    }
     let mut sum = vec![0.0f64; nt * np];
     let mut count = vec![0u32; nt * np];
     for s in &scan.samples {

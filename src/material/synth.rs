@@ -67,6 +67,20 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             plan.grid
         )));
     }
+    // Counted before a sample is made: the rings of one hemisphere (two with reflection)
+    // times the azimuths, for each incidence.
+    let halves = if plan.reflection { 2 } else { 1 };
+    let samples = crate::data::cells(90.0, plan.grid)
+        .saturating_mul(crate::data::cells(360.0, plan.grid))
+        .saturating_mul(halves)
+        .saturating_mul(plan.thetas.len());
+    if samples > crate::data::MAX_GRID {
+        return Err(Fatal::runtime(format!(
+            "--grid {}: {samples} samples, more than the {} a synthetic scan may have",
+            plan.grid,
+            crate::data::MAX_GRID
+        )));
+    }
     if matches!(plan.source, Source::Trans(_)) && plan.params.len() != 7 {
         return Err(Fatal::runtime(format!(
             "trans takes 7 real arguments, not {}",

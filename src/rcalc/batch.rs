@@ -650,6 +650,6 @@ pub(super) fn helper_for(calc: &Calc) -> Option<Crew> {
     if crate::util::crew::cores() < 2 {
         return None;
     }
-    let stack = calc.stack_budget.max(crate::calc::DEFAULT_STACK_BUDGET) + (8 << 20);
+    let stack = calc.stack_budget.max(crate::calc::DEFAULT_STACK_BUDGET) + crate::calc::STACK_SLACK;
     Some(Crew::with_stack(1, stack)).filter(|crew| !crew.is_empty())
 }

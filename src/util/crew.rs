@@ -56,7 +56,9 @@ impl std::fmt::Debug for Crew {
 }
 
 impl Crew {
-    /// A crew of `n` threads (fewer if the system will not start them).
+    /// A crew of `n` threads (fewer if the system will not start them), with the platform's
+    /// stack for a thread (the tests'; evaluations size theirs, see [`Crew::with_stack`]).
+    #[cfg(test)]
     pub fn new(n: usize) -> Crew {
         Crew::spinning(n, SPIN)
     }

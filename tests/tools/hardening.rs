@@ -290,3 +290,103 @@ fn a_beam_flux_for_calibrated_data_is_said_to_be_unused() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("already calibrated"), "{err}");
 }
+
+#[test]
+fn grids_too_fine_are_refused_before_anything_is_allocated() {
+    let dir = fresh_dir("hardening-grid");
+    let files = scans(&dir);
+    let synth_out = dir.join("synth");
+    let conv = dir.join("conv");
+    for (args, count) in [
+        (
+            vec![
+                "synth",
+                "--model",
+                "trans",
+                "--params",
+                "1,1,1,0.05,0.1,0.8,0.5",
+                "--thetas",
+                "0",
+                "--grid",
+                "0.001",
+                "-o",
+                synth_out.to_str().unwrap(),
+            ],
+            "32400000000 samples",
+        ),
+        (
+            vec![
+                "data",
+                "convert",
+                "--to",
+                "dsf",
+                "--grid",
+                "0.001",
+                "-o",
+                conv.to_str().unwrap(),
+                &files[0],
+            ],
+            "180000 x 360000 cells",
+        ),
+    ] {
+        let Some((code, err)) = within(Duration::from_secs(20), &args) else {
+            panic!("radcal {} ran past 20 s", args.join(" "));
+        };
+        assert_eq!(code, 1, "radcal {}: {err}", args.join(" "));
+        assert!(err.contains(count), "{err}");
+    }
+}
+
+#[test]
+fn every_command_evaluates_as_deep_as_rcalc() {
+    let dir = fresh_dir("hardening-depth");
+    let cal = dir.join("deep.cal");
+    std::fs::write(
+        &cal,
+        "depth(n) = if(n - .5, 1 + depth(n - 1), 0);\n\
+         brtd(lx, ly, lz, om) = A7 * depth(20000) / 20000;\n",
+    )
+    .unwrap();
+    let cal = cal.to_str().unwrap();
+    let mut rcalc = radcal_command()
+        .args(["rcalc", "-f", cal, "-e", "A7 = 1; $1 = depth(20000)"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::io::Write::write_all(&mut rcalc.stdin.take().unwrap(), b"1\n").unwrap();
+    let out = rcalc.wait_with_output().unwrap();
+    assert_eq!(String::from_utf8_lossy(&out.stdout), "20000\n");
+    // synth and fit evaluate the same function as deep (once a limit of 1 MiB of stack
+    // against rcalc's 1 GiB: "recursion too deep").
+    let data = dir.join("data");
+    let (code, _, err) = radcal(&[
+        "synth",
+        "--model",
+        cal,
+        "--params",
+        "1,1,1,0,1,1,0.5",
+        "--thetas",
+        "0",
+        "--grid",
+        "10",
+        "-o",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let files = crate::support::files_in(&data);
+    let (code, _, err) = crate::support::fit(
+        &[
+            "--model",
+            cal,
+            "--params",
+            "1,1,1,0,1,1,0.4",
+            "--free",
+            "A7",
+        ],
+        &files,
+        &dir.join("fit"),
+    );
+    assert_eq!(code, 0, "{err}");
+}

@@ -555,8 +555,10 @@ impl Prepared {
         } = lights;
         let mut hoist_flags = Vec::new();
         // The threads of every evaluation over enough samples, from the first program on.
-        let crew =
-            (geometry.len() >= PARALLEL_ROWS && threads() > 1).then(|| Crew::new(threads() - 1));
+        let crew = (geometry.len() >= PARALLEL_ROWS && threads() > 1).then(|| {
+            // The evaluations' threads have the stack this thread's calculators may use.
+            Crew::with_stack(threads() - 1, calc.stack_budget + crate::calc::STACK_SLACK)
+        });
         if let Some((mut fc, first)) = first {
             let mut out = vec![Vec::new(); staged];
             let mut forks: Vec<Calc> = if geometry.len() >= PARALLEL_ROWS {
