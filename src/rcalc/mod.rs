@@ -277,8 +277,13 @@ impl Rcalc {
                 s.argv0
             )));
         };
-        let text = std::fs::read(&path)
-            .map_err(|_| Stop::Fatal(format!("{}: cannot open", path.display())))?;
+        // A directory opens, and reads as nothing (rcalc's fopen and getc on Linux).
+        let text = if path.is_dir() {
+            Vec::new()
+        } else {
+            std::fs::read(&path)
+                .map_err(|_| Stop::Fatal(format!("{}: cannot open", path.display())))?
+        };
         let text = String::from_utf8_lossy(&text).into_owned();
         let shown = path.display().to_string();
         self.compile(Some(&shown), &text)
@@ -352,6 +357,10 @@ impl Rcalc {
             return self.execute(input, out);
         }
         for name in files {
+            if std::path::Path::new(name).is_dir() {
+                // A directory opens, and reads as no record (as rcalc's fopen and getc have it).
+                continue;
+            }
             let f = std::fs::File::open(name)
                 .map_err(|_| Stop::Fatal(format!("{name}: cannot open")))?;
             #[cfg(unix)]
