@@ -34,6 +34,20 @@ pub struct FatalInfo {
     pub message: String,
     /// For syntax errors: the source and the byte offset of the caret.
     pub at: Option<(Option<u32>, usize)>,
+    /// For errors at run time: the place in a file that the error names (the definition that
+    /// recursed too deep, the first reference to an undefined name).
+    pub place: Option<Place>,
+}
+
+/// A place in a source file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Place {
+    /// The file's name, as it was loaded.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column (in bytes).
+    pub column: usize,
 }
 
 impl std::ops::Deref for Fatal {
@@ -50,7 +64,17 @@ impl Fatal {
         Fatal(Box::new(FatalInfo {
             message: message.into(),
             at: None,
+            place: None,
         }))
+    }
+
+    /// The error, with the place it names where it has none yet.
+    #[must_use]
+    pub fn placed(mut self, place: Option<Place>) -> Fatal {
+        if self.0.place.is_none() {
+            self.0.place = place;
+        }
+        self
     }
 
     /// An error that points at byte `offset` of source `source` (Radiance's caret).
@@ -58,6 +82,7 @@ impl Fatal {
         Fatal(Box::new(FatalInfo {
             message: message.into(),
             at: Some((source, offset)),
+            place: None,
         }))
     }
 }
@@ -72,7 +97,8 @@ impl std::error::Error for Fatal {}
 
 impl Fatal {
     /// The message, with `file:line:column:` in front when the error has a place in `text`
-    /// (the source it was read from), and Radiance's caret rendering under it.
+    /// (the source it was read from), and Radiance's caret rendering under it; or, for an
+    /// error at run time, with the place it names.
     pub fn located(&self, file: &str, text: &str) -> String {
         match self.at {
             Some((_, offset)) if offset <= text.len() => {
@@ -84,7 +110,10 @@ impl Fatal {
                         .trim_end()
                 )
             }
-            _ => self.message.clone(),
+            _ => match &self.place {
+                Some(p) => format!("{}:{}:{}: {}", p.file, p.line, p.column, self.message),
+                None => self.message.clone(),
+            },
         }
     }
 }

@@ -7,7 +7,7 @@
 
 use crate::calc::env::Env;
 use crate::calc::library::{self, Core, Imp};
-use crate::calc::{ALIST, Act, ActName, Calc, Errno, ErrorMode, FROZEN, Fatal, MAX_DEPTH};
+use crate::calc::{ALIST, Act, ActName, Calc, Errno, ErrorMode, FROZEN, Fatal, MAX_DEPTH, Place};
 use crate::ir::{Callee, DefId, Node, NodeId, VarId};
 use crate::syntax::ast::DefKind;
 
@@ -184,14 +184,21 @@ impl Calc {
         }
     }
 
-    fn check_stack(&self, name: impl FnOnce() -> String) -> Result<(), Fatal> {
+    /// Whether the stack and the depth allow one more level; the error names `name` and
+    /// points at `place` (the definition that recursed), where there is one.
+    fn check_stack(
+        &self,
+        name: impl FnOnce() -> String,
+        place: impl FnOnce() -> Option<Place>,
+    ) -> Result<(), Fatal> {
         let used = self.stack_base.saturating_sub(stack_pointer());
         if self.depth > MAX_DEPTH || (self.stack_base != 0 && used > self.stack_budget) {
             return Err(Fatal::runtime(format!(
                 "{}: recursion too deep ({} levels of calls)",
                 name(),
                 self.depth
-            )));
+            ))
+            .placed(place()));
         }
         Ok(())
     }
@@ -199,10 +206,10 @@ impl Calc {
     fn slot_value(&mut self, v: VarId, env: &mut dyn Env) -> Result<f64, Fatal> {
         match self.module.top(v) {
             Some(d) if !self.module.def(d).is_func() => self.def_value(d, env),
-            _ => Err(Fatal::runtime(format!(
-                "{}: undefined variable",
-                self.module.slot(v).name
-            ))),
+            _ => Err(
+                Fatal::runtime(format!("{}: undefined variable", self.module.slot(v).name))
+                    .placed(self.place_of(v, true)),
+            ),
         }
     }
 
@@ -222,7 +229,13 @@ impl Calc {
         }
         let m = self.memo[d.0 as usize];
         if m.tick < FROZEN && (m.tick == 0 || m.tick != self.tick) {
-            self.check_stack(|| self.module.defs[d.0 as usize].name.clone())?;
+            self.check_stack(
+                || self.module.defs[d.0 as usize].name.clone(),
+                || {
+                    let o = self.module.defs[d.0 as usize].origin;
+                    self.place_at(o.source, o.span.start as usize)
+                },
+            )?;
             self.memo[d.0 as usize].tick = if kind == DefKind::Const {
                 FROZEN
             } else {
@@ -254,7 +267,13 @@ impl Calc {
             self.warn(&msg);
             self.next_dreport *= 10;
         }
-        self.check_stack(|| format!("{}()", self.act_name(act.name)))
+        self.check_stack(
+            || format!("{}()", self.act_name(act.name)),
+            || match act.name {
+                ActName::Slot(v) => self.place_of(v, false),
+                ActName::Lib(_) => None,
+            },
+        )
     }
 
     fn pop_act(&mut self) {
@@ -457,7 +476,8 @@ impl Calc {
                 None => Err(Fatal::runtime(format!(
                     "{}(): undefined function",
                     calc.module.slot(v).name
-                ))),
+                ))
+                .placed(calc.place_of(v, true))),
             };
             calc.pop_act();
             r

@@ -11,7 +11,7 @@ pub mod library;
 mod optimize;
 mod resolve;
 
-pub use error::{Errno, ErrorMode, Fatal, FatalInfo};
+pub use error::{Errno, ErrorMode, Fatal, FatalInfo, Place};
 
 use crate::calc::env::Env;
 use crate::calc::library::LibFn;
@@ -634,6 +634,48 @@ impl Calc {
     /// Text of the source a syntax error points into, and its name.
     pub fn source(&self, id: Option<u32>) -> Option<&Source> {
         id.and_then(|i| self.module.sources.get(i as usize))
+    }
+
+    /// The place in a file at byte `offset` of source `id` (none for a text without a name,
+    /// as `-e` gives).
+    fn place_at(&self, id: Option<u32>, offset: usize) -> Option<Place> {
+        let src = self.source(id).filter(|s| !s.name.is_empty())?;
+        let (line, column) =
+            crate::syntax::span::LineIndex::new(&src.text).line_col(offset.min(src.text.len()));
+        Some(Place {
+            file: src.name.clone(),
+            line,
+            column,
+        })
+    }
+
+    /// Where the files name slot `v`: its definition now in force, or with `reference` the
+    /// first place a definition reads it (what an error about it points at; looked up only
+    /// when there is an error).
+    pub(crate) fn place_of(&self, v: VarId, reference: bool) -> Option<Place> {
+        let m = &self.module;
+        if !reference {
+            let d = m.def(m.top(v)?);
+            return self.place_at(d.origin.source, d.origin.span.start as usize);
+        }
+        for d in &m.defs {
+            let mut work = vec![d.body];
+            while let Some(n) = work.pop() {
+                let names = match m.node(n) {
+                    crate::ir::Node::Var(w) => w == v,
+                    crate::ir::Node::Call {
+                        func: crate::ir::Callee::Var(w),
+                        ..
+                    } => w == v,
+                    _ => false,
+                };
+                if names {
+                    return self.place_at(d.origin.source, m.span(n).start as usize);
+                }
+                work.extend(m.kids(n));
+            }
+        }
+        None
     }
 
     pub(crate) fn set_domain_error(&mut self) {

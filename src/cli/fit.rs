@@ -166,7 +166,7 @@ pub fn run(r: &Request) -> ExitCode {
     bar.finish_and_clear();
     let outcome = match result {
         Ok(o) => o,
-        Err(e) => return fail(e),
+        Err(e) => return fail(source.locate(&e)),
     };
     let seconds = started.elapsed().as_secs_f64();
     if let Err(e) = write_outputs(r, (&outcome, &pts), cal.as_ref(), seconds) {

@@ -171,6 +171,10 @@ impl Die {
     /// The interpreter's error for it, of slot `id`.
     fn fatal(self, calc: &Calc, id: u32) -> Fatal {
         let name = || calc.module.slot(VarId(id)).name.clone();
+        let place = match self {
+            Die::UndefinedVariable | Die::UndefinedFunction => calc.place_of(VarId(id), true),
+            _ => None,
+        };
         Fatal::runtime(match self {
             Die::UndefinedVariable => format!("{}: undefined variable", name()),
             Die::UndefinedFunction => format!("{}(): undefined function", name()),
@@ -178,6 +182,7 @@ impl Die {
             Die::NotAFunction => format!("{}(): argument not a function", name()),
             Die::BadArgument => "Bad call to argument!".to_owned(),
         })
+        .placed(place)
     }
 }
 

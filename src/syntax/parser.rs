@@ -46,6 +46,8 @@ fn lex_caret(src: &str, kind: LexErrorKind, span: Span) -> usize {
 
 /// Parses a whole `.cal` text (a file, or one `-e` argument).
 pub fn parse(src: &str) -> Parsed {
+    let read = as_calcomp_reads(src);
+    let src = read.as_ref();
     let (toks, lex_errors) = lexer::tokens(src);
     let mut recovered = Vec::new();
     let result = grammar::ProgramParser::new()
@@ -84,6 +86,34 @@ pub fn parse(src: &str) -> Parsed {
         errors,
         carets,
     }
+}
+
+/// The text as calcomp reads a file: it reads a line at a time into a C string (`fgets`), so
+/// a NUL byte ends what it sees of its line, and the scan goes on with the next line. Here
+/// the rest of such a line becomes blanks, which keeps every byte's offset (and so every
+/// line and column) as it is in the file. (calcomp would also join what comes before the
+/// NUL to the next line without a separator; here the line's end stays a blank.)
+pub fn as_calcomp_reads(src: &str) -> std::borrow::Cow<'_, str> {
+    if !src.contains('\0') {
+        return std::borrow::Cow::Borrowed(src);
+    }
+    let mut out = String::with_capacity(src.len());
+    for line in src.split_inclusive('\n') {
+        match line.find('\0') {
+            Some(at) => {
+                out.push_str(&line[..at]);
+                let rest = &line[at..];
+                let newline = rest.ends_with('\n');
+                let blanks = rest.len() - usize::from(newline);
+                out.extend(std::iter::repeat_n(' ', blanks));
+                if newline {
+                    out.push('\n');
+                }
+            }
+            None => out.push_str(line),
+        }
+    }
+    std::borrow::Cow::Owned(out)
 }
 
 /// Parses one expression (an rcalc `-o` field, a scene-file argument), which must end the text.
@@ -150,6 +180,14 @@ fn message(expected: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_nul_byte_ends_what_calcomp_reads_of_its_line() {
+        let read = as_calcomp_reads("x = 1;\ny = 2 \0 é + ;\nz = 3;\n");
+        assert_eq!(read, "x = 1;\ny = 2         \nz = 3;\n");
+        assert_eq!(read.len(), "x = 1;\ny = 2 \0 é + ;\nz = 3;\n".len());
+        assert!(parse("x = 1;\ny = 2; \0 + (;\n").errors.is_empty());
+    }
 
     fn first(src: &str) -> String {
         let p = parse(src);

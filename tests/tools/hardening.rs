@@ -390,3 +390,56 @@ fn every_command_evaluates_as_deep_as_rcalc() {
     );
     assert_eq!(code, 0, "{err}");
 }
+
+#[test]
+fn runtime_errors_of_a_model_name_their_place() {
+    let dir = fresh_dir("hardening-place");
+    let files = scans(&dir);
+    for (name, text, said) in [
+        (
+            "rec.cal",
+            "f(x) = f(x) + 1;\nbrtd(lx, ly, lz, om) = f(1) * A7;\n",
+            "rec.cal:1:1: f`rec(): recursion too deep",
+        ),
+        (
+            "undef.cal",
+            "brtd(lx, ly, lz, om) =\n  nothere * A7;\n",
+            "undef.cal:2:3: nothere`undef: undefined variable",
+        ),
+    ] {
+        let cal = dir.join(name);
+        std::fs::write(&cal, text).unwrap();
+        let cal = cal.to_str().unwrap();
+        let (code, _, err) = radcal(&[
+            "synth",
+            "--model",
+            cal,
+            "--params",
+            "1,1,1,0,1,1,0.5",
+            "--thetas",
+            "0",
+            "--grid",
+            "30",
+            "-o",
+            dir.join("s").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(said), "{err}");
+        let (code, _, err) = crate::support::fit(
+            &["--model", cal, "--params", "1,1,1,0,1,1,0.5"],
+            &files,
+            &dir.join(format!("fit-{name}")),
+        );
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(said), "{err}");
+    }
+}
+
+#[test]
+fn a_nul_byte_ends_what_rcalc_reads_of_its_line() {
+    let dir = fresh_dir("hardening-nul");
+    let cal = dir.join("nul.cal");
+    std::fs::write(&cal, b"x = 1;\ny = 2 \0 + ;\n").unwrap();
+    let (code, out, err) = radcal(&["rcalc", "-n", "-f", cal.to_str().unwrap(), "-e", "$1=x"]);
+    assert_eq!((code, out.as_str()), (0, "1\n"), "{err}");
+}
