@@ -72,7 +72,8 @@ fn column(rt: &Rt, n: i32, uniforms: &[std::ops::Range<i32>]) -> Result<f64, Fat
 
 /// The runtime of a batch over the column table `cols` into the output columns `outs`, from
 /// `calc`'s state, with the stack bounds `(base, limit)` ([`stack_bounds`], taken by the
-/// caller of the code); its host's channels are set by that caller too.
+/// caller of the code); its host's channels are set by that caller too. (The one runtime
+/// generated code gets: an output run alone takes it with no columns.)
 fn batch_rt(
     calc: &mut Calc,
     (cols, outs): (&[*const f64], &[*mut f64]),
@@ -565,26 +566,10 @@ impl Compiled {
 
     fn run_output(f: NativeFn, calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
         let (stack_base, stack_limit) = stack_bounds(calc);
-        let mut rt = Rt {
-            errno: errno_code(calc.errno),
-            fatal: 0,
-            tick: calc.tick,
-            memo: calc.memo.as_mut_ptr(),
-            next_dreport: calc.next_dreport,
-            cols: std::ptr::null(),
-            ncols: 0,
-            row: 0,
-            outs: std::ptr::null(),
-            output: 0,
-            quiet: 0,
-            raised: 0,
-            again: 0,
-            stack_base,
-            stack_limit,
-            calc: std::ptr::from_mut(calc),
-            env: std::ptr::from_mut(env),
-            error: None,
-        };
+        // One output at a time: no columns, warnings worded as they come, the host's channels.
+        let mut rt = batch_rt(calc, (&[], &[]), (stack_base, stack_limit));
+        (rt.cols, rt.outs, rt.quiet) = (std::ptr::null(), std::ptr::null(), 0);
+        rt.env = std::ptr::from_mut(env);
         // SAFETY: `f` was generated for this calculator's current definitions (checked by the
         // caller through the generation), takes the runtime pointer and a depth, and only
         // touches `rt`, the memo table it points to, and the host through the callbacks.
