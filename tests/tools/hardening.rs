@@ -443,3 +443,103 @@ fn a_nul_byte_ends_what_rcalc_reads_of_its_line() {
     let (code, out, err) = radcal(&["rcalc", "-n", "-f", cal.to_str().unwrap(), "-e", "$1=x"]);
     assert_eq!((code, out.as_str()), (0, "1\n"), "{err}");
 }
+
+/// What each class of bad input is told, as a user reads it (the temporary folder written
+/// `DIR`, the crate's `CRATE`): one snapshot, so that a message that loses its place or its reason shows.
+#[test]
+fn the_messages_of_bad_input_with_their_places() {
+    let dir = fresh_dir("hardening-messages");
+    let files = scans(&dir);
+    let d = dir.to_str().unwrap().to_owned();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let undef = write("undef.cal", "brtd(lx, ly, lz, om) =\n  nothere * A7;\n");
+    let broken = write("broken.cal", "brtd(lx, ly, lz, om) = (A7 * ;\n");
+    let failing = write("failing.cal", "brtd(lx, ly, lz, om) = sqrt(-1 - A7);\n");
+    let zero = zeroed(&files[0], &dir.join("zero.dsf"));
+    let out = format!("{d}/out");
+    let model = calfile("newTrans_brtd.cal");
+    let runs: Vec<Vec<&str>> = vec![
+        vec![
+            "fit",
+            "--model",
+            &undef,
+            "--params",
+            "1,1,1,0,1,1,0.5",
+            "--out",
+            &out,
+            "--data",
+            &files[0],
+        ],
+        vec![
+            "fit",
+            "--model",
+            &broken,
+            "--params",
+            "1,1,1,0,1,1,0.5",
+            "--out",
+            &out,
+            "--data",
+            &files[0],
+        ],
+        vec![
+            "fit",
+            "--model",
+            &failing,
+            "--params",
+            "1,1,1,0,1,1,0.5",
+            "--out",
+            &out,
+            "--data",
+            &files[0],
+        ],
+        vec![
+            "fit", "--model", &model, "--params", "1,1", "--out", &out, "--data", &files[0],
+        ],
+        vec![
+            "fit", "--model", "trans", "--free", "A5", "--fix", "A5=0.7", "--out", &out, "--data",
+            &files[0],
+        ],
+        vec![
+            "fit",
+            "--model",
+            "trans",
+            "--objective",
+            "relative",
+            "--out",
+            &out,
+            "--data",
+            &zero,
+            &files[1],
+        ],
+        vec![
+            "synth",
+            "--model",
+            "trans",
+            "--params",
+            "1,1,1,0.05,0.1,0.8,0.5",
+            "--thetas",
+            "0",
+            "--grid",
+            "0.001",
+            "-o",
+            &out,
+        ],
+        vec!["data", "convert", "--to", "dsf", "-o", &d, &files[0]],
+        vec![
+            "data", "convert", "--to", "dsf", "--grid", "0.001", "-o", &out, &files[0],
+        ],
+    ];
+    let mut seen = String::new();
+    for args in runs {
+        let (code, _, err) = radcal(&args);
+        let root = env!("CARGO_MANIFEST_DIR");
+        let shown = args.join(" ").replace(&d, "DIR").replace(root, "CRATE");
+        let err = err.replace(&d, "DIR").replace(root, "CRATE");
+        seen.push_str(&format!("$ radcal {shown}\nexit {code}\n{err}\n"));
+    }
+    insta::assert_snapshot!(seen);
+}
