@@ -60,9 +60,10 @@ pub enum FitFileError {
 impl std::fmt::Display for FitFileError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            FitFileError::NotAReal(name) => {
-                write!(f, "`{name}` is not a real argument (A1, A2, ...)")
-            }
+            FitFileError::NotAReal(name) => write!(
+                f,
+                "`{name}` is not a real argument (A1, A2, ... A{MAX_REALS})"
+            ),
             FitFileError::ExpectedNumber => f.write_str("expected a number"),
             FitFileError::NotANumber(w) => write!(f, "`{w}` is not a number"),
             FitFileError::Reversed(lo, hi) => write!(f, "lower bound {lo} above upper {hi}"),
@@ -117,13 +118,17 @@ impl std::fmt::Display for SetupError {
 
 impl std::error::Error for SetupError {}
 
-/// `An` as an index (0-based).
+/// The most real arguments a fit takes (a fit file naming `A1000000000` would otherwise size
+/// the reals by it).
+pub const MAX_REALS: usize = 1000;
+
+/// `An` as an index (0-based), for n in 1..=[`MAX_REALS`].
 pub fn index(name: &str) -> Option<usize> {
     name.trim()
         .strip_prefix('A')?
         .parse::<usize>()
         .ok()
-        .filter(|&k| k >= 1)
+        .filter(|&k| (1..=MAX_REALS).contains(&k))
         .map(|k| k - 1)
 }
 
@@ -446,12 +451,21 @@ mod tests {
     }
 
     #[test]
+    fn a_real_past_the_limit_is_not_a_real() {
+        let e = parse_fit_file("A1000000000000 1\n", "x.fit").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "x.fit:1:1: `A1000000000000` is not a real argument (A1, A2, ... A1000)"
+        );
+    }
+
+    #[test]
     fn fit_file_errors_name_line_and_column() {
         assert_eq!(
             parse_fit_file("A1 1\n  B2 3\n", "x.fit")
                 .unwrap_err()
                 .to_string(),
-            "x.fit:2:3: `B2` is not a real argument (A1, A2, ...)"
+            "x.fit:2:3: `B2` is not a real argument (A1, A2, ... A1000)"
         );
         assert_eq!(
             parse_fit_file("A1 1 free 2 1\n", "x.fit")
