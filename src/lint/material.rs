@@ -12,116 +12,7 @@ use std::path::{Path, PathBuf};
 /// The code of every material check.
 pub const MATERIAL: &str = "CAL100";
 
-/// One primitive of a scene file: `modifier type name`, then the string, integer and real
-/// arguments, each list preceded by its count.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Primitive {
-    /// The modifier's name (`void` for none).
-    pub modifier: String,
-    /// The primitive's type (`trans`, `transfunc`, `BRTDfunc`, `plastic` ...).
-    pub ptype: String,
-    /// The primitive's name.
-    pub name: String,
-    /// The string arguments (function names, `.cal` files, expressions ...).
-    pub sargs: Vec<String>,
-    /// Where each string argument is in the scene file.
-    pub sarg_spans: Vec<Span>,
-    /// The real arguments (the integer ones are read past, not kept).
-    pub reals: Vec<f64>,
-    /// Where the primitive starts in the scene file.
-    pub span: Span,
-}
-
-/// Splits a scene file into words with their offsets (`#` comments and `!` command lines
-/// dropped).
-fn words(text: &str) -> Vec<(usize, &str)> {
-    let mut out = Vec::new();
-    let mut offset = 0;
-    for line in text.split_inclusive('\n') {
-        let body = line.split('#').next().unwrap_or("");
-        if !body.trim_start().starts_with('!') {
-            let mut at = 0;
-            for w in body.split_whitespace() {
-                let pos = body[at..].find(w).map_or(at, |p| p + at);
-                out.push((offset + pos, w));
-                at = pos + w.len();
-            }
-        }
-        offset += line.len();
-    }
-    out
-}
-
-/// Reads the primitives of a scene file; an error names the offset where it went wrong.
-pub fn parse_scene(text: &str) -> Result<Vec<Primitive>, (usize, String)> {
-    let w = words(text);
-    let mut i = 0;
-    let mut out = Vec::new();
-    let count = |i: usize| -> Result<usize, (usize, String)> {
-        let (at, s) = w.get(i).ok_or((
-            text.len(),
-            "the scene file ends inside a primitive".to_owned(),
-        ))?;
-        s.parse::<usize>()
-            .map_err(|_| (*at, format!("`{s}` is not an argument count")))
-    };
-    while i < w.len() {
-        if w.len() < i + 3 {
-            return Err((
-                w[i].0,
-                "a primitive needs a modifier, a type and a name".into(),
-            ));
-        }
-        let (start, modifier) = w[i];
-        let (ptype, name) = (w[i + 1].1, w[i + 2].1);
-        i += 3;
-        let ns = count(i)?;
-        let sargs: Vec<String> = w
-            .iter()
-            .skip(i + 1)
-            .take(ns)
-            .map(|x| x.1.to_owned())
-            .collect();
-        let sarg_spans: Vec<Span> = w
-            .iter()
-            .skip(i + 1)
-            .take(ns)
-            .map(|x| Span::new(x.0, x.0 + x.1.len()))
-            .collect();
-        if sargs.len() < ns {
-            return Err((
-                text.len(),
-                format!("{ptype} {name}: fewer string arguments than {ns}"),
-            ));
-        }
-        i += 1 + ns;
-        let ni = count(i)?;
-        i += 1 + ni;
-        let nr = count(i)?;
-        let mut reals = Vec::with_capacity(nr);
-        for k in 0..nr {
-            let (at, s) = w
-                .get(i + 1 + k)
-                .ok_or((text.len(), format!("{ptype} {name}: fewer reals than {nr}")))?;
-            reals.push(
-                s.parse::<f64>()
-                    .map_err(|_| (*at, format!("`{s}` is not a number")))?,
-            );
-        }
-        i += 1 + nr;
-        let end = w.get(i - 1).map_or(start, |x| x.0 + x.1.len());
-        out.push(Primitive {
-            modifier: modifier.to_owned(),
-            ptype: ptype.to_owned(),
-            name: name.to_owned(),
-            sargs,
-            sarg_spans,
-            reals,
-            span: Span::new(start, end),
-        });
-    }
-    Ok(out)
-}
+pub use super::scene::{Primitive, Scene, parse_scene};
 
 /// What Radiance does with one string argument of a material (func.c `getfunc` and the
 /// primitives' own code).
@@ -273,17 +164,10 @@ struct Loaded<'p> {
 /// Checks the materials of a scene file and the `.cal` files they load.
 pub fn check_material(scene: &Path, text: &str, raypath: Option<&str>) -> Report {
     let scene_name = scene.display().to_string();
-    let prims = match parse_scene(text) {
-        Ok(p) => p,
-        Err((at, msg)) => {
-            return vec![(
-                scene_name,
-                text.to_owned(),
-                vec![Diagnostic::error(MATERIAL, msg, Span::new(at, at + 1))],
-            )];
-        }
-    };
-    let mut on_scene = Vec::new();
+    let Scene {
+        primitives: prims,
+        diagnostics: mut on_scene,
+    } = parse_scene(text);
     let mut files: Vec<Loaded<'_>> = Vec::new();
     for p in &prims {
         let Some(l) = layout(&p.ptype) else { continue };
@@ -401,6 +285,7 @@ fn primitive_checks(
 ) {
     let Some(l) = layout(&p.ptype) else { return };
     let Some((slots, _)) = l.slots(p) else { return };
+    let first = seeds.len();
     for (k, slot) in slots.iter().enumerate() {
         let (s, span) = (p.sargs[k].as_str(), p.sarg_spans[k]);
         match *slot {
@@ -422,7 +307,7 @@ fn primitive_checks(
             Slot::Other => {}
         }
     }
-    real_arguments(cx, p, on_cal);
+    real_arguments(cx, p, &seeds[first..], on_cal);
 }
 
 /// An expression argument: its syntax, the names it reads, the real arguments it needs.
@@ -609,13 +494,67 @@ fn missing_real(k: usize, p: &Primitive, span: Span) -> Diagnostic {
 }
 
 /// `An` and `arg(n)` past the real arguments the material gives (rtrace stops with
-/// `missing real argument n`), in the file's definitions.
-fn real_arguments(cx: &Context<'_>, p: &Primitive, out: &mut Vec<Diagnostic>) {
-    for (body, _) in cx.bodies() {
-        body.walk(&mut |e| {
+/// `missing real argument n`), in the definitions that what the material names (`seeds`)
+/// reaches: one nothing reachable calls is never evaluated.
+fn real_arguments(cx: &Context<'_>, p: &Primitive, seeds: &[String], out: &mut Vec<Diagnostic>) {
+    let reach = cx.reachable(seeds.iter().cloned());
+    for d in cx
+        .definitions()
+        .filter(|d| reach.contains(&key(&d.name.name)))
+    {
+        walk_given(&d.body, p.reals.len(), &mut |e| {
             if let Some(k) = real_argument(e, cx).filter(|&k| k > p.reals.len()) {
                 out.push(missing_real(k, p, e.span));
             }
         });
+    }
+}
+
+/// Walks `e` as `walk` does, but not into the branch of `if(AC - c, then, else)` (or
+/// `arg(0) - c`) that a material giving `given` reals never evaluates: source.cal's
+/// `if(AC-.5, A1*v, v)` reads A1 only when there is one.
+fn walk_given<'a>(
+    e: &'a crate::syntax::ast::Expr,
+    given: usize,
+    f: &mut impl FnMut(&'a crate::syntax::ast::Expr),
+) {
+    use crate::syntax::ast::BinOp;
+    f(e);
+    let count = |x: &crate::syntax::ast::Expr| match &x.kind {
+        ExprKind::Name(n) => n == "AC",
+        ExprKind::Call { func, args } => {
+            func.name == "arg"
+                && matches!(args.as_slice(), [a] if matches!(a.kind, ExprKind::Num(z) if z < 0.5))
+        }
+        _ => false,
+    };
+    match &e.kind {
+        ExprKind::Call { func, args } if func.name == "if" && args.len() == 3 => {
+            let taken = match &args[0].kind {
+                ExprKind::Binary {
+                    op: BinOp::Sub,
+                    lhs,
+                    rhs,
+                } if count(lhs) => match rhs.kind {
+                    ExprKind::Num(c) => Some(crate::util::num::count_f64(given) - c > 0.0),
+                    _ => None,
+                },
+                _ => None,
+            };
+            walk_given(&args[0], given, f);
+            if taken != Some(false) {
+                walk_given(&args[1], given, f);
+            }
+            if taken != Some(true) {
+                walk_given(&args[2], given, f);
+            }
+        }
+        ExprKind::Num(_) | ExprKind::Chan(_) | ExprKind::Name(_) => {}
+        ExprKind::Call { args, .. } => args.iter().for_each(|a| walk_given(a, given, f)),
+        ExprKind::Neg(x) => walk_given(x, given, f),
+        ExprKind::Binary { lhs, rhs, .. } => {
+            walk_given(lhs, given, f);
+            walk_given(rhs, given, f);
+        }
     }
 }

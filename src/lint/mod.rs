@@ -7,6 +7,7 @@
 
 pub mod material;
 pub mod rules;
+pub mod scene;
 
 use crate::calc::library;
 use crate::host::Host;

@@ -268,3 +268,113 @@ fn constants_of_per_record_data_in_each_host() {
     // Exposures and sizes are fixed per picture: pcomb declares them with `:`.
     assert!(flags(Host::Pcomb, "e : WE / le(1);\nw : xmax * 2;\n").is_empty());
 }
+
+/// Like `material`, with each finding's place (`file:line:column`).
+fn material_at(files: &[(&str, &str)]) -> Vec<String> {
+    let dir = support::fresh_dir(&format!("lint-scene-{}", files[0].1.len()));
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let scene = dir.join("scene.rad");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    lint::material::check_material(&scene, &text, Some(""))
+        .into_iter()
+        .flat_map(|(file, text, found)| {
+            let name = std::path::Path::new(&file)
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            let index = radcal::syntax::span::LineIndex::new(&text);
+            found.into_iter().map(move |d| {
+                let ((line, col), _) = d.position(&index);
+                format!(
+                    "{name}:{line}:{col}: {}: {}",
+                    d.severity.as_str(),
+                    d.message
+                )
+            })
+        })
+        .collect()
+}
+
+/// A sound BRDF file for the scene tests.
+const LOBE: &str = "brtd(x,y,z) = if(x*NxP + y*NyP + z*NzP, 0, A7);\n";
+
+#[test]
+fn scene_aliases_and_commands_read_as_oconv_reads_them() {
+    let found = material_at(&[
+        (
+            "scene.rad",
+            "# a comment, then a material\nvoid transfunc t\n2 brtd lobe.cal\n0\n7 1 1 1 0 .5 .5 2\n\nvoid alias other t\ninherit alias third other\nother polygon p\n0\n0\n9 0 0 0 1 0 0 1 1 0\n!xform -t 1 0 0 \\\n    box.rad \\\n    part.rad\n!genprism t prism 4 0 0 1 0 1 1 0 1 -l 0 0 1 | xform -rx 90 -t 0 0 1\nthird sphere s 0 0 4 0 0 0 1 # after the last real, a comment\n\"third\" ring 'r g' 0 0 8 0 0 0 0 0 1 0 1\n",
+        ),
+        ("lobe.cal", LOBE),
+    ]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad:13:1: warning: command `xform` not run: the primitives it writes are not checked
+    scene.rad:16:1: warning: command `genprism` not run: the primitives it writes are not checked
+    "#);
+}
+
+#[test]
+fn scene_bad_aliases_and_modifiers() {
+    let found = material_at(&[(
+        "scene.rad",
+        "void alias a nothere\nvoid alias b void\nnomat sphere s 0 0 4 0 0 0 1\ninherit plastic p 0 0 5 1 1 1 0 0\nvoid plastic void 0 0 5 1 1 1 0 0\nvoid plastik q 0 0 5 1 1 1 0 0\nvoid plastic m # a comment here is a word\n0 0 5 1 1 1 0 0\n",
+    )]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad:1:14: warning: bad reference "nothere" for alias "a": no such modifier
+    scene.rad:2:14: error: bad reference "void" for alias "b"
+    scene.rad:3:1: warning: undefined modifier "nomat"
+    scene.rad:4:1: error: inappropriate use of 'inherit' modifier (only an alias takes it)
+    scene.rad:5:14: error: illegal modifier name "void"
+    scene.rad:6:6: error: unknown type "plastik"
+    scene.rad:7:16: error: bad arguments for plastic "m": `#` is not a count of string arguments
+    "#);
+}
+
+#[test]
+fn scene_cut_short_is_reported_at_its_end() {
+    let found = material_at(&[("scene.rad", "void plastic m\n0\n0\n5 .5 .5\n\n")]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad:4:8: error: the scene file ends inside a primitive: plastic "m" has 2 of its 5 real arguments
+    "#);
+}
+
+#[test]
+fn scene_malformed_primitive_between_good_ones() {
+    let found = material_at(&[
+        (
+            "scene.rad",
+            "void transfunc t1\n2 brtd lobe.cal\n0\n6 1 1 1 0 .5 .5\n\nvoid plastic bad\n0 0 5 .5 .5 .5 0 x\n\nvoid transfunc t2\n2 nosuch lobe.cal\n0\n7 1 1 1 0 .5 .5 2\n",
+        ),
+        ("lobe.cal", LOBE),
+    ]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    scene.rad:7:18: error: bad arguments for plastic "bad": `x` is not a number
+    scene.rad:10:3: error: transfunc "t2": nosuch(): undefined function
+    lobe.cal:1:44: error: missing real argument 7 for transfunc "t1" (it gives 6)
+    "#);
+}
+
+#[test]
+fn real_arguments_only_where_the_material_reaches() {
+    // As Radiance's source.cal: A2..A4 in functions `flatcorr` never calls, A1 only when
+    // there is one (`AC`).
+    let found = material_at(&[
+        (
+            "scene.rad",
+            "void brightfunc flat\n2 flatcorr(1) src.cal\n0\n0\n\nvoid brightfunc box\n2 boxcorr(1) src.cal\n0\n2 1 .5\n",
+        ),
+        (
+            "src.cal",
+            "corr(v) = noneg(if(AC-.5, A1*v, v));\nflatcorr(v) = corr(v) / Rdot;\nboxprojection = abs(Dx)*A3*A4 + abs(Dy)*A2*A4 + abs(Dz)*A2*A3;\nboxcorr(v) = noneg(A1*v) / boxprojection;\n",
+        ),
+    ]);
+    insta::assert_snapshot!(found.join("\n"), @r#"
+    src.cal:3:25: error: missing real argument 3 for brightfunc "box" (it gives 2)
+    src.cal:3:28: error: missing real argument 4 for brightfunc "box" (it gives 2)
+    src.cal:3:44: error: missing real argument 4 for brightfunc "box" (it gives 2)
+    src.cal:3:60: error: missing real argument 3 for brightfunc "box" (it gives 2)
+    "#);
+}
