@@ -10,6 +10,9 @@ pub(super) fn data_info_main(json: bool, files: &[std::path::PathBuf]) -> ExitCo
         match crate::data::read_any(f) {
             Ok(scans) => {
                 for scan in &scans {
+                    if let Some(w) = scan.count_warning() {
+                        say!("{w}");
+                    }
                     let info = crate::data::info(scan);
                     if json {
                         objects.push(info.to_json());
@@ -62,7 +65,12 @@ pub(super) fn data_convert_main(
         }
     };
     let flux = match (beam, beam_flux) {
-        (Some(b), _) => match crate::data::read(b).and_then(|s| crate::data::beam_flux(&s)) {
+        (Some(b), _) => match crate::data::read(b).and_then(|s| {
+            if let Some(w) = s.count_warning() {
+                say!("{w}");
+            }
+            crate::data::beam_flux(&s)
+        }) {
             Ok(f) => Some(f),
             Err(e) => {
                 say!("{e}");
@@ -124,6 +132,9 @@ impl Convert<'_> {
                 return 1;
             }
         };
+        for w in scans.iter().filter_map(crate::data::Scan::count_warning) {
+            say!("{w}");
+        }
         let several = scans.len() > 1;
         let mut status = 0;
         for scan in scans {
@@ -251,8 +262,9 @@ fn write_side(
             Ok(r) => {
                 if let Some(w) = r.narrow_peak {
                     say!(
-                        "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid: it will be smeared; use a finer grid",
-                        scan.file
+                        "{}: the peak is {w:.2} degrees wide (FWHM), narrower than two cells of the {step} degree grid ({} degrees): it will be smeared; use a finer grid",
+                        scan.file,
+                        2.0 * step
                     );
                 }
                 part = r.scan;

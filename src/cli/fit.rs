@@ -135,7 +135,12 @@ pub fn run(r: &Request) -> ExitCode {
     let mut scans = Vec::new();
     for f in &r.data {
         match crate::data::read_any(f) {
-            Ok(s) => scans.extend(s),
+            Ok(s) => {
+                for w in s.iter().filter_map(crate::data::Scan::count_warning) {
+                    say!("{w}");
+                }
+                scans.extend(s);
+            }
             Err(e) => {
                 say!("{e}");
                 return ExitCode::FAILURE;

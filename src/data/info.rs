@@ -21,6 +21,9 @@ pub struct Transmittance {
     pub theta_step: f64,
     /// The cells' width in φ, degrees.
     pub phi_step: f64,
+    /// Whether the cells are the data's own (see [`own_transmittance`]): their steps the
+    /// samples' spacing, centred on the samples; else a fixed grid from θ = 0 and φ = 0.
+    pub from_data: bool,
     /// Samples that went into the estimate (all transmission samples).
     pub samples: usize,
     /// Cells holding at least one sample.
@@ -37,18 +40,146 @@ pub struct Transmittance {
 /// Grids finer than this many cells are refused (about 0.01°×0.1°).
 const MAX_CELLS: usize = 40_000_000;
 
-/// [`Transmittance`] of `scan` on a `theta_step`×`phi_step` (degrees) grid; `None` for raw
-/// data, for a scan without transmission samples, or for non-positive or absurdly fine steps
-/// (more than 4·10⁷ cells). Negative values are averaged in as they are (offset noise).
+/// A grid of cells: steps in θ and φ (degrees) and where a cell boundary lies on each axis.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    theta_step: f64,
+    phi_step: f64,
+    theta_edge: f64,
+    phi_edge: f64,
+    from_data: bool,
+}
+
+/// [`Transmittance`] of `scan` on a `theta_step`×`phi_step` (degrees) grid from θ = 0 and
+/// φ = 0; `None` for raw data, for a scan without transmission samples, or for non-positive
+/// or absurdly fine steps (more than 4·10⁷ cells). Negative values are averaged in as they
+/// are (offset noise).
 pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Transmittance> {
+    estimate(
+        scan,
+        Grid {
+            theta_step,
+            phi_step,
+            theta_edge: 0.0,
+            phi_edge: 0.0,
+            from_data: false,
+        },
+    )
+}
+
+/// [`Transmittance`] of `scan` on cells of the data's own spacing ([`spacing`]), each centred
+/// on a sample's θ and φ, so that a scan every 5° has 5° cells and none of them empty.
+/// `None` as for [`transmittance`].
+pub fn own_transmittance(scan: &Scan) -> Option<Transmittance> {
+    let thetas = transmission_thetas(scan);
+    let phis: Vec<f64> = scan
+        .hemisphere(Side::Transmission)
+        .map(|s| s.phi.rem_euclid(360.0))
+        .collect();
+    let (theta_step, phi_step) = spacing(scan);
+    let origin = |xs: &[f64], step: f64| {
+        xs.iter()
+            .copied()
+            .min_by(f64::total_cmp)
+            .map_or(0.0, |m| m.rem_euclid(step))
+    };
+    estimate(
+        scan,
+        Grid {
+            theta_step,
+            phi_step,
+            theta_edge: origin(&thetas, theta_step) - theta_step / 2.0,
+            phi_edge: origin(&phis, phi_step) - phi_step / 2.0,
+            from_data: true,
+        },
+    )
+}
+
+/// θ of the transmission samples from the transmission-side normal, degrees.
+fn transmission_thetas(scan: &Scan) -> Vec<f64> {
+    scan.hemisphere(Side::Transmission)
+        .map(|s| {
+            if scan.front_incidence() {
+                180.0 - s.theta
+            } else {
+                s.theta
+            }
+        })
+        .collect()
+}
+
+/// The most common positive difference between successive distinct values of `xs` (values
+/// and differences equal within 10⁻⁶ degree count as one; a tie goes to the smaller); `None`
+/// with fewer than two distinct values.
+fn common_step(mut xs: Vec<f64>) -> Option<f64> {
+    const TOL: f64 = 1e-6;
+    xs.sort_by(f64::total_cmp);
+    xs.dedup_by(|b, a| (*b - *a).abs() <= TOL);
+    let mut diffs: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
+    diffs.sort_by(f64::total_cmp);
+    let (mut best, mut best_n) = (None, 0);
+    let mut i = 0;
+    while i < diffs.len() {
+        let mut j = i;
+        while j < diffs.len() && diffs[j] - diffs[i] <= TOL {
+            j += 1;
+        }
+        if j - i > best_n {
+            let run = &diffs[i..j];
+            // The run's mean, to a millionth of a degree (5, not 4.999999999999).
+            let mean = run.iter().sum::<f64>() / count_f64(run.len());
+            best = Some((mean * 1e6).round() / 1e6);
+            best_n = j - i;
+        }
+        i = j;
+    }
+    best
+}
+
+/// The data's own spacing (degrees) of its transmission samples in θ and in φ: the most
+/// common positive difference between successive distinct values on each axis. An axis
+/// with a single value is one cell: 90° in θ, 360° in φ.
+pub fn spacing(scan: &Scan) -> (f64, f64) {
+    let phis = scan
+        .hemisphere(Side::Transmission)
+        .map(|s| s.phi.rem_euclid(360.0))
+        .collect();
+    (
+        common_step(transmission_thetas(scan)).map_or(90.0, |s| s.min(90.0)),
+        common_step(phis).map_or(360.0, |s| s.min(360.0)),
+    )
+}
+
+/// The estimate on `grid`: θ cells bounded by 0, 90 and the grid's θ boundaries between,
+/// φ cells of `phi_step` from the grid's φ boundary (the last one narrower where 360 is not
+/// a multiple of the step).
+fn estimate(scan: &Scan, grid: Grid) -> Option<Transmittance> {
+    let (theta_step, phi_step) = (grid.theta_step, grid.phi_step);
     if scan.kind.is_raw() || !(theta_step > 0.0 && phi_step > 0.0) {
         return None;
     }
-    let nt = cells(90.0, theta_step);
+    // At most this many θ cells, and φ cells as many as fit in 360°.
+    let nt = cells(90.0, theta_step).saturating_add(1);
     let np = cells(360.0, phi_step);
     if nt.saturating_mul(np) > MAX_CELLS {
         return None;
     }
+    // θ boundaries: 0, then every boundary of the grid inside (0, 90), then 90.
+    let mut edges = vec![0.0];
+    let first = grid.theta_edge - (grid.theta_edge / theta_step).floor() * theta_step;
+    let mut k = 0usize;
+    loop {
+        let e = first + count_f64(k) * theta_step;
+        if e >= 90.0 {
+            break;
+        }
+        if e > 0.0 {
+            edges.push(e);
+        }
+        k += 1;
+    }
+    edges.push(90.0);
+    let nt = edges.len() - 1;
     let mut sum = vec![0.0f64; nt * np];
     let mut count = vec![0usize; nt * np];
     let mut samples = 0;
@@ -59,8 +190,8 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
         } else {
             s.theta
         };
-        let p = s.phi.rem_euclid(360.0);
-        let i = cell(t, theta_step, nt);
+        let p = (s.phi - grid.phi_edge).rem_euclid(360.0);
+        let i = edges[1..nt].partition_point(|&e| e <= t);
         let j = cell(p, phi_step, np);
         sum[i * np + j] += dsf;
         count[i * np + j] += 1;
@@ -71,8 +202,8 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
     }
     let (mut tau, mut uncovered_sr, mut uncovered_proj, mut used) = (0.0, 0.0, 0.0, 0);
     for i in 0..nt {
-        let a = (count_f64(i) * theta_step).to_radians();
-        let b = (count_f64(i + 1) * theta_step).min(90.0).to_radians();
+        let a = edges[i].to_radians();
+        let b = edges[i + 1].to_radians();
         for j in 0..np {
             let dp =
                 ((count_f64(j + 1) * phi_step).min(360.0) - count_f64(j) * phi_step).to_radians();
@@ -91,6 +222,7 @@ pub fn transmittance(scan: &Scan, theta_step: f64, phi_step: f64) -> Option<Tran
         tau,
         theta_step,
         phi_step,
+        from_data: grid.from_data,
         samples,
         cells_used: used,
         cells_total: nt * np,
@@ -130,7 +262,8 @@ pub struct Info {
     pub value_range: (f64, f64),
     /// Number of header keywords not interpreted ([`Scan::metadata`]).
     pub metadata_keywords: usize,
-    /// On a 2°×5° grid; `None` for raw data or without transmission samples.
+    /// On the data's own grid ([`own_transmittance`]); `None` for raw data or without
+    /// transmission samples.
     pub transmittance: Option<Transmittance>,
 }
 
@@ -157,7 +290,7 @@ pub fn info(scan: &Scan) -> Info {
         phi_range: range(scan.samples.iter().map(|s| s.phi)),
         value_range: range(scan.samples.iter().map(|s| s.value)),
         metadata_keywords: scan.metadata.len(),
-        transmittance: transmittance(scan, 2.0, 5.0),
+        transmittance: own_transmittance(scan),
     }
 }
 
@@ -235,12 +368,17 @@ impl Info {
             Some(t) => {
                 let _ = writeln!(
                     o,
-                    "transmittance: {} ({} samples, {}x{} deg grid, {}/{} cells, uncovered \
+                    "transmittance: {} ({} samples, {}x{} deg {}, {}/{} cells, uncovered \
                      {} sr = {}% of the projected solid angle)",
                     sig6(t.tau),
                     t.samples,
-                    t.theta_step,
-                    t.phi_step,
+                    num(t.theta_step),
+                    num(t.phi_step),
+                    if t.from_data {
+                        "cells (the data's spacing)"
+                    } else {
+                        "grid"
+                    },
                     t.cells_used,
                     t.cells_total,
                     sig6(t.uncovered_sr),

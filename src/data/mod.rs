@@ -21,7 +21,7 @@ mod resample;
 mod table;
 mod write;
 
-pub use info::{Info, Transmittance, info, transmittance};
+pub use info::{Info, Transmittance, info, own_transmittance, spacing, transmittance};
 pub use normalise::{beam_flux, normalise};
 pub use read::{parse, read};
 pub use resample::{Resampled, resample};
@@ -198,6 +198,33 @@ impl Scan {
         let mut out = self.clone();
         out.samples = self.hemisphere(side).cloned().collect();
         out
+    }
+
+    /// The number of points the header announces (`#datapoints_in_file N`, kept by the
+    /// reader among the [`metadata`](Scan::metadata)); `None` without one, or when its value
+    /// is not a count.
+    pub fn announced_points(&self) -> Option<usize> {
+        self.metadata
+            .iter()
+            .rev()
+            .find(|(k, _)| k.eq_ignore_ascii_case("datapoints_in_file"))
+            .and_then(|(_, v)| v.split_whitespace().next()?.parse().ok())
+    }
+
+    /// The warning for a file cut short (or padded): the header's `#datapoints_in_file`
+    /// disagrees with the samples read. `None` when they agree or the header says nothing.
+    /// Meant for a scan as read, before any hemisphere is taken from it.
+    pub fn count_warning(&self) -> Option<String> {
+        let announced = self.announced_points()?;
+        let held = self.samples.len();
+        (announced != held).then(|| {
+            format!(
+                "{}: the header announces {announced} point{} (#datapoints_in_file), the file \
+                 holds {held}",
+                self.file,
+                if announced == 1 { "" } else { "s" }
+            )
+        })
     }
 
     /// Number of samples with a negative value (offset noise in raw data).

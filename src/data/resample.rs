@@ -13,8 +13,8 @@ pub struct Resampled {
     pub cells_used: usize,
     /// Cells of the grid.
     pub cells_total: usize,
-    /// The full width at half maximum of the brightest peak, in degrees, when it is narrower
-    /// than two cells (the grid cannot represent it).
+    /// The full width at half maximum of the brightest peak, in degrees rounded to 0.01, when
+    /// that figure is narrower than two cells (the grid cannot represent it).
     pub narrow_peak: Option<f64>,
 }
 
@@ -102,7 +102,10 @@ pub fn resample(scan: &Scan, step: f64, isotropic: bool) -> Result<Resampled, Da
         }
     }
     let cells_used = samples.len();
-    let narrow_peak = fwhm(&scan.samples).filter(|w| *w < 2.0 * step);
+    // Compared as it is shown (to 0.01°), so that the figure printed supports the warning.
+    let narrow_peak = fwhm(&scan.samples)
+        .map(|w| (w * 100.0).round() / 100.0)
+        .filter(|w| *w < 2.0 * step);
     let mut out = scan.clone();
     out.samples = samples;
     Ok(Resampled {

@@ -313,9 +313,21 @@ fn flag_note(
     )))
 }
 
-/// Whether the data can be fitted: some sample must be positive, and under the relative
-/// objective every incidence (which it weighs by its own peak) must have one.
-fn usable(pts: &[Point], objective: Objective) -> Result<(), Fatal> {
+/// Whether the data can be fitted: as many points as free parameters (`free`, their
+/// indices), some sample positive, and under the relative objective every incidence (which it
+/// weighs by its own peak) with one.
+fn usable(pts: &[Point], objective: Objective, free: &[usize]) -> Result<(), Fatal> {
+    if pts.len() < free.len() {
+        let names: Vec<String> = free.iter().map(|i| format!("A{}", i + 1)).collect();
+        return Err(Fatal::runtime(format!(
+            "{} point{} cannot determine {} free parameters ({}): the fit is undetermined; \
+             give more data or fix some of them",
+            pts.len(),
+            if pts.len() == 1 { "" } else { "s" },
+            free.len(),
+            names.join(", ")
+        )));
+    }
     if !pts.iter().any(|p| p.btdf > 0.0) {
         return Err(Fatal::runtime(
             "no sample has a positive value: the data are all zero or negative, there is nothing to fit",
@@ -342,6 +354,19 @@ fn usable(pts: &[Point], objective: Objective) -> Result<(), Fatal> {
     Ok(())
 }
 
+/// A note when many points (a tenth or more) are negative, which no BSDF is: the data's
+/// offset or calibration is wrong, and the fit takes them as measured.
+fn negative_note(pts: &[Point]) -> Option<String> {
+    let negative = pts.iter().filter(|p| p.btdf < 0.0).count();
+    (negative > 0 && negative * 10 >= pts.len()).then(|| {
+        format!(
+            "{negative} of the {} points are negative (offset noise or bad calibration): \
+             the fit takes them as measured",
+            pts.len()
+        )
+    })
+}
+
 /// Fits by bounded Levenberg–Marquardt under argmin, from `setup.starts` starting points,
 /// with exact derivatives where the model allows (see [`Outcome::derivatives`]);
 /// `progress(done, of)` is called after each start.
@@ -356,8 +381,8 @@ pub fn fit(
             "no samples to fit (the files hold none off the 90° ring)",
         ));
     }
-    usable(pts, setup.objective)?;
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
+    usable(pts, setup.objective, &free)?;
     let Prepared {
         problem,
         mut spare,
@@ -427,6 +452,9 @@ pub fn fit(
         if let Some(note) = flag_note(&mut m, &problem.geometry, false)? {
             unidentified.push(note);
         }
+    }
+    if let Some(note) = negative_note(pts) {
+        unidentified.push(note);
     }
     let (rms, per_incidence) = measures(pts, f.as_slice(), &omega);
     Ok(Outcome {

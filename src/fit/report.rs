@@ -157,7 +157,7 @@ pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
     for e in &o.per_incidence {
         let _ = writeln!(
             s,
-            "  theta_in {:>5}{}: {} points, RMS {:.6}, transmittance data {:.4} model {:.4}{}",
+            "  theta_in {:>5}{}: {} points, RMS {:.6}, transmittance data {:.4}{} model {:.4}{}",
             e.theta_in,
             if e.phi_in == 0.0 {
                 String::new()
@@ -167,6 +167,11 @@ pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
             e.points,
             e.rms,
             e.tau_data,
+            if e.tau_data < 0.0 {
+                " (negative: offset noise or bad calibration)"
+            } else {
+                ""
+            },
             e.tau_model,
             if e.rho_data > 0.0 || e.rho_model > 0.0 {
                 format!(

@@ -22,5 +22,6 @@ mod fit_models;
 mod hardening;
 mod lint;
 mod lint_corpus;
+mod messages;
 mod rcalc_stream;
 mod synth;
