@@ -16,6 +16,7 @@ mod support;
 
 mod cli_data;
 mod cli_fit;
+mod cli_props;
 mod data;
 mod data_normalise;
 mod fit_models;
