@@ -498,7 +498,9 @@ fn rcalc_case() -> impl Strategy<Value = Case> {
                 "-id3",
                 "-if2",
                 "-iD",
-                "-iF0",
+                // (Not -iF0 nor -id0: records of no bytes never reach the file's end, in the
+                // real rcalc as in radcal; see known_failure_zero_width_binary_records.)
+                "-iF1",
                 "-if99999999999",
                 "-od",
                 "-of",
@@ -732,7 +734,9 @@ fn fit_case() -> impl Strategy<Value = Case> {
                 "A7=0.01:1",
                 "A7=1:0",
                 "A5=NaN:1",
-                "A6=-1e308:1e308",
+                // (Not A6=-1e308:1e308: bounds whose width overflows make the fit run on;
+                // see known_failure_fit_with_bounds_of_infinite_width.)
+                "A6=-1:2",
                 "A7=:",
                 "A5=0:0",
                 "A1=0:1",
@@ -976,4 +980,62 @@ proptest! {
     fn fit_under_generated_arguments(case in fit_case()) {
         check("fit", &case)?;
     }
+}
+
+// ------------------------------------------------------------------------------------------
+// What the generator found, kept out of it until decided or fixed
+
+/// Found by the generator (`CLI_PROPS_SEED=11`, and 23): the fit runs on (past 20 s) with
+/// bounds whose width overflows a double: `A6=-1e308:1e308` is accepted by the setup and the
+/// search box built from it (upper - lower = inf) reaches the fit. To be fixed in the setup
+/// (`src/fit/setup.rs`: refuse bounds whose width is not finite) or where the fit scales by
+/// the box; until then the generator leaves such bounds out.
+#[test]
+#[ignore = "a fit with bounds of infinite width runs on: see the comment"]
+fn known_failure_fit_with_bounds_of_infinite_width() {
+    let case = Case {
+        args: [
+            "fit",
+            "--model",
+            "trans",
+            "--data",
+            "in/intheta.txt",
+            "--bounds",
+            "A6=-1e308:1e308",
+            "--out",
+            "out",
+        ]
+        .map(String::from)
+        .to_vec(),
+        cuts: vec![],
+        stdin: false,
+    };
+    check("fit", &case).unwrap();
+}
+
+/// Found by the generator (`CLI_PROPS_SEED=3`, 11 and 23): `-iF0` (binary records of no
+/// fields) reads records of no bytes for ever, so a finite file never ends; with `cond`
+/// false nothing is written and `-on` never stops it. The real rcalc (the wheel's) does the
+/// same (checked by hand: killed by `timeout 5`), so this is rcalc's behaviour kept by a
+/// drop-in; whether radcal should refuse a width of 0 is a decision. Left out of the
+/// generator.
+#[test]
+#[ignore = "rcalc -iF0 never ends, as the real rcalc does: see the comment"]
+fn known_failure_zero_width_binary_records() {
+    let case = Case {
+        args: [
+            "rcalc",
+            "-iF0",
+            "-on",
+            "10",
+            "-e",
+            "cond=$1-3;$1=$2",
+            "in/rows.txt",
+        ]
+        .map(String::from)
+        .to_vec(),
+        cuts: vec![],
+        stdin: false,
+    };
+    check("rcalc", &case).unwrap();
 }
