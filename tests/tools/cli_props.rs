@@ -985,11 +985,15 @@ proptest! {
 // ------------------------------------------------------------------------------------------
 // What the generator found, kept out of it until decided or fixed
 
-/// Found by the generator (`CLI_PROPS_SEED=11`, and 23): the fit runs on (past 20 s) with
-/// bounds whose width overflows a double: `A6=-1e308:1e308` is accepted by the setup and the
-/// search box built from it (upper - lower = inf) reaches the fit. To be fixed in the setup
-/// (`src/fit/setup.rs`: refuse bounds whose width is not finite) or where the fit scales by
-/// the box; until then the generator leaves such bounds out.
+/// Found by the generator (`CLI_PROPS_SEED=11`, and 23): with `--bounds A6=-1e308:1e308`
+/// the fit itself ends (material.rad and the reports are written), then the plot runs on
+/// for ever (past 60 s, one core busy): gdb shows plotters' logarithmic axis,
+/// `LogCoord::key_points` (plotters 0.3.7, logarithmic.rs:227), looping under
+/// `fit::plot::draw` (`src/fit/plot/mod.rs:178`, `configure_mesh().draw()`), from
+/// `cli::fit::write_outputs`: a BTDF range that is not finite (or spans too many decades)
+/// reaches the log axis. To be fixed in `src/fit/plot/` (clamp the y range to finite
+/// values and a bounded number of decades) and perhaps in `src/fit/setup.rs` (refuse bounds
+/// whose width overflows); until then the generator leaves such bounds out.
 #[test]
 #[ignore = "a fit with bounds of infinite width runs on: see the comment"]
 fn known_failure_fit_with_bounds_of_infinite_width() {
