@@ -143,7 +143,10 @@ fn draw<DB: DrawingBackend>(
             .filter(|v| *v > 0.0 && v.is_finite());
         let (lo, hi) = positive.fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
         let (lo, hi) = if lo.is_finite() && hi > 0.0 {
-            (lo / 2.0, hi * 2.0)
+            // Finite, and at most 30 decades: plotters' log axis runs on for ever over a
+            // range that is not (a model driven to 1e308 by bounds of infinite width).
+            let hi = (hi * 2.0).min(f64::MAX);
+            ((lo / 2.0).max(hi * 1e-30), hi)
         } else {
             (1e-3, 1.0)
         };
