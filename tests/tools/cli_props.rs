@@ -499,7 +499,7 @@ fn rcalc_case() -> impl Strategy<Value = Case> {
                 "-if2",
                 "-iD",
                 // (Not -iF0 nor -id0: records of no bytes never reach the file's end, in the
-                // real rcalc as in radcal; see known_failure_zero_width_binary_records.)
+                // real rcalc as in radcal: see the README's `radcal rcalc`.)
                 "-iF1",
                 "-if99999999999",
                 "-od",
@@ -1008,31 +1008,4 @@ fn a_fit_with_bounds_of_infinite_width_ends() {
         stdin: false,
     };
     check("fit", &case).unwrap();
-}
-
-/// Found by the generator (`CLI_PROPS_SEED=3`, 11 and 23): `-iF0` (binary records of no
-/// fields) reads records of no bytes for ever, so a finite file never ends; with `cond`
-/// false nothing is written and `-on` never stops it. The real rcalc (the wheel's) does the
-/// same (checked by hand: killed by `timeout 5`), so this is rcalc's behaviour kept by a
-/// drop-in; whether radcal should refuse a width of 0 is a decision. Left out of the
-/// generator.
-#[test]
-#[ignore = "rcalc -iF0 never ends, as the real rcalc does: see the comment"]
-fn known_failure_zero_width_binary_records() {
-    let case = Case {
-        args: [
-            "rcalc",
-            "-iF0",
-            "-on",
-            "10",
-            "-e",
-            "cond=$1-3;$1=$2",
-            "in/rows.txt",
-        ]
-        .map(String::from)
-        .to_vec(),
-        cuts: vec![],
-        stdin: false,
-    };
-    check("rcalc", &case).unwrap();
 }
