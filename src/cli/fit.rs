@@ -75,19 +75,9 @@ pub fn run(r: &Request) -> ExitCode {
             r.objective
         ));
     };
-    let lines = match &r.fit_file {
-        Some(f) => {
-            let name = f.display().to_string();
-            let text = match std::fs::read_to_string(f) {
-                Ok(t) => t,
-                Err(e) => return fail(format!("{name}: {e}")),
-            };
-            match setup::parse_fit_file(&text, &name) {
-                Ok(l) => l,
-                Err(e) => return fail(e),
-            }
-        }
-        None => Vec::new(),
+    let lines = match fit_file(r) {
+        Ok(l) => l,
+        Err(e) => return fail(e),
     };
     let said = Said {
         params: &r.params,
@@ -132,24 +122,9 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(r) => r,
         Err(e) => return fail(e),
     };
-    let mut scans = Vec::new();
-    for f in &r.data {
-        match crate::data::read_any(f) {
-            Ok(s) => {
-                for w in s.iter().filter_map(crate::data::Scan::count_warning) {
-                    say!("{w}");
-                }
-                scans.extend(s);
-            }
-            Err(e) => {
-                say!("{e}");
-                return ExitCode::FAILURE;
-            }
-        }
-    }
-    let pts = match fit::points(&scans) {
+    let pts = match points(r) {
         Ok(p) => p,
-        Err(e) => return fail(e),
+        Err(status) => return status,
     };
     if let Err(e) = setup::free_rspec(&mut reals, &said, pts.iter().any(fit::is_reflection)) {
         return fail(e);
@@ -180,6 +155,37 @@ pub fn run(r: &Request) -> ExitCode {
     let mut out = super::Out::new();
     out.put(&report::text(&named(r), &outcome, seconds));
     out.finish(ExitCode::SUCCESS)
+}
+
+/// The lines of the fit file, if there is one.
+fn fit_file(r: &Request) -> Result<Vec<setup::FitLine>, String> {
+    let Some(f) = &r.fit_file else {
+        return Ok(Vec::new());
+    };
+    let name = f.display().to_string();
+    let text = std::fs::read_to_string(f).map_err(|e| format!("{name}: {e}"))?;
+    setup::parse_fit_file(&text, &name).map_err(|e| e.to_string())
+}
+
+/// The data files' samples as BSDF points (a file holding fewer points than its header
+/// announces said so); the exit status, with the reason said, where they cannot be read.
+fn points(r: &Request) -> Result<Vec<fit::Point>, ExitCode> {
+    let mut scans = Vec::new();
+    for f in &r.data {
+        match crate::data::read_any(f) {
+            Ok(s) => {
+                for w in s.iter().filter_map(crate::data::Scan::count_warning) {
+                    say!("{w}");
+                }
+                scans.extend(s);
+            }
+            Err(e) => {
+                say!("{e}");
+                return Err(ExitCode::FAILURE);
+            }
+        }
+    }
+    fit::points(&scans).map_err(fail)
 }
 
 /// What the reports name of the request.
