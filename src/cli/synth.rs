@@ -44,8 +44,8 @@ pub(super) fn synth_main(
             return ExitCode::FAILURE;
         }
     };
-    if let Err(e) = std::fs::create_dir_all(out) {
-        say!("{}: cannot create: {e}", out.display());
+    if let Err(e) = crate::util::files::make_folder(out) {
+        say!("{e}");
         return ExitCode::from(2);
     }
     for s in &scans {

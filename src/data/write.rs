@@ -51,7 +51,7 @@ pub fn write_dsf(scan: &Scan) -> Result<String, DataError> {
 pub fn write_dsf_file(scan: &Scan, path: impl AsRef<Path>) -> Result<(), DataError> {
     let path = path.as_ref();
     let text = write_dsf(scan)?;
-    std::fs::write(path, text).map_err(|e| {
+    crate::util::files::write_atomic(path, text.as_bytes()).map_err(|e| {
         DataError::new(
             &path.display().to_string(),
             0,
