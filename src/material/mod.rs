@@ -296,20 +296,20 @@ impl CalModel {
     /// Whether transfunc evaluates the function for `g` (the lit side has a specular part),
     /// and if it does, the error flag that evaluation left (`Errno::None` for none).
     pub fn lobe_errno(&mut self, g: &Geometry) -> Result<Option<Errno>, Fatal> {
-        let s = Split::transfunc(&self.env.reals);
         let c = dot(facing(g), g.light);
-        let evaluated = if c.abs() <= FTINY {
-            false
-        } else if c > 0.0 {
-            s.tau < 1.0 - FTINY && s.rspec > FTINY
-        } else {
-            s.tau > FTINY && s.tau_s > FTINY
-        };
-        if !evaluated {
+        if lobe_weight(&Split::transfunc(&self.env.reals), c).is_none() {
             return Ok(None);
         }
         self.value(g)?;
         Ok(Some(self.calc.errno))
+    }
+
+    /// The lobe `weight`·v for `g` where transfunc evaluates it (`weight` from
+    /// [`lobe_weight`]); v dropped at or below 1e-7 and after a compute error.
+    fn lobe(&mut self, g: &Geometry, weight: Option<f64>) -> Result<f64, Fatal> {
+        let Some(w) = weight else { return Ok(0.0) };
+        let (v, error) = self.value(g)?;
+        Ok(if !error && v > FTINY { w * v } else { 0.0 })
     }
 
     /// The BSDF rtrace applies for this geometry, per colour channel: the BTDF when the light
@@ -320,41 +320,37 @@ impl CalModel {
     pub fn bsdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
         let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
         let color = [real(0), real(1), real(2)];
-        let Split {
-            rspec,
-            tau,
-            tau_s,
-            tau_d,
-            rho_d,
-        } = Split::transfunc(&self.env.reals);
+        let split = Split::transfunc(&self.env.reals);
         let c = dot(facing(g), g.light);
         if c.abs() <= FTINY {
             return Ok([0.0; 3]);
         }
         if c > 0.0 {
-            if tau >= 1.0 - FTINY {
+            if split.tau >= 1.0 - FTINY {
                 return Ok([0.0; 3]);
             }
-            let mut spec = 0.0;
-            if rspec > FTINY {
-                let (v, error) = self.value(g)?;
-                if !error && v > FTINY {
-                    spec = rspec * v;
-                }
-            }
-            return Ok(color.map(|k| k * rho_d / std::f64::consts::PI + spec));
+            let spec = self.lobe(g, lobe_weight(&split, c))?;
+            return Ok(color.map(|k| k * split.rho_d / std::f64::consts::PI + spec));
         }
-        if tau <= FTINY {
+        if split.tau <= FTINY {
             return Ok([0.0; 3]);
         }
-        let mut spec = 0.0;
-        if tau_s > FTINY {
-            let (v, error) = self.value(g)?;
-            if !error && v > FTINY {
-                spec = tau_s * v;
-            }
-        }
-        Ok(color.map(|k| k * (tau_d / std::f64::consts::PI + spec)))
+        let spec = self.lobe(g, lobe_weight(&split, c))?;
+        Ok(color.map(|k| k * (split.tau_d / std::f64::consts::PI + spec)))
+    }
+}
+
+/// The weight of transfunc's lobe for a hit whose light lies at cosine `c` on the viewer's
+/// side of the surface (m_brdf.c): ρs in reflection, τs in transmission, where the function
+/// is evaluated at all (the lit side passes light and its specular part is above 1e-7);
+/// `None` where it is not.
+fn lobe_weight(s: &Split, c: f64) -> Option<f64> {
+    if c > FTINY {
+        (s.tau < 1.0 - FTINY && s.rspec > FTINY).then_some(s.rspec)
+    } else if c < -FTINY {
+        (s.tau > FTINY && s.tau_s > FTINY).then_some(s.tau_s)
+    } else {
+        None
     }
 }
 

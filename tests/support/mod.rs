@@ -102,6 +102,47 @@ pub fn synth(dir: &Path, args: &[&str]) -> Vec<String> {
     files_in(dir)
 }
 
+/// Two synthetic transmission scans of the bundled model (0° and 30°, a 10° grid), written
+/// into `dir`.
+pub fn model_scans(dir: &Path) -> Vec<String> {
+    synth(
+        dir,
+        &[
+            "--model",
+            &calfile("newTrans_brtd.cal"),
+            "--params",
+            "1,1,1,0.0287632,0.82,0.656,0.2",
+            "--thetas",
+            "0,30",
+            "--grid",
+            "10",
+        ],
+    )
+}
+
+/// A copy of the DSF file `from` at `to` with its data lines changed by `f(theta, phi,
+/// value)` (`None` drops the line) and its header kept.
+pub fn edited_dsf(
+    from: &str,
+    to: &Path,
+    mut f: impl FnMut(&str, &str, f64) -> Option<String>,
+) -> String {
+    let text = std::fs::read_to_string(from).unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        if line.starts_with('#') || w.len() != 3 {
+            out.push_str(line);
+            out.push('\n');
+        } else if let Some(l) = f(w[0], w[1], w[2].parse().unwrap()) {
+            out.push_str(&l);
+            out.push('\n');
+        }
+    }
+    std::fs::write(to, out).unwrap();
+    to.to_str().unwrap().to_string()
+}
+
 /// Runs `radcal fit OPTIONS --data DATA... --out OUT`: exit status, stdout, stderr.
 pub fn fit(options: &[&str], data: &[String], out: &Path) -> (i32, String, String) {
     let mut args = vec!["fit"];

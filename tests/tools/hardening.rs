@@ -2,7 +2,7 @@
 //! user runs radcal, through the binary. Every one of them failed before its fix: a panic, a
 //! hang, an exit status of 0, or data written over.
 
-use crate::support::{calfile, fresh_dir, radcal, radcal_command, synth};
+use crate::support::{calfile, edited_dsf, fresh_dir, model_scans, radcal, radcal_command};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -46,45 +46,15 @@ fn within(limit: Duration, args: &[&str]) -> Option<(i32, String)> {
     None
 }
 
-/// Two synthetic transmission scans of the bundled model (0° and 30°, a 10° grid).
-fn scans(dir: &Path) -> Vec<String> {
-    synth(
-        dir,
-        &[
-            "--model",
-            &calfile("newTrans_brtd.cal"),
-            "--params",
-            "1,1,1,0.0287632,0.82,0.656,0.2",
-            "--thetas",
-            "0,30",
-            "--grid",
-            "10",
-        ],
-    )
-}
-
 /// A copy of the DSF file `from` with every value zero.
 fn zeroed(from: &str, to: &Path) -> String {
-    let text = std::fs::read_to_string(from).unwrap();
-    let mut out = String::new();
-    for line in text.lines() {
-        let mut words = line.split_whitespace();
-        match (line.starts_with('#'), words.next(), words.next()) {
-            (false, Some(t), Some(p)) => out.push_str(&format!("{t} {p} 0\n")),
-            _ => {
-                out.push_str(line);
-                out.push('\n');
-            }
-        }
-    }
-    std::fs::write(to, out).unwrap();
-    to.to_str().unwrap().to_owned()
+    edited_dsf(from, to, |t, p, _| Some(format!("{t} {p} 0")))
 }
 
 #[test]
 fn output_lost_to_a_full_device_is_an_error() {
     let dir = fresh_dir("hardening-full");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let warns = dir.join("warns.cal");
     std::fs::write(&warns, "y = sin(1, 2);\n").unwrap();
     for args in [
@@ -105,7 +75,7 @@ fn output_lost_to_a_full_device_is_an_error() {
 #[test]
 fn an_incidence_without_usable_data_is_refused_without_a_hang() {
     let dir = fresh_dir("hardening-zero");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let zero = zeroed(&files[0], &dir.join("zero.dsf"));
     let out = dir.join("out");
     let out = out.to_str().unwrap();
@@ -140,7 +110,7 @@ fn an_incidence_without_usable_data_is_refused_without_a_hang() {
 #[test]
 fn a_material_radiance_would_refuse_is_never_written() {
     let dir = fresh_dir("hardening-refused");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let out = dir.join("out");
     let model = calfile("newTrans_brtd.cal");
     for (m, params, why) in [
@@ -165,7 +135,7 @@ fn a_material_radiance_would_refuse_is_never_written() {
 #[test]
 fn contradictory_settings_are_refused() {
     let dir = fresh_dir("hardening-contradiction");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let (code, _, err) = crate::support::fit(
         &[
             "--model",
@@ -187,7 +157,7 @@ fn contradictory_settings_are_refused() {
 #[test]
 fn no_output_overwrites_an_input_or_another_fit() {
     let dir = fresh_dir("hardening-overwrite");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let before = std::fs::read(&files[0]).unwrap();
     // data convert into the inputs' own folder, with a grid that would change them.
     let (code, _, err) = radcal(&[
@@ -248,7 +218,7 @@ fn no_output_overwrites_an_input_or_another_fit() {
 #[test]
 fn a_model_failing_at_every_sample_is_refused_with_the_count() {
     let dir = fresh_dir("hardening-failing");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     for (body, kind) in [
         ("A7/(A7-A7)", "range error"),
         ("sqrt(-1-A7)", "domain error"),
@@ -274,7 +244,7 @@ fn a_model_failing_at_every_sample_is_refused_with_the_count() {
 #[test]
 fn a_beam_flux_for_calibrated_data_is_said_to_be_unused() {
     let dir = fresh_dir("hardening-flux");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let conv = dir.join("conv");
     let (code, _, err) = radcal(&[
         "data",
@@ -294,7 +264,7 @@ fn a_beam_flux_for_calibrated_data_is_said_to_be_unused() {
 #[test]
 fn grids_too_fine_are_refused_before_anything_is_allocated() {
     let dir = fresh_dir("hardening-grid");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let synth_out = dir.join("synth");
     let conv = dir.join("conv");
     for (args, count) in [
@@ -394,7 +364,7 @@ fn every_command_evaluates_as_deep_as_rcalc() {
 #[test]
 fn runtime_errors_of_a_model_name_their_place() {
     let dir = fresh_dir("hardening-place");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     for (name, text, said) in [
         (
             "rec.cal",
@@ -449,7 +419,7 @@ fn a_nul_byte_ends_what_rcalc_reads_of_its_line() {
 #[test]
 fn the_messages_of_bad_input_with_their_places() {
     let dir = fresh_dir("hardening-messages");
-    let files = scans(&dir);
+    let files = model_scans(&dir);
     let d = dir.to_str().unwrap().to_owned();
     let write = |name: &str, text: &str| {
         let p = dir.join(name);

@@ -3,45 +3,10 @@
 //! support it, and a fit the data cannot determine or whose data are negative. Each test
 //! failed before its fix.
 
-use crate::support::{calfile, crate_file, fresh_dir, lambertian, radcal, steps, synth};
+use crate::support::{
+    calfile, crate_file, edited_dsf, fresh_dir, lambertian, model_scans, radcal, steps,
+};
 use radcal::data::{self, Kind};
-use std::path::Path;
-
-/// A copy of the DSF file `from` at `to` with its data lines changed by `f(theta, phi,
-/// value)` (`None` drops the line) and its header kept.
-fn edited(from: &str, to: &Path, mut f: impl FnMut(&str, &str, f64) -> Option<String>) -> String {
-    let text = std::fs::read_to_string(from).unwrap();
-    let mut out = String::new();
-    for line in text.lines() {
-        let w: Vec<&str> = line.split_whitespace().collect();
-        if line.starts_with('#') || w.len() != 3 {
-            out.push_str(line);
-            out.push('\n');
-        } else if let Some(l) = f(w[0], w[1], w[2].parse().unwrap()) {
-            out.push_str(&l);
-            out.push('\n');
-        }
-    }
-    std::fs::write(to, out).unwrap();
-    to.to_str().unwrap().to_string()
-}
-
-/// Two synthetic transmission scans of the bundled model (0° and 30°, a 10° grid).
-fn scans(dir: &Path) -> Vec<String> {
-    synth(
-        dir,
-        &[
-            "--model",
-            &calfile("newTrans_brtd.cal"),
-            "--params",
-            "1,1,1,0.0287632,0.82,0.656,0.2",
-            "--thetas",
-            "0,30",
-            "--grid",
-            "10",
-        ],
-    )
-}
 
 const FREE: &[&str] = &[
     "--model",
@@ -63,7 +28,7 @@ fn a_file_cut_short_is_said_to_be_so_by_every_command() {
     let dir = fresh_dir("messages_cut_short");
     let full = crate_file("examples/new_model/newTrans_brtd_0.dsf");
     let mut kept = 0;
-    let cut = edited(&full, &dir.join("cut.dsf"), |t, p, v| {
+    let cut = edited_dsf(&full, &dir.join("cut.dsf"), |t, p, v| {
         kept += 1;
         (kept <= 95).then(|| format!("{t} {p} {v}"))
     });
@@ -231,9 +196,9 @@ fn a_fit_with_fewer_points_than_free_parameters_is_refused() {
 #[test]
 fn negative_data_are_reported_as_negative() {
     let dir = fresh_dir("messages_negative");
-    let files = scans(&dir.join("scans"));
+    let files = model_scans(&dir.join("scans"));
     // The 30 degree scan with its sign turned: offset noise gone wrong.
-    let negative = edited(&files[1], &dir.join("negative.dsf"), |t, p, v| {
+    let negative = edited_dsf(&files[1], &dir.join("negative.dsf"), |t, p, v| {
         Some(format!("{t} {p} {}", -v))
     });
     let model = calfile("newTrans_brtd.cal");
