@@ -78,6 +78,7 @@ fn main() -> ExitCode {
     };
     let plan = Plan {
         source: Source::Cal {
+            kind: radcal::material::FuncKind::Transfunc,
             path: "calfiles/newTrans_brtd.cal".into(),
             name: "newTrans_brtd.cal".into(),
             text: MODEL.into(),
@@ -118,6 +119,8 @@ fn main() -> ExitCode {
         max_iterations: 200,
         objective: Objective::Seed,
         starts: 1,
+        tied: Vec::new(),
+        notes: Vec::new(),
     };
     // Round by round, radcal fits then a scipy process that fits several times (about the
     // same time), so that a busy spell of the shared machine falls on both sides alike, each

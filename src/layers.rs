@@ -19,7 +19,9 @@ pub(crate) const LAYERS: &[(&str, &[&str])] = &[
     ("rcalc", &["util", "syntax", "ir", "host", "calc", "jit"]),
     (
         "material",
-        &["util", "syntax", "ir", "host", "calc", "jit", "data"],
+        &[
+            "util", "syntax", "ir", "host", "calc", "jit", "data", "lint",
+        ],
     ),
     (
         "fit",

@@ -600,6 +600,13 @@ impl Calc {
         (!d.is_func()).then_some(d.kind)
     }
 
+    /// Whether `name` is defined as a function (`name(args) = ...`), in the current context.
+    pub fn fundefined(&self, name: &str) -> bool {
+        self.lookup(name)
+            .and_then(|v| self.module.top(v))
+            .is_some_and(|d| self.module.def(d).is_func())
+    }
+
     /// Whether a name resolves to any live slot (caldefn.c `varlookup(name) != NULL`).
     pub fn referenced(&self, name: &str) -> bool {
         self.lookup(name).is_some()

@@ -4,24 +4,31 @@
 use crate::fit::report::{self, Named};
 use crate::fit::setup::{self, Said};
 use crate::fit::{self, Outcome, Setup};
-use crate::material::{Source, rad};
+use crate::material::{Source, rad, start};
 use crate::util::files;
 use std::process::ExitCode;
 
 /// The command's arguments.
 #[derive(clap::Args, Debug)]
 pub struct Request {
-    /// trans, trans-4.0, or a transfunc .cal model.
+    /// The model: a start material (FILE.rad: its type, strings and reals), a built-in
+    /// (trans, trans-4.0, plastic, metal), or a transfunc .cal model.
     #[arg(long)]
     pub model: String,
+    /// The primitive of a .rad model to fit (default: its only material with real
+    /// arguments).
+    #[arg(long)]
+    pub name: Option<String>,
     /// PAB-Opto files (DSF, BSDF or BTDF), one or more incidences.
     #[arg(long, num_args = 1.., required = true)]
     pub data: Vec<std::path::PathBuf>,
-    /// Starting values of the real arguments A1,A2,... (trans: 1,1,1,0.05,0.1,0.8,0.5).
+    /// Starting values of the real arguments A1,A2,... (trans: 1,1,1,0.05,0.1,0.8,0.5;
+    /// plastic: 0.5,0.5,0.5,0.05,0.1; metal: 0.5,0.5,0.5,0.8,0.1; a .rad model: its reals).
     #[arg(long, value_delimiter = ',')]
     pub params: Vec<f64>,
-    /// The free arguments (default: A5,A6,A7 and any beyond, and A4 when the data hold the
-    /// reflection hemisphere).
+    /// The free arguments (default: trans's and transfunc's A5 and beyond, and A4 when the
+    /// data hold the reflection hemisphere; plastic's, metal's, plasfunc's and metfunc's grey
+    /// colour, A4 and beyond). A1, A2 or A3 frees the grey colour: one value for the three.
     #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
     /// Arguments held at a value, as A1=1,A2=1.
@@ -79,46 +86,36 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(l) => l,
         Err(e) => return fail(e),
     };
+    let chosen = match choose(r) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
     let said = Said {
-        params: &r.params,
+        params: if chosen.reals.is_empty() {
+            &r.params
+        } else {
+            &chosen.reals
+        },
         lines: &lines,
         free: &r.free,
         fix: &r.fix,
         bounds: &r.bounds,
     };
-    let mut start = match setup::start_values(&said) {
+    let start = match start_values(&chosen, &said) {
         Ok(s) => s,
         Err(e) => return fail(e),
     };
-    let raypath = std::env::var("RAYPATH").ok();
-    let source = match Source::find(&r.model, &r.function, raypath.as_deref()) {
-        Ok(s) => s,
-        Err(e) => return fail(e),
-    };
+    let source = &chosen.source;
     let mut model = match source.load(start.clone()) {
         Ok(m) => m,
         Err(e) => return fail(source.locate(&e)),
     };
     let cal = source.file().map(|(n, t)| (n.to_owned(), t.to_owned()));
-    if start.is_empty() {
-        if cal.is_some() {
-            return fail("a .cal model needs --params with the starting real arguments A1,A2,...");
-        }
-        start = setup::TRANS_START.to_vec();
-    }
-    // The material written at the end must be one Radiance takes: refused before the fit.
-    let fits = if cal.is_some() {
-        rad::check_transfunc(start.len())
-    } else {
-        rad::check_trans(start.len())
-    };
-    if let Err(e) = fits {
-        return fail(e);
-    }
     if let Err(e) = report::check_folder(&r.out, source.file()) {
         return fail(e);
     }
-    let mut reals = match setup::reals(&said, start, cal.is_none()) {
+    let layout = setup::Layout::of(source);
+    let mut reals = match setup::reals(&said, start, &layout) {
         Ok(r) => r,
         Err(e) => return fail(e),
     };
@@ -126,7 +123,11 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(p) => p,
         Err(status) => return status,
     };
-    if let Err(e) = setup::free_rspec(&mut reals, &said, pts.iter().any(fit::is_reflection)) {
+    let sides = (
+        pts.iter().any(fit::is_reflection),
+        pts.iter().any(|p| !fit::is_reflection(p)),
+    );
+    if let Err(e) = setup::follow_data(&mut reals, &said, &layout, sides) {
         return fail(e);
     }
     let setup = Setup {
@@ -138,6 +139,8 @@ pub fn run(r: &Request) -> ExitCode {
         max_iterations: 200,
         objective,
         starts: r.starts,
+        tied: reals.tied,
+        notes: reals.notes,
     };
     let started = std::time::Instant::now();
     let bar = progress_bar(r.starts);
@@ -149,12 +152,49 @@ pub fn run(r: &Request) -> ExitCode {
         Err(e) => return fail(source.locate(&e)),
     };
     let seconds = started.elapsed().as_secs_f64();
-    if let Err(e) = write_outputs(r, (&outcome, &pts), cal.as_ref(), seconds) {
+    if let Err(e) = write_outputs(
+        r,
+        (&outcome, &pts),
+        (&chosen.template, cal.as_ref()),
+        seconds,
+    ) {
         return fail(e);
     }
     let mut out = super::Out::new();
     out.put(&report::text(&named(r), &outcome, seconds));
     out.finish(ExitCode::SUCCESS)
+}
+
+/// The model `--model` names, with a `.rad` model's reals (`--params` is then refused).
+fn choose(r: &Request) -> Result<start::Start, String> {
+    let raypath = std::env::var("RAYPATH").ok();
+    let chosen = start::model(&r.model, r.name.as_deref(), &r.function, raypath.as_deref())?;
+    if !chosen.reals.is_empty() && !r.params.is_empty() {
+        return Err(format!(
+            "--params: the start values are the reals of {}; change them there",
+            r.model
+        ));
+    }
+    Ok(chosen)
+}
+
+/// The starting reals: what the user said, or a built-in's defaults; refused where the
+/// material written at the end would be one Radiance does not take.
+fn start_values(chosen: &start::Start, said: &Said<'_>) -> Result<Vec<f64>, String> {
+    let mut start = setup::start_values(said).map_err(|e| e.to_string())?;
+    if start.is_empty() {
+        match &chosen.source {
+            Source::Builtin(b) => start = b.default_start().to_vec(),
+            Source::Cal { .. } => {
+                return Err(
+                    "a .cal model needs --params with the starting real arguments A1,A2,..."
+                        .to_owned(),
+                );
+            }
+        }
+    }
+    rad::check(chosen.template.ptype, start.len()).map_err(|e| e.to_string())?;
+    Ok(start)
 }
 
 /// The lines of the fit file, if there is one.
@@ -214,10 +254,10 @@ fn progress_bar(starts: usize) -> indicatif::ProgressBar {
 fn write_outputs(
     r: &Request,
     (o, pts): (&Outcome, &[fit::Point]),
-    cal: Option<&(String, String)>,
+    (template, cal): (&start::Template, Option<&(String, String)>),
     seconds: f64,
 ) -> Result<(), String> {
-    let material = report::material(&named(r), o, cal).map_err(|e| e.to_string())?;
+    let material = report::material(&named(r), o, template).map_err(|e| e.to_string())?;
     report::check_folder(&r.out, cal.map(|(n, t)| (n.as_str(), t.as_str())))?;
     files::make_folder(&r.out)?;
     let mut outputs = vec![

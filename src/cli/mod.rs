@@ -106,12 +106,13 @@ enum Command {
     /// copy of the .cal file that material.rad names.
     Fit(crate::cli::fit::Request),
     /// Synthetic measurements from a model, as PAB-Opto DSF files (one per incidence) of the
-    /// transmission hemisphere.
+    /// transmission hemisphere (a material that does not transmit: the reflection one).
     Synth {
-        /// A transfunc .cal model (found as rcalc -f finds files), or trans, or trans-4.0.
+        /// A material (FILE.rad, its only material with reals), a built-in (trans, trans-4.0,
+        /// plastic, metal) or a transfunc .cal model (found as rtrace finds files).
         #[arg(long)]
         model: String,
-        /// The material's real arguments, comma separated (A1,A2,...).
+        /// The material's real arguments, comma separated (A1,A2,...; a .rad model: its own).
         #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
         params: Vec<f64>,
         /// The .cal model's function.

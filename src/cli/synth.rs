@@ -10,21 +10,27 @@ pub(super) fn synth_main(
     (grid, noise, seed, omega, reflection): (f64, f64, u64, f64, bool),
     out: &std::path::Path,
 ) -> ExitCode {
-    use crate::material::Source;
     use crate::material::synth::{Plan, synth};
     let raypath = std::env::var("RAYPATH").ok();
-    let source = match Source::find(model, &function, raypath.as_deref()) {
-        Ok(s) => s,
-        Err(e) => {
-            say!("radcal synth: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let (source, params) =
+        match crate::material::start::model(model, None, &function, raypath.as_deref()) {
+            Ok(s) if params.is_empty() => (s.source, s.reals),
+            Ok(s) if s.reals.is_empty() => (s.source, params),
+            Ok(_) => {
+                say!("radcal synth: --params: the reals are those of {model}; change them there");
+                return ExitCode::from(2);
+            }
+            Err(e) => {
+                say!("radcal synth: {e}");
+                return ExitCode::from(2);
+            }
+        };
     let stem = model
         .rsplit('/')
         .next()
         .unwrap_or(model)
         .trim_end_matches(".cal")
+        .trim_end_matches(".rad")
         .to_owned();
     let plan = Plan {
         source,

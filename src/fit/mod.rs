@@ -27,9 +27,7 @@ use stats::{measures, statistics};
 use crate::calc::{Errno, Fatal};
 use crate::data::{Scan, Side};
 use crate::fit::compiled::{BLOCK_SAMPLES, Lights, Staged};
-use crate::material::{
-    CalModel, Geometry, Model, TransVersion, direction, trans_bsdf, trans_bsdf_gradient,
-};
+use crate::material::{Builtin, CalModel, FuncKind, Geometry, Model, direction};
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
@@ -56,6 +54,11 @@ pub struct Setup {
     /// How many starting points (the given one; then a particle swarm's best and a Halton
     /// sequence in the search box).
     pub starts: usize,
+    /// Reals that take another's value, as (follower, leader), 0-based (the grey colour: A2
+    /// and A3 follow A1); a follower is not free itself, its leader is.
+    pub tied: Vec<(usize, usize)>,
+    /// Notes of the setup for the report (parameters fixed because the data cannot see them).
+    pub notes: Vec<String>,
 }
 
 /// A fitted parameter.
@@ -131,18 +134,41 @@ struct Prepared<'m> {
     derivatives: String,
     /// Each point's solid angle.
     omega: Vec<f64>,
-    /// A `.cal` model's file name, text and function.
-    source: Option<(String, String, String)>,
+    /// A `.cal` model's file name, text and function, and the type that calls it.
+    source: Option<CalSource>,
+}
+
+/// A `.cal` model's file name, text and function, and the material type that calls it.
+#[derive(Debug, Clone)]
+struct CalSource {
+    name: String,
+    text: String,
+    func: String,
+    kind: FuncKind,
+}
+
+impl CalSource {
+    /// The model loaded for interpretation, with the reals `reals`.
+    fn load(&self, reals: Vec<f64>) -> Result<CalModel, Fatal> {
+        Ok(CalModel::new(&self.name, &self.text, &self.func, reals)?.with_kind(self.kind))
+    }
 }
 
 /// The problem of fitting `model` to `pts`, with the model compiled where it can be.
 fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize]) -> Prepared<'m> {
+    // The derivatives are taken in the free reals and in those that follow them.
+    let derived = derived(setup, free);
     let source = match model {
         Model::Cal(m) => {
             let (name, text, func) = m.source();
-            Some((name.to_owned(), text.to_owned(), func.to_owned()))
+            Some(CalSource {
+                name: name.to_owned(),
+                text: text.to_owned(),
+                func: func.to_owned(),
+                kind: m.kind(),
+            })
         }
-        Model::Trans(_) => None,
+        Model::Builtin(_) => None,
     };
     // The model compiles while the samples' geometries are made on the other thread of the
     // compilation, and their solid angles (for the report) and weights on this one.
@@ -157,13 +183,14 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
         (omega, weights)
     };
     let (prepared, (geometry, lights), (omega, weights)) = match &source {
-        Some((name, text, func)) => {
+        Some(cal) => {
             let model = crate::fit::compiled::Spec {
-                name,
-                text,
-                func,
+                name: &cal.name,
+                text: &cal.text,
+                func: &cal.func,
+                kind: cal.kind,
                 nreals: setup.start.len(),
-                derivs: free,
+                derivs: &derived,
                 stage: true,
             };
             let (p, g, w) = Staged::prepare_beside(&model, (geometry, weights));
@@ -192,9 +219,9 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
                 ),
             }
         }
-        (Model::Trans(v), _) => (
-            Evaluator::Trans(*v),
-            "exact (trans's own formula)".to_owned(),
+        (Model::Builtin(b), _) => (
+            Evaluator::Builtin(*b),
+            format!("exact ({}'s own formula)", b.rad_type()),
         ),
         (Model::Cal(m), None) => (
             Evaluator::Interp(m),
@@ -208,6 +235,15 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
         weights: DVector::from_vec(weights),
         template: clamp(&setup.start, &setup.lower, &setup.upper),
         free: free.to_vec(),
+        column: derived
+            .iter()
+            .map(|d| {
+                let leader = setup.tied.iter().find(|t| t.0 == *d).map_or(*d, |t| t.1);
+                free.iter().position(|&i| i == leader).unwrap_or(0)
+            })
+            .collect(),
+        derived,
+        tied: setup.tied.clone(),
         lower: setup.lower.clone(),
         upper: setup.upper.clone(),
         last: RefCell::new(None),
@@ -222,25 +258,39 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
     }
 }
 
+/// The reals the derivatives are taken in: the free ones, then those that follow a free one.
+fn derived(setup: &Setup, free: &[usize]) -> Vec<usize> {
+    let mut d = free.to_vec();
+    d.extend(
+        setup
+            .tied
+            .iter()
+            .filter(|t| free.contains(&t.1))
+            .map(|t| t.0),
+    );
+    d
+}
+
 /// The evaluator of the whole program (no part computed once per sample) put in the
 /// problem's place, where staging changed the model's error flags; what it says of the
 /// derivatives.
 fn whole_program<'m>(
     problem: &Problem<'m>,
-    (name, text, func): &(String, String, String),
+    cal: &CalSource,
     setup: &Setup,
     free: &[usize],
     spare: Option<&'m mut CalModel>,
 ) -> Result<String, Fatal> {
-    let whole = Staged::new(
-        name,
-        text,
-        func,
-        setup.start.len(),
-        &problem.geometry,
-        free,
-        false,
-    );
+    let spec = crate::fit::compiled::Spec {
+        name: &cal.name,
+        text: &cal.text,
+        func: &cal.func,
+        kind: cal.kind,
+        nreals: setup.start.len(),
+        derivs: &derived(setup, free),
+        stage: false,
+    };
+    let whole = Staged::of(&spec, &problem.geometry);
     let derivatives;
     *problem.engine.borrow_mut() = match (whole, spare) {
         (Ok(s), _) => {
@@ -397,8 +447,8 @@ pub fn fit(
             m.set_reals(&setup.start);
             flag_note(m, &problem.geometry, true)?;
         }
-        (None, Some((name, text, func))) => {
-            let mut m = CalModel::new(name, text, func, setup.start.clone())?;
+        (None, Some(cal)) => {
+            let mut m = cal.load(setup.start.clone())?;
             flag_note(&mut m, &problem.geometry, true)?;
         }
         (None, None) => {}
@@ -440,15 +490,23 @@ pub fn fit(
         a = problem.reals(&best);
         (ne, f) = problem.at(&best, true)?;
     }
-    let (params, correlations, mut unidentified) = statistics(&a, pts, setup, &free, cost, &ne.jtj);
+    let (mut params, correlations, mut unidentified) =
+        statistics(&a, pts, setup, &free, cost, &ne.jtj);
+    // A follower is what its leader is (the grey colour in A1..A3).
+    for &(f, l) in &setup.tied {
+        if let (Some(lead), true) = (params.get(l).cloned(), f < params.len()) {
+            params[f] = lead;
+        }
+    }
+    unidentified.splice(0..0, setup.notes.iter().cloned());
     let clean = match &*problem.engine.borrow() {
         Evaluator::Compiled(s) => s.clean_at(&a),
         _ => None,
     };
     if clean != Some(true)
-        && let Some((name, text, func)) = &source
+        && let Some(cal) = &source
     {
-        let mut m = CalModel::new(name, text, func, a.clone())?;
+        let mut m = cal.load(a.clone())?;
         if let Some(note) = flag_note(&mut m, &problem.geometry, false)? {
             unidentified.push(note);
         }
@@ -476,8 +534,8 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::Source;
     use crate::material::synth::{Plan, synth};
+    use crate::material::{Source, TransVersion};
     use crate::util::num::count_f64;
 
     #[test]
@@ -579,7 +637,7 @@ mod tests {
     /// samples made with `truth`.
     fn fit_clean_trans(truth: &[f64], start: &[f64], max_trans: f64) -> Outcome {
         let plan = Plan {
-            source: Source::Trans(TransVersion::Head),
+            source: Source::Builtin(Builtin::Trans(TransVersion::Head)),
             params: truth.to_vec(),
             thetas: vec![0.0, 20.0, 40.0],
             grid: 5.0,
@@ -601,9 +659,11 @@ mod tests {
             max_iterations: 100,
             objective: Objective::Seed,
             starts: 1,
+            tied: Vec::new(),
+            notes: Vec::new(),
         };
         fit(
-            &mut Model::Trans(TransVersion::Head),
+            &mut Model::Builtin(Builtin::Trans(TransVersion::Head)),
             &pts,
             &setup,
             &mut |_, _| {},
@@ -615,7 +675,7 @@ mod tests {
     fn says_when_the_data_cannot_separate_parameters() {
         let truth = vec![1.0, 1.0, 1.0, 0.05, 0.2, 0.8, 0.6];
         let plan = Plan {
-            source: Source::Trans(TransVersion::Head),
+            source: Source::Builtin(Builtin::Trans(TransVersion::Head)),
             params: truth,
             thetas: vec![0.0, 30.0],
             grid: 6.0,
@@ -634,9 +694,11 @@ mod tests {
             max_iterations: 60,
             objective: Objective::Seed,
             starts: 1,
+            tied: Vec::new(),
+            notes: Vec::new(),
         };
         let out = fit(
-            &mut Model::Trans(TransVersion::Head),
+            &mut Model::Builtin(Builtin::Trans(TransVersion::Head)),
             &pts,
             &setup,
             &mut |_, _| {},

@@ -87,7 +87,8 @@ impl Objective {
 
 /// How a fit evaluates the model: values at every sample and their derivatives in the reals.
 pub(super) enum Evaluator<'m> {
-    Trans(TransVersion),
+    /// A built-in's own formula and its derivatives.
+    Builtin(Builtin),
     /// Interpreted, derivatives by central differences (a model the JIT or the forward-mode
     /// differentiation cannot take).
     Interp(&'m mut CalModel),
@@ -259,6 +260,12 @@ pub struct Problem<'m> {
     /// All reals; the free ones are replaced by the parameter vector.
     pub(super) template: Vec<f64>,
     pub(super) free: Vec<usize>,
+    /// The reals the engines differentiate in: the free ones, then their followers.
+    pub(super) derived: Vec<usize>,
+    /// For each of `derived`, the free parameter (its column) it moves with.
+    pub(super) column: Vec<usize>,
+    /// (follower, leader): reals that take another's value.
+    pub(super) tied: Vec<(usize, usize)>,
     pub(super) lower: Vec<f64>,
     pub(super) upper: Vec<f64>,
     /// The last point evaluated, its sums and the model's values there (the solver asks for
@@ -281,13 +288,50 @@ pub(super) fn error(e: impl std::fmt::Display) -> argmin::core::Error {
 }
 
 impl Problem<'_> {
-    /// The reals for a vector of free values, clamped into their bounds.
+    /// The reals for a vector of free values, clamped into their bounds (followers take
+    /// their leader's value).
     pub(super) fn reals(&self, x: &[f64]) -> Vec<f64> {
         let mut a = self.template.clone();
         for (k, &i) in self.free.iter().enumerate() {
             a[i] = x[k].clamp(self.lower[i], self.upper[i]);
         }
+        self.follow(&mut a);
         a
+    }
+
+    /// The followers of `a` set to their leaders' values.
+    fn follow(&self, a: &mut [f64]) {
+        for &(f, l) in &self.tied {
+            a[f] = a[l];
+        }
+    }
+
+    /// Whether some derivative is taken in a follower (then the engines' sums are made in
+    /// [`Problem::derived`] and contracted).
+    fn ties(&self) -> bool {
+        self.derived.len() != self.free.len()
+    }
+
+    /// Normal equations in the reals `derived` made those of the free parameters: a free
+    /// parameter's column of the Jacobian is the sum of its reals' (J' = J·T, so
+    /// J'ᵀJ' = Tᵀ·JᵀJ·T and J'ᵀr = Tᵀ·Jᵀr).
+    pub(super) fn contract(&self, ne: NormalEquations) -> NormalEquations {
+        if !self.ties() || !ne.has_jacobian() {
+            return ne;
+        }
+        let nf = self.free.len();
+        let (mut jtj, mut jtr) = (DMatrix::zeros(nf, nf), DVector::zeros(nf));
+        for (a, &ca) in self.column.iter().enumerate() {
+            jtr[ca] += ne.jtr[a];
+            for (b, &cb) in self.column.iter().enumerate() {
+                jtj[(ca, cb)] += ne.jtj[(a, b)];
+            }
+        }
+        NormalEquations {
+            cost: ne.cost,
+            jtj,
+            jtr,
+        }
     }
 
     /// The model at every sample and its derivatives in the free reals (rows: samples).
@@ -305,17 +349,21 @@ impl Problem<'_> {
         let rows = if interp && !jacobian { 0 } else { n };
         let mut j = DMatrix::zeros(rows, self.free.len());
         match &mut *self.engine.borrow_mut() {
-            Evaluator::Trans(version) => {
-                let args: [f64; 7] =
-                    a.get(..7).and_then(|s| s.try_into().ok()).ok_or_else(|| {
-                        Fatal::runtime(format!("trans takes 7 real arguments, not {}", a.len()))
-                    })?;
+            Evaluator::Builtin(b) => {
+                if a.len() != b.nreals() {
+                    return Err(Fatal::runtime(format!(
+                        "{} takes {} real arguments, not {}",
+                        b.rad_type(),
+                        b.nreals(),
+                        a.len()
+                    )));
+                }
                 for (k, g) in self.geometry.iter().enumerate() {
-                    let v = trans_bsdf(&args, *version, g);
+                    let v = b.bsdf(a, g);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;
-                    let grad = trans_bsdf_gradient(&args, *version, g);
-                    for (c, &i) in self.free.iter().enumerate() {
-                        j[(k, c)] = grad[i];
+                    let grad = b.gradient(a, g);
+                    for (&i, &c) in self.derived.iter().zip(&self.column) {
+                        j[(k, c)] += grad[i];
                     }
                 }
             }
@@ -335,15 +383,29 @@ impl Problem<'_> {
                     let (mut up, mut dn) = (a.to_vec(), a.to_vec());
                     up[i] = (a[i] + h).min(self.upper[i]);
                     dn[i] = (a[i] - h).max(self.lower[i]);
+                    // The followers move with their leader: the derivative is the total one.
+                    self.follow(&mut up);
+                    self.follow(&mut dn);
                     eval(&up, &mut fu)?;
                     eval(&dn, &mut fd)?;
                     j.set_column(c, &((&fu - &fd) / (up[i] - dn[i])));
                 }
             }
             Evaluator::Compiled(s) => {
-                // The Jacobian's storage is column-major: one column per free real.
-                let mut cols: Vec<&mut [f64]> = j.as_mut_slice().chunks_mut(n.max(1)).collect();
-                s.evaluate_into(a, &self.free, f.as_mut_slice(), &mut cols)?;
+                // The Jacobian's storage is column-major: one column per derived real,
+                // added into its free parameter's.
+                let mut jd = DMatrix::zeros(n, self.derived.len());
+                let mut cols: Vec<&mut [f64]> = jd.as_mut_slice().chunks_mut(n.max(1)).collect();
+                s.evaluate_into(a, &self.derived, f.as_mut_slice(), &mut cols)?;
+                if self.ties() {
+                    for (d, &c) in self.column.iter().enumerate() {
+                        for k in 0..n {
+                            j[(k, c)] += jd[(k, d)];
+                        }
+                    }
+                } else {
+                    j = jd;
+                }
             }
         }
         Ok((f, j))
@@ -363,7 +425,7 @@ impl Problem<'_> {
         let compiled = match &mut *self.engine.borrow_mut() {
             Evaluator::Compiled(s) => {
                 self.evaluations.set(self.evaluations.get() + 1);
-                let nf = self.free.len();
+                let nf = self.derived.len();
                 // The last evaluation's column takes this one's values (it is replaced).
                 let mut values = self
                     .last
@@ -373,14 +435,14 @@ impl Problem<'_> {
                     .filter(|f| f.len() == data.len())
                     .unwrap_or_else(|| DVector::zeros(data.len()));
                 let sums =
-                    match s.fold_sums(&a, &self.free, data, weights, values.as_mut_slice())? {
+                    match s.fold_sums(&a, &self.derived, data, weights, values.as_mut_slice())? {
                         Some(sums) => vec![NormalEquations {
                             cost: sums.cost,
                             jtj: DMatrix::from_row_slice(nf, nf, &sums.jtj),
                             jtr: DVector::from_vec(sums.jtr),
                         }],
                         None => {
-                            let parts = s.fold_blocks(&a, &self.free, &|r, f, df| {
+                            let parts = s.fold_blocks(&a, &self.derived, &|r, f, df| {
                                 let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
                                 (
                                     NormalEquations::block(&data[r.clone()], &weights[r], f, &d),
@@ -397,7 +459,7 @@ impl Problem<'_> {
                             sums
                         }
                     };
-                Some((NormalEquations::sum(sums, nf), values))
+                Some((self.contract(NormalEquations::sum(sums, nf)), values))
             }
             _ => None,
         };

@@ -2,6 +2,7 @@
 
 use crate::fit::Outcome;
 use crate::material::rad;
+use crate::material::start::Template;
 use crate::util::json;
 use std::fmt::Write as _;
 
@@ -17,29 +18,18 @@ pub struct Named<'a> {
     pub function: &'a str,
 }
 
-/// The fitted material as a `.rad` primitive (a comment line naming the fit, then `trans` or
-/// `transfunc`), named after the model; `cal`: a `.cal` model's file name and text.
-pub fn material(
-    r: &Named<'_>,
-    o: &Outcome,
-    cal: Option<&(String, String)>,
-) -> Result<String, rad::Refused> {
+/// The fitted material as a `.rad` primitive: a comment line naming the fit, then the
+/// primitive of `template` (the start material's type, name and strings) with the fitted
+/// reals.
+pub fn material(r: &Named<'_>, o: &Outcome, template: &Template) -> Result<String, rad::Refused> {
     let values: Vec<f64> = o.params.iter().map(|p| p.value).collect();
-    Ok(match cal {
-        Some((file, _)) => format!(
-            "# fitted by radcal fit (objective {}, RMS per point {})\n{}",
-            r.objective,
-            o.rms_per_point,
-            rad::transfunc(file.trim_end_matches(".cal"), r.function, file, &values)?
-        ),
-        None => format!(
-            "# fitted by radcal fit (model {}, objective {}, RMS per point {})\n{}",
-            r.model,
-            r.objective,
-            o.rms_per_point,
-            rad::trans(&r.model.replace(['-', '.'], "_"), &values)?
-        ),
-    })
+    Ok(format!(
+        "# fitted by radcal fit (model {}, objective {}, RMS per point {})\n{}",
+        r.model.rsplit(['/', '\\']).next().unwrap_or(r.model),
+        r.objective,
+        o.rms_per_point,
+        template.write(&values)?
+    ))
 }
 
 /// A real for a reader: Rust's shortest digits that read back to it, in exponent form where
@@ -223,14 +213,13 @@ pub fn check_folder(dir: &std::path::Path, cal: Option<(&str, &str)>) -> Result<
     Ok(())
 }
 
-/// The `.cal` file a `transfunc` material of [`material`] names (`None` for `trans` or a
-/// file it did not write).
+/// The `.cal` file a material of [`material`] names (a `transfunc`, `plasfunc` or
+/// `metfunc`; `None` for a built-in or a file it did not write).
 fn fitted_cal(material: &str) -> Option<String> {
     let mut lines = material.lines().skip_while(|l| l.starts_with('#'));
     let head = lines.next()?;
-    if head.split_whitespace().nth(1) != Some("transfunc") {
-        return None;
-    }
+    let ptype = head.split_whitespace().nth(1)?;
+    crate::material::FuncKind::of_type(ptype)?;
     lines.next()?.split_whitespace().nth(2).map(str::to_owned)
 }
 

@@ -38,6 +38,8 @@ pub enum SetupError {
     Outside(usize, f64, f64, f64),
     /// A real (0-based) both in `--free` and in `--fix`, or fixed twice.
     Contradiction(usize, &'static str),
+    /// A material that does not transmit (its type), fitted to data without reflection.
+    Opaque(&'static str),
 }
 
 /// What is wrong on a fit file's line.
@@ -112,6 +114,11 @@ impl std::fmt::Display for SetupError {
                 k + 1
             ),
             SetupError::Contradiction(k, what) => write!(f, "A{} is {what}", k + 1),
+            SetupError::Opaque(t) => write!(
+                f,
+                "{t} does not transmit: the data hold no reflection samples, there is nothing \
+                 for it to fit"
+            ),
         }
     }
 }
@@ -251,6 +258,103 @@ pub struct Reals {
     pub lower: Vec<f64>,
     /// Their upper bounds.
     pub upper: Vec<f64>,
+    /// Reals that take another's value, as (follower, leader), 0-based: A2 and A3 follow A1
+    /// where the grey colour is free (grey data measure one value for the three).
+    pub tied: Vec<(usize, usize)>,
+    /// What the setup decided that the report should say (parameters fixed because the data
+    /// cannot see them).
+    pub notes: Vec<String>,
+}
+
+/// What the reals of a material type mean, for the defaults of a fit: which lie in [0, 1],
+/// which is a roughness, which are free unless said otherwise, and what each hemisphere sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// The type, for messages.
+    pub ptype: &'static str,
+    /// The leading reals that are colours and fractions, in [0, 1] (the model's own reals
+    /// after them only need to stay positive).
+    pub fractions: usize,
+    /// The real that is a roughness (bounded away from 0).
+    pub roughness: Option<usize>,
+    /// Reals free by default (0-based; A1 stands for the grey colour A1..A3).
+    pub free: &'static [usize],
+    /// Every real from this one on is free by default (the model's own).
+    pub free_from: usize,
+    /// Whether reflection data free ρs (A4) by default: it is told from the transmittance
+    /// only there.
+    pub rspec_by_reflection: bool,
+    /// Reals (0-based) reflection data do not see, with what they are (fixed by default on
+    /// data without transmission).
+    pub unseen_in_reflection: &'static [(usize, &'static str)],
+    /// Whether the material transmits (else data without reflection have nothing to fit).
+    pub transmits: bool,
+}
+
+impl Layout {
+    /// `trans`: r g b ρs roughness τ τs; A5-A7 free.
+    pub const TRANS: Layout = Layout {
+        ptype: "trans",
+        fractions: 7,
+        roughness: Some(4),
+        free: &[],
+        free_from: 4,
+        rspec_by_reflection: true,
+        unseen_in_reflection: &[(6, "the transmitted specularity")],
+        transmits: true,
+    };
+    /// `transfunc`: r g b ρs trans tspec, then the model's own; A5 on free.
+    pub const TRANSFUNC: Layout = Layout {
+        ptype: "transfunc",
+        fractions: 6,
+        roughness: None,
+        free: &[],
+        free_from: 4,
+        rspec_by_reflection: true,
+        unseen_in_reflection: &[(5, "the transmitted specularity")],
+        transmits: true,
+    };
+    /// `plastic` and `metal`: r g b ρs roughness; the grey colour, ρs and the roughness free.
+    pub const PLASTIC: Layout = Layout {
+        ptype: "plastic",
+        fractions: 5,
+        roughness: Some(4),
+        free: &[0, 3],
+        free_from: 4,
+        rspec_by_reflection: false,
+        unseen_in_reflection: &[],
+        transmits: false,
+    };
+    /// `plasfunc` and `metfunc`: r g b ρs, then the model's own; the grey colour, ρs and the
+    /// model's own free.
+    pub const PLASFUNC: Layout = Layout {
+        ptype: "plasfunc",
+        fractions: 4,
+        roughness: None,
+        free: &[0, 3],
+        free_from: 4,
+        rspec_by_reflection: false,
+        unseen_in_reflection: &[],
+        transmits: false,
+    };
+
+    /// The layout of a model's material type.
+    pub fn of(source: &crate::material::Source) -> Layout {
+        use crate::material::{Builtin, FuncKind, Source};
+        let with = |l: Layout| Layout {
+            ptype: source.rad_type(),
+            ..l
+        };
+        match source {
+            Source::Builtin(Builtin::Trans(_)) => Layout::TRANS,
+            Source::Builtin(_) => with(Layout::PLASTIC),
+            Source::Cal {
+                kind: FuncKind::Transfunc,
+                ..
+            } => Layout::TRANSFUNC,
+            Source::Cal { .. } => with(Layout::PLASFUNC),
+        }
+    }
 }
 
 /// The starting reals: `--params` with the fit file's values over them, or the fit file's
@@ -283,32 +387,35 @@ pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, SetupError> {
     Ok(start)
 }
 
-/// The bounds of `n` reals by what they mean: colours and fractions lie in [0, 1] (trans's
-/// roughness too, above 0); a `.cal` model's own arguments (A7 on) only need to stay
+/// The bounds of `n` reals by what they mean ([`Layout`]): colours and fractions lie in
+/// [0, 1] (a roughness too, above 0); a `.cal` model's own arguments only need to stay
 /// positive.
-pub fn default_bounds(n: usize, trans_like: bool) -> (Vec<f64>, Vec<f64>) {
+pub fn default_bounds(n: usize, layout: &Layout) -> (Vec<f64>, Vec<f64>) {
     let lower = (0..n)
-        .map(|i| if trans_like && i == 4 { 1e-3 } else { 0.0 })
-        .collect();
-    let upper = (0..n)
         .map(|i| {
-            if i < 6 || (trans_like && i == 6) {
-                1.0
+            if layout.roughness == Some(i) {
+                1e-3
             } else {
-                1e6
+                0.0
             }
         })
+        .collect();
+    let upper = (0..n)
+        .map(|i| if i < layout.fractions { 1.0 } else { 1e6 })
         .collect();
     (lower, upper)
 }
 
-/// The free set and the bounds of reals starting at `start` (trans's A5-A7, a `.cal`
-/// model's A5 on, are free unless said otherwise; `trans_like` for `trans`'s own meaning of
-/// A7), checked: a free real has room within its bounds and starts inside them.
-pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals, SetupError> {
+/// The free set and the bounds of reals starting at `start` (free unless said otherwise: as
+/// the [`Layout`] says), checked: a free real has room within its bounds and starts inside
+/// them. A free colour (any of A1..A3) is one grey value: A1, which A2 and A3 follow,
+/// starting at their mean.
+pub fn reals(said: &Said<'_>, start: Vec<f64>, layout: &Layout) -> Result<Reals, SetupError> {
     let mut start = start;
     let n = start.len();
-    let mut free: Vec<bool> = (0..n).map(|i| i >= 4).collect();
+    let mut free: Vec<bool> = (0..n)
+        .map(|i| i >= layout.free_from || layout.free.contains(&i))
+        .collect();
     for l in said.lines {
         if let (Some(f), true) = (l.free, l.index < n) {
             free[l.index] = f;
@@ -344,7 +451,21 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
         start[i] = v;
         free[i] = false;
     }
-    let (mut lower, mut upper) = default_bounds(n, trans_like);
+    let mut tied = Vec::new();
+    if n >= 3 && free[..3].iter().any(|&f| f) {
+        if let Some(&i) = fixed.iter().find(|&&i| i < 3) {
+            return Err(SetupError::Contradiction(
+                i,
+                "fixed by --fix while the grey colour A1..A3 is free (grey data measure one \
+                 value for the three)",
+            ));
+        }
+        let grey = (start[0] + start[1] + start[2]) / 3.0;
+        start[..3].fill(grey);
+        free[..3].copy_from_slice(&[true, false, false]);
+        tied = vec![(1, 0), (2, 0)];
+    }
+    let (mut lower, mut upper) = default_bounds(n, layout);
     for l in said.lines {
         if let (Some((lo, hi)), true) = (l.bounds, l.index < n) {
             lower[l.index] = lo;
@@ -383,18 +504,57 @@ pub fn reals(said: &Said<'_>, start: Vec<f64>, trans_like: bool) -> Result<Reals
         free,
         lower,
         upper,
+        tied,
+        notes: Vec::new(),
     })
+}
+
+/// Whether the command line or the fit file says whether the real `i` is free.
+fn said_of(said: &Said<'_>, i: usize) -> bool {
+    said.fix
+        .iter()
+        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(i))
+        || said.lines.iter().any(|l| l.index == i && l.free.is_some())
+}
+
+/// The free set made to follow the data: where the type says so, rspec (A4) is freed by
+/// reflection data, which separate it from the transmittance, and on data without
+/// transmission the reals reflection does not see are fixed (with a note); each unless the
+/// command line or the fit file says what the real is. A material that does not transmit
+/// needs reflection data.
+pub fn follow_data(
+    reals: &mut Reals,
+    said: &Said<'_>,
+    layout: &Layout,
+    (reflection, transmission): (bool, bool),
+) -> Result<(), SetupError> {
+    if !layout.transmits && !reflection {
+        return Err(SetupError::Opaque(layout.ptype));
+    }
+    if layout.rspec_by_reflection {
+        free_rspec(reals, said, reflection)?;
+    }
+    if reflection && !transmission && said.free.is_empty() {
+        for &(i, what) in layout.unseen_in_reflection {
+            if i < reals.free.len() && reals.free[i] && !said_of(said, i) {
+                reals.free[i] = false;
+                reals.notes.push(format!(
+                    "A{} ({what}) is fixed at its start, {}: the data hold no transmission, \
+                     and reflection does not see it",
+                    i + 1,
+                    reals.start[i]
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Frees rspec (A4) where reflection data separate it from the transmittance, unless the
 /// command line or the fit file says what A4 is.
 pub fn free_rspec(reals: &mut Reals, said: &Said<'_>, reflection: bool) -> Result<(), SetupError> {
     let n = reals.start.len();
-    let a4_said = said
-        .fix
-        .iter()
-        .any(|f| f.split_once('=').and_then(|(k, _)| index(k)) == Some(3))
-        || said.lines.iter().any(|l| l.index == 3 && l.free.is_some());
+    let a4_said = said_of(said, 3);
     if said.free.is_empty() && !a4_said && n > 3 && reflection {
         reals.free[3] = true;
         if !(reals.lower[3]..=reals.upper[3]).contains(&reals.start[3]) {
@@ -479,7 +639,12 @@ mod tests {
     fn free_fix_and_bounds_merge_in_order() {
         let none: &[String] = &[];
         let lines = parse_fit_file("A6 0.8 fixed\nA7 0.5 free 0.1 0.9\n", "f").unwrap();
-        let r = reals(&said(&[], &lines, [none; 3]), TRANS_START.to_vec(), true).unwrap();
+        let r = reals(
+            &said(&[], &lines, [none; 3]),
+            TRANS_START.to_vec(),
+            &Layout::TRANS,
+        )
+        .unwrap();
         assert_eq!(r.free, vec![false, false, false, false, true, false, true]);
         assert_eq!((r.lower[4], r.upper[6]), (1e-3, 0.9));
         assert_eq!((r.lower[6], r.upper[5]), (0.1, 1.0));
@@ -489,14 +654,14 @@ mod tests {
         let r = reals(
             &said(&[], &[], [&free, &fix, &bounds]),
             TRANS_START.to_vec(),
-            true,
+            &Layout::TRANS,
         )
         .unwrap();
         assert_eq!(r.free.iter().filter(|f| **f).count(), 1);
         assert!(r.free[0]);
         assert_eq!((r.start[4], r.upper[0]), (0.2, 2.0));
         // A .cal model's own reals are bounded only below.
-        let (lower, upper) = default_bounds(8, false);
+        let (lower, upper) = default_bounds(8, &Layout::TRANSFUNC);
         assert_eq!((lower[4], upper[6], upper[7]), (0.0, 1e6, 1e6));
     }
 
@@ -507,14 +672,14 @@ mod tests {
         let e = reals(
             &said(&[], &[], [&bad, none, none]),
             TRANS_START.to_vec(),
-            true,
+            &Layout::TRANS,
         );
         assert_eq!(e.unwrap_err().to_string(), "--free A9: not one of A1..A7");
         let (free, fix) = (strings(&["A5"]), strings(&["A5=0.7"]));
         let e = reals(
             &said(&[], &[], [&free, &fix, none]),
             TRANS_START.to_vec(),
-            true,
+            &Layout::TRANS,
         );
         assert_eq!(
             e.unwrap_err().to_string(),
@@ -524,14 +689,14 @@ mod tests {
         let e = reals(
             &said(&[], &[], [none, &fix, none]),
             TRANS_START.to_vec(),
-            true,
+            &Layout::TRANS,
         );
         assert_eq!(e.unwrap_err().to_string(), "A5 is fixed twice by --fix");
         let narrow = strings(&["A5=0.3:0.3"]);
         let e = reals(
             &said(&[], &[], [none, none, &narrow]),
             TRANS_START.to_vec(),
-            true,
+            &Layout::TRANS,
         );
         assert_eq!(
             e.unwrap_err().to_string(),
@@ -543,14 +708,14 @@ mod tests {
     fn reflection_data_free_rspec_unless_said() {
         let none: &[String] = &[];
         let s = said(&[], &[], [none; 3]);
-        let mut r = reals(&s, TRANS_START.to_vec(), true).unwrap();
+        let mut r = reals(&s, TRANS_START.to_vec(), &Layout::TRANS).unwrap();
         free_rspec(&mut r, &s, false).unwrap();
         assert!(!r.free[3]);
         free_rspec(&mut r, &s, true).unwrap();
         assert!(r.free[3]);
         let fix = strings(&["A4=0.1"]);
         let s = said(&[], &[], [none, &fix, none]);
-        let mut r = reals(&s, TRANS_START.to_vec(), true).unwrap();
+        let mut r = reals(&s, TRANS_START.to_vec(), &Layout::TRANS).unwrap();
         free_rspec(&mut r, &s, true).unwrap();
         assert!(!r.free[3]);
     }

@@ -7,7 +7,9 @@
 //! the surface (so for transmission the viewer is on the far side and `view` continues toward
 //! the light side).
 
+mod builtin;
 pub mod rad;
+pub mod start;
 pub mod synth;
 
 use crate::calc::env::Env;
@@ -16,6 +18,7 @@ use crate::calc::{Calc, Errno, Fatal};
 use crate::host::Host;
 use crate::syntax::ast::DefKind;
 use crate::util::num::count_f64;
+pub use builtin::{Builtin, TransVersion, trans_bsdf, trans_bsdf_gradient};
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
 pub const PRELUDE: &str = include_str!("../../calfiles/prelude.cal");
@@ -188,14 +191,71 @@ impl Split {
 
     /// A transfunc's split: its reals A4 A5 A6 (ρs, trans, tspec; a missing one is 0).
     pub fn transfunc(reals: &[f64]) -> Split {
+        Split::of(FuncKind::Transfunc, reals)
+    }
+
+    /// The split of a material of `kind` with the reals `reals`: A4 is ρs; transfunc's A5
+    /// and A6 are its transmissivity and transmitted specularity, while plasfunc and metfunc
+    /// transmit nothing (m_brdf.c: τ = 0, so ρd = 1 − ρs). A missing real is 0.
+    pub fn of(kind: FuncKind, reals: &[f64]) -> Split {
         let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
-        Split::new(real(3), real(4), real(5))
+        match kind {
+            FuncKind::Transfunc => Split::new(real(3), real(4), real(5)),
+            FuncKind::Plasfunc | FuncKind::Metfunc => Split::new(real(3), 0.0, 0.0),
+        }
+    }
+}
+
+/// The material types whose directional part is a function of a `.cal` file (m_brdf.c's
+/// `m_brdf2`, cal-language.md §6.2), which radcal evaluates and fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FuncKind {
+    /// `transfunc`: reals r g b ρs trans tspec A7..; both sides, the lobe coloured in
+    /// transmission only.
+    Transfunc,
+    /// `plasfunc`: reals r g b ρs A5..; reflection, the lobe white.
+    Plasfunc,
+    /// `metfunc`: reals r g b ρs A5..; reflection, the lobe coloured.
+    Metfunc,
+}
+
+impl FuncKind {
+    /// Every kind, in the order of the table.
+    pub const ALL: [FuncKind; 3] = [FuncKind::Plasfunc, FuncKind::Metfunc, FuncKind::Transfunc];
+
+    /// The type's name in a `.rad` file.
+    pub fn name(self) -> &'static str {
+        match self {
+            FuncKind::Transfunc => "transfunc",
+            FuncKind::Plasfunc => "plasfunc",
+            FuncKind::Metfunc => "metfunc",
+        }
+    }
+
+    /// The kind a `.rad` type names.
+    pub fn of_type(t: &str) -> Option<FuncKind> {
+        FuncKind::ALL.into_iter().find(|k| k.name() == t)
+    }
+
+    /// How many reals the type needs at least (m_brdf.c: the colour and ρs, and transfunc's
+    /// transmissivity and transmitted specularity); the model's own follow.
+    pub fn min_reals(self) -> usize {
+        match self {
+            FuncKind::Transfunc => 6,
+            FuncKind::Plasfunc | FuncKind::Metfunc => 4,
+        }
+    }
+
+    /// Whether the material transmits (only transfunc does).
+    pub fn transmits(self) -> bool {
+        self == FuncKind::Transfunc
     }
 }
 
 /// A `transfunc` model: a `.cal` file, the name of its function, the material's reals.
 pub struct CalModel {
     calc: Calc,
+    kind: FuncKind,
     context: String,
     func: String,
     env: RayEnv,
@@ -239,12 +299,33 @@ impl CalModel {
         calc.context.clear();
         Ok(CalModel {
             calc,
+            kind: FuncKind::Transfunc,
             context,
             func: func.to_owned(),
             env,
             name: name.to_owned(),
             text: text.to_owned(),
         })
+    }
+
+    /// The model as a material of `kind` (a new model is a transfunc's).
+    pub fn with_kind(mut self, kind: FuncKind) -> CalModel {
+        self.kind = kind;
+        self
+    }
+
+    /// The material type the model is evaluated as.
+    pub fn kind(&self) -> FuncKind {
+        self.kind
+    }
+
+    /// Whether the file defines the model's function, as the material calls it (in the
+    /// file's context, else globally).
+    pub fn has_function(&mut self) -> bool {
+        self.calc.context.clone_from(&self.context);
+        let found = self.calc.fundefined(&self.func);
+        self.calc.context.clear();
+        found
     }
 
     /// The file's name, its text and the function's name.
@@ -297,7 +378,7 @@ impl CalModel {
     /// and if it does, the error flag that evaluation left (`Errno::None` for none).
     pub fn lobe_errno(&mut self, g: &Geometry) -> Result<Option<Errno>, Fatal> {
         let c = dot(facing(g), g.light);
-        if lobe_weight(&Split::transfunc(&self.env.reals), c).is_none() {
+        if lobe_weight(&Split::of(self.kind, &self.env.reals), c).is_none() {
             return Ok(None);
         }
         self.value(g)?;
@@ -314,13 +395,14 @@ impl CalModel {
 
     /// The BSDF rtrace applies for this geometry, per colour channel: the BTDF when the light
     /// is on the far side of the viewer, the BRDF when it is on the viewer's side. m_brdf.c's
-    /// transfunc arithmetic: τ = A5(1−A4), τs = τ·A6; transmission C·(τd/π + τs·v),
-    /// reflection C·(1−τ−ρs)/π + ρs·v (the reflected lobe is not coloured); v dropped at or
-    /// below 1e-7 and after a compute error.
+    /// arithmetic: transfunc's τ = A5(1−A4), τs = τ·A6 (plasfunc's and metfunc's τ = 0);
+    /// transmission C·(τd/π + τs·v), reflection C·(1−τ−ρs)/π + ρs·v (the reflected lobe
+    /// coloured for metfunc only: C·((1−ρs)/π + ρs·v)); v dropped at or below 1e-7 and after
+    /// a compute error.
     pub fn bsdf(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
         let real = |k: usize| self.env.reals.get(k).copied().unwrap_or(0.0);
         let color = [real(0), real(1), real(2)];
-        let split = Split::transfunc(&self.env.reals);
+        let split = Split::of(self.kind, &self.env.reals);
         let c = dot(facing(g), g.light);
         if c.abs() <= FTINY {
             return Ok([0.0; 3]);
@@ -330,6 +412,9 @@ impl CalModel {
                 return Ok([0.0; 3]);
             }
             let spec = self.lobe(g, lobe_weight(&split, c))?;
+            if self.kind == FuncKind::Metfunc {
+                return Ok(color.map(|k| k * (split.rho_d / std::f64::consts::PI + spec)));
+            }
             return Ok(color.map(|k| k * split.rho_d / std::f64::consts::PI + spec));
         }
         if split.tau <= FTINY {
@@ -354,14 +439,16 @@ fn lobe_weight(s: &Split, c: f64) -> Option<f64> {
     }
 }
 
-/// A model as the user names it: Radiance's built-in `trans` (in either normalisation) or a
-/// `transfunc` `.cal` file with the name of its function.
+/// A model as the user names it: one of Radiance's built-in materials ([`Builtin`]) or a
+/// `.cal` file with the name of its function, for a material of a [`FuncKind`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Source {
-    /// Radiance's built-in trans.
-    Trans(TransVersion),
-    /// A transfunc `.cal` model.
+    /// A built-in material.
+    Builtin(Builtin),
+    /// A `.cal` model.
     Cal {
+        /// The material type that calls it.
+        kind: FuncKind,
         /// Where it was read, for messages.
         path: String,
         /// Its file name, as a material names it (and rtrace names its context).
@@ -394,14 +481,24 @@ impl std::fmt::Display for SourceError {
 impl std::error::Error for SourceError {}
 
 impl Source {
-    /// `trans`, `trans-4.0`, or the `.cal` file `model` found as rtrace finds it (as given,
-    /// then in each folder of `raypath`), with the function `func`.
+    /// A built-in's name (`trans`, `trans-4.0`, `plastic`, `metal`), or the `.cal` file
+    /// `model` found as rtrace finds it (as given, then in each folder of `raypath`), with
+    /// the function `func`, for a transfunc.
     pub fn find(model: &str, func: &str, raypath: Option<&str>) -> Result<Source, SourceError> {
-        match model {
-            "trans" => return Ok(Source::Trans(TransVersion::Head)),
-            "trans-4.0" => return Ok(Source::Trans(TransVersion::V40)),
-            _ => {}
+        if let Some(b) = Builtin::of_name(model) {
+            return Ok(Source::Builtin(b));
         }
+        Source::find_cal(FuncKind::Transfunc, model, func, raypath)
+    }
+
+    /// The `.cal` file `model` found as rtrace finds it, with the function `func`, for a
+    /// material of `kind`.
+    pub fn find_cal(
+        kind: FuncKind,
+        model: &str,
+        func: &str,
+        raypath: Option<&str>,
+    ) -> Result<Source, SourceError> {
         let path = crate::host::raypath::find_file(model, raypath)
             .ok_or_else(|| SourceError::NotFound(model.to_owned()))?;
         let shown = path.display().to_string();
@@ -413,6 +510,7 @@ impl Source {
             .file_name()
             .map_or_else(|| model.to_owned(), |n| n.to_string_lossy().into_owned());
         Ok(Source::Cal {
+            kind,
             path: shown,
             name,
             text,
@@ -420,19 +518,34 @@ impl Source {
         })
     }
 
-    /// The model's name: `trans`, `trans-4.0`, or the file's name.
+    /// The model's name: the built-in's, or the file's name.
     pub fn label(&self) -> &str {
         match self {
-            Source::Trans(TransVersion::Head) => "trans",
-            Source::Trans(TransVersion::V40) => "trans-4.0",
+            Source::Builtin(b) => b.name(),
             Source::Cal { name, .. } => name,
+        }
+    }
+
+    /// The material type, as a `.rad` file names it.
+    pub fn rad_type(&self) -> &'static str {
+        match self {
+            Source::Builtin(b) => b.rad_type(),
+            Source::Cal { kind, .. } => kind.name(),
+        }
+    }
+
+    /// Whether the material transmits light (trans and transfunc).
+    pub fn transmits(&self) -> bool {
+        match self {
+            Source::Builtin(b) => b.transmits(),
+            Source::Cal { kind, .. } => kind.transmits(),
         }
     }
 
     /// A `.cal` model's file name and text.
     pub fn file(&self) -> Option<(&str, &str)> {
         match self {
-            Source::Trans(_) => None,
+            Source::Builtin(_) => None,
             Source::Cal { name, text, .. } => Some((name, text)),
         }
     }
@@ -440,10 +553,16 @@ impl Source {
     /// The model loaded with the material's `reals` (a `.cal` model as rtrace loads it).
     pub fn load(&self, reals: Vec<f64>) -> Result<Model, Fatal> {
         Ok(match self {
-            Source::Trans(v) => Model::Trans(*v),
+            Source::Builtin(b) => Model::Builtin(*b),
             Source::Cal {
-                name, text, func, ..
-            } => Model::Cal(Box::new(CalModel::new(name, text, func, reals)?)),
+                kind,
+                name,
+                text,
+                func,
+                ..
+            } => Model::Cal(Box::new(
+                CalModel::new(name, text, func, reals)?.with_kind(*kind),
+            )),
         })
     }
 
@@ -452,7 +571,7 @@ impl Source {
     pub fn locate(&self, e: &Fatal) -> String {
         match self {
             Source::Cal { path, text, .. } => e.located(path, text),
-            Source::Trans(_) => e.to_string(),
+            Source::Builtin(_) => e.to_string(),
         }
     }
 }
@@ -460,173 +579,10 @@ impl Source {
 /// A model loaded for evaluation.
 #[derive(Debug)]
 pub enum Model {
-    /// Radiance's built-in trans (its reals are the caller's).
-    Trans(TransVersion),
+    /// A built-in material (its reals are the caller's).
+    Builtin(Builtin),
     /// A transfunc `.cal` model, with its reals.
     Cal(Box<CalModel>),
-}
-
-/// Which normalisation of `trans` (cal-language.md §6.4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TransVersion {
-    /// Releases 4.1 and later: the lobe over sqrt(|cos θi|·cos θo).
-    Head,
-    /// Releases 3.6 to 4.0: over |cos θi|·cos θo.
-    V40,
-}
-
-/// The BSDF of Radiance's `trans` (real arguments r g b ρs roughness τ τs) for a rough
-/// surface, per colour channel (cal-language.md §6.4): with the light beyond the surface, the
-/// diffuse transmission and the direct specular transmission lobe; with the light on the
-/// viewer's side, the diffuse reflection and the specular reflection lobe (white).
-pub fn trans_bsdf(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 3] {
-    let color = [args[0], args[1], args[2]];
-    let Split {
-        rspec,
-        tau,
-        tau_s,
-        tau_d,
-        rho_d,
-    } = Split::new(args[3], args[5], args[6]);
-    let alpha2 = args[4] * args[4];
-    let n = facing(g);
-    let c = dot(n, g.light);
-    let pi = std::f64::consts::PI;
-    let cos_v = (-dot(g.view, n)).max(0.001);
-    if c > FTINY {
-        if tau >= 1.0 - FTINY {
-            return [0.0; 3];
-        }
-        let diffuse = if rho_d > FTINY { rho_d / pi } else { 0.0 };
-        let spec = if alpha2 > FTINY && rspec > FTINY {
-            rspec * reflection_lobe(alpha2, version, g, n, c, cos_v).0
-        } else {
-            0.0
-        };
-        return color.map(|k| k * diffuse + spec);
-    }
-    if c >= -FTINY {
-        return [0.0; 3];
-    }
-    let mut spec = 0.0;
-    if alpha2 > FTINY && tau_s > FTINY {
-        let beta2 = alpha2 + g.omega / pi;
-        let lobe = (-2.0 * (1.0 - dot(g.view, g.light)) / beta2).exp() / (pi * beta2);
-        if lobe > FTINY {
-            spec = tau_s
-                * lobe
-                * match version {
-                    TransVersion::Head => 1.0 / (c.abs() * cos_v).sqrt(),
-                    TransVersion::V40 => 1.0 / (c.abs() * cos_v),
-                };
-        }
-    }
-    color.map(|k| k * (tau_d / pi + spec))
-}
-
-/// `trans`'s specular reflection lobe as a BRDF (per unit ρs), for a flat untextured surface
-/// (α'² = α² + ω/4π, rtrace's `-dj 0`); h = l − v. A lobe at or below 1e-7 is dropped. With
-/// its derivative in α².
-fn reflection_lobe(
-    alpha2: f64,
-    version: TransVersion,
-    g: &Geometry,
-    n: [f64; 3],
-    c: f64,
-    cos_v: f64,
-) -> (f64, f64) {
-    let pi = std::f64::consts::PI;
-    let a2 = alpha2 + g.omega / (4.0 * pi);
-    let h = [
-        g.light[0] - g.view[0],
-        g.light[1] - g.view[1],
-        g.light[2] - g.view[2],
-    ];
-    let hn = dot(h, n);
-    let d2 = hn * hn;
-    let hh = dot(h, h);
-    let tan2 = (hh - d2) / d2;
-    let lobe = match version {
-        TransVersion::Head => {
-            let d = (-tan2 / a2).exp() * hh / (pi * d2 * d2 * a2);
-            if d > FTINY { d } else { 0.0 }
-        }
-        TransVersion::V40 => {
-            let d = (-tan2 / a2).exp() / (4.0 * pi * cos_v * a2);
-            if d <= FTINY { 0.0 } else { d / c }
-        }
-    };
-    (lobe, lobe * (tan2 / (a2 * a2) - 1.0 / a2))
-}
-
-/// The derivatives of the grey (channel mean) [`trans_bsdf`] in its seven real arguments.
-pub fn trans_bsdf_gradient(args: &[f64; 7], version: TransVersion, g: &Geometry) -> [f64; 7] {
-    let (rspec, rough, trans, tspec) = (args[3], args[4], args[5], args[6]);
-    let grey = (args[0] + args[1] + args[2]) / 3.0;
-    let alpha2 = rough * rough;
-    let Split {
-        tau,
-        tau_s,
-        tau_d,
-        rho_d,
-        ..
-    } = Split::new(rspec, trans, tspec);
-    let n = facing(g);
-    let c = dot(n, g.light);
-    let cos_v = (-dot(g.view, n)).max(0.001);
-    let pi = std::f64::consts::PI;
-    if c > FTINY {
-        if tau >= 1.0 - FTINY {
-            return [0.0; 7];
-        }
-        let (diffuse, on) = if rho_d > FTINY {
-            (rho_d / pi, 1.0)
-        } else {
-            (0.0, 0.0)
-        };
-        let (lobe, dlobe) = if alpha2 > FTINY && rspec > FTINY {
-            reflection_lobe(alpha2, version, g, n, c, cos_v)
-        } else {
-            (0.0, 0.0)
-        };
-        return [
-            diffuse / 3.0,
-            diffuse / 3.0,
-            diffuse / 3.0,
-            grey * on * (trans - 1.0) / pi + lobe,
-            rspec * dlobe * 2.0 * rough,
-            -grey * on * (1.0 - rspec) / pi,
-            0.0,
-        ];
-    }
-    if c >= -FTINY {
-        return [0.0; 7];
-    }
-    // The lobe times its normalisation, and its derivative in the roughness.
-    let (mut s, mut ds) = (0.0, 0.0);
-    if alpha2 > FTINY && tau_s > FTINY {
-        let beta2 = alpha2 + g.omega / pi;
-        let u = 2.0 * (1.0 - dot(g.view, g.light));
-        let lobe = (-u / beta2).exp() / (pi * beta2);
-        if lobe > FTINY {
-            let norm = match version {
-                TransVersion::Head => 1.0 / (c.abs() * cos_v).sqrt(),
-                TransVersion::V40 => 1.0 / (c.abs() * cos_v),
-            };
-            s = lobe * norm;
-            ds = s * (u / (beta2 * beta2) - 1.0 / beta2) * 2.0 * rough;
-        }
-    }
-    let d = tau_d / pi + tau_s * s;
-    [
-        d / 3.0,
-        d / 3.0,
-        d / 3.0,
-        grey * (-trans * (1.0 - tspec) / pi - trans * tspec * s),
-        grey * tau_s * ds,
-        grey * ((1.0 - rspec) * (1.0 - tspec) / pi + (1.0 - rspec) * tspec * s),
-        grey * (-tau / pi + tau * s),
-    ]
 }
 
 #[cfg(test)]
@@ -663,38 +619,6 @@ mod tests {
                 (a - b).abs() <= 1e-12 * b.abs().max(1.0),
                 "{ti} {to} {po}: {a} vs {b}"
             );
-        }
-    }
-
-    #[test]
-    fn trans_gradient_agrees_with_central_differences() {
-        let args = [0.9, 1.0, 1.1, 0.0348859, 0.2070709, 0.8385432, 0.6247525];
-        for version in [TransVersion::Head, TransVersion::V40] {
-            for (ti, to, po) in [
-                (0.0, 170.0, 0.0),
-                (30.0, 150.0, 180.0),
-                (60.0, 110.0, 170.0),
-            ] {
-                let g = geometry(ti, to, po);
-                let grad = trans_bsdf_gradient(&args, version, &g);
-                for j in 0..7 {
-                    let h = 1e-6 * args[j];
-                    let (mut up, mut dn) = (args, args);
-                    up[j] += h;
-                    dn[j] -= h;
-                    let f = |a: &[f64; 7]| {
-                        let v = trans_bsdf(a, version, &g);
-                        (v[0] + v[1] + v[2]) / 3.0
-                    };
-                    let fd = (f(&up) - f(&dn)) / (2.0 * h);
-                    assert!(
-                        (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
-                        "{version:?} {ti} {to} {po} A{}: {} vs {fd}",
-                        j + 1,
-                        grad[j]
-                    );
-                }
-            }
         }
     }
 

@@ -2,7 +2,7 @@
 
 use crate::calc::Fatal;
 use crate::data::{Kind, Sample, Scan};
-use crate::material::{Geometry, Model, Source, direction, trans_bsdf};
+use crate::material::{Geometry, Model, Source, direction};
 
 /// What to sample and how.
 pub struct Plan {
@@ -47,7 +47,8 @@ impl Rng {
 }
 
 /// One DSF scan per angle of incidence: the transmission hemisphere, and with
-/// `plan.reflection` the reflection hemisphere after it.
+/// `plan.reflection` the reflection hemisphere after it (a material that does not transmit:
+/// the reflection hemisphere alone).
 pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
     if !(plan.noise >= 0.0 && plan.noise.is_finite()) {
         return Err(Fatal::runtime(format!(
@@ -69,7 +70,9 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
     }
     // Counted before a sample is made: the rings of one hemisphere (two with reflection)
     // times the azimuths, for each incidence.
-    let halves = if plan.reflection { 2 } else { 1 };
+    // A material that does not transmit is sampled in reflection alone.
+    let transmits = plan.source.transmits();
+    let halves = if plan.reflection && transmits { 2 } else { 1 };
     let samples = crate::data::cells(90.0, plan.grid)
         .saturating_mul(crate::data::cells(360.0, plan.grid))
         .saturating_mul(halves)
@@ -81,9 +84,13 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             crate::data::MAX_GRID
         )));
     }
-    if matches!(plan.source, Source::Trans(_)) && plan.params.len() != 7 {
+    if let Source::Builtin(b) = plan.source
+        && plan.params.len() != b.nreals()
+    {
         return Err(Fatal::runtime(format!(
-            "trans takes 7 real arguments, not {}",
+            "{} takes {} real arguments, not {}",
+            b.rad_type(),
+            b.nreals(),
             plan.params.len()
         )));
     }
@@ -100,11 +107,11 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
         let mut samples = Vec::new();
         let mut polar = Vec::new();
         let mut to = 90.0 + plan.grid / 2.0;
-        while to <= 180.0 {
+        while to <= 180.0 && transmits {
             polar.push(to);
             to += plan.grid;
         }
-        if plan.reflection {
+        if plan.reflection || !transmits {
             let mut to = plan.grid / 2.0;
             while to < 90.0 {
                 polar.push(to);
@@ -122,10 +129,7 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                     omega: plan.omega,
                 };
                 let btdf = match &mut model {
-                    Model::Trans(v) => {
-                        let args: [f64; 7] = plan.params[..7].try_into().unwrap_or([0.0; 7]);
-                        trans_bsdf(&args, *v, &g)
-                    }
+                    Model::Builtin(b) => b.bsdf(&plan.params, &g),
                     Model::Cal(m) => m.bsdf(&g)?,
                 };
                 let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;

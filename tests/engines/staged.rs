@@ -43,6 +43,8 @@ fn fit_a7(
         max_iterations: 50,
         objective: Objective::Seed,
         starts,
+        tied: Vec::new(),
+        notes: Vec::new(),
     };
     let m = CalModel::new(name, text, "brtd", setup.start.clone()).unwrap();
     fit(&mut Model::Cal(Box::new(m)), pts, &setup, &mut |_, _| {}).unwrap()

@@ -6,10 +6,16 @@
 //! * The materials radcal emits (`trans`, and `transfunc` with both shipped models), rendered
 //!   so, match radcal's own evaluation within 0.1 % at every direction, in transmission and
 //!   (viewers on the light's side, BRDF = L / (L_source·ω·cos θi)) in reflection.
-//! * Data rendered from a `trans` material, fitted by radcal, give that material back.
+//! * The opaque types (`plastic`, `metal`, and `plasfunc`, `metfunc` with the shipped
+//!   `ggx.cal`), fitted from `.rad` start materials or by name, render as radcal evaluates
+//!   them in reflection, and give nothing in transmission, as rtrace does.
+//! * Data rendered from a `trans` or a `plastic` material, fitted by radcal, give that
+//!   material back.
 
-use crate::support::{self, calfile, fresh_dir, grey, material_reals as reals};
-use radcal::material::{CalModel, Geometry, TransVersion, direction, trans_bsdf};
+use crate::support::{self, calfile, calfile_text, fresh_dir, grey, material_reals as reals};
+use radcal::material::{
+    Builtin, CalModel, FuncKind, Geometry, TransVersion, direction, trans_bsdf,
+};
 use std::path::Path;
 
 /// The source's radiance and full angle (degrees).
@@ -140,6 +146,32 @@ fn emitted(name: &str, model: &str, truth: &str, start: &str) -> std::path::Path
     out
 }
 
+/// Fits the material of the `.rad` file or built-in `model` (with the default free set) to
+/// synthetic reflection data made by `truth` (a `.rad` file, or `--params` for a built-in);
+/// the folder of the emitted material. `dir`: where the `.rad` files and `ggx.cal` are.
+fn emitted_opaque(dir: &Path, model: &str, truth: &str) -> std::path::PathBuf {
+    let data = dir.join("data");
+    let mut args = vec!["--thetas", "0,30,60", "--grid", "6", "--noise", "0.02"];
+    let truth_path = dir.join(truth);
+    let truth_path = truth_path.to_str().unwrap();
+    if truth.ends_with(".rad") {
+        args.extend(["--model", truth_path]);
+    } else {
+        args.extend(["--model", model, "--params", truth]);
+    }
+    let files = support::synth(&data, &args);
+    let out = dir.join("fit");
+    let model_path = dir.join(model);
+    let model = if model.ends_with(".rad") {
+        model_path.to_str().unwrap()
+    } else {
+        model
+    };
+    let (code, _, err) = support::fit(&["--model", model], &files, &out);
+    assert_eq!(code, 0, "{err}");
+    out
+}
+
 /// Renders `dir/material.rad` (renamed `sample`) and compares with `eval` at every direction.
 fn compare(dir: &Path, eval: &mut dyn FnMut(&Geometry) -> f64) {
     let text = std::fs::read_to_string(dir.join("material.rad")).unwrap();
@@ -149,6 +181,7 @@ fn compare(dir: &Path, eval: &mut dyn FnMut(&Geometry) -> f64) {
     let material = format!("void {} sample\n{}", head[1], body[1..].join("\n"));
     let dirs = directions();
     let mut lit = 0;
+    let mut worst: f64 = 0.0;
     for (ti, pi) in [(0.0, 0.0), (30.0, 0.0), (50.0, 90.0), (70.0, 0.0)] {
         let got = measure(dir, &material, ti, pi, &dirs);
         for (k, &d) in dirs.iter().enumerate() {
@@ -164,10 +197,16 @@ fn compare(dir: &Path, eval: &mut dyn FnMut(&Geometry) -> f64) {
             );
             if want > 1e-3 {
                 lit += 1;
+                worst = worst.max(err / want);
             }
         }
     }
     assert!(lit > 100, "only {lit} directions with light");
+    // The agreement measured, for the README (`--nocapture`).
+    eprintln!(
+        "{}: {lit} lit directions, largest relative difference {worst:.2e}",
+        dir.display()
+    );
 }
 
 #[test]
@@ -252,6 +291,96 @@ fn data_rendered_from_trans_fit_back_to_that_trans() {
     assert_eq!(code, 0, "{err}");
     let got = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
     for k in 4..7 {
+        let rel = (got[k] - truth[k]).abs() / truth[k];
+        assert!(
+            rel < 1e-3,
+            "A{}: {} vs {} ({rel:.2e})",
+            k + 1,
+            got[k],
+            truth[k]
+        );
+    }
+}
+
+#[test]
+fn emitted_plastic_and_metal_render_as_radcal_evaluates_them() {
+    for (b, truth) in [
+        (Builtin::Plastic, "0.6,0.6,0.6,0.05,0.12"),
+        (Builtin::Metal, "0.7,0.7,0.7,0.8,0.15"),
+    ] {
+        let d = fresh_dir(&format!("rtrace-{}", b.name()));
+        let dir = emitted_opaque(&d, b.name(), truth);
+        let text = std::fs::read_to_string(dir.join("material.rad")).unwrap();
+        assert!(
+            text.contains(&format!("void {} {}\n0\n0\n5 ", b.name(), b.name())),
+            "{text}"
+        );
+        let a = reals(&text);
+        compare(&dir, &mut |g| grey(b.bsdf(&a, g)));
+    }
+}
+
+#[test]
+fn emitted_plasfunc_and_metfunc_render_as_radcal_evaluates_them() {
+    for kind in [FuncKind::Plasfunc, FuncKind::Metfunc] {
+        let d = fresh_dir(&format!("rtrace-{}", kind.name()));
+        std::fs::write(d.join("ggx.cal"), calfile_text("ggx.cal")).unwrap();
+        let rad = |name: &str, reals: &str| {
+            let text = format!("void {} paper\n2 brdf ggx.cal\n0\n5 {reals}\n", kind.name());
+            std::fs::write(d.join(name), text).unwrap();
+        };
+        rad("truth.rad", ".5 .5 .5 .06 .2");
+        rad("start.rad", ".6 .6 .6 .1 .3");
+        let dir = emitted_opaque(&d, "start.rad", "truth.rad");
+        let text = std::fs::read_to_string(dir.join("material.rad")).unwrap();
+        assert!(
+            text.contains(&format!(
+                "void {} paper\n2 brdf ggx.cal\n0\n5 ",
+                kind.name()
+            )),
+            "{text}"
+        );
+        let a = reals(&text);
+        let cal = std::fs::read_to_string(dir.join("ggx.cal")).unwrap();
+        let mut m = CalModel::new("ggx.cal", &cal, "brdf", a)
+            .unwrap()
+            .with_kind(kind);
+        compare(&dir, &mut |g| grey(m.bsdf(g).unwrap()));
+    }
+}
+
+#[test]
+fn data_rendered_from_plastic_fit_back_to_that_plastic() {
+    let d = fresh_dir("rtrace-plastic-data");
+    let truth = [0.6, 0.6, 0.6, 0.05, 0.12];
+    let material = format!(
+        "void plastic sample\n0\n0\n5 {}\n",
+        truth.map(|x| x.to_string()).join(" ")
+    );
+    let mut dirs = Vec::new();
+    for k in 0..15 {
+        for j in 0..24 {
+            dirs.push((3.0 + 6.0 * f64::from(k), 15.0 * f64::from(j)));
+        }
+    }
+    let mut table = String::from("# theta_in phi_in theta_out phi_out BRDF, rendered by rtrace\n");
+    for ti in [0.0, 20.0, 40.0, 60.0] {
+        let v = measure(&d, &material, ti, 0.0, &dirs);
+        for (k, &(to, po)) in dirs.iter().enumerate() {
+            table.push_str(&format!("{ti} 0 {to} {po} {}\n", v[k]));
+        }
+    }
+    std::fs::write(d.join("rendered.txt"), table).unwrap();
+    let out = d.join("fit");
+    let omega = omega().to_string();
+    let (code, _, err) = support::fit(
+        &["--model", "plastic", "--omega", &omega],
+        &[d.join("rendered.txt").display().to_string()],
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let got = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
+    for k in [0, 3, 4] {
         let rel = (got[k] - truth[k]).abs() / truth[k];
         assert!(
             rel < 1e-3,

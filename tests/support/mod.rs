@@ -307,6 +307,7 @@ pub fn plan(source: Source, params: &[f64], thetas: &[f64], grid: f64) -> Plan {
 /// The `.cal` model `text`, named `name`, with its function `brtd`, as a synth source.
 pub fn cal_source(name: &str, text: &str) -> Source {
     Source::Cal {
+        kind: radcal::material::FuncKind::Transfunc,
         path: name.into(),
         name: name.into(),
         text: text.into(),

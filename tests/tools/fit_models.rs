@@ -142,3 +142,85 @@ fn reflection_data_separate_rspec_from_the_transmittance() {
     }
     assert!(json.contains("\"unidentified\": []"), "{json}");
 }
+
+/// Synthetic reflection data of the opaque `model` (a built-in with `--params truth`, or a
+/// `.rad` file in `dir`), 3 % noise, fitted from `start` with the default free set (the grey
+/// colour, ρs and the lobe's own): each real recovered within 1 %.
+fn assert_opaque_recovers(dir: &std::path::Path, model: &str, truth: &[f64], start: &str) {
+    let params: Vec<String> = truth.iter().map(f64::to_string).collect();
+    let data = dir.join("data");
+    let mut args = vec![
+        "--thetas",
+        "0,20,40,60",
+        "--grid",
+        "6",
+        "--noise",
+        "0.03",
+        "--seed",
+        "11",
+    ];
+    let joined = params.join(",");
+    let (model_arg, start_arg);
+    if model.ends_with(".rad") {
+        model_arg = dir.join(model).display().to_string();
+        start_arg = dir.join(start).display().to_string();
+        args.extend(["--model", &model_arg]);
+    } else {
+        model_arg = model.to_owned();
+        start_arg = start.to_owned();
+        args.extend(["--model", model, "--params", &joined]);
+    }
+    let files = support::synth(&data, &args);
+    let out = dir.join("out");
+    let fit_args: Vec<&str> = if model.ends_with(".rad") {
+        vec!["--model", &start_arg]
+    } else {
+        vec!["--model", &model_arg, "--params", &start_arg]
+    };
+    let (code, _, err) = support::fit(&fit_args, &files, &out);
+    assert_eq!(code, 0, "{model}: {err}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for (k, want) in truth.iter().enumerate() {
+        let got = report_value(&json, &format!("A{}", k + 1));
+        let rel = (got - want).abs() / want;
+        assert!(
+            rel < 0.01,
+            "{model}: A{} = {got} vs {want} ({rel:.2e})",
+            k + 1
+        );
+    }
+}
+
+#[test]
+fn plastic_and_metal_recover_their_parameters_from_reflection_data() {
+    let d = fresh_dir("fit-models-plastic");
+    assert_opaque_recovers(
+        &d,
+        "plastic",
+        &[0.6, 0.6, 0.6, 0.05, 0.12],
+        "0.5,0.5,0.5,0.1,0.2",
+    );
+    let d = fresh_dir("fit-models-metal");
+    assert_opaque_recovers(
+        &d,
+        "metal",
+        &[0.7, 0.7, 0.7, 0.8, 0.15],
+        "0.5,0.5,0.5,0.6,0.1",
+    );
+}
+
+#[test]
+fn plasfunc_and_metfunc_recover_their_parameters_from_reflection_data() {
+    for kind in ["plasfunc", "metfunc"] {
+        let d = fresh_dir(&format!("fit-models-{kind}"));
+        std::fs::write(d.join("ggx.cal"), support::calfile_text("ggx.cal")).unwrap();
+        for (name, reals) in [
+            ("truth.rad", ".5 .5 .5 .06 .2"),
+            ("start.rad", ".6 .6 .6 .1 .3"),
+        ] {
+            let text = format!("void {kind} paper\n2 brdf ggx.cal\n0\n5 {reals}\n");
+            std::fs::write(d.join(name), text).unwrap();
+        }
+        assert_opaque_recovers(&d, "truth.rad", &[0.5, 0.5, 0.5, 0.06, 0.2], "start.rad");
+    }
+}

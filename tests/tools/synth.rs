@@ -3,8 +3,8 @@
 use crate::support::{cal_source, calfile_text, plan};
 use radcal::data;
 use radcal::material::Source;
-use radcal::material::TransVersion;
 use radcal::material::synth::{Plan, synth};
+use radcal::material::{Builtin, TransVersion};
 
 /// The built-in trans at 0° and 40° on a 5° grid, with `noise`.
 fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
@@ -12,7 +12,7 @@ fn trans_plan(params: Vec<f64>, noise: f64, seed: u64) -> Plan {
         noise,
         seed,
         ..plan(
-            Source::Trans(TransVersion::Head),
+            Source::Builtin(Builtin::Trans(TransVersion::Head)),
             &params,
             &[0.0, 40.0],
             5.0,

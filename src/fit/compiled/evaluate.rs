@@ -117,7 +117,7 @@ impl Staged {
     ) -> Result<(), Fatal> {
         self.run(reals)?;
         assemble(
-            reals,
+            &Transfunc::new(self.kind, reals),
             &self.cos_light,
             &self.outs.iter().map(Vec::as_slice).collect::<Vec<_>>(),
             &self.derivs,
@@ -139,12 +139,13 @@ impl Staged {
         wanted: &[usize],
         f: &BlockFn<'_, T>,
     ) -> Result<Vec<T>, Fatal> {
+        let tf = Transfunc::new(self.kind, reals);
         self.fold_outputs(reals, &mut [], &|range, outs, cos_light, derivs, _| {
             let m = range.len();
             let mut values = vec![0.0; m];
             let mut jac = vec![vec![0.0; m]; wanted.len()];
             let mut j: Vec<&mut [f64]> = jac.iter_mut().map(|c| &mut c[..]).collect();
-            assemble(reals, cos_light, outs, derivs, wanted, &mut values, &mut j);
+            assemble(&tf, cos_light, outs, derivs, wanted, &mut values, &mut j);
             f(range, &values, &j)
         })
     }
@@ -169,7 +170,7 @@ impl Staged {
         {
             return Ok(None);
         }
-        let tf = Transfunc::new(reals);
+        let tf = Transfunc::new(self.kind, reals);
         let coef = tf.coefficients(&self.derivs, wanted);
         let behind = self.behind.clone();
         let parts =
@@ -344,7 +345,7 @@ impl Staged {
         let mut values = vec![0.0; self.cos_light.len()];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
         assemble(
-            reals,
+            &Transfunc::new(self.kind, reals),
             &self.cos_light,
             &outs,
             &[],
@@ -457,7 +458,15 @@ impl Staged {
         )?;
         let mut exact = vec![0.0; m];
         let outs: Vec<&[f64]> = outs.iter().map(Vec::as_slice).collect();
-        assemble(reals, cos_light, &outs, &[], &[], &mut exact, &mut []);
+        assemble(
+            &Transfunc::new(self.kind, reals),
+            cos_light,
+            &outs,
+            &[],
+            &[],
+            &mut exact,
+            &mut [],
+        );
         Ok(rows
             .iter()
             .zip(&exact)

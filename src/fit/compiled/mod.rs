@@ -38,7 +38,8 @@ use crate::calc::{Calc, Fatal};
 use crate::host::Host;
 use crate::jit::{BatchOptions, Compiled, JitError};
 use crate::material::{
-    Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind, ray_channel_value,
+    FuncKind, Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind,
+    ray_channel_value,
 };
 use crate::transform::autodiff::{DiffError, Differ};
 use crate::util::crew::Crew;
@@ -87,6 +88,8 @@ pub struct Staged {
     /// ([`Transfunc::transmission_only`]).
     behind: Vec<bool>,
     nreals: usize,
+    /// The material type whose arithmetic turns the function's value into the BSDF.
+    kind: FuncKind,
     /// How many columns the staging computed once.
     staged: usize,
     /// Copies of `calc` for the other threads of an evaluation, and those threads.
@@ -168,8 +171,10 @@ pub struct Spec<'a> {
     pub name: &'a str,
     /// The `.cal` file's text.
     pub text: &'a str,
-    /// The transfunc function, called as `func(lx, ly, lz, omega)`.
+    /// The material's function, called as `func(lx, ly, lz, omega)`.
     pub func: &'a str,
+    /// The material type that calls it.
+    pub kind: FuncKind,
     /// How many reals the material has (`A1`...).
     pub nreals: usize,
     /// The reals (0-based) the derivatives are taken in.
@@ -192,6 +197,7 @@ pub struct Prepared {
     staged: usize,
     derivs: Vec<usize>,
     nreals: usize,
+    kind: FuncKind,
     uniform_calc: Option<Calc>,
     uniforms: Vec<std::ops::Range<i32>>,
 }
@@ -279,11 +285,18 @@ impl Staged {
             name,
             text,
             func,
+            kind: FuncKind::Transfunc,
             nreals,
             derivs,
             stage,
         };
-        let prepared = Staged::prepare_beside(&model, (|| (), || ())).0?;
+        Staged::of(&model, geometry)
+    }
+
+    /// [`Staged::new`] for the model `model` (of any material type) over the samples
+    /// `geometry`.
+    pub fn of(model: &Spec<'_>, geometry: &[Geometry]) -> Result<Staged, StageError> {
+        let prepared = Staged::prepare_beside(model, (|| (), || ())).0?;
         prepared.finish(geometry, Lights::of(geometry))
     }
 
@@ -342,6 +355,7 @@ impl Staged {
             name,
             text,
             func,
+            kind,
             nreals,
             derivs,
             stage,
@@ -406,6 +420,7 @@ impl Staged {
             staged,
             derivs: compiled,
             nreals,
+            kind,
             uniform_calc,
             uniforms,
         };
@@ -543,6 +558,7 @@ impl Prepared {
             staged,
             derivs,
             nreals,
+            kind,
             uniform_calc,
             uniforms,
         } = self;
@@ -606,6 +622,7 @@ impl Prepared {
             behind: cos_light.chunks(BLOCK_SAMPLES).map(lit_behind).collect(),
             cos_light,
             nreals,
+            kind,
             staged,
             forks,
             crew,

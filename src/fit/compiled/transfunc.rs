@@ -1,9 +1,10 @@
-//! m_brdf.c's transfunc arithmetic over a compiled function's outputs: the grey BSDF a
-//! material renders from the function's value and error flag, per case (which side is lit,
-//! whether the lobe is on), its derivatives in the real arguments, and the least-squares
-//! moments of a block of samples from which [`super::Staged::fold_sums`] forms JᵀJ and Jᵀr.
+//! m_brdf.c's arithmetic (transfunc's, plasfunc's and metfunc's) over a compiled function's
+//! outputs: the grey BSDF a material renders from the function's value and error flag, per
+//! case (which side is lit, whether the lobe is on), its derivatives in the real arguments,
+//! and the least-squares moments of a block of samples from which
+//! [`super::Staged::fold_sums`] forms JᵀJ and Jᵀr.
 
-use crate::material::{FTINY, Split};
+use crate::material::{FTINY, FuncKind, Split};
 
 /// Each sample's case in m_brdf.c's transfunc arithmetic: none of the two sides (NONE), or
 /// the side (REFLECTED or not) and whether the lobe is on (ACTIVE).
@@ -13,11 +14,14 @@ pub(super) const NONE: u8 = 4;
 /// How many cases (the index of a case is its value).
 const CASES: usize = 5;
 
-/// transfunc's factors at the material's reals.
+/// The material's factors at its reals (plasfunc and metfunc: no transmission).
 pub(super) struct Transfunc {
+    kind: FuncKind,
     /// The colour, and its mean.
     colour: [f64; 3],
     grey: f64,
+    /// The reflected lobe's multiplier: ρs, or for metfunc grey·ρs (the lobe coloured).
+    rlobe: f64,
     rspec: f64,
     trans: f64,
     tspec: f64,
@@ -42,16 +46,28 @@ pub(super) struct Coef {
 }
 
 impl Transfunc {
-    pub(super) fn new(reals: &[f64]) -> Transfunc {
+    pub(super) fn new(kind: FuncKind, reals: &[f64]) -> Transfunc {
         let real = |k: usize| reals.get(k).copied().unwrap_or(0.0);
         let colour = [real(0), real(1), real(2)];
-        let split = Split::transfunc(reals);
+        let grey = (colour[0] + colour[1] + colour[2]) / 3.0;
+        let split = Split::of(kind, reals);
+        let (trans, tspec) = if kind.transmits() {
+            (real(4), real(5))
+        } else {
+            (0.0, 0.0)
+        };
         Transfunc {
+            kind,
             colour,
-            grey: (colour[0] + colour[1] + colour[2]) / 3.0,
+            grey,
+            rlobe: if kind == FuncKind::Metfunc {
+                grey * split.rspec
+            } else {
+                split.rspec
+            },
             rspec: split.rspec,
-            trans: real(4),
-            tspec: real(5),
+            trans,
+            tspec,
             tau: split.tau,
             tau_s: split.tau_s,
             tau_d: split.tau_d,
@@ -75,23 +91,28 @@ impl Transfunc {
             rho_d,
             ..
         } = *self;
+        // plasfunc's and metfunc's reals past A4 are the model's own.
+        let transmits = self.kind.transmits();
+        let metal = self.kind == FuncKind::Metfunc;
         wanted
             .iter()
             .map(|&j| {
                 let (ta, tb) = match j {
                     0..=2 => (tau_d / pi / 3.0, tau_s / 3.0),
                     3 => (-grey * trans * (1.0 - tspec) / pi, -grey * trans * tspec),
-                    4 => (
+                    4 if transmits => (
                         grey * (1.0 - rspec) * (1.0 - tspec) / pi,
                         grey * (1.0 - rspec) * tspec,
                     ),
-                    5 => (-grey * tau / pi, grey * tau),
+                    5 if transmits => (-grey * tau / pi, grey * tau),
                     _ => (0.0, 0.0),
                 };
                 let (ra, rb) = match j {
+                    0..=2 if metal => (rho_d / pi / 3.0, rspec / 3.0),
                     0..=2 => (rho_d / pi / 3.0, 0.0),
+                    3 if metal => (grey * (trans - 1.0) / pi, grey),
                     3 => (grey * (trans - 1.0) / pi, 1.0),
-                    4 => (-grey * (1.0 - rspec) / pi, 0.0),
+                    4 if transmits => (-grey * (1.0 - rspec) / pi, 0.0),
                     _ => (0.0, 0.0),
                 };
                 let dv = derivs.iter().position(|&x| x == j);
@@ -107,7 +128,7 @@ impl Transfunc {
         table[0] = (c.ta, c.tb, 0.0);
         table[usize::from(ACTIVE)] = (c.ta, c.tb, self.grey * self.tau_s);
         table[usize::from(REFLECTED)] = (c.ra, c.rb, 0.0);
-        table[usize::from(REFLECTED | ACTIVE)] = (c.ra, c.rb, self.rspec);
+        table[usize::from(REFLECTED | ACTIVE)] = (c.ra, c.rb, self.rlobe);
         table
     }
 
@@ -159,6 +180,7 @@ impl Transfunc {
             ..
         } = *self;
         let td_pi = self.td_pi;
+        let metal = self.kind == FuncKind::Metfunc;
         if self.transmission_only(cos_light) {
             for k in 0..n {
                 let (value, on, vk) = self.transmitted(v[k], errno[k]);
@@ -183,8 +205,16 @@ impl Transfunc {
                     let spec = if active { rspec * v[k] } else { 0.0 };
                     case[k] = REFLECTED | u8::from(active);
                     lobe[k] = if active { v[k] } else { 0.0 };
-                    ((r0 * rho_d / pi + spec) + (r1 * rho_d / pi + spec) + (r2 * rho_d / pi + spec))
-                        / 3.0
+                    if metal {
+                        // metfunc: C·((1−ρs)/π + ρs·v), as CalModel::bsdf.
+                        let d = rho_d / pi + spec;
+                        (r0 * d + r1 * d + r2 * d) / 3.0
+                    } else {
+                        ((r0 * rho_d / pi + spec)
+                            + (r1 * rho_d / pi + spec)
+                            + (r2 * rho_d / pi + spec))
+                            / 3.0
+                    }
                 }
             } else if tau <= FTINY {
                 0.0
@@ -210,7 +240,7 @@ pub(super) fn lit_behind(cos_light: &[f64]) -> bool {
 /// the derivatives in the reals `derivs`, the error flag): the grey BSDF at each sample and
 /// its derivatives in the reals `wanted`.
 pub(super) fn assemble(
-    reals: &[f64],
+    tf: &Transfunc,
     cos_light: &[f64],
     outs: &[&[f64]],
     derivs: &[usize],
@@ -218,7 +248,6 @@ pub(super) fn assemble(
     values: &mut [f64],
     jacobian: &mut [&mut [f64]],
 ) {
-    let tf = Transfunc::new(reals);
     let n = cos_light.len();
     let (mut case, mut lobe) = (vec![NONE; n], vec![0.0; n]);
     let flags = (outs[0], outs[derivs.len() + 1]);
@@ -513,7 +542,7 @@ mod tests {
             [0.9, 0.8, 0.7, 0.03, 0.8, 0.6, 0.2],
             [1.0, 1.0, 1.0, 0.0, 0.5, 0.0, 0.2],
         ] {
-            let tf = Transfunc::new(&reals);
+            let tf = Transfunc::new(FuncKind::Transfunc, &reals);
             assert!(tf.transmission_only(&cos));
             let dv: [&[f64]; 2] = [&d1, &d2];
             let mut fused = vec![0.0; n];
