@@ -121,6 +121,7 @@ fn main() -> ExitCode {
         starts: 1,
         tied: Vec::new(),
         notes: Vec::new(),
+        gain: radcal::fit::Gain::Fixed(1.0),
     };
     // Round by round, radcal fits then a scipy process that fits several times (about the
     // same time), so that a busy spell of the shared machine falls on both sides alike, each

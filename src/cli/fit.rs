@@ -43,13 +43,20 @@ pub struct Request {
     #[arg(long, value_name = "FILE")]
     pub fit_file: Option<std::path::PathBuf>,
     /// The objective: seed (Σ((data − model)·cos θi)²), ngan (the same, each sample weighted
-    /// by the solid angle it stands for) or relative (Σ((data − model)/data)²).
+    /// by the solid angle it stands for), relative (Σ((data − model)/data)²) or dsf (the
+    /// residuals of what the instrument measures, DSF = BSDF·|cos θo|: for raw scans, whose
+    /// noise the division by cos θo blows up near grazing).
     #[arg(long, default_value = "seed")]
     pub objective: String,
     /// How many starting points: the given one, then the best of a particle swarm and a
     /// Halton sequence over the search box (bounds, or a decade either side of the start).
     #[arg(long, default_value_t = 1)]
     pub starts: usize,
+    /// The calibration factor of the data (measured = gain × model): `free` fits it (a raw
+    /// scan normalised with --beam-flux 1, say), a number fixes it; not written into the
+    /// material.
+    #[arg(long, default_value = "1")]
+    pub gain: String,
     /// The .cal model's function.
     #[arg(long, default_value = "brtd")]
     pub function: String,
@@ -78,9 +85,12 @@ pub fn run(r: &Request) -> ExitCode {
     }
     let Some(objective) = fit::Objective::parse(&r.objective) else {
         return fail(format!(
-            "--objective {}: not one of seed, ngan, relative",
+            "--objective {}: not one of seed, ngan, relative, dsf",
             r.objective
         ));
+    };
+    let Some(gain) = fit::Gain::parse(&r.gain) else {
+        return fail(format!("--gain {}: `free` or a positive number", r.gain));
     };
     let lines = match fit_file(r) {
         Ok(l) => l,
@@ -141,6 +151,7 @@ pub fn run(r: &Request) -> ExitCode {
         starts: r.starts,
         tied: reals.tied,
         notes: reals.notes,
+        gain,
     };
     let started = std::time::Instant::now();
     let bar = progress_bar(r.starts);

@@ -20,7 +20,7 @@ use lm::clamp;
 use points::geometries;
 pub use points::{Point, geometry, is_reflection, points, solid_angles};
 use problem::Evaluator;
-pub use problem::{NormalEquations, Objective, Problem};
+pub use problem::{Gain, NormalEquations, Objective, Problem};
 use starts::{descend, search_box, starting_points};
 use stats::{measures, statistics};
 
@@ -59,6 +59,9 @@ pub struct Setup {
     pub tied: Vec<(usize, usize)>,
     /// Notes of the setup for the report (parameters fixed because the data cannot see them).
     pub notes: Vec<String>,
+    /// The calibration factor of the data (measured = gain × model): 1 for calibrated data,
+    /// free for a raw scan of unknown beam flux.
+    pub gain: Gain,
 }
 
 /// A fitted parameter.
@@ -98,8 +101,11 @@ pub struct Outcome {
     pub derivatives: String,
     /// Each start (free values) and the cost it reached.
     pub starts: Vec<(Vec<f64>, f64)>,
-    /// The fitted model's BTDF at each point.
+    /// The fitted model's BTDF at each point, times the gain (what the data are compared
+    /// with).
     pub model: Vec<f64>,
+    /// The calibration factor (fitted, or as given).
+    pub gain: Param,
 }
 
 /// One angle of incidence in a fit's report.
@@ -244,6 +250,7 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
             .collect(),
         derived,
         tied: setup.tied.clone(),
+        gain: Gain::Fixed(1.0),
         lower: setup.lower.clone(),
         upper: setup.upper.clone(),
         last: RefCell::new(None),
@@ -434,7 +441,7 @@ pub fn fit(
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
     usable(pts, setup.objective, &free)?;
     let Prepared {
-        problem,
+        mut problem,
         mut spare,
         mut derivatives,
         omega,
@@ -453,33 +460,30 @@ pub fn fit(
         }
         (None, None) => {}
     }
-    let lower: Vec<f64> = free.iter().map(|&i| setup.lower[i]).collect();
-    let upper: Vec<f64> = free.iter().map(|&i| setup.upper[i]).collect();
-    let x0: Vec<f64> = free.iter().map(|&i| problem.template[i]).collect();
-    let (mut best, mut cost, mut iterations) = (x0.clone(), f64::INFINITY, 0);
-    let mut starts = Vec::new();
-    let bounds = (&lower[..], &upper[..]);
-    if free.is_empty() {
-        cost = problem.normal(&x0, false)?.cost;
-    } else {
-        let (lo, hi) = search_box(&x0, &lower, &upper);
-        let points = starting_points(&problem, &x0, (&lo, &hi), setup.starts.max(1))?;
-        let n = points.len();
-        for (k, x) in points.into_iter().enumerate() {
-            let (p, c, it) = descend(&problem, &x, bounds, setup.max_iterations)?;
-            if c < cost {
-                (best, cost, iterations) = (p, c, it);
-            }
-            starts.push((x, c));
-            progress(k + 1, n);
-        }
+    let mut lower: Vec<f64> = free.iter().map(|&i| setup.lower[i]).collect();
+    let mut upper: Vec<f64> = free.iter().map(|&i| setup.upper[i]).collect();
+    let mut x0: Vec<f64> = free.iter().map(|&i| problem.template[i]).collect();
+    if setup.gain == Gain::Free {
+        let g0 = best_gain(&problem, &x0)?;
+        x0.push(g0);
+        lower.push(g0 * 1e-6);
+        upper.push(g0 * 1e6);
     }
+    problem.gain = setup.gain;
+    let bounds = (&lower[..], &upper[..]);
+    let (mut best, mut cost, mut iterations, starts) =
+        descents(&problem, &x0, bounds, setup, progress)?;
     // The model and its derivatives at the result (where the fit evaluated last, as a rule).
     let (mut ne, mut f) = problem.at(&best, true)?;
     let mut a = problem.reals(&best);
     // Staging computes parts of the model where the program would not (the other side of an
     // `if`); where that changes the result (an error flag), fit again without it.
     let staged_ok = match &mut *problem.engine.borrow_mut() {
+        // The model's own values (the gain's product is not what the program computes).
+        Evaluator::Compiled(s) if problem.gain != Gain::Fixed(1.0) => {
+            let own = s.values(&a)?;
+            s.check_values(&a, &own, &problem.geometry)?
+        }
         Evaluator::Compiled(s) => s.check_values(&a, f.as_slice(), &problem.geometry)?,
         _ => true,
     };
@@ -490,8 +494,13 @@ pub fn fit(
         a = problem.reals(&best);
         (ne, f) = problem.at(&best, true)?;
     }
-    let (mut params, correlations, mut unidentified) =
+    let (mut params, correlations, mut unidentified, gain_stderr) =
         statistics(&a, pts, setup, &free, cost, &ne.jtj);
+    let gain = Param {
+        value: problem.gain_at(&best),
+        stderr: gain_stderr,
+        free: setup.gain == Gain::Free,
+    };
     // A follower is what its leader is (the grey colour in A1..A3).
     for &(f, l) in &setup.tied {
         if let (Some(lead), true) = (params.get(l).cloned(), f < params.len()) {
@@ -528,7 +537,52 @@ pub fn fit(
         derivatives,
         starts,
         model: f.data.into(),
+        gain,
     })
+}
+
+/// The descents from each starting point (the given `x0`, then those of
+/// [`starting_points`]): the best point, its cost and iterations, and each start with the
+/// cost it reached.
+#[allow(clippy::type_complexity)]
+fn descents(
+    problem: &Problem<'_>,
+    x0: &[f64],
+    (lower, upper): (&[f64], &[f64]),
+    setup: &Setup,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(Vec<f64>, f64, usize, Vec<(Vec<f64>, f64)>), Fatal> {
+    let (mut best, mut cost, mut iterations) = (x0.to_vec(), f64::INFINITY, 0);
+    let mut starts = Vec::new();
+    if x0.is_empty() {
+        cost = problem.normal(x0, false)?.cost;
+        return Ok((best, cost, iterations, starts));
+    }
+    let (lo, hi) = search_box(x0, lower, upper);
+    let points = starting_points(problem, x0, (&lo, &hi), setup.starts.max(1))?;
+    let n = points.len();
+    for (k, x) in points.into_iter().enumerate() {
+        let (p, c, it) = descend(problem, &x, (lower, upper), setup.max_iterations)?;
+        if c < cost {
+            (best, cost, iterations) = (p, c, it);
+        }
+        starts.push((x, c));
+        progress(k + 1, n);
+    }
+    Ok((best, cost, iterations, starts))
+}
+
+/// The gain that fits the data best to the model at the free values `x` (gain 1), in the
+/// least-squares sense: Σ w²·d·f / Σ w²·f² (1 where the model gives nothing).
+fn best_gain(problem: &Problem<'_>, x: &[f64]) -> Result<f64, Fatal> {
+    let (_, f) = problem.at(x, false)?;
+    let (mut num, mut den) = (0.0, 0.0);
+    for ((d, w), f) in problem.data.iter().zip(&problem.weights).zip(f.iter()) {
+        num += w * w * d * f;
+        den += w * w * f * f;
+    }
+    let g = num / den;
+    Ok(if g.is_finite() && g > 0.0 { g } else { 1.0 })
 }
 
 #[cfg(test)]
@@ -661,6 +715,7 @@ mod tests {
             starts: 1,
             tied: Vec::new(),
             notes: Vec::new(),
+            gain: Gain::Fixed(1.0),
         };
         fit(
             &mut Model::Builtin(Builtin::Trans(TransVersion::Head)),
@@ -696,6 +751,7 @@ mod tests {
             starts: 1,
             tied: Vec::new(),
             notes: Vec::new(),
+            gain: Gain::Fixed(1.0),
         };
         let out = fit(
             &mut Model::Builtin(Builtin::Trans(TransVersion::Head)),

@@ -15,6 +15,9 @@ pub enum Objective {
     Ngan,
     /// Relative error: w = 1 / max(data, 0.001·the incidence's peak).
     Relative,
+    /// What the instrument measures: residuals of the DSF = BSDF·|cos θo|, w = cos θi·|cos θo|
+    /// (no noise blown up near grazing by the division that makes a BSDF of a signal).
+    Dsf,
 }
 
 impl Objective {
@@ -24,6 +27,7 @@ impl Objective {
             "seed" => Some(Objective::Seed),
             "ngan" => Some(Objective::Ngan),
             "relative" => Some(Objective::Relative),
+            "dsf" => Some(Objective::Dsf),
             _ => None,
         }
     }
@@ -34,6 +38,7 @@ impl Objective {
             Objective::Seed => "seed",
             Objective::Ngan => "ngan",
             Objective::Relative => "relative",
+            Objective::Dsf => "dsf",
         }
     }
 
@@ -47,6 +52,9 @@ impl Objective {
             Objective::Relative => {
                 "sum of ((data - model) / max(data, 0.001 peak of its incidence))^2"
             }
+            Objective::Dsf => {
+                "sum of ((DSF_data - DSF_model) cos theta_in)^2, DSF = BSDF |cos theta_out|"
+            }
         }
     }
 
@@ -59,6 +67,11 @@ impl Objective {
                 .iter()
                 .zip(omega)
                 .map(|(c, w)| c * w.sqrt())
+                .collect(),
+            Objective::Dsf => cos_in
+                .iter()
+                .zip(cosines(pts.iter().map(|p| p.theta_out)))
+                .map(|(c, o)| c * o.abs())
                 .collect(),
             Objective::Relative => {
                 let mut peak: Vec<(f64, f64, f64)> = Vec::new();
@@ -82,6 +95,30 @@ impl Objective {
                     .collect()
             }
         }
+    }
+}
+
+/// The calibration factor between the data and the model: measured = gain × the model's
+/// BSDF (a raw scan normalised by an unknown beam flux).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Gain {
+    /// Known (1 for calibrated data).
+    Fixed(f64),
+    /// Fitted: the last of the free parameters.
+    #[default]
+    Free,
+}
+
+impl Gain {
+    /// The gain `--gain` names: `free` or a positive number.
+    pub fn parse(s: &str) -> Option<Gain> {
+        if s == "free" {
+            return Some(Gain::Free);
+        }
+        s.parse::<f64>()
+            .ok()
+            .filter(|g| g.is_finite() && *g > 0.0)
+            .map(Gain::Fixed)
     }
 }
 
@@ -266,6 +303,8 @@ pub struct Problem<'m> {
     pub(super) column: Vec<usize>,
     /// (follower, leader): reals that take another's value.
     pub(super) tied: Vec<(usize, usize)>,
+    /// The calibration factor; a free one is the parameter after the free reals.
+    pub(super) gain: Gain,
     pub(super) lower: Vec<f64>,
     pub(super) upper: Vec<f64>,
     /// The last point evaluated, its sums and the model's values there (the solver asks for
@@ -312,18 +351,34 @@ impl Problem<'_> {
         self.derived.len() != self.free.len()
     }
 
-    /// Normal equations in the reals `derived` made those of the free parameters: a free
-    /// parameter's column of the Jacobian is the sum of its reals' (J' = J·T, so
-    /// J'ᵀJ' = Tᵀ·JᵀJ·T and J'ᵀr = Tᵀ·Jᵀr).
+    /// The gain at the parameters `x`.
+    pub(super) fn gain_at(&self, x: &[f64]) -> f64 {
+        match self.gain {
+            Gain::Fixed(g) => g,
+            Gain::Free => x.get(self.free.len()).copied().unwrap_or(1.0),
+        }
+    }
+
+    /// Normal equations in the reals `derived` (and a free gain, last) made those of the
+    /// free parameters: a free parameter's column of the Jacobian is the sum of its reals'
+    /// (J' = J·T, so J'ᵀJ' = Tᵀ·JᵀJ·T and J'ᵀr = Tᵀ·Jᵀr).
     pub(super) fn contract(&self, ne: NormalEquations) -> NormalEquations {
         if !self.ties() || !ne.has_jacobian() {
             return ne;
         }
-        let nf = self.free.len();
+        let gain = usize::from(self.gain == Gain::Free);
+        let nf = self.free.len() + gain;
+        // The gain's column, after the derived reals, goes to the last free parameter.
+        let column: Vec<usize> = self
+            .column
+            .iter()
+            .copied()
+            .chain((gain == 1).then_some(nf - 1))
+            .collect();
         let (mut jtj, mut jtr) = (DMatrix::zeros(nf, nf), DVector::zeros(nf));
-        for (a, &ca) in self.column.iter().enumerate() {
+        for (a, &ca) in column.iter().enumerate() {
             jtr[ca] += ne.jtr[a];
-            for (b, &cb) in self.column.iter().enumerate() {
+            for (b, &cb) in column.iter().enumerate() {
                 jtj[(ca, cb)] += ne.jtj[(a, b)];
             }
         }
@@ -421,6 +476,11 @@ impl Problem<'_> {
             return Ok(ne.clone());
         }
         let a = self.reals(x);
+        if self.gain != Gain::Fixed(1.0) {
+            let (ne, f) = self.gained(x, &a, jacobian)?;
+            *self.last.borrow_mut() = Some((x.to_vec(), ne.clone(), f));
+            return Ok(ne);
+        }
         let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
         let compiled = match &mut *self.engine.borrow_mut() {
             Evaluator::Compiled(s) => {
@@ -475,6 +535,85 @@ impl Problem<'_> {
         Ok(ne)
     }
 
+    /// [`Problem::normal`] with a gain other than 1: the model's values g·f, the Jacobian
+    /// g·∂f/∂A and, for a free gain, a last column f.
+    fn gained(
+        &self,
+        x: &[f64],
+        a: &[f64],
+        jacobian: bool,
+    ) -> Result<(NormalEquations, DVector<f64>), Fatal> {
+        let g = self.gain_at(x);
+        let free_gain = self.gain == Gain::Free;
+        let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
+        let block = |r: std::ops::Range<usize>, f: &[f64], df: &[&[f64]]| {
+            let gf: Vec<f64> = f.iter().map(|v| g * v).collect();
+            let mut cols: Vec<Vec<f64>> = df
+                .iter()
+                .map(|c| c.iter().map(|d| g * d).collect())
+                .collect();
+            if free_gain {
+                cols.push(f.to_vec());
+            }
+            let d: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+            (
+                NormalEquations::block(&data[r.clone()], &weights[r], &gf, &d),
+                gf,
+            )
+        };
+        let compiled = match &mut *self.engine.borrow_mut() {
+            Evaluator::Compiled(s) => {
+                self.evaluations.set(self.evaluations.get() + 1);
+                Some(s.fold_blocks(a, &self.derived, &|r, f, df| {
+                    let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
+                    block(r, f, &d)
+                })?)
+            }
+            _ => None,
+        };
+        if let Some(parts) = compiled {
+            let nd = self.derived.len() + usize::from(free_gain);
+            let mut values = Vec::with_capacity(data.len());
+            let mut sums = Vec::with_capacity(parts.len());
+            for (ne, gf) in parts {
+                sums.push(ne);
+                values.extend(gf);
+            }
+            let ne = self.contract(NormalEquations::sum(sums, nd));
+            return Ok((ne, DVector::from_vec(values)));
+        }
+        let (f, j) = self.model(a, jacobian)?;
+        let n = f.len();
+        let cols: Vec<Vec<f64>> = if j.nrows() == n {
+            j.column_iter()
+                .map(|c| c.iter().copied().collect())
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let d: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
+        let mut parts = Vec::new();
+        let mut values = Vec::with_capacity(n);
+        for b in 0..n.div_ceil(BLOCK_SAMPLES) {
+            let r = b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(n);
+            let df: Vec<&[f64]> = d.iter().map(|c| &c[r.clone()]).collect();
+            let (ne, gf) = block(r.clone(), &f.as_slice()[r], &df);
+            parts.push(ne);
+            values.extend(gf);
+        }
+        let nf = if d.is_empty() {
+            0
+        } else {
+            self.free.len() + usize::from(free_gain)
+        };
+        let mut ne = NormalEquations::sum(parts, nf);
+        if nf == 0 {
+            ne.jtj = DMatrix::zeros(0, 0);
+            ne.jtr = DVector::zeros(0);
+        }
+        Ok((ne, DVector::from_vec(values)))
+    }
+
     /// [`Problem::normal`] and the model's values at `x`.
     pub(super) fn at(
         &self,
@@ -504,7 +643,7 @@ impl Problem<'_> {
         let f = match values {
             Some(v) => DVector::from_vec(v),
             None => self.model(&a, false)?.0,
-        };
+        } * self.gain_at(x);
         Ok((&self.data - f).component_mul(&self.weights).norm_squared())
     }
 }

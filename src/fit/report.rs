@@ -56,6 +56,15 @@ pub fn json(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
     let _ = writeln!(s, "  \"starts\": {},", o.starts.len().max(1));
     let _ = writeln!(s, "  \"derivatives\": {},", json::string(&o.derivatives));
     let _ = writeln!(s, "  \"seconds\": {},", json::number(seconds));
+    let _ = writeln!(
+        s,
+        "  \"gain\": {{\"value\": {}, \"stderr\": {}, \"free\": {}}},",
+        json::number(o.gain.value),
+        o.gain
+            .stderr
+            .map_or_else(|| "null".to_owned(), json::number),
+        o.gain.free
+    );
     s.push_str("  \"parameters\": {\n");
     let params: Vec<String> = o
         .params
@@ -137,12 +146,22 @@ pub fn text(r: &Named<'_>, o: &Outcome, seconds: f64) -> String {
         "RMS per point: {:.6} (sqrt of the mean of ((data - model) cos theta_in)^2); objective {:.6e}",
         o.rms_per_point, o.cost
     );
-    for (i, p) in o.params.iter().enumerate() {
+    let line = |s: &mut String, name: &str, p: &crate::fit::Param| {
         let se = p
             .stderr
             .map_or_else(String::new, |e| format!(" +- {e:.3e}"));
-        let what = if p.free { "free" } else { "fixed" };
-        let _ = writeln!(s, "  A{:<2} = {:<20}{se} ({what})", i + 1, real(p.value));
+        let what = match (p.free, p.stderr) {
+            (true, Some(_)) => "free",
+            (true, None) => "free, not determined by the data",
+            (false, _) => "fixed",
+        };
+        let _ = writeln!(s, "  {name:<3} = {:<20}{se} ({what})", real(p.value));
+    };
+    if o.gain.free || o.gain.value != 1.0 {
+        line(&mut s, "gain", &o.gain);
+    }
+    for (i, p) in o.params.iter().enumerate() {
+        line(&mut s, &format!("A{}", i + 1), p);
     }
     for e in &o.per_incidence {
         let _ = writeln!(

@@ -4,9 +4,15 @@ use super::points::Cosine;
 use super::*;
 use crate::util::num::count_f64;
 
-pub(super) type Stats = (Vec<Param>, Vec<(usize, usize, f64)>, Vec<String>);
+pub(super) type Stats = (
+    Vec<Param>,
+    Vec<(usize, usize, f64)>,
+    Vec<String>,
+    Option<f64>,
+);
 
-/// Standard errors and correlations from (JᵀJ)⁻¹·s², and what the data cannot determine.
+/// Standard errors and correlations from (JᵀJ)⁻¹·s², and what the data cannot determine;
+/// with a free gain (`setup.gain`, JᵀJ's last row and column), the gain's standard error.
 pub(super) fn statistics(
     a: &[f64],
     pts: &[Point],
@@ -26,10 +32,12 @@ pub(super) fn statistics(
         .collect();
     let mut correlations = Vec::new();
     let mut unidentified = Vec::new();
-    if free.is_empty() {
-        return (params, correlations, unidentified);
+    let gain = setup.gain == Gain::Free;
+    let nfree = free.len() + usize::from(gain);
+    if nfree == 0 || jtj.nrows() != nfree {
+        return (params, correlations, unidentified, None);
     }
-    let dof = pts.len().saturating_sub(free.len()).max(1);
+    let dof = pts.len().saturating_sub(nfree).max(1);
     let s2 = cost / count_f64(dof);
     // nalgebra's `svd` iterates without a bound, and forever on a matrix that is not
     // finite: the same decomposition (its tolerance, 5 ε) with a bound, and none tried at all
@@ -51,8 +59,21 @@ pub(super) fn statistics(
     } else {
         jtj.clone().try_inverse()
     };
+    let mut gain_stderr = None;
+    if singular && gain {
+        unidentified.push(
+            "with --gain free the data measure the model times the gain: the gain and what \
+             scales the whole BSDF (a plastic's grey colour and rspec together: only \
+             gain·rspec and gain·colour·(1 - rspec) are measured) are not told apart; fix the \
+             gain (--gain X, from a beam scan) or one of them (--fix)"
+                .to_owned(),
+        );
+    }
     match inverse {
         Some(inv) => {
+            if gain {
+                gain_stderr = Some((inv[(nfree - 1, nfree - 1)] * s2).max(0.0).sqrt());
+            }
             for (c, &i) in free.iter().enumerate() {
                 params[i].stderr = Some((inv[(c, c)] * s2).max(0.0).sqrt());
             }
@@ -74,12 +95,67 @@ pub(super) fn statistics(
             "JᵀJ is not finite: the model or the data overflow, and the free parameters are not determined"
                 .to_owned(),
         ),
-        None => unidentified.push(format!(
-            "JᵀJ is singular (condition {:.3e}): the free parameters are not all determined by these data",
-            smax / smin.max(f64::MIN_POSITIVE)
-        )),
+        None => {
+            // The parameters outside the null space are still determined: their standard
+            // errors from the pseudo-inverse; the others are named.
+            let undetermined = match determined(jtj, s2) {
+                Some(se) => {
+                    let name = |c: usize| {
+                        free.get(c)
+                            .map_or_else(|| "the gain".to_owned(), |i| format!("A{}", i + 1))
+                    };
+                    let mut names = Vec::new();
+                    for (c, e) in se.iter().enumerate() {
+                        match (free.get(c), e) {
+                            (Some(&i), Some(e)) => params[i].stderr = Some(*e),
+                            (None, Some(e)) => gain_stderr = Some(*e),
+                            (_, None) => names.push(name(c)),
+                        }
+                    }
+                    names.join(", ")
+                }
+                None => "the free parameters".to_owned(),
+            };
+            unidentified.push(format!(
+                "JᵀJ is singular (condition {:.3e}): {undetermined} are not determined by these \
+                 data, only combinations of them",
+                smax / smin.max(f64::MIN_POSITIVE)
+            ));
+        }
     }
-    (params, correlations, unidentified)
+    (params, correlations, unidentified, gain_stderr)
+}
+
+/// For a singular JᵀJ: each parameter's standard error where the data determine it (its
+/// component along every direction JᵀJ does not see is nil), from the pseudo-inverse (s²:
+/// the residual variance); `None` for those they do not.
+fn determined(jtj: &DMatrix<f64>, s2: f64) -> Option<Vec<Option<f64>>> {
+    let svd = jtj
+        .clone()
+        .try_svd(true, true, 5.0 * f64::EPSILON, 10_000)?;
+    let v = svd.v_t.as_ref()?.transpose();
+    let sv = &svd.singular_values;
+    let tol = sv.max() * 1e-10;
+    let n = jtj.nrows();
+    let mut pinv = DMatrix::zeros(n, n);
+    let mut null = Vec::new();
+    for k in 0..sv.len() {
+        let col = v.column(k);
+        if sv[k] > tol {
+            pinv += (col * col.transpose()) / sv[k];
+        } else {
+            null.push(col.clone_owned());
+        }
+    }
+    Some(
+        (0..n)
+            .map(|c| {
+                null.iter()
+                    .all(|z| z[c].abs() < 1e-6)
+                    .then(|| (pinv[(c, c)] * s2).max(0.0).sqrt())
+            })
+            .collect(),
+    )
 }
 
 /// The seed's error measure, whatever was minimised, over all and per incidence, with the

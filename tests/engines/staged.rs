@@ -45,6 +45,7 @@ fn fit_a7(
         starts,
         tied: Vec::new(),
         notes: Vec::new(),
+        gain: radcal::fit::Gain::Fixed(1.0),
     };
     let m = CalModel::new(name, text, "brtd", setup.start.clone()).unwrap();
     fit(&mut Model::Cal(Box::new(m)), pts, &setup, &mut |_, _| {}).unwrap()

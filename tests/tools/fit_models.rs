@@ -224,3 +224,79 @@ fn plasfunc_and_metfunc_recover_their_parameters_from_reflection_data() {
         assert_opaque_recovers(&d, "truth.rad", &[0.5, 0.5, 0.5, 0.06, 0.2], "start.rad");
     }
 }
+
+#[test]
+fn a_free_gain_is_fitted_and_what_it_hides_is_reported() {
+    let d = fresh_dir("fit-models-gain");
+    let files = support::synth(
+        &d.join("data"),
+        &[
+            "--model",
+            "plastic",
+            "--params",
+            "0.6,0.6,0.6,0.05,0.12",
+            "--thetas",
+            "0,30,60",
+            "--grid",
+            "6",
+            "--noise",
+            "0.03",
+        ],
+    );
+    // The detector's signal in its own units: 250 times the DSF.
+    let raw = d.join("raw");
+    std::fs::create_dir_all(&raw).unwrap();
+    let mut scaled = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let lines: Vec<String> = text
+            .lines()
+            .map(|l| {
+                let w: Vec<&str> = l.split_whitespace().collect();
+                if l.starts_with('#') || w.len() != 3 {
+                    return l.to_owned();
+                }
+                let v: f64 = w[2].parse().unwrap();
+                format!("{} {} {}", w[0], w[1], v * 250.0)
+            })
+            .collect();
+        let dest = raw.join(std::path::Path::new(f).file_name().unwrap());
+        std::fs::write(&dest, lines.join("\n") + "\n").unwrap();
+        scaled.push(dest.display().to_string());
+    }
+    // ρs fixed: the gain is determined, and the colour with it.
+    let out = d.join("fixed-rspec");
+    let (code, _, err) = support::fit(
+        &["--model", "plastic", "--gain", "free", "--fix", "A4=0.05"],
+        &scaled,
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    let gain = report_number(&json, "\"gain\": {\"value\":");
+    assert!((gain / 250.0 - 1.0).abs() < 0.01, "gain {gain}");
+    assert!(report_number(&json, "\"stderr\":") > 0.0, "{json}");
+    let a1 = report_value(&json, "A1");
+    assert!((a1 / 0.6 - 1.0).abs() < 0.01, "A1 {a1}");
+    // Everything free: only the roughness is determined, and the report says so.
+    let out = d.join("all-free");
+    let (code, stdout, err) = support::fit(
+        &["--model", "plastic", "--gain", "free", "--objective", "dsf"],
+        &scaled,
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("A1, A4, the gain are not determined by these data"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("A1  = ") && stdout.contains("(free, not determined by the data)"));
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    let a5 = report_value(&json, "A5");
+    assert!((a5 / 0.12 - 1.0).abs() < 0.01, "A5 {a5}");
+    let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    assert!(
+        material.contains("void plastic plastic\n0\n0\n5 "),
+        "{material}"
+    );
+}
