@@ -6,6 +6,7 @@
 
 #![allow(dead_code)] // Each test binary uses its own part of this module.
 
+pub mod pgii;
 mod radiance;
 
 #[allow(unused_imports)] // The engines binary runs no Radiance.
