@@ -25,4 +25,5 @@ mod lint;
 mod lint_corpus;
 mod messages;
 mod rcalc_stream;
+mod real_scan;
 mod synth;
