@@ -248,3 +248,52 @@ fn a_fit_file_sets_values_freedom_and_bounds() {
         "A7 starts at 10, outside its bounds [20, 100]",
     );
 }
+
+#[test]
+fn a_start_material_radcal_cannot_fit_is_refused_with_its_place() {
+    let d = fresh_dir("cli-fit-bad-rad");
+    let data = support::synth(
+        &d.join("data"),
+        &[
+            "--model",
+            "plastic",
+            "--params",
+            ".5,.5,.5,.05,.1",
+            "--thetas",
+            "30",
+        ],
+    );
+    std::fs::write(d.join("f.cal"), "g(x,y,z,o) = 1;\n").unwrap();
+    for (name, text, want) in [
+        (
+            "poly.rad",
+            "void polygon p\n0\n0\n9 0 0 0 1 0 0 0 1 0\n",
+            ":1:1: `p` is a polygon primitive: radcal fits trans, plastic, metal, transfunc, plasfunc and metfunc materials",
+        ),
+        (
+            "strings.rad",
+            "void metal m\n1 x\n0\n5 .5 .5 .5 .9 .1\n",
+            ":2:3: metal takes no string arguments",
+        ),
+        (
+            "nofunc.rad",
+            "void plasfunc p\n2 brdf f.cal\n0\n5 .5 .5 .5 .05 .1\n",
+            ":2:3: `brdf` is not defined as a function in f.cal",
+        ),
+        (
+            "nofile.rad",
+            "void metfunc p\n2 brdf none.cal\n0\n5 .5 .5 .5 .05 .1\n",
+            ":2:8: cannot find file 'none.cal'",
+        ),
+    ] {
+        let rad = d.join(name);
+        std::fs::write(&rad, text).unwrap();
+        let (code, _, err) =
+            support::fit(&["--model", rad.to_str().unwrap()], &data, &d.join("out"));
+        assert_eq!(code, 1, "{name}: {err}");
+        assert!(
+            err.contains(&format!("{}{want}", rad.display())),
+            "{name}: {err}"
+        );
+    }
+}

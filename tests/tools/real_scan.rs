@@ -80,3 +80,56 @@ fn a_real_scan_fits_and_its_plot_shows_the_plane_of_incidence() {
     let png = std::fs::read(out.join("plot.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
 }
+
+/// The README's worked example on the fixture: the raw scan converted with `--beam-flux 1`
+/// (its DSF the detector's signal), `plastic` fitted with a free gain to the DSF itself.
+#[test]
+fn a_raw_scan_fits_plastic_with_a_free_gain_to_its_dsf() {
+    let tmp = fresh_dir("real-scan-plastic");
+    let (raw, conv, out) = (tmp.join("scan_uA.txt"), tmp.join("conv"), tmp.join("fit"));
+    write_pgii_raw(&raw);
+    let (code, _, err) = radcal(&[
+        "data",
+        "convert",
+        "--to",
+        "dsf",
+        "--beam-flux",
+        "1",
+        raw.to_str().unwrap(),
+        "-o",
+        conv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let dsf = files_in(&conv);
+    let (code, stdout, err) = support::fit(
+        &["--model", "plastic", "--gain", "free", "--objective", "dsf"],
+        &dsf,
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    // Reflection only: trans's transmission would be unseen; plastic's gain, grey colour and
+    // rspec are not told apart, and the report says so, while the roughness is determined.
+    assert!(stdout.contains("objective dsf"), "{stdout}");
+    assert!(
+        stdout.contains("A1, A4, the gain are not determined by these data"),
+        "{stdout}"
+    );
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    assert!(json.contains("\"gain\": {\"value\": "), "{json}");
+    let a5 = support::report_value(&json, "A5");
+    assert!(a5 > 0.01 && a5 < 1.0, "A5 {a5}");
+    // The roughness keeps its standard error.
+    let a5_entry = json
+        .split("\"A5\": ")
+        .nth(1)
+        .unwrap()
+        .split('}')
+        .next()
+        .unwrap();
+    assert!(!a5_entry.contains("null"), "{a5_entry}");
+    let material = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    assert!(
+        material.contains("void plastic plastic\n0\n0\n5 "),
+        "{material}"
+    );
+}
