@@ -12,7 +12,8 @@ use std::process::ExitCode;
 #[derive(clap::Args, Debug)]
 pub struct Request {
     /// The model: a start material (FILE.rad: its type, strings and reals), a built-in
-    /// (trans, trans-4.0, plastic, metal), or a transfunc .cal model.
+    /// (trans, trans-4.0, plastic, metal; plastic2, metal2, trans2 with u along x), or a
+    /// transfunc .cal model.
     #[arg(long)]
     pub model: String,
     /// The primitive of a .rad model to fit (default: its only material with real
@@ -196,6 +197,7 @@ fn start_values(chosen: &start::Start, said: &Said<'_>) -> Result<Vec<f64>, Stri
     if start.is_empty() {
         match &chosen.source {
             Source::Builtin(b) => start = b.default_start().to_vec(),
+            Source::Aniso { kind, .. } => start = kind.default_start().to_vec(),
             Source::Cal { .. } => {
                 return Err(
                     "a .cal model needs --params with the starting real arguments A1,A2,..."

@@ -27,7 +27,9 @@ use stats::{measures, statistics};
 use crate::calc::{Errno, Fatal};
 use crate::data::{Scan, Side};
 use crate::fit::compiled::{BLOCK_SAMPLES, Lights, Staged};
-use crate::material::{Builtin, CalModel, FuncKind, Geometry, Model, direction};
+use crate::material::{
+    AnisoKind, Builtin, CalModel, FuncKind, Geometry, Model, aniso_bsdf, aniso_gradient, direction,
+};
 use argmin::core::{Executor, IterState, KV, Solver, State, TerminationReason, TerminationStatus};
 use argmin::solver::particleswarm::ParticleSwarm;
 use nalgebra::{DMatrix, DVector};
@@ -161,7 +163,12 @@ impl CalSource {
 }
 
 /// The problem of fitting `model` to `pts`, with the model compiled where it can be.
-fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize]) -> Prepared<'m> {
+fn prepare<'m>(
+    model: &'m mut Model,
+    pts: &[Point],
+    setup: &Setup,
+    free: &[usize],
+) -> Result<Prepared<'m>, Fatal> {
     // The derivatives are taken in the free reals and in those that follow them.
     let derived = derived(setup, free);
     let source = match model {
@@ -174,7 +181,7 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
                 kind: m.kind(),
             })
         }
-        Model::Builtin(_) => None,
+        Model::Builtin(_) | Model::Aniso(_) => None,
     };
     // The model compiles while the samples' geometries are made on the other thread of the
     // compilation, and their solid angles (for the report) and weights on this one.
@@ -229,6 +236,17 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
             Evaluator::Builtin(*b),
             format!("exact ({}'s own formula)", b.rad_type()),
         ),
+        (Model::Aniso(m), _) => {
+            // The lobe's u direction at each sample, once (the reals do not move it).
+            let u = geometry
+                .iter()
+                .map(|g| m.u(g))
+                .collect::<Result<Vec<_>, _>>()?;
+            (
+                Evaluator::Aniso(m.kind, u),
+                format!("exact ({}'s own formula)", m.kind.name()),
+            )
+        }
         (Model::Cal(m), None) => (
             Evaluator::Interp(m),
             "central differences, interpreted".to_owned(),
@@ -256,13 +274,13 @@ fn prepare<'m>(model: &'m mut Model, pts: &[Point], setup: &Setup, free: &[usize
         last: RefCell::new(None),
         evaluations: Cell::new(0),
     };
-    Prepared {
+    Ok(Prepared {
         problem,
         spare,
         derivatives,
         omega,
         source,
-    }
+    })
 }
 
 /// The reals the derivatives are taken in: the free ones, then those that follow a free one.
@@ -446,7 +464,7 @@ pub fn fit(
         mut derivatives,
         omega,
         source,
-    } = prepare(model, pts, setup, &free);
+    } = prepare(model, pts, setup, &free)?;
     // A model whose every evaluation fails at the start is refused rather than fitted to the
     // diffuse part alone (the model itself where the fit keeps it aside, else parsed anew).
     match (spare.as_deref_mut(), &source) {

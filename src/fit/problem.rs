@@ -126,6 +126,8 @@ impl Gain {
 pub(super) enum Evaluator<'m> {
     /// A built-in's own formula and its derivatives.
     Builtin(Builtin),
+    /// An anisotropic material's formula, with the u direction at each sample.
+    Aniso(AnisoKind, Vec<[f64; 3]>),
     /// Interpreted, derivatives by central differences (a model the JIT or the forward-mode
     /// differentiation cannot take).
     Interp(&'m mut CalModel),
@@ -417,6 +419,24 @@ impl Problem<'_> {
                     let v = b.bsdf(a, g);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;
                     let grad = b.gradient(a, g);
+                    for (&i, &c) in self.derived.iter().zip(&self.column) {
+                        j[(k, c)] += grad[i];
+                    }
+                }
+            }
+            Evaluator::Aniso(kind, u) => {
+                if a.len() != kind.nreals() {
+                    return Err(Fatal::runtime(format!(
+                        "{} takes {} real arguments, not {}",
+                        kind.name(),
+                        kind.nreals(),
+                        a.len()
+                    )));
+                }
+                for (k, (g, &u)) in self.geometry.iter().zip(u.iter()).enumerate() {
+                    let v = aniso_bsdf(*kind, a, g, u);
+                    f[k] = (v[0] + v[1] + v[2]) / 3.0;
+                    let grad = aniso_gradient(*kind, a, g, u);
                     for (&i, &c) in self.derived.iter().zip(&self.column) {
                         j[(k, c)] += grad[i];
                     }

@@ -275,8 +275,8 @@ pub struct Layout {
     /// The leading reals that are colours and fractions, in [0, 1] (the model's own reals
     /// after them only need to stay positive).
     pub fractions: usize,
-    /// The real that is a roughness (bounded away from 0).
-    pub roughness: Option<usize>,
+    /// The reals that are roughnesses (bounded away from 0).
+    pub roughness: &'static [usize],
     /// Reals free by default (0-based; A1 stands for the grey colour A1..A3).
     pub free: &'static [usize],
     /// Every real from this one on is free by default (the model's own).
@@ -296,7 +296,7 @@ impl Layout {
     pub const TRANS: Layout = Layout {
         ptype: "trans",
         fractions: 7,
-        roughness: Some(4),
+        roughness: &[4],
         free: &[],
         free_from: 4,
         rspec_by_reflection: true,
@@ -307,7 +307,7 @@ impl Layout {
     pub const TRANSFUNC: Layout = Layout {
         ptype: "transfunc",
         fractions: 6,
-        roughness: None,
+        roughness: &[],
         free: &[],
         free_from: 4,
         rspec_by_reflection: true,
@@ -318,7 +318,7 @@ impl Layout {
     pub const PLASTIC: Layout = Layout {
         ptype: "plastic",
         fractions: 5,
-        roughness: Some(4),
+        roughness: &[4],
         free: &[0, 3],
         free_from: 4,
         rspec_by_reflection: false,
@@ -330,7 +330,7 @@ impl Layout {
     pub const PLASFUNC: Layout = Layout {
         ptype: "plasfunc",
         fractions: 4,
-        roughness: None,
+        roughness: &[],
         free: &[0, 3],
         free_from: 4,
         rspec_by_reflection: false,
@@ -338,9 +338,33 @@ impl Layout {
         transmits: false,
     };
 
+    /// `plastic2` and `metal2`: r g b ρs αu αv; the grey colour, ρs and both roughnesses
+    /// free.
+    pub const PLASTIC2: Layout = Layout {
+        ptype: "plastic2",
+        fractions: 6,
+        roughness: &[4, 5],
+        free: &[0, 3],
+        free_from: 4,
+        rspec_by_reflection: false,
+        unseen_in_reflection: &[],
+        transmits: false,
+    };
+    /// `trans2`: r g b ρs αu αv τ τs; A5-A8 free.
+    pub const TRANS2: Layout = Layout {
+        ptype: "trans2",
+        fractions: 8,
+        roughness: &[4, 5],
+        free: &[],
+        free_from: 4,
+        rspec_by_reflection: true,
+        unseen_in_reflection: &[(7, "the transmitted specularity")],
+        transmits: true,
+    };
+
     /// The layout of a model's material type.
     pub fn of(source: &crate::material::Source) -> Layout {
-        use crate::material::{Builtin, FuncKind, Source};
+        use crate::material::{AnisoKind, Builtin, FuncKind, Source};
         let with = |l: Layout| Layout {
             ptype: source.rad_type(),
             ..l
@@ -348,6 +372,11 @@ impl Layout {
         match source {
             Source::Builtin(Builtin::Trans(_)) => Layout::TRANS,
             Source::Builtin(_) => with(Layout::PLASTIC),
+            Source::Aniso {
+                kind: AnisoKind::Trans2,
+                ..
+            } => Layout::TRANS2,
+            Source::Aniso { .. } => with(Layout::PLASTIC2),
             Source::Cal {
                 kind: FuncKind::Transfunc,
                 ..
@@ -393,7 +422,7 @@ pub fn start_values(said: &Said<'_>) -> Result<Vec<f64>, SetupError> {
 pub fn default_bounds(n: usize, layout: &Layout) -> (Vec<f64>, Vec<f64>) {
     let lower = (0..n)
         .map(|i| {
-            if layout.roughness == Some(i) {
+            if layout.roughness.contains(&i) {
                 1e-3
             } else {
                 0.0

@@ -7,6 +7,7 @@
 //! the surface (so for transmission the viewer is on the far side and `view` continues toward
 //! the light side).
 
+mod aniso;
 mod builtin;
 pub mod rad;
 pub mod start;
@@ -18,6 +19,7 @@ use crate::calc::{Calc, Errno, Fatal};
 use crate::host::Host;
 use crate::syntax::ast::DefKind;
 use crate::util::num::count_f64;
+pub use aniso::{AnisoKind, AnisoModel, Orientation, aniso_bsdf, aniso_gradient, frame};
 pub use builtin::{Builtin, TransVersion, trans_bsdf, trans_bsdf_gradient};
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
@@ -93,6 +95,16 @@ fn l_arg(calc: &mut Calc, env: &mut dyn Env) -> Result<f64, Fatal> {
             .get(k - 1)
             .copied()
             .ok_or_else(|| Fatal::runtime(format!("missing real argument {k}"))),
+    }
+}
+
+/// rtrace's `arg(n)` as a library function.
+pub(crate) fn arg_function() -> LibFn {
+    LibFn {
+        name: "arg".into(),
+        nargs: 1,
+        constant: false,
+        imp: Imp::Host(l_arg),
     }
 }
 
@@ -281,12 +293,7 @@ impl CalModel {
     pub fn new(name: &str, text: &str, func: &str, reals: Vec<f64>) -> Result<CalModel, Fatal> {
         let mut calc = Calc::new(Host::Rtrace);
         calc.varset("PI", DefKind::Const, std::f64::consts::PI);
-        calc.set_library(LibFn {
-            name: "arg".into(),
-            nargs: 1,
-            constant: false,
-            imp: Imp::Host(l_arg),
-        });
+        calc.set_library(arg_function());
         let mut env = RayEnv {
             chans: [0.0; 27],
             reals,
@@ -445,6 +452,16 @@ fn lobe_weight(s: &Split, c: f64) -> Option<f64> {
 pub enum Source {
     /// A built-in material.
     Builtin(Builtin),
+    /// An anisotropic material: its type, the three expressions of its u direction, and its
+    /// function file (where they are evaluated; `None` for `.`).
+    Aniso {
+        /// The type.
+        kind: AnisoKind,
+        /// The expressions of u's components.
+        exprs: [String; 3],
+        /// The function file: where it was read, its name and its text.
+        file: Option<(String, String, String)>,
+    },
     /// A `.cal` model.
     Cal {
         /// The material type that calls it.
@@ -481,12 +498,21 @@ impl std::fmt::Display for SourceError {
 impl std::error::Error for SourceError {}
 
 impl Source {
-    /// A built-in's name (`trans`, `trans-4.0`, `plastic`, `metal`), or the `.cal` file
+    /// A built-in's name (`trans`, `trans-4.0`, `plastic`, `metal`; `plastic2`, `metal2`,
+    /// `trans2` with u along x), or the `.cal` file
     /// `model` found as rtrace finds it (as given, then in each folder of `raypath`), with
     /// the function `func`, for a transfunc.
     pub fn find(model: &str, func: &str, raypath: Option<&str>) -> Result<Source, SourceError> {
         if let Some(b) = Builtin::of_name(model) {
             return Ok(Source::Builtin(b));
+        }
+        if let Some(kind) = AnisoKind::of_type(model) {
+            // By name: u along x, no function file.
+            return Ok(Source::Aniso {
+                kind,
+                exprs: ["1".into(), "0".into(), "0".into()],
+                file: None,
+            });
         }
         Source::find_cal(FuncKind::Transfunc, model, func, raypath)
     }
@@ -522,6 +548,7 @@ impl Source {
     pub fn label(&self) -> &str {
         match self {
             Source::Builtin(b) => b.name(),
+            Source::Aniso { kind, .. } => kind.name(),
             Source::Cal { name, .. } => name,
         }
     }
@@ -530,6 +557,7 @@ impl Source {
     pub fn rad_type(&self) -> &'static str {
         match self {
             Source::Builtin(b) => b.rad_type(),
+            Source::Aniso { kind, .. } => kind.name(),
             Source::Cal { kind, .. } => kind.name(),
         }
     }
@@ -538,6 +566,7 @@ impl Source {
     pub fn transmits(&self) -> bool {
         match self {
             Source::Builtin(b) => b.transmits(),
+            Source::Aniso { kind, .. } => kind.transmits(),
             Source::Cal { kind, .. } => kind.transmits(),
         }
     }
@@ -546,6 +575,7 @@ impl Source {
     pub fn file(&self) -> Option<(&str, &str)> {
         match self {
             Source::Builtin(_) => None,
+            Source::Aniso { file, .. } => file.as_ref().map(|(_, n, t)| (n.as_str(), t.as_str())),
             Source::Cal { name, text, .. } => Some((name, text)),
         }
     }
@@ -554,6 +584,12 @@ impl Source {
     pub fn load(&self, reals: Vec<f64>) -> Result<Model, Fatal> {
         Ok(match self {
             Source::Builtin(b) => Model::Builtin(*b),
+            Source::Aniso { kind, exprs, file } => {
+                let exprs = [exprs[0].as_str(), exprs[1].as_str(), exprs[2].as_str()];
+                let file = file.as_ref().map(|(_, n, t)| (n.as_str(), t.as_str()));
+                let orient = Orientation::new(exprs, file, reals)?;
+                Model::Aniso(Box::new(AnisoModel::new(*kind, orient)))
+            }
             Source::Cal {
                 kind,
                 name,
@@ -570,8 +606,12 @@ impl Source {
     /// it is in the `.cal` file.
     pub fn locate(&self, e: &Fatal) -> String {
         match self {
-            Source::Cal { path, text, .. } => e.located(path, text),
-            Source::Builtin(_) => e.to_string(),
+            Source::Cal { path, text, .. }
+            | Source::Aniso {
+                file: Some((path, _, text)),
+                ..
+            } => e.located(path, text),
+            Source::Builtin(_) | Source::Aniso { file: None, .. } => e.to_string(),
         }
     }
 }
@@ -581,6 +621,8 @@ impl Source {
 pub enum Model {
     /// A built-in material (its reals are the caller's).
     Builtin(Builtin),
+    /// An anisotropic material (its reals are the caller's).
+    Aniso(Box<AnisoModel>),
     /// A transfunc `.cal` model, with its reals.
     Cal(Box<CalModel>),
 }

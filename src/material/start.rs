@@ -2,7 +2,7 @@
 //! read as oconv reads it, and the primitive the fit writes back with the fitted reals (the
 //! same modifier, type, name and strings).
 
-use super::{Builtin, FuncKind, Source, TransVersion, rad};
+use super::{AnisoKind, Builtin, FuncKind, Source, TransVersion, rad};
 use crate::lint::scene::{Primitive, parse_scene};
 use crate::syntax::diag::Severity;
 use crate::syntax::span::{LineIndex, Span};
@@ -33,6 +33,18 @@ impl Template {
                 ptype: b.rad_type(),
                 name: b.name().replace(['-', '.'], "_"),
                 strings: Vec::new(),
+            },
+            Source::Aniso { kind, exprs, file } => Template {
+                modifier: "void".into(),
+                ptype: kind.name(),
+                name: kind.name().to_owned(),
+                strings: exprs
+                    .iter()
+                    .cloned()
+                    .chain([file
+                        .as_ref()
+                        .map_or_else(|| ".".to_owned(), |f| f.1.clone())])
+                    .collect(),
             },
             Source::Cal {
                 kind, name, func, ..
@@ -86,7 +98,8 @@ impl std::fmt::Display for StartError {
 impl std::error::Error for StartError {}
 
 /// The types a fit takes, for messages.
-pub const FITTED_TYPES: &str = "trans, plastic, metal, transfunc, plasfunc and metfunc";
+pub const FITTED_TYPES: &str =
+    "trans, plastic, metal, trans2, plastic2, metal2, transfunc, plasfunc and metfunc";
 
 /// Reads the start material of the `.rad` file `path`: the primitive named `name`, or without
 /// one the only material with real arguments. A function file is looked for beside the
@@ -206,10 +219,12 @@ fn resolve(
         _ => None,
     };
     let kind = FuncKind::of_type(&p.ptype);
-    let ptype = match (builtin, kind) {
-        (Some(b), _) => b.rad_type(),
-        (None, Some(k)) => k.name(),
-        (None, None) => {
+    let aniso = AnisoKind::of_type(&p.ptype);
+    let ptype = match (builtin, kind, aniso) {
+        (Some(b), _, _) => b.rad_type(),
+        (None, Some(k), _) => k.name(),
+        (None, None, Some(a)) => a.name(),
+        (None, None, None) => {
             return Err((
                 p.span,
                 format!(
@@ -235,8 +250,11 @@ fn resolve(
             template: template(p, ptype, Vec::new()),
         });
     }
-    let kind = kind.unwrap_or(FuncKind::Transfunc);
     let span = |k: usize| p.sarg_spans.get(k).copied().unwrap_or(p.span);
+    if let Some(a) = aniso {
+        return resolve_aniso(p, a, folder, raypath);
+    }
+    let kind = kind.unwrap_or(FuncKind::Transfunc);
     match p.sargs.len() {
         0 | 1 => {
             return Err((
@@ -266,16 +284,12 @@ fn resolve(
         ));
     }
     // Beside the .rad file first, then as rtrace finds it.
-    let path = match (folder.filter(|f| !f.is_empty()), raypath) {
-        (Some(f), Some(r)) => format!("{f}:{r}"),
-        (Some(f), None) => format!("{f}:."),
-        (None, r) => r.unwrap_or(".").to_owned(),
-    };
+    let path = search_path(folder, raypath);
     let source = Source::find_cal(kind, file, func, Some(&path))
         .map_err(|e| (span(1), format!("{e} (beside the .rad file or on RAYPATH)")))?;
     let mut m = match source.load(p.reals.clone()) {
         Ok(super::Model::Cal(m)) => m,
-        Ok(super::Model::Builtin(_)) => return Err((span(1), "not a .cal model".into())),
+        Ok(_) => return Err((span(1), "not a .cal model".into())),
         Err(e) => return Err((span(1), source.locate(&e))),
     };
     if !m.has_function() {
@@ -288,6 +302,91 @@ fn resolve(
     Ok(Start {
         reals: p.reals.clone(),
         template: template(p, ptype, vec![func.clone(), file_name]),
+        source,
+    })
+}
+
+/// The search path of a function file: the `.rad` file's folder, then RAYPATH.
+fn search_path(folder: Option<&str>, raypath: Option<&str>) -> String {
+    match (folder.filter(|f| !f.is_empty()), raypath) {
+        (Some(f), Some(r)) => format!("{f}:{r}"),
+        (Some(f), None) => format!("{f}:."),
+        (None, r) => r.unwrap_or(".").to_owned(),
+    }
+}
+
+/// An anisotropic material (`4+ ux uy uz funcfile [xf]`): its u expressions and function
+/// file (`.`: none), loaded to check they compile.
+fn resolve_aniso(
+    p: &Primitive,
+    kind: AnisoKind,
+    folder: Option<&str>,
+    raypath: Option<&str>,
+) -> Result<Start, (Span, String)> {
+    let ptype = kind.name();
+    let span = |k: usize| p.sarg_spans.get(k).copied().unwrap_or(p.span);
+    match p.sargs.len() {
+        0..=3 => {
+            return Err((
+                p.span,
+                format!(
+                    "{ptype} takes 4 strings or more: the u direction's three expressions and \
+                     the function file (`.` for none)"
+                ),
+            ));
+        }
+        4 => {}
+        _ => {
+            return Err((
+                span(4),
+                format!(
+                    "a transform (`{}`): radcal fits a material without one; fit it \
+                     untransformed and transform the surface in the scene",
+                    p.sargs[4..].join(" ")
+                ),
+            ));
+        }
+    }
+    let exprs = [p.sargs[0].clone(), p.sargs[1].clone(), p.sargs[2].clone()];
+    let file = if p.sargs[3] == "." {
+        None
+    } else {
+        let name = &p.sargs[3];
+        let found = crate::host::raypath::find_file(name, Some(&search_path(folder, raypath)))
+            .ok_or_else(|| {
+                (
+                    span(3),
+                    format!("cannot find file '{name}' (beside the .rad file or on RAYPATH)"),
+                )
+            })?;
+        let text = std::fs::read(&found)
+            .map_err(|e| (span(3), format!("{}: cannot read: {e}", found.display())))?;
+        let file_name = found
+            .file_name()
+            .map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned());
+        Some((
+            found.display().to_string(),
+            file_name,
+            String::from_utf8_lossy(&text).into_owned(),
+        ))
+    };
+    let source = Source::Aniso { kind, exprs, file };
+    if let Err(e) = source.load(p.reals.clone()) {
+        return Err((span(0), source.locate(&e)));
+    }
+    let strings = match &source {
+        Source::Aniso { exprs, file, .. } => exprs
+            .iter()
+            .cloned()
+            .chain([file
+                .as_ref()
+                .map_or_else(|| ".".to_owned(), |f| f.1.clone())])
+            .collect(),
+        _ => Vec::new(),
+    };
+    Ok(Start {
+        reals: p.reals.clone(),
+        template: template(p, ptype, strings),
         source,
     })
 }
@@ -341,8 +440,16 @@ mod tests {
                 "1:1: `p` is a polygon primitive",
             ),
             (
-                "void plastic2 p\n4 0 0 1 .\n0\n6 .5 .5 .5 .05 .1 .2\n",
-                "1:1: `p` is a plastic2",
+                "void BRTDfunc p\n10 0 0 0 0 0 0 0 0 0 .\n0\n9 0 0 0 0 0 0 0 0 0\n",
+                "1:1: `p` is a BRTDfunc",
+            ),
+            (
+                "void plastic2 p\n3 0 0 1\n0\n6 .5 .5 .5 .05 .1 .2\n",
+                "1:1: plastic2 takes 4 strings",
+            ),
+            (
+                "void metal2 p\n4 1 0 0 none.cal\n0\n6 .5 .5 .5 .05 .1 .2\n",
+                "2:9: cannot find file",
             ),
             (
                 "void plastic p\n1 x\n0\n5 .5 .5 .5 .05 .1\n",

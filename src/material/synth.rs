@@ -84,13 +84,15 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             crate::data::MAX_GRID
         )));
     }
-    if let Source::Builtin(b) = plan.source
-        && plan.params.len() != b.nreals()
-    {
+    let wants = match &plan.source {
+        Source::Builtin(b) => Some(b.nreals()),
+        Source::Aniso { kind, .. } => Some(kind.nreals()),
+        Source::Cal { .. } => None,
+    };
+    if let Some(n) = wants.filter(|&n| n != plan.params.len()) {
         return Err(Fatal::runtime(format!(
-            "{} takes {} real arguments, not {}",
-            b.rad_type(),
-            b.nreals(),
+            "{} takes {n} real arguments, not {}",
+            plan.source.rad_type(),
             plan.params.len()
         )));
     }
@@ -130,6 +132,7 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
                 };
                 let btdf = match &mut model {
                     Model::Builtin(b) => b.bsdf(&plan.params, &g),
+                    Model::Aniso(m) => m.bsdf(&plan.params, &g)?,
                     Model::Cal(m) => m.bsdf(&g)?,
                 };
                 let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;

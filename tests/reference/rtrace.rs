@@ -391,3 +391,63 @@ fn data_rendered_from_plastic_fit_back_to_that_plastic() {
         );
     }
 }
+
+#[test]
+fn emitted_anisotropic_materials_render_as_radcal_evaluates_them() {
+    use radcal::material::{AnisoKind, Orientation, aniso_bsdf};
+    // By name (u along x), and from a .rad file whose u comes from its function file.
+    for (kind, truth) in [
+        (AnisoKind::Plastic2, "0.6,0.6,0.6,0.05,0.08,0.2"),
+        (AnisoKind::Trans2, "0.9,0.9,0.9,0.05,0.1,0.25,0.8,0.6"),
+    ] {
+        let d = fresh_dir(&format!("rtrace-{}", kind.name()));
+        let data = d.join("data");
+        let mut args = vec![
+            "--model",
+            kind.name(),
+            "--params",
+            truth,
+            "--thetas",
+            "0,30,60",
+            "--grid",
+            "6",
+            "--noise",
+            "0.02",
+        ];
+        if kind.transmits() {
+            args.push("--reflection");
+        }
+        let files = support::synth(&data, &args);
+        let out = d.join("fit");
+        let (code, _, err) = support::fit(&["--model", kind.name()], &files, &out);
+        assert_eq!(code, 0, "{err}");
+        let text = std::fs::read_to_string(out.join("material.rad")).unwrap();
+        assert!(text.contains("\n4 1 0 0 .\n0\n"), "{text}");
+        let a = reals(&text);
+        compare(&out, &mut |g| {
+            grey(aniso_bsdf(kind, &a, g, [1.0, 0.0, 0.0]))
+        });
+    }
+    let d = fresh_dir("rtrace-metal2");
+    std::fs::write(d.join("dir.cal"), "ux = 0.6;\nuy = 0.8;\n").unwrap();
+    for (name, reals) in [
+        ("truth.rad", ".7 .7 .7 .8 .1 .25"),
+        ("start.rad", ".5 .5 .5 .6 .15 .15"),
+    ] {
+        let text = format!("void metal2 brushed\n4 ux uy 0 dir.cal\n0\n6 {reals}\n");
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    let out = emitted_opaque(&d, "start.rad", "truth.rad");
+    let text = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    assert!(
+        text.contains("void metal2 brushed\n4 ux uy 0 dir.cal\n"),
+        "{text}"
+    );
+    let a = reals(&text);
+    let cal = std::fs::read_to_string(out.join("dir.cal")).unwrap();
+    let mut o = Orientation::new(["ux", "uy", "0"], Some(("dir.cal", &cal)), a.clone()).unwrap();
+    compare(&out, &mut |g| {
+        let u = o.at(g).unwrap();
+        grey(aniso_bsdf(AnisoKind::Metal2, &a, g, u))
+    });
+}

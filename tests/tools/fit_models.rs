@@ -300,3 +300,72 @@ fn a_free_gain_is_fitted_and_what_it_hides_is_reported() {
         "{material}"
     );
 }
+
+#[test]
+fn anisotropic_types_recover_their_parameters() {
+    let d = fresh_dir("fit-models-plastic2");
+    assert_opaque_recovers(
+        &d,
+        "plastic2",
+        &[0.6, 0.6, 0.6, 0.05, 0.08, 0.2],
+        "0.5,0.5,0.5,0.1,0.15,0.15",
+    );
+    let d = fresh_dir("fit-models-metal2");
+    std::fs::write(d.join("dir.cal"), "ux = 0.6;\nuy = 0.8;\n").unwrap();
+    for (name, reals) in [
+        ("truth.rad", ".7 .7 .7 .8 .1 .25"),
+        ("start.rad", ".5 .5 .5 .6 .15 .15"),
+    ] {
+        let text = format!("void metal2 brushed\n4 ux uy 0 dir.cal\n0\n6 {reals}\n");
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    assert_opaque_recovers(
+        &d,
+        "truth.rad",
+        &[0.7, 0.7, 0.7, 0.8, 0.1, 0.25],
+        "start.rad",
+    );
+}
+
+#[test]
+fn trans2_recovers_its_parameters_from_both_hemispheres() {
+    let truth = [1.0, 1.0, 1.0, 0.05, 0.1, 0.25, 0.8, 0.6];
+    let tmp = fresh_dir("fit-models-trans2");
+    let params: Vec<String> = truth.iter().map(f64::to_string).collect();
+    let files = support::synth(
+        &tmp.join("data"),
+        &[
+            "--model",
+            "trans2",
+            "--params",
+            &params.join(","),
+            "--thetas",
+            "0,20,40,60",
+            "--grid",
+            "6",
+            "--noise",
+            "0.03",
+            "--seed",
+            "5",
+            "--reflection",
+        ],
+    );
+    let out = tmp.join("out");
+    let (code, _, err) = support::fit(
+        &[
+            "--model",
+            "trans2",
+            "--params",
+            "1,1,1,0.1,0.15,0.15,0.6,0.4",
+        ],
+        &files,
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for (k, want) in truth.iter().enumerate().skip(3) {
+        let got = report_value(&json, &format!("A{}", k + 1));
+        let rel = (got - want).abs() / want;
+        assert!(rel < 0.01, "A{}: {got} vs {want} ({rel:.2e})", k + 1);
+    }
+}
