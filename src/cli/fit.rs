@@ -134,11 +134,7 @@ pub fn run(r: &Request) -> ExitCode {
         Ok(p) => p,
         Err(status) => return status,
     };
-    let sides = (
-        pts.iter().any(fit::is_reflection),
-        pts.iter().any(|p| !fit::is_reflection(p)),
-    );
-    if let Err(e) = setup::follow_data(&mut reals, &said, &layout, sides) {
+    if let Err(e) = setup::follow_data(&mut reals, &said, &layout, &setup::Seen::of(&pts)) {
         return fail(e);
     }
     let setup = Setup {

@@ -555,8 +555,13 @@ pub fn follow_data(
     reals: &mut Reals,
     said: &Said<'_>,
     layout: &Layout,
-    (reflection, transmission): (bool, bool),
+    seen: &Seen,
 ) -> Result<(), SetupError> {
+    let Seen {
+        reflection,
+        transmission,
+        azimuths,
+    } = *seen;
     if !layout.transmits && !reflection {
         return Err(SetupError::Opaque(layout.ptype));
     }
@@ -576,7 +581,45 @@ pub fn follow_data(
             }
         }
     }
+    if let [u, v] = *layout.roughness
+        && azimuths == 1
+        && reals.free.get(u) == Some(&true)
+        && reals.free.get(v) == Some(&true)
+    {
+        reals.notes.push(format!(
+            "the data hold one incidence azimuth: the roughnesses along u and across it (A{} \
+             and A{}) are told apart by the lobe's shape off the plane of incidence alone; a \
+             second azimuth (phi_in + 90) determines both better",
+            u + 1,
+            v + 1
+        ));
+    }
     Ok(())
+}
+
+/// What the data hold, for [`follow_data`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Seen {
+    /// Samples of the reflection hemisphere.
+    pub reflection: bool,
+    /// Samples of the transmission hemisphere.
+    pub transmission: bool,
+    /// How many incidence azimuths.
+    pub azimuths: usize,
+}
+
+impl Seen {
+    /// What the points `pts` hold.
+    pub fn of(pts: &[crate::fit::Point]) -> Seen {
+        let mut phis: Vec<u64> = pts.iter().map(|p| p.phi_in.to_bits()).collect();
+        phis.sort_unstable();
+        phis.dedup();
+        Seen {
+            reflection: pts.iter().any(crate::fit::is_reflection),
+            transmission: pts.iter().any(|p| !crate::fit::is_reflection(p)),
+            azimuths: phis.len(),
+        }
+    }
 }
 
 /// Frees rspec (A4) where reflection data separate it from the transmittance, unless the

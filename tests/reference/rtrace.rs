@@ -349,47 +349,138 @@ fn emitted_plasfunc_and_metfunc_render_as_radcal_evaluates_them() {
     }
 }
 
-#[test]
-fn data_rendered_from_plastic_fit_back_to_that_plastic() {
-    let d = fresh_dir("rtrace-plastic-data");
-    let truth = [0.6, 0.6, 0.6, 0.05, 0.12];
-    let material = format!(
-        "void plastic sample\n0\n0\n5 {}\n",
-        truth.map(|x| x.to_string()).join(" ")
-    );
-    let mut dirs = Vec::new();
-    for k in 0..15 {
-        for j in 0..24 {
-            dirs.push((3.0 + 6.0 * f64::from(k), 15.0 * f64::from(j)));
-        }
-    }
-    let mut table = String::from("# theta_in phi_in theta_out phi_out BRDF, rendered by rtrace\n");
-    for ti in [0.0, 20.0, 40.0, 60.0] {
-        let v = measure(&d, &material, ti, 0.0, &dirs);
+/// Renders `material` (a scene fragment defining `sample`, its reals `truth`) with rtrace at
+/// the incidences `incidences` and the directions `dirs`, writes the values as a table, fits
+/// it with `fit` (the options before `--data`; `dir` holds what they name) and checks the
+/// reals `check` come back within 0.1 %.
+fn rendered_fits_back(
+    d: &Path,
+    material: &str,
+    (truth, check): (&[f64], &[usize]),
+    incidences: &[(f64, f64)],
+    dirs: &[(f64, f64)],
+    fit: &[&str],
+) {
+    let mut table = String::from("# theta_in phi_in theta_out phi_out BSDF, rendered by rtrace\n");
+    for &(ti, pi) in incidences {
+        let v = measure(d, material, ti, pi, dirs);
         for (k, &(to, po)) in dirs.iter().enumerate() {
-            table.push_str(&format!("{ti} 0 {to} {po} {}\n", v[k]));
+            table.push_str(&format!("{ti} {pi} {to} {po} {}\n", v[k]));
         }
     }
     std::fs::write(d.join("rendered.txt"), table).unwrap();
     let out = d.join("fit");
     let omega = omega().to_string();
-    let (code, _, err) = support::fit(
-        &["--model", "plastic", "--omega", &omega],
-        &[d.join("rendered.txt").display().to_string()],
-        &out,
-    );
+    let mut args = fit.to_vec();
+    args.extend(["--omega", &omega]);
+    let (code, _, err) = support::fit(&args, &[d.join("rendered.txt").display().to_string()], &out);
     assert_eq!(code, 0, "{err}");
     let got = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
-    for k in [0, 3, 4] {
+    for &k in check {
         let rel = (got[k] - truth[k]).abs() / truth[k];
         assert!(
             rel < 1e-3,
-            "A{}: {} vs {} ({rel:.2e})",
+            "{}: A{}: {} vs {} ({rel:.2e})",
+            d.display(),
             k + 1,
             got[k],
             truth[k]
         );
     }
+}
+
+/// Reflection directions on a grid (and, with `both`, the transmission ones).
+fn grid_directions(both: bool) -> Vec<(f64, f64)> {
+    let mut dirs = Vec::new();
+    for k in 0..15 {
+        for j in 0..24 {
+            dirs.push((3.0 + 6.0 * f64::from(k), 15.0 * f64::from(j)));
+            if both {
+                dirs.push((177.0 - 6.0 * f64::from(k), 15.0 * f64::from(j)));
+            }
+        }
+    }
+    dirs
+}
+
+#[test]
+fn data_rendered_from_each_type_fit_back_to_that_material() {
+    let line = |t: &[f64]| t.iter().map(f64::to_string).collect::<Vec<_>>().join(" ");
+    let same = [(0.0, 0.0), (20.0, 0.0), (40.0, 0.0), (60.0, 0.0)];
+    // Two incidence azimuths for the anisotropic ones.
+    let turned = [
+        (0.0, 0.0),
+        (30.0, 0.0),
+        (30.0, 90.0),
+        (60.0, 0.0),
+        (60.0, 90.0),
+    ];
+    for (ptype, truth) in [
+        ("plastic", &[0.6, 0.6, 0.6, 0.05, 0.12][..]),
+        ("metal", &[0.7, 0.7, 0.7, 0.8, 0.15][..]),
+    ] {
+        let d = fresh_dir(&format!("rtrace-{ptype}-data"));
+        let material = format!("void {ptype} sample\n0\n0\n5 {}\n", line(truth));
+        let reflection = grid_directions(false);
+        let check = (truth, &[0, 3, 4][..]);
+        rendered_fits_back(
+            &d,
+            &material,
+            check,
+            &same,
+            &reflection,
+            &["--model", ptype],
+        );
+    }
+    let truth = [0.6, 0.6, 0.6, 0.05, 0.08, 0.2];
+    let d = fresh_dir("rtrace-plastic2-data");
+    let material = format!("void plastic2 sample\n4 1 0 0 .\n0\n6 {}\n", line(&truth));
+    let check = (&truth[..], &[0, 3, 4, 5][..]);
+    let dirs = grid_directions(false);
+    rendered_fits_back(
+        &d,
+        &material,
+        check,
+        &turned,
+        &dirs,
+        &["--model", "plastic2"],
+    );
+    let truth = [0.9, 0.9, 0.9, 0.05, 0.1, 0.25, 0.8, 0.6];
+    let d = fresh_dir("rtrace-trans2-data");
+    let material = format!("void trans2 sample\n4 1 0 0 .\n0\n8 {}\n", line(&truth));
+    let check = (&truth[..], &[3, 4, 5, 6, 7][..]);
+    let dirs = grid_directions(true);
+    let fit = [
+        "--model",
+        "trans2",
+        "--params",
+        "0.9,0.9,0.9,0.1,0.15,0.15,0.6,0.4",
+    ];
+    rendered_fits_back(&d, &material, check, &turned, &dirs, &fit);
+    // plasfunc with the shipped GGX lobe, from a start material.
+    let d = fresh_dir("rtrace-plasfunc-data");
+    std::fs::write(d.join("ggx.cal"), calfile_text("ggx.cal")).unwrap();
+    let truth = [0.5, 0.5, 0.5, 0.06, 0.2];
+    let material = format!(
+        "void plasfunc sample\n2 brdf ggx.cal\n0\n5 {}\n",
+        line(&truth)
+    );
+    let start = d.join("start.rad");
+    std::fs::write(
+        &start,
+        "void plasfunc paper\n2 brdf ggx.cal\n0\n5 .6 .6 .6 .1 .3\n",
+    )
+    .unwrap();
+    let check = (&truth[..], &[0, 3, 4][..]);
+    let dirs = grid_directions(false);
+    rendered_fits_back(
+        &d,
+        &material,
+        check,
+        &same,
+        &dirs,
+        &["--model", start.to_str().unwrap()],
+    );
 }
 
 #[test]

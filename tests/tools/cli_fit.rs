@@ -268,7 +268,7 @@ fn a_start_material_radcal_cannot_fit_is_refused_with_its_place() {
         (
             "poly.rad",
             "void polygon p\n0\n0\n9 0 0 0 1 0 0 0 1 0\n",
-            ":1:1: `p` is a polygon primitive: radcal fits trans, plastic, metal, transfunc, plasfunc and metfunc materials",
+            ":1:1: `p` is a polygon primitive: radcal fits trans, plastic, metal, trans2, plastic2, metal2, transfunc, plasfunc and metfunc materials",
         ),
         (
             "strings.rad",

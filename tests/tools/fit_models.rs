@@ -310,6 +310,12 @@ fn anisotropic_types_recover_their_parameters() {
         &[0.6, 0.6, 0.6, 0.05, 0.08, 0.2],
         "0.5,0.5,0.5,0.1,0.15,0.15",
     );
+    // synth's incidences share one azimuth: the report says what that leaves to the lobe.
+    let json = std::fs::read_to_string(d.join("out/report.json")).unwrap();
+    assert!(
+        json.contains("the data hold one incidence azimuth"),
+        "{json}"
+    );
     let d = fresh_dir("fit-models-metal2");
     std::fs::write(d.join("dir.cal"), "ux = 0.6;\nuy = 0.8;\n").unwrap();
     for (name, reals) in [
