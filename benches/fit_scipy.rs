@@ -83,6 +83,7 @@ fn main() -> ExitCode {
             name: "newTrans_brtd.cal".into(),
             text: MODEL.into(),
             func: "brtd".into(),
+            transform: Vec::new(),
         },
         params: TRUTH.to_vec(),
         thetas: (0..8).map(|k| 10.0 * f64::from(k)).collect(),

@@ -5,6 +5,7 @@
 //! as an argmin solver, several starts (argmin's particle swarm, a Halton sequence), standard
 //! errors and correlations, and the parameters the data cannot tell apart.
 
+mod checks;
 pub mod compiled;
 mod lm;
 pub(crate) mod plot;
@@ -15,6 +16,7 @@ pub mod setup;
 mod starts;
 mod stats;
 
+use checks::{flag_note, negative_note, usable};
 pub use lm::LevenbergMarquardt;
 use lm::clamp;
 use points::geometries;
@@ -153,12 +155,16 @@ struct CalSource {
     text: String,
     func: String,
     kind: FuncKind,
+    /// The inverse of the material's transform.
+    xf: crate::material::Xf,
 }
 
 impl CalSource {
     /// The model loaded for interpretation, with the reals `reals`.
     fn load(&self, reals: Vec<f64>) -> Result<CalModel, Fatal> {
-        Ok(CalModel::new(&self.name, &self.text, &self.func, reals)?.with_kind(self.kind))
+        Ok(CalModel::new(&self.name, &self.text, &self.func, reals)?
+            .with_kind(self.kind)
+            .with_transform(self.xf))
     }
 }
 
@@ -179,6 +185,7 @@ fn prepare<'m>(
                 text: text.to_owned(),
                 func: func.to_owned(),
                 kind: m.kind(),
+                xf: m.transform(),
             })
         }
         Model::Builtin(_) | Model::Aniso(_) => None,
@@ -202,6 +209,7 @@ fn prepare<'m>(
                 text: &cal.text,
                 func: &cal.func,
                 kind: cal.kind,
+                xf: cal.xf,
                 nreals: setup.start.len(),
                 derivs: &derived,
                 stage: true,
@@ -211,12 +219,57 @@ fn prepare<'m>(
         }
         None => (None, geometry(), weights()),
     };
+    let (engine, derivatives, spare) = engine(model, prepared.zip(lights), &geometry)?;
+    let problem = Problem {
+        engine: RefCell::new(engine),
+        geometry,
+        data: DVector::from_iterator(pts.len(), pts.iter().map(|p| p.btdf)),
+        weights: DVector::from_vec(weights),
+        template: clamp(&setup.start, &setup.lower, &setup.upper),
+        free: free.to_vec(),
+        column: derived
+            .iter()
+            .map(|d| {
+                let leader = setup.tied.iter().find(|t| t.0 == *d).map_or(*d, |t| t.1);
+                free.iter().position(|&i| i == leader).unwrap_or(0)
+            })
+            .collect(),
+        derived,
+        tied: setup.tied.clone(),
+        gain: Gain::Fixed(1.0),
+        lower: setup.lower.clone(),
+        upper: setup.upper.clone(),
+        last: RefCell::new(None),
+        evaluations: Cell::new(0),
+    };
+    Ok(Prepared {
+        problem,
+        spare,
+        derivatives,
+        omega,
+        source,
+    })
+}
+
+/// How the model is evaluated: compiled where its program is (`compiled`: the prepared
+/// program and the samples' lights, for a `.cal` model), else interpreted; a built-in by its
+/// formula. What the report says of the derivatives, and the model kept aside to interpret
+/// it should the whole program be needed and fail to compile.
+#[allow(clippy::type_complexity)]
+fn engine<'m>(
+    model: &'m mut Model,
+    compiled: Option<(
+        Result<crate::fit::compiled::Prepared, crate::fit::compiled::StageError>,
+        Lights,
+    )>,
+    geometry: &[Geometry],
+) -> Result<(Evaluator<'m>, String, Option<&'m mut CalModel>), Fatal> {
     // The model, to interpret it if the whole program cannot be compiled after all.
     let mut spare = None;
     // Both are there for a .cal model (and only then).
-    let (engine, derivatives) = match (model, prepared.zip(lights)) {
+    let (engine, derivatives) = match (model, compiled) {
         (Model::Cal(m), Some((prepared, lights))) => {
-            match prepared.and_then(|p| p.finish(&geometry, lights)) {
+            match prepared.and_then(|p| p.finish(geometry, lights)) {
                 Ok(s) => {
                     spare = Some(&mut **m);
                     (
@@ -252,35 +305,7 @@ fn prepare<'m>(
             "central differences, interpreted".to_owned(),
         ),
     };
-    let problem = Problem {
-        engine: RefCell::new(engine),
-        geometry,
-        data: DVector::from_iterator(pts.len(), pts.iter().map(|p| p.btdf)),
-        weights: DVector::from_vec(weights),
-        template: clamp(&setup.start, &setup.lower, &setup.upper),
-        free: free.to_vec(),
-        column: derived
-            .iter()
-            .map(|d| {
-                let leader = setup.tied.iter().find(|t| t.0 == *d).map_or(*d, |t| t.1);
-                free.iter().position(|&i| i == leader).unwrap_or(0)
-            })
-            .collect(),
-        derived,
-        tied: setup.tied.clone(),
-        gain: Gain::Fixed(1.0),
-        lower: setup.lower.clone(),
-        upper: setup.upper.clone(),
-        last: RefCell::new(None),
-        evaluations: Cell::new(0),
-    };
-    Ok(Prepared {
-        problem,
-        spare,
-        derivatives,
-        omega,
-        source,
-    })
+    Ok((engine, derivatives, spare))
 }
 
 /// The reals the derivatives are taken in: the free ones, then those that follow a free one.
@@ -311,6 +336,7 @@ fn whole_program<'m>(
         text: &cal.text,
         func: &cal.func,
         kind: cal.kind,
+        xf: cal.xf,
         nreals: setup.start.len(),
         derivs: &derived(setup, free),
         stage: false,
@@ -333,113 +359,6 @@ fn whole_program<'m>(
     };
     *problem.last.borrow_mut() = None;
     Ok(derivatives)
-}
-
-/// What the error flags say of the model at its fitted reals: how many of the samples at
-/// which transfunc evaluates its function raised which error (Radiance drops the lobe there,
-/// as the fit did); an error where every evaluation raised one. With `quick`, only that error
-/// is looked for: the count stops at the first sample without one.
-fn flag_note(
-    m: &mut CalModel,
-    geometry: &[Geometry],
-    quick: bool,
-) -> Result<Option<String>, Fatal> {
-    let (mut evaluated, mut domain, mut range) = (0usize, 0usize, 0usize);
-    for g in geometry {
-        match m.lobe_errno(g)? {
-            None => {}
-            Some(e) => {
-                evaluated += 1;
-                match e {
-                    Errno::None if quick => return Ok(None),
-                    Errno::None => {}
-                    Errno::Domain => domain += 1,
-                    Errno::Range => range += 1,
-                }
-            }
-        }
-    }
-    let raised = domain + range;
-    if raised == 0 {
-        return Ok(None);
-    }
-    let mut kinds = Vec::new();
-    if range > 0 {
-        kinds.push(format!(
-            "{range} a range error: a division by zero, an overflow"
-        ));
-    }
-    if domain > 0 {
-        kinds.push(format!(
-            "{domain} a domain error: sqrt, log, acos ... of an argument outside their domain"
-        ));
-    }
-    let what = kinds.join("; ");
-    if raised == evaluated {
-        return Err(Fatal::runtime(format!(
-            "the model's function raised an error at every one of the {evaluated} samples \
-             where transfunc evaluates it ({what}): Radiance drops the lobe at each, and the fit \
-             has nothing to fit"
-        )));
-    }
-    Ok(Some(format!(
-        "the model's function raised an error at {raised} of the {evaluated} samples where \
-         transfunc evaluates it ({what}): Radiance drops the lobe there, as the fit did"
-    )))
-}
-
-/// Whether the data can be fitted: as many points as free parameters (`free`, their
-/// indices), some sample positive, and under the relative objective every incidence (which it
-/// weighs by its own peak) with one.
-fn usable(pts: &[Point], objective: Objective, free: &[usize]) -> Result<(), Fatal> {
-    if pts.len() < free.len() {
-        let names: Vec<String> = free.iter().map(|i| format!("A{}", i + 1)).collect();
-        return Err(Fatal::runtime(format!(
-            "{} point{} cannot determine {} free parameters ({}): the fit is undetermined; \
-             give more data or fix some of them",
-            pts.len(),
-            if pts.len() == 1 { "" } else { "s" },
-            free.len(),
-            names.join(", ")
-        )));
-    }
-    if !pts.iter().any(|p| p.btdf > 0.0) {
-        return Err(Fatal::runtime(
-            "no sample has a positive value: the data are all zero or negative, there is nothing to fit",
-        ));
-    }
-    if objective == Objective::Relative {
-        let mut seen: Vec<(f64, f64)> = Vec::new();
-        for p in pts {
-            let inc = (p.theta_in, p.phi_in);
-            if seen.contains(&inc) {
-                continue;
-            }
-            seen.push(inc);
-            let same = |q: &&Point| (q.theta_in, q.phi_in) == inc;
-            if !pts.iter().filter(same).any(|q| q.btdf > 0.0) {
-                return Err(Fatal::runtime(format!(
-                    "the incidence theta_in {} phi_in {} has no positive value: the relative \
-                     objective cannot weigh it (leave its file out, or use --objective seed)",
-                    inc.0, inc.1
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// A note when many points (a tenth or more) are negative, which no BSDF is: the data's
-/// offset or calibration is wrong, and the fit takes them as measured.
-fn negative_note(pts: &[Point]) -> Option<String> {
-    let negative = pts.iter().filter(|p| p.btdf < 0.0).count();
-    (negative > 0 && negative * 10 >= pts.len()).then(|| {
-        format!(
-            "{negative} of the {} points are negative (offset noise or bad calibration): \
-             the fit takes them as measured",
-            pts.len()
-        )
-    })
 }
 
 /// Fits by bounded Levenberg–Marquardt under argmin, from `setup.starts` starting points,

@@ -3,7 +3,7 @@
 //! direct light, with the derivatives in the reals; and the u direction that orients the
 //! roughnesses, from the material's three string expressions in its function file's context.
 
-use super::{FTINY, Geometry, PRELUDE, RayEnv, Split, context_of, dot, facing, ray_channels};
+use super::{FTINY, Geometry, PRELUDE, RayEnv, Split, Xf, context_of, dot, facing};
 use crate::calc::{Calc, Errno, Fatal};
 use crate::host::Host;
 use crate::ir::NodeId;
@@ -125,6 +125,9 @@ pub struct Orientation {
     env: RayEnv,
     context: String,
     exprs: [NodeId; 3],
+    /// The material's transform: its inverse (world into the file's frame, for the ray's
+    /// variables) and the forward one (u out of it).
+    xf: (Xf, Xf),
 }
 
 impl std::fmt::Debug for Orientation {
@@ -166,13 +169,20 @@ impl Orientation {
             env,
             context,
             exprs: ids,
+            xf: (Xf::IDENTITY, Xf::IDENTITY),
         })
+    }
+
+    /// The orientation under the material's transform, (inverse, forward).
+    pub fn with_transform(mut self, xf: (Xf, Xf)) -> Orientation {
+        self.xf = xf;
+        self
     }
 
     /// The u direction for the ray of `g` (before the frame is made of it): 0 where an
     /// expression raised a domain or range error, as aniso.c has it.
     pub fn at(&mut self, g: &Geometry) -> Result<[f64; 3], Fatal> {
-        self.env.chans = ray_channels(g);
+        self.env.chans = super::ray_channels_in(&self.xf.0.geometry(g), &self.xf.0);
         self.calc.advance();
         self.calc.context.clone_from(&self.context);
         self.calc.errno = Errno::None;
@@ -189,6 +199,9 @@ impl Orientation {
         self.calc.context.clear();
         if self.calc.errno != Errno::None {
             u = [0.0; 3];
+        } else if !self.xf.1.is_identity() {
+            // aniso.c: multv3 by the forward transform (no division by its scale).
+            u = self.xf.1.vector(u);
         }
         Ok(u)
     }

@@ -12,6 +12,7 @@ mod builtin;
 pub mod rad;
 pub mod start;
 pub mod synth;
+pub mod xform;
 
 use crate::calc::env::Env;
 use crate::calc::library::{Imp, LibFn, c_int};
@@ -21,6 +22,7 @@ use crate::syntax::ast::DefKind;
 use crate::util::num::count_f64;
 pub use aniso::{AnisoKind, AnisoModel, Orientation, aniso_bsdf, aniso_gradient, frame};
 pub use builtin::{Builtin, TransVersion, trans_bsdf, trans_bsdf_gradient};
+pub use xform::Xf;
 
 /// The function file radcal loads before a model, in place of rtrace's rayinit.cal.
 pub const PRELUDE: &str = include_str!("../../calfiles/prelude.cal");
@@ -131,6 +133,18 @@ pub fn context_of(path: &str) -> String {
 pub(crate) fn ray_channels(g: &Geometry) -> [f64; 27] {
     let n = facing(g);
     std::array::from_fn(|k| ray_channel_value(ray_channel_kind(k), g, n))
+}
+
+/// [`ray_channels`] of a geometry already in the function's frame (`g`, [`Xf::geometry`]),
+/// with the channels that do not depend on the sample as the inverse transform `xf` makes them.
+pub(crate) fn ray_channels_in(g: &Geometry, xf: &Xf) -> [f64; 27] {
+    let mut c = ray_channels(g);
+    if !xf.is_identity() {
+        for k in xform::FIXED_CHANNELS {
+            c[k] = xf.fixed_channel(k);
+        }
+    }
+    c
 }
 
 /// What channel `k` (0-based) of [`ray_channels`] holds.
@@ -268,6 +282,8 @@ impl FuncKind {
 pub struct CalModel {
     calc: Calc,
     kind: FuncKind,
+    /// The inverse of the material's transform: world into the function's frame.
+    xf: Xf,
     context: String,
     func: String,
     env: RayEnv,
@@ -307,6 +323,7 @@ impl CalModel {
         Ok(CalModel {
             calc,
             kind: FuncKind::Transfunc,
+            xf: Xf::IDENTITY,
             context,
             func: func.to_owned(),
             env,
@@ -324,6 +341,18 @@ impl CalModel {
     /// The material type the model is evaluated as.
     pub fn kind(&self) -> FuncKind {
         self.kind
+    }
+
+    /// The model with the material's transform, as the inverse that maps world into the
+    /// function's frame ([`Xf::parse`] with `inverse`).
+    pub fn with_transform(mut self, inverse: Xf) -> CalModel {
+        self.xf = inverse;
+        self
+    }
+
+    /// The inverse of the material's transform.
+    pub fn transform(&self) -> Xf {
+        self.xf
     }
 
     /// Whether the file defines the model's function, as the material calls it (in the
@@ -353,7 +382,7 @@ impl CalModel {
     fn set_ray(&mut self, g: &Geometry) {
         let n = facing(g);
         let rdot = (-dot(g.view, n)).clamp(-1.0, 1.0);
-        self.env.chans = ray_channels(g);
+        self.env.chans = ray_channels_in(g, &self.xf);
         // The material sets these in the function file's context, as rtrace does.
         self.calc.context.clone_from(&self.context);
         for (name, v) in [("NxP", n[0]), ("NyP", n[1]), ("NzP", n[2]), ("RdotP", rdot)] {
@@ -370,6 +399,8 @@ impl CalModel {
     /// The value of the model's function for the light direction and source solid angle
     /// (`brtd(lx, ly, lz, omega)`), and whether calcomp's error flag was set.
     pub fn value(&mut self, g: &Geometry) -> Result<(f64, bool), Fatal> {
+        // The function sees the sample in its own frame.
+        let g = &self.xf.geometry(g);
         self.set_ray(g);
         self.calc.advance();
         self.calc.context.clone_from(&self.context);
@@ -461,6 +492,8 @@ pub enum Source {
         exprs: [String; 3],
         /// The function file: where it was read, its name and its text.
         file: Option<(String, String, String)>,
+        /// The transform's strings (none: no transform).
+        transform: Vec<String>,
     },
     /// A `.cal` model.
     Cal {
@@ -474,6 +507,8 @@ pub enum Source {
         text: String,
         /// The function's name.
         func: String,
+        /// The transform's strings after the file (none: no transform).
+        transform: Vec<String>,
     },
 }
 
@@ -512,6 +547,7 @@ impl Source {
                 kind,
                 exprs: ["1".into(), "0".into(), "0".into()],
                 file: None,
+                transform: Vec::new(),
             });
         }
         Source::find_cal(FuncKind::Transfunc, model, func, raypath)
@@ -541,6 +577,7 @@ impl Source {
             name,
             text,
             func: func.to_owned(),
+            transform: Vec::new(),
         })
     }
 
@@ -584,10 +621,16 @@ impl Source {
     pub fn load(&self, reals: Vec<f64>) -> Result<Model, Fatal> {
         Ok(match self {
             Source::Builtin(b) => Model::Builtin(*b),
-            Source::Aniso { kind, exprs, file } => {
+            Source::Aniso {
+                kind,
+                exprs,
+                file,
+                transform,
+            } => {
                 let exprs = [exprs[0].as_str(), exprs[1].as_str(), exprs[2].as_str()];
                 let file = file.as_ref().map(|(_, n, t)| (n.as_str(), t.as_str()));
-                let orient = Orientation::new(exprs, file, reals)?;
+                let orient =
+                    Orientation::new(exprs, file, reals)?.with_transform(xforms(transform)?);
                 Model::Aniso(Box::new(AnisoModel::new(*kind, orient)))
             }
             Source::Cal {
@@ -595,9 +638,12 @@ impl Source {
                 name,
                 text,
                 func,
+                transform,
                 ..
             } => Model::Cal(Box::new(
-                CalModel::new(name, text, func, reals)?.with_kind(*kind),
+                CalModel::new(name, text, func, reals)?
+                    .with_kind(*kind)
+                    .with_transform(xforms(transform)?.0),
             )),
         })
     }
@@ -614,6 +660,13 @@ impl Source {
             Source::Builtin(_) | Source::Aniso { file: None, .. } => e.to_string(),
         }
     }
+}
+
+/// A material's transform strings as (inverse, forward) transforms.
+fn xforms(transform: &[String]) -> Result<(Xf, Xf), Fatal> {
+    let inverse = Xf::parse(transform, true).map_err(Fatal::runtime)?;
+    let forward = Xf::parse(transform, false).map_err(Fatal::runtime)?;
+    Ok((inverse, forward))
 }
 
 /// A model loaded for evaluation.

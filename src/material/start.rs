@@ -34,7 +34,12 @@ impl Template {
                 name: b.name().replace(['-', '.'], "_"),
                 strings: Vec::new(),
             },
-            Source::Aniso { kind, exprs, file } => Template {
+            Source::Aniso {
+                kind,
+                exprs,
+                file,
+                transform,
+            } => Template {
                 modifier: "void".into(),
                 ptype: kind.name(),
                 name: kind.name().to_owned(),
@@ -44,15 +49,23 @@ impl Template {
                     .chain([file
                         .as_ref()
                         .map_or_else(|| ".".to_owned(), |f| f.1.clone())])
+                    .chain(transform.iter().cloned())
                     .collect(),
             },
             Source::Cal {
-                kind, name, func, ..
+                kind,
+                name,
+                func,
+                transform,
+                ..
             } => Template {
                 modifier: "void".into(),
                 ptype: kind.name(),
                 name: name.trim_end_matches(".cal").to_owned(),
-                strings: vec![func.clone(), name.clone()],
+                strings: [func.clone(), name.clone()]
+                    .into_iter()
+                    .chain(transform.iter().cloned())
+                    .collect(),
             },
         }
     }
@@ -255,27 +268,13 @@ fn resolve(
         return resolve_aniso(p, a, folder, raypath);
     }
     let kind = kind.unwrap_or(FuncKind::Transfunc);
-    match p.sargs.len() {
-        0 | 1 => {
-            return Err((
-                p.span,
-                format!(
-                    "{ptype} takes 2 strings or more: the function's name and the function file"
-                ),
-            ));
-        }
-        2 => {}
-        _ => {
-            return Err((
-                span(2),
-                format!(
-                    "a transform (`{}`): radcal fits a material without one; fit it \
-                     untransformed and transform the surface in the scene",
-                    p.sargs[2..].join(" ")
-                ),
-            ));
-        }
+    if p.sargs.len() < 2 {
+        return Err((
+            p.span,
+            format!("{ptype} takes 2 strings or more: the function's name and the function file"),
+        ));
     }
+    let transform = transform_of(p, 2)?;
     let (func, file) = (&p.sargs[0], &p.sargs[1]);
     if file == "." {
         return Err((
@@ -285,8 +284,11 @@ fn resolve(
     }
     // Beside the .rad file first, then as rtrace finds it.
     let path = search_path(folder, raypath);
-    let source = Source::find_cal(kind, file, func, Some(&path))
+    let mut source = Source::find_cal(kind, file, func, Some(&path))
         .map_err(|e| (span(1), format!("{e} (beside the .rad file or on RAYPATH)")))?;
+    if let Source::Cal { transform: t, .. } = &mut source {
+        t.clone_from(&transform);
+    }
     let mut m = match source.load(p.reals.clone()) {
         Ok(super::Model::Cal(m)) => m,
         Ok(_) => return Err((span(1), "not a .cal model".into())),
@@ -298,12 +300,35 @@ fn resolve(
             format!("`{func}` is not defined as a function in {file}"),
         ));
     }
-    let file_name = source.label().to_owned();
+    let mut strings = vec![func.clone(), source.label().to_owned()];
+    strings.extend(transform);
     Ok(Start {
         reals: p.reals.clone(),
-        template: template(p, ptype, vec![func.clone(), file_name]),
+        template: template(p, ptype, strings),
         source,
     })
+}
+
+/// The transform of a material whose strings from `from` on follow its function file: all
+/// of them, starting with an xform option and making one transform (func.c `getfunc`), or
+/// none.
+fn transform_of(p: &Primitive, from: usize) -> Result<Vec<String>, (Span, String)> {
+    let rest = &p.sargs[from.min(p.sargs.len())..];
+    let Some(first) = rest.first() else {
+        return Ok(Vec::new());
+    };
+    let span = p.sarg_spans.get(from).copied().unwrap_or(p.span);
+    if !super::xform::is_option(first) {
+        return Err((
+            span,
+            format!(
+                "`{first}`: {} takes no string here but a transform (`-rz 90`, `-s 2` ...)",
+                p.ptype
+            ),
+        ));
+    }
+    super::Xf::parse(rest, true).map_err(|e| (span, e))?;
+    Ok(rest.to_vec())
 }
 
 /// The search path of a function file: the `.rad` file's folder, then RAYPATH.
@@ -325,28 +350,16 @@ fn resolve_aniso(
 ) -> Result<Start, (Span, String)> {
     let ptype = kind.name();
     let span = |k: usize| p.sarg_spans.get(k).copied().unwrap_or(p.span);
-    match p.sargs.len() {
-        0..=3 => {
-            return Err((
-                p.span,
-                format!(
-                    "{ptype} takes 4 strings or more: the u direction's three expressions and \
-                     the function file (`.` for none)"
-                ),
-            ));
-        }
-        4 => {}
-        _ => {
-            return Err((
-                span(4),
-                format!(
-                    "a transform (`{}`): radcal fits a material without one; fit it \
-                     untransformed and transform the surface in the scene",
-                    p.sargs[4..].join(" ")
-                ),
-            ));
-        }
+    if p.sargs.len() < 4 {
+        return Err((
+            p.span,
+            format!(
+                "{ptype} takes 4 strings or more: the u direction's three expressions and the \
+                 function file (`.` for none)"
+            ),
+        ));
     }
+    let transform = transform_of(p, 4)?;
     let exprs = [p.sargs[0].clone(), p.sargs[1].clone(), p.sargs[2].clone()];
     let file = if p.sargs[3] == "." {
         None
@@ -370,20 +383,16 @@ fn resolve_aniso(
             String::from_utf8_lossy(&text).into_owned(),
         ))
     };
-    let source = Source::Aniso { kind, exprs, file };
+    let source = Source::Aniso {
+        kind,
+        exprs,
+        file,
+        transform,
+    };
     if let Err(e) = source.load(p.reals.clone()) {
         return Err((span(0), source.locate(&e)));
     }
-    let strings = match &source {
-        Source::Aniso { exprs, file, .. } => exprs
-            .iter()
-            .cloned()
-            .chain([file
-                .as_ref()
-                .map_or_else(|| ".".to_owned(), |f| f.1.clone())])
-            .collect(),
-        _ => Vec::new(),
-    };
+    let strings = Template::named(&source).strings;
     Ok(Start {
         reals: p.reals.clone(),
         template: template(p, ptype, strings),
@@ -468,8 +477,12 @@ mod tests {
                 "2:3: `f` is not defined",
             ),
             (
-                "void plasfunc p\n4 g f.cal -rz 90\n0\n4 .5 .5 .5 .05\n",
-                "2:11: a transform (`-rz 90`)",
+                "void plasfunc p\n4 g f.cal -rz x\n0\n4 .5 .5 .5 .05\n",
+                "2:11: bad transform: `-rz` needs a number",
+            ),
+            (
+                "void plasfunc p\n3 g f.cal extra\n0\n4 .5 .5 .5 .05\n",
+                "2:11: `extra`: plasfunc takes no string here but a transform",
             ),
             (
                 "void plastic p\n0\n0\n5 .5 .5\n",

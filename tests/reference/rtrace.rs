@@ -542,3 +542,51 @@ fn emitted_anisotropic_materials_render_as_radcal_evaluates_them() {
         grey(aniso_bsdf(AnisoKind::Metal2, &a, g, u))
     });
 }
+
+#[test]
+fn emitted_transformed_materials_render_as_radcal_evaluates_them() {
+    use radcal::material::{AnisoKind, Orientation, Xf, aniso_bsdf};
+    let xf = |s: &str| -> Vec<String> { s.split_whitespace().map(str::to_owned).collect() };
+    // A lobe narrower along the file's x than its y, turned by 30 degrees about the normal.
+    let d = fresh_dir("rtrace-plasfunc-rz");
+    let cal = "hx(lx) = lx - Dx;  hy(ly) = ly - Dy;\n\
+               brdf(lx, ly, lz) = A5 * exp(-(hx(lx)^2/A6 + hy(ly)^2/0.1));\n";
+    std::fs::write(d.join("stretch.cal"), cal).unwrap();
+    for (name, reals) in [
+        ("truth.rad", ".5 .5 .5 .1 2 .02"),
+        ("start.rad", ".6 .6 .6 .2 1 .05"),
+    ] {
+        let text = format!("void plasfunc s\n4 brdf stretch.cal -rz 30\n0\n6 {reals}\n");
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    let out = emitted_opaque(&d, "start.rad", "truth.rad");
+    let text = std::fs::read_to_string(out.join("material.rad")).unwrap();
+    assert!(text.contains("4 brdf stretch.cal -rz 30\n"), "{text}");
+    let a = reals(&text);
+    let inverse = Xf::parse(&xf("-rz 30"), true).unwrap();
+    let mut m = CalModel::new("stretch.cal", cal, "brdf", a)
+        .unwrap()
+        .with_kind(FuncKind::Plasfunc)
+        .with_transform(inverse);
+    compare(&out, &mut |g| grey(m.bsdf(g).unwrap()));
+    // metal2 along x, turned by 60 degrees and mirrored: u follows the forward transform.
+    let d = fresh_dir("rtrace-metal2-rz");
+    for (name, reals) in [
+        ("truth.rad", ".7 .7 .7 .8 .08 .25"),
+        ("start.rad", ".5 .5 .5 .6 .15 .15"),
+    ] {
+        let text = format!("void metal2 m\n7 1 0 0 . -rz 60 -my\n0\n6 {reals}\n");
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    let out = emitted_opaque(&d, "start.rad", "truth.rad");
+    let a = reals(&std::fs::read_to_string(out.join("material.rad")).unwrap());
+    let t = xf("-rz 60 -my");
+    let turn = (Xf::parse(&t, true).unwrap(), Xf::parse(&t, false).unwrap());
+    let mut o = Orientation::new(["1", "0", "0"], None, a.clone())
+        .unwrap()
+        .with_transform(turn);
+    compare(&out, &mut |g| {
+        let u = o.at(g).unwrap();
+        grey(aniso_bsdf(AnisoKind::Metal2, &a, g, u))
+    });
+}

@@ -313,6 +313,7 @@ pub fn cal_source(name: &str, text: &str) -> Source {
         name: name.into(),
         text: text.into(),
         func: "brtd".into(),
+        transform: Vec::new(),
     }
 }
 

@@ -397,6 +397,9 @@ impl Staged {
                 staged.len(),
             )));
         }
+        // The program reads the samples in its frame, as the columns hold them.
+        let framed = in_frame(geometry, &self.xf);
+        let geometry = &framed[..];
         // A sample's geometry that is not finite is, like a real, a flag the staged code may
         // not raise (see crate::transform::stage): every sample is checked then.
         let rows: Vec<usize> = match &self.flagged {

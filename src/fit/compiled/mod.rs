@@ -37,8 +37,9 @@ use crate::calc::env::Channels;
 use crate::calc::{Calc, Fatal};
 use crate::host::Host;
 use crate::jit::{BatchOptions, Compiled, JitError};
+use crate::material::xform::FIXED_CHANNELS;
 use crate::material::{
-    FuncKind, Geometry, PRELUDE, RayChannel, context_of, dot, facing, ray_channel_kind,
+    FuncKind, Geometry, PRELUDE, RayChannel, Xf, context_of, dot, facing, ray_channel_kind,
     ray_channel_value,
 };
 use crate::transform::autodiff::{DiffError, Differ};
@@ -90,6 +91,8 @@ pub struct Staged {
     nreals: usize,
     /// The material type whose arithmetic turns the function's value into the BSDF.
     kind: FuncKind,
+    /// The inverse of the material's transform: the geometry columns are in its frame.
+    xf: Xf,
     /// How many columns the staging computed once.
     staged: usize,
     /// Copies of `calc` for the other threads of an evaluation, and those threads.
@@ -125,6 +128,9 @@ pub enum StageError {
     TooMany,
     /// The light cosines given are not those of the samples.
     Lights,
+    /// A transform, and a model that reads the ray channels it changes for every sample
+    /// alike (the point, the distance, the scale, the frame's axes).
+    Transform,
 }
 
 impl std::fmt::Display for StageError {
@@ -145,6 +151,9 @@ impl std::fmt::Display for StageError {
             StageError::Lights => {
                 f.write_str("radcal: the light cosines are not those of the samples")
             }
+            StageError::Transform => f.write_str(
+                "a transform, and the model reads the ray's point, distance, scale or frame",
+            ),
         }
     }
 }
@@ -175,6 +184,8 @@ pub struct Spec<'a> {
     pub func: &'a str,
     /// The material type that calls it.
     pub kind: FuncKind,
+    /// The inverse of the material's transform (world into the function's frame).
+    pub xf: Xf,
     /// How many reals the material has (`A1`...).
     pub nreals: usize,
     /// The reals (0-based) the derivatives are taken in.
@@ -198,6 +209,7 @@ pub struct Prepared {
     derivs: Vec<usize>,
     nreals: usize,
     kind: FuncKind,
+    xf: Xf,
     uniform_calc: Option<Calc>,
     uniforms: Vec<std::ops::Range<i32>>,
 }
@@ -286,6 +298,7 @@ impl Staged {
             text,
             func,
             kind: FuncKind::Transfunc,
+            xf: Xf::IDENTITY,
             nreals,
             derivs,
             stage,
@@ -356,6 +369,7 @@ impl Staged {
             text,
             func,
             kind,
+            xf,
             nreals,
             derivs,
             stage,
@@ -421,6 +435,7 @@ impl Staged {
             derivs: compiled,
             nreals,
             kind,
+            xf,
             uniform_calc,
             uniforms,
         };
@@ -559,12 +574,24 @@ impl Prepared {
             derivs,
             nreals,
             kind,
+            xf,
             uniform_calc,
             uniforms,
         } = self;
         if lights.cos.len() != geometry.len() {
             return Err(StageError::Lights);
         }
+        // Under a transform, the channels the columns hold the same for every sample are
+        // the transform's: such a model is interpreted, which sets them.
+        if !xf.is_identity() {
+            let fixed = |c: &Compiled| FIXED_CHANNELS.iter().any(|&k| c.reads(k));
+            if fixed(&code) || first.as_ref().is_some_and(|(_, f)| fixed(f)) {
+                return Err(StageError::Transform);
+            }
+        }
+        // The geometry as the function sees it (the light cosines stay the world's).
+        let framed = in_frame(geometry, &xf);
+        let geometry = &framed[..];
         let Lights {
             cos: cos_light,
             finite,
@@ -623,6 +650,7 @@ impl Prepared {
             cos_light,
             nreals,
             kind,
+            xf,
             staged,
             forks,
             crew,
@@ -630,6 +658,15 @@ impl Prepared {
             uniform_calc,
             uniforms,
         })
+    }
+}
+
+/// The samples `geometry` in the frame of the inverse transform `xf` (borrowed for none).
+pub(super) fn in_frame<'g>(geometry: &'g [Geometry], xf: &Xf) -> std::borrow::Cow<'g, [Geometry]> {
+    if xf.is_identity() {
+        std::borrow::Cow::Borrowed(geometry)
+    } else {
+        std::borrow::Cow::Owned(geometry.iter().map(|g| xf.geometry(g)).collect())
     }
 }
 
