@@ -1,7 +1,10 @@
 //! `radcal synth`: synthetic goniophotometer scans from a model, for tests and examples.
+//!
+//! Its checks and its grid of outgoing directions are also `radcal eval`'s
+//! ([`super::eval`]).
 
 use crate::calc::Fatal;
-use crate::data::{Kind, Sample, Scan};
+use crate::data::{Kind, Sample, Scan, Side};
 use crate::material::{Geometry, Model, Source, direction};
 
 /// What to sample and how.
@@ -46,6 +49,120 @@ impl Rng {
     }
 }
 
+/// The source's solid angle and the grid step: (0, 2π] sr and (0, 90] degrees.
+pub(crate) fn check_omega_grid(omega: f64, grid: f64) -> Result<(), Fatal> {
+    if !(omega > 0.0 && omega <= std::f64::consts::TAU) {
+        return Err(Fatal::runtime(format!(
+            "--omega {omega}: a source's solid angle is in (0, 2 pi] sr"
+        )));
+    }
+    if !(grid > 0.0 && grid <= 90.0) {
+        return Err(Fatal::runtime(format!(
+            "--grid {grid}: it must be in (0, 90] degrees"
+        )));
+    }
+    Ok(())
+}
+
+/// The samples of `hemispheres` hemispheres of `grid`-degree cells (its rings times its
+/// azimuths), counted before a sample is made: at most [`crate::data::MAX_GRID`].
+pub(crate) fn check_samples(grid: f64, hemispheres: usize) -> Result<(), Fatal> {
+    let samples = crate::data::cells(90.0, grid)
+        .saturating_mul(crate::data::cells(360.0, grid))
+        .saturating_mul(hemispheres);
+    if samples > crate::data::MAX_GRID {
+        return Err(Fatal::runtime(format!(
+            "--grid {grid}: {samples} samples, more than the {} a synthetic scan may have",
+            crate::data::MAX_GRID
+        )));
+    }
+    Ok(())
+}
+
+/// A built-in takes exactly as many reals as its type does.
+pub(crate) fn check_reals(source: &Source, params: &[f64]) -> Result<(), Fatal> {
+    if let Source::Builtin(b) = source
+        && params.len() != b.nreals()
+    {
+        return Err(Fatal::runtime(format!(
+            "{} takes {} real arguments, not {}",
+            b.rad_type(),
+            b.nreals(),
+            params.len()
+        )));
+    }
+    Ok(())
+}
+
+/// An angle of incidence is on the front, in [0, 90) degrees.
+pub(crate) fn check_incidence(theta: f64) -> Result<(), Fatal> {
+    if (0.0..90.0).contains(&theta) {
+        Ok(())
+    } else {
+        Err(Fatal::runtime(format!(
+            "angle of incidence {theta}: it must be in [0, 90)"
+        )))
+    }
+}
+
+/// The polar angles of the outgoing rings on one side, at the centres of `grid`-degree
+/// cells: reflection in (0, 90), transmission in (90, 180].
+pub(crate) fn rings(grid: f64, side: Side) -> Vec<f64> {
+    let mut polar = Vec::new();
+    match side {
+        Side::Transmission => {
+            let mut to = 90.0 + grid / 2.0;
+            while to <= 180.0 {
+                polar.push(to);
+                to += grid;
+            }
+        }
+        Side::Reflection => {
+            let mut to = grid / 2.0;
+            while to < 90.0 {
+                polar.push(to);
+                to += grid;
+            }
+        }
+        Side::Grazing => {}
+    }
+    polar
+}
+
+/// The outgoing azimuths of a ring: 0, `grid`, ... below 360 degrees.
+pub(crate) fn azimuths(grid: f64) -> Vec<f64> {
+    let mut phis = Vec::new();
+    let mut po = 0.0;
+    while po < 360.0 {
+        phis.push(po);
+        po += grid;
+    }
+    phis
+}
+
+/// The grey (channel mean) BSDF `model` applies (its reals `params`) to light from `light`
+/// seen from the outgoing direction (`theta`, `phi`), for a source of `omega` sr.
+pub(crate) fn grey_bsdf(
+    model: &mut Model,
+    params: &[f64],
+    light: [f64; 3],
+    (theta, phi): (f64, f64),
+    omega: f64,
+) -> Result<f64, Fatal> {
+    let out = direction(theta, phi);
+    let g = Geometry {
+        normal: [0.0, 0.0, 1.0],
+        light,
+        view: out.map(|c| -c),
+        omega,
+    };
+    let bsdf = match model {
+        Model::Builtin(b) => b.bsdf(params, &g),
+        Model::Cal(m) => m.bsdf(&g)?,
+    };
+    Ok((bsdf[0] + bsdf[1] + bsdf[2]) / 3.0)
+}
+
 /// One DSF scan per angle of incidence: the transmission hemisphere, and with
 /// `plan.reflection` the reflection hemisphere after it (a material that does not transmit:
 /// the reflection hemisphere alone).
@@ -56,94 +173,41 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             plan.noise
         )));
     }
-    if !(plan.omega > 0.0 && plan.omega <= std::f64::consts::TAU) {
-        return Err(Fatal::runtime(format!(
-            "--omega {}: a source's solid angle is in (0, 2 pi] sr",
-            plan.omega
-        )));
-    }
-    if !(plan.grid > 0.0 && plan.grid <= 90.0) {
-        return Err(Fatal::runtime(format!(
-            "--grid {}: it must be in (0, 90] degrees",
-            plan.grid
-        )));
-    }
-    // Counted before a sample is made: the rings of one hemisphere (two with reflection)
-    // times the azimuths, for each incidence.
+    check_omega_grid(plan.omega, plan.grid)?;
     // A material that does not transmit is sampled in reflection alone.
     let transmits = plan.source.transmits();
     let halves = if plan.reflection && transmits { 2 } else { 1 };
-    let samples = crate::data::cells(90.0, plan.grid)
-        .saturating_mul(crate::data::cells(360.0, plan.grid))
-        .saturating_mul(halves)
-        .saturating_mul(plan.thetas.len());
-    if samples > crate::data::MAX_GRID {
-        return Err(Fatal::runtime(format!(
-            "--grid {}: {samples} samples, more than the {} a synthetic scan may have",
-            plan.grid,
-            crate::data::MAX_GRID
-        )));
-    }
-    if let Source::Builtin(b) = plan.source
-        && plan.params.len() != b.nreals()
-    {
-        return Err(Fatal::runtime(format!(
-            "{} takes {} real arguments, not {}",
-            b.rad_type(),
-            b.nreals(),
-            plan.params.len()
-        )));
-    }
+    check_samples(plan.grid, halves * plan.thetas.len().max(1))?;
+    check_reals(&plan.source, &plan.params)?;
     let mut model = plan.source.load(plan.params.clone())?;
     let mut rng = Rng(plan.seed);
+    let mut sides = Vec::new();
+    if transmits {
+        sides.push(Side::Transmission);
+    }
+    if plan.reflection || !transmits {
+        sides.push(Side::Reflection);
+    }
     let mut scans = Vec::new();
     for &ti in &plan.thetas {
-        if !(0.0..90.0).contains(&ti) {
-            return Err(Fatal::runtime(format!(
-                "angle of incidence {ti}: it must be in [0, 90)"
-            )));
-        }
+        check_incidence(ti)?;
         let light = direction(ti, 0.0);
         let mut samples = Vec::new();
-        let mut polar = Vec::new();
-        let mut to = 90.0 + plan.grid / 2.0;
-        while to <= 180.0 && transmits {
-            polar.push(to);
-            to += plan.grid;
-        }
-        if plan.reflection || !transmits {
-            let mut to = plan.grid / 2.0;
-            while to < 90.0 {
-                polar.push(to);
-                to += plan.grid;
-            }
-        }
-        for to in polar {
-            let mut po = 0.0;
-            while po < 360.0 {
-                let out = direction(to, po);
-                let g = Geometry {
-                    normal: [0.0, 0.0, 1.0],
-                    light,
-                    view: out.map(|c| -c),
-                    omega: plan.omega,
-                };
-                let btdf = match &mut model {
-                    Model::Builtin(b) => b.bsdf(&plan.params, &g),
-                    Model::Cal(m) => m.bsdf(&g)?,
-                };
-                let grey = (btdf[0] + btdf[1] + btdf[2]) / 3.0;
-                let mut dsf = grey * to.to_radians().cos().abs();
-                if plan.noise > 0.0 {
-                    dsf *= 1.0 + plan.noise * rng.gauss();
+        for &side in &sides {
+            for to in rings(plan.grid, side) {
+                for po in azimuths(plan.grid) {
+                    let grey = grey_bsdf(&mut model, &plan.params, light, (to, po), plan.omega)?;
+                    let mut dsf = grey * to.to_radians().cos().abs();
+                    if plan.noise > 0.0 {
+                        dsf *= 1.0 + plan.noise * rng.gauss();
+                    }
+                    samples.push(Sample {
+                        theta: to,
+                        phi: po,
+                        value: dsf,
+                        line: 0,
+                    });
                 }
-                samples.push(Sample {
-                    theta: to,
-                    phi: po,
-                    value: dsf,
-                    line: 0,
-                });
-                po += plan.grid;
             }
         }
         let name = plan.source.label();
