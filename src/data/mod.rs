@@ -26,7 +26,7 @@ pub use normalise::{beam_flux, normalise};
 pub use read::{parse, read};
 pub use resample::{Resampled, resample};
 pub use table::{is_table, parse_table, read_any};
-pub use write::{write_btdf, write_dsf, write_dsf_file, write_table};
+pub use write::{write_btdf, write_dsf, write_dsf_file, write_table, write_tables};
 
 use std::fmt;
 

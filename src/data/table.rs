@@ -138,4 +138,32 @@ mod tests {
                 .contains("bad:1:9")
         );
     }
+
+    #[test]
+    fn several_bsdf_scans_are_one_table_that_reads_back_to_the_same_numbers() {
+        let scan = |phi_in: f64, value: f64| Scan {
+            file: "s".into(),
+            kind: Kind::Bsdf,
+            theta_in: 45.0,
+            phi_in,
+            up_phi: 0.0,
+            sample_name: None,
+            metadata: Vec::new(),
+            samples: vec![Sample {
+                theta: 87.5,
+                phi: 357.5,
+                value,
+                line: 0,
+            }],
+        };
+        let scans = [scan(0.0, 0.1 + 0.2), scan(-90.0, 1.0 / 3.0e-9)];
+        let text = super::super::write_tables(&scans).unwrap();
+        assert_eq!(text.lines().filter(|l| l.starts_with('#')).count(), 1);
+        let back = parse_table(&text, "t").unwrap();
+        assert_eq!(back.len(), 2);
+        for (a, b) in back.iter().zip(&scans) {
+            assert_eq!((a.theta_in, a.phi_in), (b.theta_in, b.phi_in));
+            assert_eq!(a.samples[0].value.to_bits(), b.samples[0].value.to_bits());
+        }
+    }
 }

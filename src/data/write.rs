@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{DataError, Scan, num};
+use super::{DataError, Kind, Scan, num};
 
 /// The scan as a pabopto2bsdf input file with DSF values (BSDF/BRDF/BTDF are converted with
 /// |cos θout|; raw data is refused). Header, in the exact form pabopto2bsdf accepts (no space
@@ -122,11 +122,12 @@ pub fn write_btdf(scan: &Scan) -> Result<String, DataError> {
     Ok(out)
 }
 
-/// The scan as a plain table: `θi φi θo φo BSDF` per line, whitespace separated, degrees.
-pub fn write_table(scan: &Scan) -> Result<String, DataError> {
-    let values = bsdf_values(scan)?;
-    let mut out = String::from("# theta_in phi_in theta_out phi_out BSDF\n");
-    for (s, v) in scan.samples.iter().zip(values) {
+/// The header line of a plain table.
+const TABLE_HEADER: &str = "# theta_in phi_in theta_out phi_out BSDF\n";
+
+/// Appends the rows of `scan` with the BSDF `values`, one per sample, to a table.
+fn table_rows(out: &mut String, scan: &Scan, values: &[f64]) {
+    for (s, &v) in scan.samples.iter().zip(values) {
         let _ = writeln!(
             out,
             "{} {} {} {} {}",
@@ -136,6 +137,28 @@ pub fn write_table(scan: &Scan) -> Result<String, DataError> {
             num(s.phi),
             num(v)
         );
+    }
+}
+
+/// The scan as a plain table: `θi φi θo φo BSDF` per line, whitespace separated, degrees.
+pub fn write_table(scan: &Scan) -> Result<String, DataError> {
+    let values = bsdf_values(scan)?;
+    let mut out = String::from(TABLE_HEADER);
+    table_rows(&mut out, scan, &values);
+    Ok(out)
+}
+
+/// Several scans as one plain table (one header, then each scan's rows in order), as
+/// [`write_table`] writes one; the values of BSDF, BRDF and BTDF scans written as they are
+/// (they read back to the same numbers), DSF values divided by |cos θout|.
+pub fn write_tables(scans: &[Scan]) -> Result<String, DataError> {
+    let mut out = String::from(TABLE_HEADER);
+    for scan in scans {
+        let values = match scan.kind {
+            Kind::Bsdf | Kind::Brdf | Kind::Btdf => scan.samples.iter().map(|s| s.value).collect(),
+            Kind::Dsf | Kind::Raw { .. } => bsdf_values(scan)?,
+        };
+        table_rows(&mut out, scan, &values);
     }
     Ok(out)
 }
