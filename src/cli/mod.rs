@@ -12,6 +12,7 @@ macro_rules! say {
 }
 
 mod data;
+mod eval;
 mod fit;
 mod lint;
 mod rcalc;
@@ -105,6 +106,13 @@ enum Command {
     /// Writes DIR/material.rad, DIR/report.txt, DIR/report.json and, for a .cal model, a
     /// copy of the .cal file that material.rad names.
     Fit(crate::cli::fit::Request),
+    /// The BSDF a material applies, as rtrace renders it, over a grid of outgoing directions
+    /// for each incidence: one table (DIR/NAME.txt, `θi φi θo φo BSDF`) or DSF files.
+    ///
+    /// NAME is the material's name (a built-in's or a .cal file's own). With --format dsf:
+    /// one file per incidence, NAME_θi_φi.dsf, split into NAME_θi_φi_reflection.dsf and
+    /// NAME_θi_φi_transmission.dsf with both hemispheres.
+    Eval(crate::cli::eval::Request),
     /// Synthetic measurements from a model, as PAB-Opto DSF files (one per incidence) of the
     /// transmission hemisphere (a material that does not transmit: the reflection one).
     Synth {
@@ -231,6 +239,7 @@ pub fn run() -> ExitCode {
     let work = move || match cli.command {
         Command::Rcalc { args } => rcalc_main(args),
         Command::Fit(request) => crate::cli::fit::run(&request),
+        Command::Eval(request) => crate::cli::eval::run(&request),
         Command::Synth {
             model,
             params,

@@ -8,6 +8,7 @@
 //! the light side).
 
 mod builtin;
+pub mod eval;
 pub mod rad;
 pub mod start;
 pub mod synth;
