@@ -687,6 +687,42 @@ fn synth_case() -> impl Strategy<Value = Case> {
     case(&["synth"], &["model.cal", "phong.cal"], groups)
 }
 
+fn eval_case() -> impl Strategy<Value = Case> {
+    let groups = (
+        req(
+            "--model",
+            mostly(
+                &["in/scene.rad", "in/phong.cal", "plastic", "trans", "metal"],
+                &["in/missing.rad", "in/a.dsf", "in", ""],
+            ),
+        ),
+        opt("--name", mostly(&["new"], &["sample", "bogus", ""])),
+        opt("--params", params()),
+        opt("--function", mostly(&["brtd"], &["bogus", ""])),
+        // At most four incidences of both hemispheres at 1°: as many samples as synth's
+        // largest case.
+        req(
+            "--thetas",
+            numbers(&["0", "30", "60", "89", "90", "-30"], 2),
+        ),
+        opt(
+            "--phis",
+            numbers(&["0", "90", "-90", "360", "361", "nan"], 2),
+        ),
+        opt("--grid", number(GRIDS)),
+        opt(
+            "--hemisphere",
+            mostly(&["reflection", "transmission", "both"], &["bogus", ""]),
+        ),
+        opt("--format", mostly(&["table", "dsf"], &["csv", ""])),
+        opt("--omega", number(&["1e-5", "0.01", "6.283", "7"])),
+        req("-o", out_dir()),
+    )
+        .prop_map(|(m, n, p, f, t, ph, g, h, fo, w, o)| vec![m, n, p, f, t, ph, g, h, fo, w, o])
+        .boxed();
+    case(&["eval"], &["phong.cal", "model.cal", "scene.rad"], groups)
+}
+
 fn fit_case() -> impl Strategy<Value = Case> {
     let groups = (
         req(
@@ -973,6 +1009,11 @@ proptest! {
     #[test]
     fn synth_under_generated_arguments(case in synth_case()) {
         check("synth", &case)?;
+    }
+
+    #[test]
+    fn eval_under_generated_arguments(case in eval_case()) {
+        check("eval", &case)?;
     }
 
     #[test]

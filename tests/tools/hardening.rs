@@ -328,8 +328,24 @@ fn every_command_evaluates_as_deep_as_rcalc() {
     std::io::Write::write_all(&mut rcalc.stdin.take().unwrap(), b"1\n").unwrap();
     let out = rcalc.wait_with_output().unwrap();
     assert_eq!(String::from_utf8_lossy(&out.stdout), "20000\n");
-    // synth and fit evaluate the same function as deep (once a limit of 1 MiB of stack
-    // against rcalc's 1 GiB: "recursion too deep").
+    // synth, eval and fit evaluate the same function as deep (once a limit of 1 MiB of
+    // stack against rcalc's 1 GiB: "recursion too deep").
+    let (code, _, err) = radcal(&[
+        "eval",
+        "--model",
+        cal,
+        "--params",
+        "1,1,1,0,1,1,0.5",
+        "--thetas",
+        "0",
+        "--grid",
+        "30",
+        "--hemisphere",
+        "transmission",
+        "-o",
+        dir.join("eval").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
     let data = dir.join("data");
     let (code, _, err) = radcal(&[
         "synth",
@@ -392,6 +408,21 @@ fn runtime_errors_of_a_model_name_their_place() {
             "30",
             "-o",
             dir.join("s").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains(said), "{err}");
+        let (code, _, err) = radcal(&[
+            "eval",
+            "--model",
+            cal,
+            "--params",
+            "1,1,1,0,1,1,0.5",
+            "--thetas",
+            "0",
+            "--grid",
+            "30",
+            "-o",
+            dir.join("e").to_str().unwrap(),
         ]);
         assert_eq!(code, 1, "{err}");
         assert!(err.contains(said), "{err}");

@@ -1,6 +1,6 @@
 //! The tools: `radcal lint` (its rules, materials, and Radiance's library reviewed), the
-//! PAB-Opto data reader and writers with `radcal data`, `radcal synth`, `radcal fit`, and
-//! `radcal rcalc` on an input that pauses.
+//! PAB-Opto data reader and writers with `radcal data`, `radcal synth`, `radcal eval`,
+//! `radcal fit`, and `radcal rcalc` on an input that pauses.
 
 // Tests build their inputs from counters and random bits: their casts are meant (the
 // library's are linted: see Cargo.toml's [lints]).
@@ -19,6 +19,7 @@ mod cli_fit;
 mod cli_props;
 mod data;
 mod data_normalise;
+mod eval;
 mod fit_models;
 mod hardening;
 mod lint;
