@@ -9,6 +9,7 @@
 
 mod aniso;
 mod builtin;
+pub mod eval;
 pub mod rad;
 pub mod start;
 pub mod synth;
