@@ -87,6 +87,7 @@ fn main() -> ExitCode {
         },
         params: TRUTH.to_vec(),
         thetas: (0..8).map(|k| 10.0 * f64::from(k)).collect(),
+        phis: Vec::new(),
         grid: 2.0,
         noise: 0.03,
         seed: 2010,

@@ -129,6 +129,10 @@ enum Command {
         /// Angles of incidence in degrees, comma separated.
         #[arg(long, value_delimiter = ',', required = true)]
         thetas: Vec<f64>,
+        /// Azimuths of incidence in degrees, comma separated: each angle at each (files
+        /// then named NAME_θ_φ.dsf).
+        #[arg(long, value_delimiter = ',')]
+        phis: Vec<f64>,
         /// Grid step of the outgoing directions, degrees.
         #[arg(long, default_value_t = 5.0)]
         grid: f64,
@@ -245,6 +249,7 @@ pub fn run() -> ExitCode {
             params,
             function,
             thetas,
+            phis,
             grid,
             noise,
             seed,
@@ -255,7 +260,7 @@ pub fn run() -> ExitCode {
             &model,
             params,
             function,
-            thetas,
+            (thetas, phis),
             (grid, noise, seed, omega, reflection),
             &out,
         ),

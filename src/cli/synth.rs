@@ -6,7 +6,7 @@ pub(super) fn synth_main(
     model: &str,
     params: Vec<f64>,
     function: String,
-    thetas: Vec<f64>,
+    (thetas, phis): (Vec<f64>, Vec<f64>),
     (grid, noise, seed, omega, reflection): (f64, f64, u64, f64, bool),
     out: &std::path::Path,
 ) -> ExitCode {
@@ -36,6 +36,7 @@ pub(super) fn synth_main(
         source,
         params,
         thetas,
+        phis,
         grid,
         noise,
         seed,
@@ -55,7 +56,12 @@ pub(super) fn synth_main(
         return ExitCode::from(2);
     }
     for s in &scans {
-        let dest = out.join(format!("{stem}_{}.dsf", s.theta_in));
+        // Named by θ alone where every incidence is at φ 0 (as before azimuths).
+        let dest = if plan.phis.iter().all(|&p| p == 0.0) {
+            out.join(format!("{stem}_{}.dsf", s.theta_in))
+        } else {
+            out.join(format!("{stem}_{}_{}.dsf", s.theta_in, s.phi_in))
+        };
         if let Err(e) = crate::data::write_dsf_file(s, &dest) {
             say!("{e}");
             return ExitCode::FAILURE;

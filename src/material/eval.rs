@@ -6,7 +6,8 @@
 //! the incidence azimuths and the choice of hemisphere, and gives the BSDF itself (no noise).
 
 use super::synth::{
-    azimuths, check_incidence, check_omega_grid, check_reals, check_samples, grey_bsdf, rings,
+    azimuths, check_azimuth, check_incidence, check_omega_grid, check_reals, check_samples,
+    grey_bsdf, rings,
 };
 use crate::calc::Fatal;
 use crate::data::{Kind, Sample, Scan, Side};
@@ -71,17 +72,6 @@ pub struct Plan {
     pub omega: f64,
     /// The outgoing hemispheres.
     pub hemisphere: Hemisphere,
-}
-
-/// An azimuth of incidence is finite and in [−360, 360], as data files take it.
-fn check_azimuth(phi: f64) -> Result<(), Fatal> {
-    if (-360.0..=360.0).contains(&phi) {
-        Ok(())
-    } else {
-        Err(Fatal::runtime(format!(
-            "azimuth of incidence {phi}: it must be a number in [-360, 360]"
-        )))
-    }
 }
 
 /// The incidences of `plan`, θ by θ and each at every φ, checked: each angle in range, and

@@ -15,6 +15,8 @@ pub struct Plan {
     pub params: Vec<f64>,
     /// Angles of incidence, degrees.
     pub thetas: Vec<f64>,
+    /// Azimuths of incidence, degrees: each angle at each (none: 0 alone).
+    pub phis: Vec<f64>,
     /// Grid step of the outgoing directions, degrees.
     pub grid: f64,
     /// Relative Gaussian noise on each value (0: none).
@@ -107,6 +109,17 @@ pub(crate) fn check_incidence(theta: f64) -> Result<(), Fatal> {
     }
 }
 
+/// An azimuth of incidence is finite and in [−360, 360], as data files take it.
+pub(crate) fn check_azimuth(phi: f64) -> Result<(), Fatal> {
+    if (-360.0..=360.0).contains(&phi) {
+        Ok(())
+    } else {
+        Err(Fatal::runtime(format!(
+            "azimuth of incidence {phi}: it must be a number in [-360, 360]"
+        )))
+    }
+}
+
 /// The polar angles of the outgoing rings on one side, at the centres of `grid`-degree
 /// cells: reflection in (0, 90), transmission in (90, 180].
 pub(crate) fn rings(grid: f64, side: Side) -> Vec<f64> {
@@ -180,7 +193,10 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
     // A material that does not transmit is sampled in reflection alone.
     let transmits = plan.source.transmits();
     let halves = if plan.reflection && transmits { 2 } else { 1 };
-    check_samples(plan.grid, halves * plan.thetas.len().max(1))?;
+    check_samples(
+        plan.grid,
+        halves * plan.thetas.len().max(1) * plan.phis.len().max(1),
+    )?;
     check_reals(&plan.source, &plan.params)?;
     let mut model = plan.source.load(plan.params.clone())?;
     let mut rng = Rng(plan.seed);
@@ -192,9 +208,20 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
         sides.push(Side::Reflection);
     }
     let mut scans = Vec::new();
-    for &ti in &plan.thetas {
+    let phis = if plan.phis.is_empty() {
+        &[0.0][..]
+    } else {
+        &plan.phis[..]
+    };
+    for &pi in phis {
+        check_azimuth(pi)?;
+    }
+    let incidences = phis
+        .iter()
+        .flat_map(|&pi| plan.thetas.iter().map(move |&ti| (ti, pi)));
+    for (ti, pi) in incidences {
         check_incidence(ti)?;
-        let light = direction(ti, 0.0);
+        let light = direction(ti, pi);
         let mut samples = Vec::new();
         for &side in &sides {
             for to in rings(plan.grid, side) {
@@ -219,7 +246,7 @@ pub fn synth(plan: &Plan) -> Result<Vec<Scan>, Fatal> {
             file: format!("{name} at {ti}"),
             kind: Kind::Dsf,
             theta_in: ti,
-            phi_in: 0.0,
+            phi_in: pi,
             up_phi: 0.0,
             sample_name: Some(format!("radcal synth {name} {}", params.join(" "))),
             metadata: Vec::new(),

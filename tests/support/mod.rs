@@ -297,6 +297,7 @@ pub fn plan(source: Source, params: &[f64], thetas: &[f64], grid: f64) -> Plan {
         source,
         params: params.to_vec(),
         thetas: thetas.to_vec(),
+        phis: Vec::new(),
         grid,
         noise: 0.0,
         seed: 1,

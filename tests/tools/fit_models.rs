@@ -147,6 +147,15 @@ fn reflection_data_separate_rspec_from_the_transmittance() {
 /// `.rad` file in `dir`), 3 % noise, fitted from `start` with the default free set (the grey
 /// colour, ρs and the lobe's own): each real recovered within 1 %.
 fn assert_opaque_recovers(dir: &std::path::Path, model: &str, truth: &[f64], start: &str) {
+    assert_recovers_at(dir, (model, truth, start), &[]);
+}
+
+/// [`assert_opaque_recovers`] with more of synth's options (`--phis`, say).
+fn assert_recovers_at(
+    dir: &std::path::Path,
+    (model, truth, start): (&str, &[f64], &str),
+    more: &[&str],
+) {
     let params: Vec<String> = truth.iter().map(f64::to_string).collect();
     let data = dir.join("data");
     let mut args = vec![
@@ -159,6 +168,7 @@ fn assert_opaque_recovers(dir: &std::path::Path, model: &str, truth: &[f64], sta
         "--seed",
         "11",
     ];
+    args.extend_from_slice(more);
     let joined = params.join(",");
     let (model_arg, start_arg);
     if model.ends_with(".rad") {
@@ -303,19 +313,13 @@ fn a_free_gain_is_fitted_and_what_it_hides_is_reported() {
 
 #[test]
 fn anisotropic_types_recover_their_parameters() {
+    // Two incidence azimuths.
     let d = fresh_dir("fit-models-plastic2");
-    assert_opaque_recovers(
-        &d,
-        "plastic2",
-        &[0.6, 0.6, 0.6, 0.05, 0.08, 0.2],
-        "0.5,0.5,0.5,0.1,0.15,0.15",
-    );
-    // synth's incidences share one azimuth: the report says what that leaves to the lobe.
+    let truth = [0.6, 0.6, 0.6, 0.05, 0.08, 0.2];
+    let model = ("plastic2", &truth[..], "0.5,0.5,0.5,0.1,0.15,0.15");
+    assert_recovers_at(&d, model, &["--phis", "0,90"]);
     let json = std::fs::read_to_string(d.join("out/report.json")).unwrap();
-    assert!(
-        json.contains("the data hold one incidence azimuth"),
-        "{json}"
-    );
+    assert!(!json.contains("one incidence azimuth"), "{json}");
     let d = fresh_dir("fit-models-metal2");
     std::fs::write(d.join("dir.cal"), "ux = 0.6;\nuy = 0.8;\n").unwrap();
     for (name, reals) in [

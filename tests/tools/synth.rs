@@ -79,3 +79,36 @@ fn a_cal_model_and_bad_plans() {
     assert_eq!(err.message, "missing real argument 7");
     assert!(synth(&trans_plan(vec![1.0; 6], 0.0, 1)).is_err());
 }
+
+#[test]
+fn azimuths_of_incidence_make_a_scan_each() {
+    let d = crate::support::fresh_dir("synth-phis");
+    let files = crate::support::synth(
+        &d,
+        &[
+            "--model",
+            "plastic2",
+            "--params",
+            "0.5,0.5,0.5,0.05,0.1,0.2",
+            "--thetas",
+            "30",
+            "--phis",
+            "0,90",
+            "--grid",
+            "30",
+        ],
+    );
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| {
+            std::path::Path::new(f)
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    assert_eq!(names, ["plastic2_30_0.dsf", "plastic2_30_90.dsf"]);
+    let scans = data::read_any(std::path::Path::new(&files[1])).unwrap();
+    assert_eq!((scans[0].theta_in, scans[0].phi_in), (30.0, 90.0));
+}
