@@ -7,9 +7,10 @@
 //!   so, match radcal's own evaluation within 0.1 % at every direction, in transmission and
 //!   (viewers on the light's side, BRDF = L / (L_source·ω·cos θi)) in reflection.
 //! * The opaque types (`plastic`, `metal`, and `plasfunc`, `metfunc` with the shipped
-//!   `ggx.cal`), fitted from `.rad` start materials or by name, render as radcal evaluates
-//!   them in reflection, and give nothing in transmission, as rtrace does.
-//! * Data rendered from a `trans` or a `plastic` material, fitted by radcal, give that
+//!   `ggx.cal`), the anisotropic ones (`plastic2`, `metal2` oriented by its function file,
+//!   `trans2` on both sides) and materials under a transform, fitted from `.rad` start
+//!   materials or by name, render as radcal evaluates them.
+//! * Data rendered by rtrace from a material of each type, fitted by radcal, give that
 //!   material back.
 
 use crate::support::{self, calfile, calfile_text, fresh_dir, grey, material_reals as reals};
@@ -457,30 +458,37 @@ fn data_rendered_from_each_type_fit_back_to_that_material() {
         "0.9,0.9,0.9,0.1,0.15,0.15,0.6,0.4",
     ];
     rendered_fits_back(&d, &material, check, &turned, &dirs, &fit);
-    // plasfunc with the shipped GGX lobe, from a start material.
-    let d = fresh_dir("rtrace-plasfunc-data");
-    std::fs::write(d.join("ggx.cal"), calfile_text("ggx.cal")).unwrap();
-    let truth = [0.5, 0.5, 0.5, 0.06, 0.2];
+    // metal2 oriented by its function file, from a start material.
+    let d = fresh_dir("rtrace-metal2-data");
+    std::fs::write(d.join("dir.cal"), "ux = 0.6;\nuy = 0.8;\n").unwrap();
+    let truth = [0.7, 0.7, 0.7, 0.8, 0.1, 0.25];
     let material = format!(
-        "void plasfunc sample\n2 brdf ggx.cal\n0\n5 {}\n",
+        "void metal2 sample\n4 ux uy 0 dir.cal\n0\n6 {}\n",
         line(&truth)
     );
     let start = d.join("start.rad");
-    std::fs::write(
-        &start,
-        "void plasfunc paper\n2 brdf ggx.cal\n0\n5 .6 .6 .6 .1 .3\n",
-    )
-    .unwrap();
-    let check = (&truth[..], &[0, 3, 4][..]);
-    let dirs = grid_directions(false);
-    rendered_fits_back(
-        &d,
-        &material,
-        check,
-        &same,
-        &dirs,
-        &["--model", start.to_str().unwrap()],
-    );
+    let text = "void metal2 m\n4 ux uy 0 dir.cal\n0\n6 .5 .5 .5 .6 .15 .15\n";
+    std::fs::write(&start, text).unwrap();
+    let check = (&truth[..], &[0, 3, 4, 5][..]);
+    let fit = ["--model", start.to_str().unwrap()];
+    rendered_fits_back(&d, &material, check, &turned, &grid_directions(false), &fit);
+    // plasfunc and metfunc with the shipped GGX lobe, from start materials.
+    for kind in ["plasfunc", "metfunc"] {
+        let d = fresh_dir(&format!("rtrace-{kind}-data"));
+        std::fs::write(d.join("ggx.cal"), calfile_text("ggx.cal")).unwrap();
+        let truth = [0.5, 0.5, 0.5, 0.06, 0.2];
+        let material = format!(
+            "void {kind} sample\n2 brdf ggx.cal\n0\n5 {}\n",
+            line(&truth)
+        );
+        let start = d.join("start.rad");
+        let text = format!("void {kind} paper\n2 brdf ggx.cal\n0\n5 .6 .6 .6 .1 .3\n");
+        std::fs::write(&start, text).unwrap();
+        let check = (&truth[..], &[0, 3, 4][..]);
+        let dirs = grid_directions(false);
+        let fit = ["--model", start.to_str().unwrap()];
+        rendered_fits_back(&d, &material, check, &same, &dirs, &fit);
+    }
 }
 
 #[test]
