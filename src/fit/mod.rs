@@ -160,6 +160,26 @@ struct CalSource {
 }
 
 impl CalSource {
+    /// The model to compile, for `nreals` reals, with the derivatives in `derivs`;
+    /// `stage`: what the reals do not change computed once per sample.
+    fn spec<'a>(
+        &'a self,
+        nreals: usize,
+        derivs: &'a [usize],
+        stage: bool,
+    ) -> crate::fit::compiled::Spec<'a> {
+        crate::fit::compiled::Spec {
+            name: &self.name,
+            text: &self.text,
+            func: &self.func,
+            kind: self.kind,
+            xf: self.xf,
+            nreals,
+            derivs,
+            stage,
+        }
+    }
+
     /// The model loaded for interpretation, with the reals `reals`.
     fn load(&self, reals: Vec<f64>) -> Result<CalModel, Fatal> {
         Ok(CalModel::new(&self.name, &self.text, &self.func, reals)?
@@ -204,16 +224,7 @@ fn prepare<'m>(
     };
     let (prepared, (geometry, lights), (omega, weights)) = match &source {
         Some(cal) => {
-            let model = crate::fit::compiled::Spec {
-                name: &cal.name,
-                text: &cal.text,
-                func: &cal.func,
-                kind: cal.kind,
-                xf: cal.xf,
-                nreals: setup.start.len(),
-                derivs: &derived,
-                stage: true,
-            };
+            let model = cal.spec(setup.start.len(), &derived, true);
             let (p, g, w) = Staged::prepare_beside(&model, (geometry, weights));
             (Some(p), g, w)
         }
@@ -331,17 +342,11 @@ fn whole_program<'m>(
     free: &[usize],
     spare: Option<&'m mut CalModel>,
 ) -> Result<String, Fatal> {
-    let spec = crate::fit::compiled::Spec {
-        name: &cal.name,
-        text: &cal.text,
-        func: &cal.func,
-        kind: cal.kind,
-        xf: cal.xf,
-        nreals: setup.start.len(),
-        derivs: &derived(setup, free),
-        stage: false,
-    };
-    let whole = Staged::of(&spec, &problem.geometry);
+    let derivs = derived(setup, free);
+    let whole = Staged::of(
+        &cal.spec(setup.start.len(), &derivs, false),
+        &problem.geometry,
+    );
     let derivatives;
     *problem.engine.borrow_mut() = match (whole, spare) {
         (Ok(s), _) => {

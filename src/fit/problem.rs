@@ -289,6 +289,17 @@ impl NormalEquations {
 /// A point of the free parameters, the sums there and the model's values there.
 pub(super) type Evaluated = (Vec<f64>, NormalEquations, DVector<f64>);
 
+/// Whether a type (`ptype`) that takes `want` reals was given `got`.
+fn reals_count(ptype: &str, want: usize, got: usize) -> Result<(), Fatal> {
+    if want == got {
+        Ok(())
+    } else {
+        Err(Fatal::runtime(format!(
+            "{ptype} takes {want} real arguments, not {got}"
+        )))
+    }
+}
+
 /// The least-squares problem argmin sees, in the free parameters: the residuals
 /// w_k·(data_k − model_k), through their cost and normal equations ([`NormalEquations`]).
 pub struct Problem<'m> {
@@ -407,14 +418,7 @@ impl Problem<'_> {
         let mut j = DMatrix::zeros(rows, self.free.len());
         match &mut *self.engine.borrow_mut() {
             Evaluator::Builtin(b) => {
-                if a.len() != b.nreals() {
-                    return Err(Fatal::runtime(format!(
-                        "{} takes {} real arguments, not {}",
-                        b.rad_type(),
-                        b.nreals(),
-                        a.len()
-                    )));
-                }
+                reals_count(b.rad_type(), b.nreals(), a.len())?;
                 for (k, g) in self.geometry.iter().enumerate() {
                     let v = b.bsdf(a, g);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;
@@ -425,14 +429,7 @@ impl Problem<'_> {
                 }
             }
             Evaluator::Aniso(kind, u) => {
-                if a.len() != kind.nreals() {
-                    return Err(Fatal::runtime(format!(
-                        "{} takes {} real arguments, not {}",
-                        kind.name(),
-                        kind.nreals(),
-                        a.len()
-                    )));
-                }
+                reals_count(kind.name(), kind.nreals(), a.len())?;
                 for (k, (g, &u)) in self.geometry.iter().zip(u.iter()).enumerate() {
                     let v = aniso_bsdf(*kind, a, g, u);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;

@@ -292,18 +292,7 @@ fn normal_gradient(args: &[f64; 7], version: TransVersion, metal: bool, g: &Geom
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::direction;
-
-    fn geometry(theta_in: f64, theta_out: f64, phi_out: f64) -> Geometry {
-        let light = direction(theta_in, 0.0);
-        let out = direction(theta_out, phi_out);
-        Geometry {
-            normal: [0.0, 0.0, 1.0],
-            light,
-            view: out.map(|c| -c),
-            omega: 1e-5,
-        }
-    }
+    use crate::material::tests::geometry;
 
     #[test]
     fn trans_gradient_agrees_with_central_differences() {

@@ -685,7 +685,8 @@ pub enum Model {
 mod tests {
     use super::*;
 
-    fn geometry(theta_in: f64, theta_out: f64, phi_out: f64) -> Geometry {
+    /// Light from θi in the plane φ = 0, seen from (θo, φo), a source of 1e-5 sr.
+    pub(crate) fn geometry(theta_in: f64, theta_out: f64, phi_out: f64) -> Geometry {
         let light = direction(theta_in, 0.0);
         let out = direction(theta_out, phi_out);
         Geometry {

@@ -33,6 +33,19 @@ fn mul(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
     r
 }
 
+/// The transform so far `xf` (its matrix, its scale) applied `count` times to `ret`, on the
+/// right, or for an inverse on the left (xf.c's `-i` and its end).
+fn repeat(ret: &mut Xf, (xf, sca): (&[[f64; 4]; 4], f64), count: i64, inverse: bool) {
+    for _ in 0..count.max(0) {
+        ret.m = if inverse {
+            mul(xf, &ret.m)
+        } else {
+            mul(&ret.m, xf)
+        };
+        ret.sca *= sca;
+    }
+}
+
 /// isxfopt (xf.c): whether a string starts a transform.
 pub fn is_option(s: &str) -> bool {
     matches!(
@@ -111,15 +124,7 @@ impl Xf {
                         .get(i + 1)
                         .and_then(|w| w.parse::<i64>().ok())
                         .ok_or_else(|| "bad transform: `-i` needs a count".to_owned())?;
-                    while icnt > 0 {
-                        ret.m = if inverse {
-                            mul(&xfmat, &ret.m)
-                        } else {
-                            mul(&ret.m, &xfmat)
-                        };
-                        ret.sca *= xfsca;
-                        icnt -= 1;
-                    }
+                    repeat(&mut ret, (&xfmat, xfsca), icnt, inverse);
                     icnt = n;
                     xfmat = IDENT;
                     xfsca = 1.0;
@@ -135,15 +140,7 @@ impl Xf {
             };
             i += 1;
         }
-        while icnt > 0 {
-            ret.m = if inverse {
-                mul(&xfmat, &ret.m)
-            } else {
-                mul(&ret.m, &xfmat)
-            };
-            ret.sca *= xfsca;
-            icnt -= 1;
-        }
+        repeat(&mut ret, (&xfmat, xfsca), icnt, inverse);
         ret.sca = ret.sca.abs();
         Ok(ret)
     }

@@ -33,11 +33,10 @@ fn the_fixture_has_the_real_files_quirks() {
     );
 }
 
-#[test]
-fn a_real_scan_fits_and_its_plot_shows_the_plane_of_incidence() {
-    let tmp = fresh_dir("real-scan");
-    let (raw, conv, out) = (tmp.join("scan_uA.txt"), tmp.join("conv"), tmp.join("fit"));
-    write_pgii_raw(&raw);
+/// The fixture written at `raw` and converted into `conv` with `--beam-flux 1` (its DSF the
+/// detector's signal): the DSF files.
+fn converted(raw: &std::path::Path, conv: &std::path::Path) -> Vec<String> {
+    write_pgii_raw(raw);
     let (code, _, err) = radcal(&[
         "data",
         "convert",
@@ -50,7 +49,14 @@ fn a_real_scan_fits_and_its_plot_shows_the_plane_of_incidence() {
         conv.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let dsf = files_in(&conv);
+    files_in(conv)
+}
+
+#[test]
+fn a_real_scan_fits_and_its_plot_shows_the_plane_of_incidence() {
+    let tmp = fresh_dir("real-scan");
+    let (raw, conv, out) = (tmp.join("scan_uA.txt"), tmp.join("conv"), tmp.join("fit"));
+    let dsf = converted(&raw, &conv);
     assert_eq!(dsf.len(), 1, "{dsf:?}");
     let text = std::fs::read_to_string(&dsf[0]).unwrap();
     assert!(text.contains("#intheta 26.8421"), "{}", &text[..300]);
@@ -87,20 +93,7 @@ fn a_real_scan_fits_and_its_plot_shows_the_plane_of_incidence() {
 fn a_raw_scan_fits_plastic_with_a_free_gain_to_its_dsf() {
     let tmp = fresh_dir("real-scan-plastic");
     let (raw, conv, out) = (tmp.join("scan_uA.txt"), tmp.join("conv"), tmp.join("fit"));
-    write_pgii_raw(&raw);
-    let (code, _, err) = radcal(&[
-        "data",
-        "convert",
-        "--to",
-        "dsf",
-        "--beam-flux",
-        "1",
-        raw.to_str().unwrap(),
-        "-o",
-        conv.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let dsf = files_in(&conv);
+    let dsf = converted(&raw, &conv);
     let (code, stdout, err) = support::fit(
         &["--model", "plastic", "--gain", "free", "--objective", "dsf"],
         &dsf,
