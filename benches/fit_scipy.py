@@ -8,36 +8,24 @@ TABLE: theta_in phi_in theta_out phi_out BTDF per line. Fits REPEAT times (defau
 prints one JSON object, with the best time (of the fits after the first, if there are more).
 """
 import json
+import os
 import sys
-import time
 
 import numpy as np
-from scipy.optimize import least_squares
 
-FTINY = 1e-7
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "common"))
+from scipy_fit import FTINY, fit, geometry  # noqa: E402
+
 RSPEC = 0.0348859
 
 
-def directions(theta, phi):
-    t, p = np.radians(theta), np.radians(phi)
-    return np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=-1)
-
-
 def main():
-    table = np.loadtxt(sys.argv[1])
     start = np.array([float(x) for x in sys.argv[2:5]])
     repeat = max(1, int(sys.argv[5])) if len(sys.argv) > 5 else 1
-    ti, pi_, to, po, data = table.T
-    light = directions(ti, pi_)
-    view = -directions(to, po)  # the ray from the viewer into the surface
-    normal = np.array([0.0, 0.0, 1.0])
-    # The normal turned toward the viewer, as transfunc sees it.
-    flip = np.where(view @ normal > 0.0, -1.0, 1.0)
-    n = flip[:, None] * normal
+    light, view, n, data, weight = geometry(sys.argv[1])
     rdotp = np.clip(-(view * n).sum(1), -1.0, 1.0)
     ldot = (light * n).sum(1)
     tdot = (light * view).sum(1)
-    weight = np.cos(np.radians(ti))
     transmission = ldot < -FTINY
 
     def model(a):
@@ -55,17 +43,10 @@ def main():
     def residuals(a):
         return (data - model(a)) * weight
 
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fit = least_squares(residuals, start, method="trf",
-                            bounds=([0.0, 0.0, 0.0], [1.0, 1.0, 1e6]))
-        times.append(time.perf_counter() - t0)
+    fits = [fit(residuals, start, [0.0, 0.0, 0.0], [1.0, 1.0, 1e6]) for _ in range(repeat)]
     # The first fit warms the process up.
-    seconds = min(times[1:] or times)
-    cost = float((fit.fun ** 2).sum())
-    print(json.dumps({"seconds": seconds, "cost": cost, "x": fit.x.tolist(),
-                      "nfev": int(fit.nfev), "points": int(len(data))}))
+    out = dict(fits[-1], seconds=min(f["seconds"] for f in fits[1:] or fits))
+    print(json.dumps(out))
 
 
 main()

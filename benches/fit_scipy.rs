@@ -9,12 +9,14 @@
 //! Needs Python 3 with numpy and scipy: the bench makes a venv under target/scipy-ref on first
 //! use (`python3 -m venv` and `pip install numpy scipy`).
 
+mod common;
+
+use common::{field, python, script, target, write_table};
 use radcal::fit::{self, Objective, Setup};
 use radcal::material::CalModel;
 use radcal::material::Model;
 use radcal::material::Source;
 use radcal::material::synth::{Plan, synth};
-use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
@@ -28,51 +30,11 @@ const RADCAL_WARMUP: usize = 3;
 const RADCAL_FITS: usize = 10;
 const SCIPY_FITS: usize = 4;
 
-fn target() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("target")
-}
-
-/// A Python with numpy and scipy, made on first use.
-fn python() -> Result<PathBuf, String> {
-    let venv = target().join("scipy-ref");
-    let py = venv.join("bin/python");
-    let ok = |py: &Path| {
-        Command::new(py)
-            .args(["-c", "import numpy, scipy"])
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if ok(&py) {
-        return Ok(py);
-    }
-    let run = |cmd: &mut Command| -> Result<(), String> {
-        let out = cmd.output().map_err(|e| format!("{cmd:?}: {e}"))?;
-        if out.status.success() {
-            Ok(())
-        } else {
-            Err(format!(
-                "{cmd:?} failed: {}",
-                String::from_utf8_lossy(&out.stderr)
-            ))
-        }
-    };
-    eprintln!("making {} (numpy, scipy) ...", venv.display());
-    run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
-    run(Command::new(&py).args(["-m", "pip", "install", "-q", "numpy", "scipy"]))?;
-    if ok(&py) {
-        Ok(py)
-    } else {
-        Err(format!("{} cannot import numpy and scipy", py.display()))
-    }
-}
-
 fn main() -> ExitCode {
     let py = match python() {
         Ok(p) => p,
         Err(e) => {
-            eprintln!(
-                "fit_scipy: {e}\nInstall Python 3 with venv and pip (network access to PyPI), then run the bench again."
-            );
+            eprintln!("fit_scipy: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -95,17 +57,8 @@ fn main() -> ExitCode {
     let pts = fit::points(&synth(&plan).expect("synthetic data")).expect("points");
     let dir = target().join("fit-bench");
     std::fs::create_dir_all(&dir).expect("target/fit-bench");
-    let table: String = pts
-        .iter()
-        .map(|p| {
-            format!(
-                "{} {} {} {} {:e}\n",
-                p.theta_in, p.phi_in, p.theta_out, p.phi_out, p.btdf
-            )
-        })
-        .collect();
     let data = dir.join("data.txt");
-    std::fs::write(&data, table).expect("data.txt");
+    write_table(&data, &pts);
 
     // radcal, through the library, as `radcal fit` runs it.
     let mut start = TRUTH.to_vec();
@@ -146,7 +99,7 @@ fn main() -> ExitCode {
             outcome = Some(o);
         }
         let out = Command::new(&py)
-            .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/benches/fit_scipy.py"))
+            .arg(script("fit_scipy.py"))
             .arg(&data)
             .args(START.map(|x| x.to_string()))
             .arg(SCIPY_FITS.to_string())
@@ -193,15 +146,4 @@ fn main() -> ExitCode {
         (o.cost - scipy_cost).abs()
     );
     ExitCode::SUCCESS
-}
-
-/// A number field of the one-line JSON the script prints.
-fn field(json: &str, key: &str) -> f64 {
-    let k = format!("\"{key}\": ");
-    let at = json.find(&k).map(|i| i + k.len()).unwrap_or(0);
-    json[at..]
-        .split([',', '}'])
-        .next()
-        .and_then(|s| s.trim().parse().ok())
-        .unwrap_or(f64::NAN)
 }
