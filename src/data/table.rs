@@ -46,12 +46,13 @@ pub fn parse_table(text: &str, file: &str) -> Result<Vec<Scan>, DataError> {
         }
         let mut v = [0.0; 5];
         for (i, s) in f.iter().enumerate() {
-            let col = raw.find(s).map(|c| c + 1);
             v[i] = s
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| {
+                    // The column, looked for only when it is needed.
+                    let col = raw.find(s).map(|c| c + 1);
                     DataError::new(file, k + 1, col, format!("`{s}` is not a number"))
                 })?;
         }
