@@ -6,10 +6,11 @@ use super::{DataError, Kind, Sample, Scan};
 /// Whether a text looks like a table rather than a PAB-Opto file: no `#format` header and a
 /// first data line of five numbers.
 pub fn is_table(text: &str) -> bool {
-    if text
-        .lines()
-        .any(|l| l.trim_start().to_ascii_lowercase().starts_with("#format"))
-    {
+    if text.lines().any(|l| {
+        l.trim_start()
+            .get(..7)
+            .is_some_and(|p| p.eq_ignore_ascii_case("#format"))
+    }) {
         return false;
     }
     text.lines()
