@@ -418,7 +418,7 @@ impl Problem<'_> {
                 for (k, g) in self.geometry.iter().enumerate() {
                     let v = b.bsdf(a, g);
                     f[k] = (v[0] + v[1] + v[2]) / 3.0;
-                    let grad = b.gradient(a, g);
+                    let grad = b.gradient_of_reals(a, g);
                     for (&i, &c) in self.derived.iter().zip(&self.column) {
                         j[(k, c)] += grad[i];
                     }

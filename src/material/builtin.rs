@@ -108,10 +108,18 @@ impl Builtin {
 
     /// The derivatives of the grey (channel mean) [`Builtin::bsdf`] in each real.
     pub fn gradient(self, args: &[f64], g: &Geometry) -> Vec<f64> {
-        self.as_trans(args).map_or_else(
-            || vec![0.0; args.len()],
-            |(a, v)| normal_gradient(&a, v, self == Builtin::Metal, g)[..args.len()].to_vec(),
-        )
+        let d = self.gradient_of_reals(args, g);
+        d.get(..args.len())
+            .map_or_else(|| vec![0.0; args.len()], <[f64]>::to_vec)
+    }
+
+    /// [`Builtin::gradient`] without an allocation (a fit asks for it at every sample): the
+    /// derivative in real k at k, 0 past the type's reals (all 0 where `args` are not as
+    /// many as the type takes).
+    pub fn gradient_of_reals(self, args: &[f64], g: &Geometry) -> [f64; 7] {
+        self.as_trans(args).map_or([0.0; 7], |(a, v)| {
+            normal_gradient(&a, v, self == Builtin::Metal, g)
+        })
     }
 }
 
