@@ -61,10 +61,10 @@ pub(super) fn median_gap(mut v: Vec<f64>) -> Option<f64> {
 pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
     use std::collections::HashMap;
     let mut out = vec![0.0; pts.len()];
-    // Per incidence, each ring of equal θo as the runs of points it is made of (files hold a
-    // ring's points together, so a ring is one run as a rule).
-    type Rings = HashMap<u64, Vec<std::ops::Range<usize>>>;
-    let mut incidences: HashMap<(u64, u64), Rings> = HashMap::new();
+    // Per incidence, the runs of points of equal θo (files hold a ring's points together, so
+    // a ring is one run as a rule), with θo's bits.
+    type Runs = Vec<(u64, std::ops::Range<usize>)>;
+    let mut incidences: HashMap<(u64, u64), Runs> = HashMap::new();
     let key = |p: &Point| {
         (
             p.theta_in.to_bits(),
@@ -79,39 +79,41 @@ pub fn solid_angles(pts: &[Point]) -> Vec<f64> {
             .iter()
             .position(|p| key(p) != (ti, pi, to))
             .map_or(pts.len(), |e| k + e);
-        incidences
-            .entry((ti, pi))
-            .or_default()
-            .entry(to)
-            .or_default()
-            .push(k..end);
+        incidences.entry((ti, pi)).or_default().push((to, k..end));
         k = end;
     }
-    for rings in incidences.values() {
-        let dtheta = median_gap(rings.keys().map(|&t| f64::from_bits(t)).collect())
+    for runs in incidences.values_mut() {
+        // A ring's runs side by side, in the order they came (a stable sort): one ring per
+        // chunk, without a map and a list for each (a scan whose every sample has its own θo
+        // has as many rings as samples).
+        runs.sort_by_key(|r| r.0);
+        let rings: Vec<&[(u64, std::ops::Range<usize>)]> =
+            runs.chunk_by(|a, b| a.0 == b.0).collect();
+        let dtheta = median_gap(rings.iter().map(|r| f64::from_bits(r[0].0)).collect())
             .unwrap_or(1.0)
             .to_radians();
-        for (&t, runs) in rings {
-            let t = f64::from_bits(t);
-            let phis: Vec<f64> = runs
-                .iter()
-                .flat_map(|r| pts[r.clone()].iter().map(|p| p.phi_out))
-                .collect();
+        for ring in rings {
+            let t = f64::from_bits(ring[0].0);
+            let phis = || {
+                ring.iter()
+                    .flat_map(|(_, r)| pts[r.clone()].iter().map(|p| p.phi_out))
+            };
+            let count: usize = ring.iter().map(|(_, r)| r.len()).sum();
             let sin = t.to_radians().sin().abs();
-            let n = count_f64(phis.len());
+            let n = count_f64(count);
             let w = if sin < 1e-9 {
                 std::f64::consts::PI * (dtheta / 2.0).powi(2) / n
             } else {
-                let span = phis.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                    - phis.iter().copied().fold(f64::INFINITY, f64::min);
-                let dphi = if span > 300.0 || phis.len() < 2 {
+                let span =
+                    phis().fold(f64::NEG_INFINITY, f64::max) - phis().fold(f64::INFINITY, f64::min);
+                let dphi = if span > 300.0 || count < 2 {
                     std::f64::consts::TAU / n
                 } else {
-                    median_gap(phis).unwrap_or(1.0).to_radians()
+                    median_gap(phis().collect()).unwrap_or(1.0).to_radians()
                 };
                 sin * dtheta * dphi
             };
-            for r in runs {
+            for (_, r) in ring {
                 out[r.clone()].fill(w);
             }
         }
