@@ -19,7 +19,32 @@ pub fn is_table(text: &str) -> bool {
         .is_some_and(|l| fields(l).len() == 5 && fields(l).iter().all(|f| f.parse::<f64>().is_ok()))
 }
 
+/// A line's fields: what lies between commas and blanks (Unicode's whitespace).
 fn fields(line: &str) -> Vec<&str> {
+    if !line.is_ascii() {
+        return split_fields(line);
+    }
+    // The same split byte by byte (by characters, it took half the time of reading a large
+    // table): the ASCII characters that are whitespace are 9 to 13 and the space.
+    let mut out = Vec::with_capacity(5);
+    let mut start = None;
+    for (i, b) in line.bytes().enumerate() {
+        if b == b',' || matches!(b, b'\t'..=b'\r' | b' ') {
+            if let Some(s) = start.take() {
+                out.push(&line[s..i]);
+            }
+        } else if start.is_none() {
+            start = Some(i);
+        }
+    }
+    if let Some(s) = start {
+        out.push(&line[s..]);
+    }
+    out
+}
+
+/// [`fields`] by characters.
+fn split_fields(line: &str) -> Vec<&str> {
     line.split(|c: char| c == ',' || c.is_whitespace())
         .filter(|f| !f.is_empty())
         .collect()
@@ -116,6 +141,26 @@ pub fn read_any(path: impl AsRef<std::path::Path>) -> Result<Vec<Scan>, DataErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fields_split_by_bytes_as_by_characters() {
+        for line in [
+            "0 0 180 0 0.5",
+            "0,0,,170, 90 ,0.25",
+            "1\t2\x0b3\x0c4\r5  6,",
+            ",a,,b,",
+            "",
+            " ",
+            "x",
+            "0\u{a0}1\u{2003}2,3 4",
+        ] {
+            assert_eq!(fields(line), split_fields(line), "{line:?}");
+        }
+        for c in 0..=127u8 {
+            let line = format!("a{}b", char::from(c));
+            assert_eq!(fields(&line), split_fields(&line), "{c}");
+        }
+    }
 
     #[test]
     fn tables_group_by_incidence_and_round_trip_with_the_writer() {
