@@ -46,7 +46,7 @@ pub(super) fn flag_note(
     if raised == evaluated {
         return Err(Fatal::runtime(format!(
             "the model's function raised an error at every one of the {evaluated} samples \
-             where transfunc evaluates it ({what}): Radiance drops the lobe at each, and the fit \
+             where the material evaluates it ({what}): Radiance drops the lobe at each, and the fit \
              has nothing to fit"
         )));
     }
@@ -59,15 +59,23 @@ pub(super) fn flag_note(
 /// Whether the data can be fitted: as many points as free parameters (`free`, their
 /// indices), some sample positive, and under the relative objective every incidence (which it
 /// weighs by its own peak) with one.
-pub(super) fn usable(pts: &[Point], objective: Objective, free: &[usize]) -> Result<(), Fatal> {
-    if pts.len() < free.len() {
-        let names: Vec<String> = free.iter().map(|i| format!("A{}", i + 1)).collect();
+pub(super) fn usable(
+    pts: &[Point],
+    objective: Objective,
+    free: &[usize],
+    gain: usize,
+) -> Result<(), Fatal> {
+    if pts.len() < free.len() + gain {
+        let mut names: Vec<String> = free.iter().map(|i| format!("A{}", i + 1)).collect();
+        if gain > 0 {
+            names.push("the gain".to_owned());
+        }
         return Err(Fatal::runtime(format!(
             "{} point{} cannot determine {} free parameters ({}): the fit is undetermined; \
              give more data or fix some of them",
             pts.len(),
             if pts.len() == 1 { "" } else { "s" },
-            free.len(),
+            names.len(),
             names.join(", ")
         )));
     }

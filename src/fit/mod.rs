@@ -7,6 +7,7 @@
 
 mod checks;
 pub mod compiled;
+mod layout;
 mod lm;
 pub(crate) mod plot;
 mod points;
@@ -381,7 +382,15 @@ pub fn fit(
         ));
     }
     let free: Vec<usize> = (0..setup.start.len()).filter(|&i| setup.free[i]).collect();
-    usable(pts, setup.objective, &free)?;
+    let gain = usize::from(setup.gain == Gain::Free);
+    usable(pts, setup.objective, &free, gain)?;
+    // A roughness that a free real cannot reach (its bound) but a fixed one can.
+    match model {
+        Model::Builtin(b) => b.check(&setup.start),
+        Model::Aniso(m) => m.kind.check(&setup.start),
+        Model::Cal(_) => Ok(()),
+    }
+    .map_err(Fatal::runtime)?;
     let Prepared {
         mut problem,
         mut spare,

@@ -563,13 +563,14 @@ impl Problem<'_> {
         let g = self.gain_at(x);
         let free_gain = self.gain == Gain::Free;
         let (data, weights) = (self.data.as_slice(), self.weights.as_slice());
-        let block = |r: std::ops::Range<usize>, f: &[f64], df: &[&[f64]]| {
+        // `jac`: whether the Jacobian is formed (then a free gain has its column).
+        let block = |r: std::ops::Range<usize>, f: &[f64], df: &[&[f64]], jac: bool| {
             let gf: Vec<f64> = f.iter().map(|v| g * v).collect();
             let mut cols: Vec<Vec<f64>> = df
                 .iter()
                 .map(|c| c.iter().map(|d| g * d).collect())
                 .collect();
-            if free_gain {
+            if free_gain && jac {
                 cols.push(f.to_vec());
             }
             let d: Vec<&[f64]> = cols.iter().map(Vec::as_slice).collect();
@@ -583,7 +584,7 @@ impl Problem<'_> {
                 self.evaluations.set(self.evaluations.get() + 1);
                 Some(s.fold_blocks(a, &self.derived, &|r, f, df| {
                     let d: Vec<&[f64]> = df.iter().map(|c| &c[..]).collect();
-                    block(r, f, &d)
+                    block(r, f, &d, true)
                 })?)
             }
             _ => None,
@@ -601,7 +602,9 @@ impl Problem<'_> {
         }
         let (f, j) = self.model(a, jacobian)?;
         let n = f.len();
-        let cols: Vec<Vec<f64>> = if j.nrows() == n {
+        // The interpreted engine forms no Jacobian when none is asked for.
+        let jac = j.nrows() == n;
+        let cols: Vec<Vec<f64>> = if jac {
             j.column_iter()
                 .map(|c| c.iter().copied().collect())
                 .collect()
@@ -614,14 +617,14 @@ impl Problem<'_> {
         for b in 0..n.div_ceil(BLOCK_SAMPLES) {
             let r = b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(n);
             let df: Vec<&[f64]> = d.iter().map(|c| &c[r.clone()]).collect();
-            let (ne, gf) = block(r.clone(), &f.as_slice()[r], &df);
+            let (ne, gf) = block(r.clone(), &f.as_slice()[r], &df, jac);
             parts.push(ne);
             values.extend(gf);
         }
-        let nf = if d.is_empty() {
-            0
-        } else {
+        let nf = if jac {
             self.free.len() + usize::from(free_gain)
+        } else {
+            0
         };
         let mut ne = NormalEquations::sum(parts, nf);
         if nf == 0 {

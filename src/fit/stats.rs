@@ -60,15 +60,6 @@ pub(super) fn statistics(
         jtj.clone().try_inverse()
     };
     let mut gain_stderr = None;
-    if singular && gain {
-        unidentified.push(
-            "with --gain free the data measure the model times the gain: the gain and what \
-             scales the whole BSDF (a plastic's grey colour and rspec together: only \
-             gain·rspec and gain·colour·(1 - rspec) are measured) are not told apart; fix the \
-             gain (--gain X, from a beam scan) or one of them (--fix)"
-                .to_owned(),
-        );
-    }
     match inverse {
         Some(inv) => {
             if gain {
@@ -122,6 +113,17 @@ pub(super) fn statistics(
                 smax / smin.max(f64::MIN_POSITIVE)
             ));
         }
+    }
+    // The gain in what the data cannot determine: say why.
+    if singular && gain && gain_stderr.is_none() {
+        unidentified.insert(
+            0,
+            "with --gain free the data measure the model times the gain: the gain and what \
+             scales the whole BSDF (a plastic's grey colour and rspec together: only \
+             gain·rspec and gain·colour·(1 - rspec) are measured) are not told apart; fix the \
+             gain (--gain X, from a beam scan) or one of them (--fix)"
+                .to_owned(),
+        );
     }
     (params, correlations, unidentified, gain_stderr)
 }

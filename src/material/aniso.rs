@@ -51,6 +51,18 @@ impl AnisoKind {
         self == AnisoKind::Trans2
     }
 
+    /// Whether rtrace takes the roughnesses (aniso.c: both above 1e-7, else `roughness too
+    /// small`).
+    pub fn check(self, args: &[f64]) -> Result<(), String> {
+        match (args.get(4), args.get(5)) {
+            (Some(&u), Some(&v)) if u <= FTINY || v <= FTINY => Err(format!(
+                "{}: roughness too small ({u}, {v}): rtrace refuses the material",
+                self.name()
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// The reals a fit starts from when none are given: as plastic's, metal's and trans's,
     /// with both roughnesses 0.1.
     pub fn default_start(self) -> &'static [f64] {
@@ -104,16 +116,16 @@ fn perpendicular(v: [f64; 3]) -> [f64; 3] {
 
 /// The frame of the lobe (getacoords): v = N × u normalised, then u = v × N; where u is
 /// along N (or 0), a perpendicular is taken and both roughnesses become their quadratic
-/// mean. The unit u and v, and the roughnesses to use.
-pub fn frame(u: [f64; 3], n: [f64; 3], au: f64, av: f64) -> ([f64; 3], [f64; 3], f64, f64) {
+/// mean. The unit u and v, the roughnesses to use, and whether they were so averaged.
+pub fn frame(u: [f64; 3], n: [f64; 3], au: f64, av: f64) -> ([f64; 3], [f64; 3], f64, f64, bool) {
     let mut v = cross(n, u);
     if normalize(&mut v) == 0.0 {
         let u = perpendicular(n);
         let v = cross(n, u);
         let a = (0.5 * (au * au + av * av)).sqrt();
-        (u, v, a, a)
+        (u, v, a, a, true)
     } else {
-        (cross(v, n), v, au, av)
+        (cross(v, n), v, au, av, false)
     }
 }
 
@@ -161,7 +173,10 @@ impl Orientation {
         calc.context.clone_from(&context);
         let mut ids = [NodeId(0); 3];
         for (id, e) in ids.iter_mut().zip(exprs) {
-            *id = calc.compile_expr(e, &mut env)?;
+            // An error is placed in the expression, not in the function file.
+            *id = calc
+                .compile_expr(e, &mut env)
+                .map_err(|err| Fatal::runtime(err.located("the u expression", e)))?;
         }
         calc.context.clear();
         Ok(Orientation {
@@ -243,6 +258,8 @@ struct Lobe {
     v: [f64; 3],
     au: f64,
     av: f64,
+    /// Whether the frame was degenerate (the roughnesses averaged).
+    punted: bool,
 }
 
 impl Lobe {
@@ -250,7 +267,7 @@ impl Lobe {
         let n = facing(g);
         let c = dot(n, g.light);
         let cos_v = (-dot(g.view, n)).max(0.001);
-        let (u, v, au, av) = frame(u_raw, n, au, av);
+        let (u, v, au, av, punted) = frame(u_raw, n, au, av);
         Lobe {
             n,
             c,
@@ -259,6 +276,7 @@ impl Lobe {
             v,
             au,
             av,
+            punted,
         }
     }
 
@@ -379,7 +397,7 @@ pub fn aniso_gradient(kind: AnisoKind, args: &[f64], g: &Geometry, u: [f64; 3]) 
     let c = lobe.c;
     let mut out = [0.0; 8];
     // A degenerate frame averages the roughnesses: each then moves both.
-    let punted = lobe.au != a[4] || lobe.av != a[5];
+    let punted = lobe.punted;
     if (c < 0.0 && sp.tau <= FTINY) || (c >= 0.0 && sp.tau >= 1.0 - FTINY) {
         return out[..args.len()].to_vec();
     }
@@ -467,8 +485,9 @@ mod tests {
         let g = geometry(30.0, 0.0, 20.0, 0.0);
         assert_eq!(o.at(&g).unwrap(), [0.5, 0.0, 0.5]);
         // u along the normal: the frame is another perpendicular, the roughnesses averaged.
-        let (u, v, au, av) = frame([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 0.1, 0.2);
+        let (u, v, au, av, punted) = frame([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 0.1, 0.2);
         assert!(dot(u, [0.0, 0.0, 1.0]).abs() < 1e-15 && dot(u, v).abs() < 1e-15);
+        assert!(punted);
         assert_eq!(au, av);
         assert!((au - (0.5f64 * (0.01 + 0.04)).sqrt()).abs() < 1e-15);
     }
@@ -483,8 +502,12 @@ mod tests {
                 vec![0.9, 0.8, 0.7, 0.05, 0.15, 0.3, 0.7, 0.6],
             ),
         ];
-        let u = [0.6, 0.8, 0.0];
-        for (kind, args) in cases {
+        // A u in the surface, and one along the normal (the frame degenerate, the
+        // roughnesses averaged).
+        for (kind, args, u) in cases
+            .iter()
+            .flat_map(|(k, a)| [[0.6, 0.8, 0.0], [0.0, 0.0, 1.0]].map(|u| (*k, a.clone(), u)))
+        {
             for (ti, pi, to, po) in [
                 (30.0, 0.0, 28.0, 185.0),
                 (50.0, 70.0, 45.0, 240.0),

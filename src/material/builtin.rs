@@ -81,6 +81,21 @@ impl Builtin {
         }
     }
 
+    /// Whether radcal evaluates the material as rtrace renders it: a roughness whose square
+    /// is at most 1e-7 makes a pure mirror (normal.c `SP_PURE`), whose specular part rtrace
+    /// traces as rays and whose Fresnel estimate changes the diffuse part; radcal evaluates
+    /// the rough forms only.
+    pub fn check(self, args: &[f64]) -> Result<(), String> {
+        match args.get(4) {
+            Some(&r) if r * r <= FTINY => Err(format!(
+                "{} with roughness {r} is a pure mirror, whose specular part rtrace traces as \
+                 rays: radcal evaluates the rough form (a roughness of 0.001 or more)",
+                self.rad_type()
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// The reals as trans's seven (plastic and metal: no transmission), and the trans
     /// normalisation; `None` with another number of reals than the type takes.
     fn as_trans(self, args: &[f64]) -> Option<([f64; 7], TransVersion)> {

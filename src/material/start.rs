@@ -253,6 +253,17 @@ fn resolve(
         }
     };
     rad::check(ptype, p.reals.len()).map_err(|e| (p.span, e.to_string()))?;
+    if p.modifier != "void" {
+        return Err((
+            p.span,
+            format!(
+                "`{}` is modified by `{}`: radcal fits a material without a pattern or \
+                 texture (it would change the colour or the normal the fit does not see); \
+                 fit it with `void` and put the modifier back in the scene",
+                p.name, p.modifier
+            ),
+        ));
+    }
     if let Some(b) = builtin {
         if let Some(&s) = p.sarg_spans.first() {
             return Err((s, format!("{ptype} takes no string arguments")));
@@ -478,7 +489,7 @@ mod tests {
             ),
             (
                 "void plasfunc p\n4 g f.cal -rz x\n0\n4 .5 .5 .5 .05\n",
-                "2:11: bad transform: `-rz` needs a number",
+                "2:11: bad transform: `x` after `-rz` is not a number",
             ),
             (
                 "void plasfunc p\n3 g f.cal extra\n0\n4 .5 .5 .5 .05\n",
@@ -487,6 +498,14 @@ mod tests {
             (
                 "void plastic p\n0\n0\n5 .5 .5\n",
                 "the scene file ends inside a primitive",
+            ),
+            (
+                "void plastic2 p\n4 1+ 0 0 .\n0\n6 .5 .5 .5 .05 .1 .2\n",
+                "2:3: the u expression:1:3:",
+            ),
+            (
+                "p plastic q\n0\n0\n5 .5 .5 .5 .05 .1\n",
+                "1:1: `q` is modified by `p`",
             ),
         ];
         for (k, (text, want)) in cases.iter().enumerate() {

@@ -95,7 +95,12 @@ pub(crate) fn check_reals(source: &Source, params: &[f64]) -> Result<(), Fatal> 
             params.len()
         )));
     }
-    Ok(())
+    match source {
+        Source::Builtin(b) => b.check(params),
+        Source::Aniso { kind, .. } => kind.check(params),
+        Source::Cal { .. } => Ok(()),
+    }
+    .map_err(Fatal::runtime)
 }
 
 /// An angle of incidence is on the front, in [0, 90) degrees.

@@ -71,11 +71,15 @@ impl Xf {
         let mut xfmat = IDENT;
         let mut xfsca = 1.0;
         let mut icnt: i64 = 1;
-        let number = |i: usize| -> Result<f64, String> {
+        // The number at `i`, of the option at `at`.
+        let number = |at: usize, i: usize| -> Result<f64, String> {
             args.get(i)
                 .and_then(|w| w.parse::<f64>().ok())
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("bad transform: `{}` needs a number", args[i - 1]))
+                .ok_or_else(|| match args.get(i) {
+                    Some(w) => format!("bad transform: `{w}` after `{}` is not a number", args[at]),
+                    None => format!("bad transform: `{}` needs a number", args[at]),
+                })
         };
         let sign = if inverse { -1.0 } else { 1.0 };
         let mut i = 0;
@@ -84,12 +88,12 @@ impl Xf {
             match args[i].as_str() {
                 "-t" => {
                     for (k, c) in m4[3].iter_mut().take(3).enumerate() {
-                        *c = sign * number(i + 1 + k)?;
+                        *c = sign * number(i, i + 1 + k)?;
                     }
                     i += 3;
                 }
                 r @ ("-rx" | "-ry" | "-rz") => {
-                    let a = sign * ((std::f64::consts::PI / 180.0) * number(i + 1)?);
+                    let a = sign * ((std::f64::consts::PI / 180.0) * number(i, i + 1)?);
                     let (s, c) = (a.sin(), a.cos());
                     let (p, q) = match r {
                         "-rx" => (1, 2),
@@ -103,7 +107,7 @@ impl Xf {
                     i += 1;
                 }
                 "-s" => {
-                    let f = number(i + 1)?;
+                    let f = number(i, i + 1)?;
                     if f == 0.0 {
                         return Err("bad transform: `-s 0`".into());
                     }

@@ -288,6 +288,44 @@ fn a_free_gain_is_fitted_and_what_it_hides_is_reported() {
     assert!(report_number(&json, "\"stderr\":") > 0.0, "{json}");
     let a1 = report_value(&json, "A1");
     assert!((a1 / 0.6 - 1.0).abs() < 0.01, "A1 {a1}");
+    // The gain alone (every real fixed).
+    let out = d.join("gain-alone");
+    let (code, _, err) = support::fit(
+        &[
+            "--model",
+            "plastic",
+            "--params",
+            "0.6,0.6,0.6,0.05,0.12",
+            "--fix",
+            "A1=0.6,A4=0.05,A5=0.12",
+            "--gain",
+            "free",
+        ],
+        &scaled,
+        &out,
+    );
+    assert_eq!(code, 0, "{err}");
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    let gain = report_number(&json, "\"gain\": {\"value\":");
+    assert!((gain / 250.0 - 1.0).abs() < 0.01, "gain {gain}");
+    // A pure mirror is refused: radcal evaluates the rough forms.
+    let (code, _, err) = support::fit(
+        &[
+            "--model",
+            "plastic",
+            "--params",
+            "0.6,0.6,0.6,0.05,0.12",
+            "--fix",
+            "A5=0",
+        ],
+        &scaled,
+        &d.join("mirror"),
+    );
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("plastic with roughness 0 is a pure mirror"),
+        "{err}"
+    );
     // Everything free: only the roughness is determined, and the report says so.
     let out = d.join("all-free");
     let (code, stdout, err) = support::fit(
