@@ -43,16 +43,17 @@ pub(super) fn flag_note(
         ));
     }
     let what = kinds.join("; ");
+    let material = m.kind().name();
     if raised == evaluated {
         return Err(Fatal::runtime(format!(
             "the model's function raised an error at every one of the {evaluated} samples \
-             where the material evaluates it ({what}): Radiance drops the lobe at each, and the fit \
-             has nothing to fit"
+             where {material} evaluates it ({what}): Radiance drops the lobe at each, and the \
+             fit has nothing to fit"
         )));
     }
     Ok(Some(format!(
         "the model's function raised an error at {raised} of the {evaluated} samples where \
-         transfunc evaluates it ({what}): Radiance drops the lobe there, as the fit did"
+         {material} evaluates it ({what}): Radiance drops the lobe there, as the fit did"
     )))
 }
 

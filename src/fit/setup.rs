@@ -231,9 +231,6 @@ pub fn parse_fit_file(text: &str, file: &str) -> Result<Vec<FitLine>, SetupError
     Ok(out)
 }
 
-/// `trans`'s starting reals where none are given.
-pub const TRANS_START: [f64; 7] = [1.0, 1.0, 1.0, 0.05, 0.1, 0.8, 0.5];
-
 /// What the command line and a fit file say of the reals.
 #[derive(Debug, Clone, Copy)]
 pub struct Said<'a> {
@@ -548,6 +545,13 @@ mod tests {
         }
     }
 
+    /// `trans`'s starting reals where none are given.
+    fn trans_start() -> Vec<f64> {
+        crate::material::Builtin::Trans(crate::material::TransVersion::Head)
+            .default_start()
+            .to_vec()
+    }
+
     fn strings(s: &[&str]) -> Vec<String> {
         s.iter().map(|s| (*s).to_owned()).collect()
     }
@@ -604,12 +608,7 @@ mod tests {
     fn free_fix_and_bounds_merge_in_order() {
         let none: &[String] = &[];
         let lines = parse_fit_file("A6 0.8 fixed\nA7 0.5 free 0.1 0.9\n", "f").unwrap();
-        let r = reals(
-            &said(&[], &lines, [none; 3]),
-            TRANS_START.to_vec(),
-            &Layout::TRANS,
-        )
-        .unwrap();
+        let r = reals(&said(&[], &lines, [none; 3]), trans_start(), &Layout::TRANS).unwrap();
         assert_eq!(r.free, vec![false, false, false, false, true, false, true]);
         assert_eq!((r.lower[4], r.upper[6]), (1e-3, 0.9));
         assert_eq!((r.lower[6], r.upper[5]), (0.1, 1.0));
@@ -618,7 +617,7 @@ mod tests {
         let bounds = strings(&["A1=0:2"]);
         let r = reals(
             &said(&[], &[], [&free, &fix, &bounds]),
-            TRANS_START.to_vec(),
+            trans_start(),
             &Layout::TRANS,
         )
         .unwrap();
@@ -636,14 +635,14 @@ mod tests {
         let bad = strings(&["A9"]);
         let e = reals(
             &said(&[], &[], [&bad, none, none]),
-            TRANS_START.to_vec(),
+            trans_start(),
             &Layout::TRANS,
         );
         assert_eq!(e.unwrap_err().to_string(), "--free A9: not one of A1..A7");
         let (free, fix) = (strings(&["A5"]), strings(&["A5=0.7"]));
         let e = reals(
             &said(&[], &[], [&free, &fix, none]),
-            TRANS_START.to_vec(),
+            trans_start(),
             &Layout::TRANS,
         );
         assert_eq!(
@@ -653,14 +652,14 @@ mod tests {
         let fix = strings(&["A5=0.7", "A5=0.8"]);
         let e = reals(
             &said(&[], &[], [none, &fix, none]),
-            TRANS_START.to_vec(),
+            trans_start(),
             &Layout::TRANS,
         );
         assert_eq!(e.unwrap_err().to_string(), "A5 is fixed twice by --fix");
         let narrow = strings(&["A5=0.3:0.3"]);
         let e = reals(
             &said(&[], &[], [none, none, &narrow]),
-            TRANS_START.to_vec(),
+            trans_start(),
             &Layout::TRANS,
         );
         assert_eq!(
@@ -673,14 +672,14 @@ mod tests {
     fn reflection_data_free_rspec_unless_said() {
         let none: &[String] = &[];
         let s = said(&[], &[], [none; 3]);
-        let mut r = reals(&s, TRANS_START.to_vec(), &Layout::TRANS).unwrap();
+        let mut r = reals(&s, trans_start(), &Layout::TRANS).unwrap();
         free_rspec(&mut r, &s, false).unwrap();
         assert!(!r.free[3]);
         free_rspec(&mut r, &s, true).unwrap();
         assert!(r.free[3]);
         let fix = strings(&["A4=0.1"]);
         let s = said(&[], &[], [none, &fix, none]);
-        let mut r = reals(&s, TRANS_START.to_vec(), &Layout::TRANS).unwrap();
+        let mut r = reals(&s, trans_start(), &Layout::TRANS).unwrap();
         free_rspec(&mut r, &s, true).unwrap();
         assert!(!r.free[3]);
     }
