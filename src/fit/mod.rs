@@ -509,7 +509,15 @@ fn descents(
         cost = problem.normal(x0, false)?.cost;
         return Ok((best, cost, iterations, starts));
     }
-    let (lo, hi) = search_box(x0, lower, upper);
+    let (mut lo, mut hi) = search_box(x0, lower, upper);
+    // A free gain (the last parameter, beyond the reals) is searched a decade either side
+    // of its start, whatever its bounds' width.
+    if setup.gain == Gain::Free
+        && let (Some(l), Some(h), Some(&g)) = (lo.last_mut(), hi.last_mut(), x0.last())
+    {
+        *l = g / 10.0;
+        *h = g * 10.0;
+    }
     let points = starting_points(problem, x0, (&lo, &hi), setup.starts.max(1))?;
     let n = points.len();
     for (k, x) in points.into_iter().enumerate() {

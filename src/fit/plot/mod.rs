@@ -294,6 +294,17 @@ fn band_note(cut: &Cut, across: bool) -> String {
     note
 }
 
+/// A label of the log axis: three decimals at most, trailing zeros dropped, between 0.01
+/// and 1000 (0.3, not 0.30000000000000004), else a power of ten (1e-5).
+fn tick(y: f64) -> String {
+    if (0.01..1000.0).contains(&y) {
+        let s = format!("{y:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        format!("{y:.0e}")
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -353,6 +364,7 @@ fn draw<DB: DrawingBackend>(
                 "BTDF (1/sr)"
             })
             .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| tick(*y))
             .label_style(("sans-serif", 12))
             .draw()?;
         // Many samples: small markers, and at most MAX_MARKERS of them (every k-th by abscissa).
@@ -616,6 +628,15 @@ mod tests {
             )));
         }
         assert!(!anisotropic(&spiral(10, 1.0)) && !anisotropic(&[]));
+    }
+
+    #[test]
+    fn log_axis_labels_are_short() {
+        assert_eq!(tick(0.30000000000000004), "0.3");
+        assert_eq!(tick(1.0), "1");
+        assert_eq!(tick(0.01), "0.01");
+        assert_eq!(tick(1e-5), "1e-5");
+        assert_eq!(tick(2000.0), "2e3");
     }
 
     #[test]
