@@ -452,6 +452,7 @@ pub fn aniso_gradient(kind: AnisoKind, args: &[f64], g: &Geometry, u: [f64; 3]) 
 mod tests {
     use super::*;
     use crate::material::direction;
+    use crate::material::tests::assert_gradient;
 
     fn geometry(ti: f64, pi: f64, to: f64, po: f64) -> Geometry {
         Geometry {
@@ -516,23 +517,8 @@ mod tests {
             ] {
                 let g = geometry(ti, pi, to, po);
                 let grad = aniso_gradient(kind, &args, &g, u);
-                for j in 0..args.len() {
-                    let h = 1e-6 * args[j];
-                    let (mut up, mut dn) = (args.clone(), args.clone());
-                    up[j] += h;
-                    dn[j] -= h;
-                    let f = |a: &[f64]| {
-                        let v = aniso_bsdf(kind, a, &g, u);
-                        (v[0] + v[1] + v[2]) / 3.0
-                    };
-                    let fd = (f(&up) - f(&dn)) / (2.0 * h);
-                    assert!(
-                        (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
-                        "{kind:?} {ti} {pi} {to} {po} A{}: {} vs {fd}",
-                        j + 1,
-                        grad[j]
-                    );
-                }
+                let what = format!("{kind:?} {ti} {pi} {to} {po}");
+                assert_gradient(&args, &grad, &|a: &[f64]| aniso_bsdf(kind, a, &g, u), &what);
             }
         }
     }

@@ -315,7 +315,7 @@ fn normal_gradient(args: &[f64; 7], version: TransVersion, metal: bool, g: &Geom
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::tests::geometry;
+    use crate::material::tests::{assert_gradient, geometry};
 
     #[test]
     fn trans_gradient_agrees_with_central_differences() {
@@ -328,23 +328,8 @@ mod tests {
             ] {
                 let g = geometry(ti, to, po);
                 let grad = trans_bsdf_gradient(&args, version, &g);
-                for j in 0..7 {
-                    let h = 1e-6 * args[j];
-                    let (mut up, mut dn) = (args, args);
-                    up[j] += h;
-                    dn[j] -= h;
-                    let f = |a: &[f64; 7]| {
-                        let v = trans_bsdf(a, version, &g);
-                        (v[0] + v[1] + v[2]) / 3.0
-                    };
-                    let fd = (f(&up) - f(&dn)) / (2.0 * h);
-                    assert!(
-                        (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
-                        "{version:?} {ti} {to} {po} A{}: {} vs {fd}",
-                        j + 1,
-                        grad[j]
-                    );
-                }
+                let bsdf = |a: &[f64]| trans_bsdf(&a.try_into().unwrap(), version, &g);
+                assert_gradient(&args, &grad, &bsdf, &format!("{version:?} {ti} {to} {po}"));
             }
         }
     }
@@ -381,23 +366,8 @@ mod tests {
             for (ti, to, po) in [(0.0, 12.0, 0.0), (30.0, 28.0, 185.0), (60.0, 40.0, 160.0)] {
                 let g = geometry(ti, to, po);
                 let grad = b.gradient(&args, &g);
-                for j in 0..5 {
-                    let h = 1e-6 * args[j];
-                    let (mut up, mut dn) = (args, args);
-                    up[j] += h;
-                    dn[j] -= h;
-                    let f = |a: &[f64; 5]| {
-                        let v = b.bsdf(a, &g);
-                        (v[0] + v[1] + v[2]) / 3.0
-                    };
-                    let fd = (f(&up) - f(&dn)) / (2.0 * h);
-                    assert!(
-                        (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
-                        "{b:?} {ti} {to} {po} A{}: {} vs {fd}",
-                        j + 1,
-                        grad[j]
-                    );
-                }
+                let what = format!("{b:?} {ti} {to} {po}");
+                assert_gradient(&args, &grad, &|a: &[f64]| b.bsdf(a, &g), &what);
             }
         }
     }

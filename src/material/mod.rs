@@ -562,16 +562,7 @@ impl Source {
         func: &str,
         raypath: Option<&str>,
     ) -> Result<Source, SourceError> {
-        let path = crate::host::raypath::find_file(model, raypath)
-            .ok_or_else(|| SourceError::NotFound(model.to_owned()))?;
-        let shown = path.display().to_string();
-        let text = match std::fs::read(&path) {
-            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
-            Err(e) => return Err(SourceError::Unreadable(shown, e)),
-        };
-        let name = path
-            .file_name()
-            .map_or_else(|| model.to_owned(), |n| n.to_string_lossy().into_owned());
+        let (shown, name, text) = function_file(model, raypath)?;
         Ok(Source::Cal {
             kind,
             path: shown,
@@ -670,6 +661,25 @@ fn xforms(transform: &[String]) -> Result<(Xf, Xf), Fatal> {
     Ok((inverse, forward))
 }
 
+/// A function file found as rtrace finds it (as given, then in each folder of `raypath`):
+/// where it was read, its file name (as a material names it beside its fit) and its text.
+pub(crate) fn function_file(
+    file: &str,
+    raypath: Option<&str>,
+) -> Result<(String, String, String), SourceError> {
+    let path = crate::host::raypath::find_file(file, raypath)
+        .ok_or_else(|| SourceError::NotFound(file.to_owned()))?;
+    let shown = path.display().to_string();
+    let text = match std::fs::read(&path) {
+        Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+        Err(e) => return Err(SourceError::Unreadable(shown, e)),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(|| file.to_owned(), |n| n.to_string_lossy().into_owned());
+    Ok((shown, name, text))
+}
+
 /// A model loaded for evaluation.
 #[derive(Debug)]
 pub enum Model {
@@ -684,6 +694,33 @@ pub enum Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Asserts that `grad` is the derivative of the grey BSDF `bsdf` in each real at `args`
+    /// (central differences of step 1e-6·A, agreement 1e-6 relative); `what` names the case.
+    pub(crate) fn assert_gradient(
+        args: &[f64],
+        grad: &[f64],
+        bsdf: &dyn Fn(&[f64]) -> [f64; 3],
+        what: &str,
+    ) {
+        let f = |a: &[f64]| {
+            let v = bsdf(a);
+            (v[0] + v[1] + v[2]) / 3.0
+        };
+        for j in 0..args.len() {
+            let h = 1e-6 * args[j];
+            let (mut up, mut dn) = (args.to_vec(), args.to_vec());
+            up[j] += h;
+            dn[j] -= h;
+            let fd = (f(&up) - f(&dn)) / (2.0 * h);
+            assert!(
+                (fd - grad[j]).abs() <= 1e-6 * fd.abs().max(1e-6),
+                "{what} A{}: {} vs {fd}",
+                j + 1,
+                grad[j]
+            );
+        }
+    }
 
     /// Light from θi in the plane φ = 0, seen from (θo, φo), a source of 1e-5 sr.
     pub(crate) fn geometry(theta_in: f64, theta_out: f64, phi_out: f64) -> Geometry {

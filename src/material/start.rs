@@ -375,24 +375,10 @@ fn resolve_aniso(
     let file = if p.sargs[3] == "." {
         None
     } else {
-        let name = &p.sargs[3];
-        let found = crate::host::raypath::find_file(name, Some(&search_path(folder, raypath)))
-            .ok_or_else(|| {
-                (
-                    span(3),
-                    format!("cannot find file '{name}' (beside the .rad file or on RAYPATH)"),
-                )
-            })?;
-        let text = std::fs::read(&found)
-            .map_err(|e| (span(3), format!("{}: cannot read: {e}", found.display())))?;
-        let file_name = found
-            .file_name()
-            .map_or_else(|| name.clone(), |n| n.to_string_lossy().into_owned());
-        Some((
-            found.display().to_string(),
-            file_name,
-            String::from_utf8_lossy(&text).into_owned(),
-        ))
+        let path = search_path(folder, raypath);
+        let found = super::function_file(&p.sargs[3], Some(&path))
+            .map_err(|e| (span(3), format!("{e} (beside the .rad file or on RAYPATH)")))?;
+        Some(found)
     };
     let source = Source::Aniso {
         kind,
